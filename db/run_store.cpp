@@ -1,5 +1,12 @@
 #include "db/run_store.hpp"
 
+#include <fcntl.h>
+#include <sys/file.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
+
 #include <sqlite3.h>
 
 #include <algorithm>
@@ -223,6 +230,7 @@ RunStore::RunStore(const std::string& path) : path_(path) {
         std::error_code ec;
         if (!parent.empty()) std::filesystem::create_directories(parent, ec);
         if (ec) throw Error("open " + path, "cannot create " + parent.string() + ": " + ec.message());
+        lock_exclusive();
     }
     const int rc = sqlite3_open_v2(path.c_str(), &db_,
                                    SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE | SQLITE_OPEN_URI,
@@ -231,6 +239,7 @@ RunStore::RunStore(const std::string& path) : path_(path) {
         std::string msg = db_ ? sqlite3_errmsg(db_) : sqlite3_errstr(rc);
         sqlite3_close_v2(db_);
         db_ = nullptr;
+        unlock();
         throw Error("open " + path, msg);
     }
     try {
@@ -250,6 +259,7 @@ RunStore::RunStore(const std::string& path) : path_(path) {
         cache_.clear();
         sqlite3_close_v2(db_);
         db_ = nullptr;
+        unlock();  // no destructor runs for a constructor that throws
         throw;
     }
 }
@@ -257,6 +267,37 @@ RunStore::RunStore(const std::string& path) : path_(path) {
 RunStore::~RunStore() {
     for (auto& kv : cache_) sqlite3_finalize(kv.second);
     sqlite3_close_v2(db_);
+    unlock();
+}
+
+void RunStore::unlock() {
+    if (lock_fd_ >= 0) ::close(lock_fd_);  // releases the flock
+    lock_fd_ = -1;
+}
+
+// One process per file: a second server on the same file would take the first one's running
+// runs for dead ones and mark them interrupted (see mark_interrupted). The lock is a flock on
+// "<path>.lock", not on the database itself: closing any other descriptor of the database
+// would drop SQLite's own POSIX locks. The kernel releases it when the process dies, kill -9
+// included, so a crash never leaves a stale lock behind.
+void RunStore::lock_exclusive() {
+    const std::string lock_path = path_ + ".lock";
+    lock_fd_ = ::open(lock_path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+    if (lock_fd_ < 0) throw Error("open " + path_, "cannot open " + lock_path + ": " + std::strerror(errno));
+    if (::flock(lock_fd_, LOCK_EX | LOCK_NB) != 0) {
+        char pid[32] = {};
+        const ssize_t n = ::pread(lock_fd_, pid, sizeof pid - 1, 0);
+        ::close(lock_fd_);
+        lock_fd_ = -1;
+        std::string holder = n > 0 ? std::string(pid, static_cast<std::size_t>(n)) : std::string("another process");
+        while (!holder.empty() && (holder.back() == '\n' || holder.back() == ' ')) holder.pop_back();
+        throw Error("open " + path_, "the database is in use by " + (n > 0 ? "process " + holder : holder) +
+                                         " (" + lock_path + "); stop that server or pass another --db");
+    }
+    const std::string me = std::to_string(::getpid()) + "\n";
+    if (::ftruncate(lock_fd_, 0) == 0 && ::pwrite(lock_fd_, me.data(), me.size(), 0) < 0) {
+        // The pid is only for the message above; the lock itself holds.
+    }
 }
 
 int RunStore::schema_version() {
@@ -477,39 +518,114 @@ bool RunStore::remove(std::int64_t id) {
     return sqlite3_changes(db_) > 0;
 }
 
+bool RunStore::run_exists(std::int64_t id, const char* operation) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    Stmt st(*this, "SELECT 1 FROM runs WHERE id=?1", operation);
+    st.bind(1, id);
+    return st.step();
+}
+
+bool RunStore::read_chunk(const char* sql, std::int64_t id, std::int64_t index, std::int64_t& first,
+                          std::int64_t& rows, int& cols, std::vector<double>& data) {
+    // One chunk per lock: the caller's callback then runs without it.
+    std::lock_guard<std::mutex> lock(mutex_);
+    Stmt st(*this, sql, "read samples");
+    st.bind(1, id).bind(2, index);
+    if (!st.step()) return false;
+    first = st.int64(0);
+    rows = st.int64(1);
+    cols = static_cast<int>(st.int64(2));
+    const std::size_t n = static_cast<std::size_t>(rows) * static_cast<std::size_t>(cols);
+    const int bytes = sqlite3_column_bytes(st.get(), 3);
+    if (rows <= 0 || cols <= 0 || static_cast<std::size_t>(bytes) != n * 8)
+        throw Error("read samples",
+                    "corrupt chunk at row " + std::to_string(first) + " of run " + std::to_string(id));
+    decode(sqlite3_column_blob(st.get(), 3), n, data);
+    return true;
+}
+
+namespace {
+// The next chunk starting at or after ?2: a range on the primary key (run_id, first_index).
+const char* const kChunkFrom =
+    "SELECT first_index, row_count, cols, data FROM samples "
+    "WHERE run_id=?1 AND first_index>=?2 ORDER BY first_index LIMIT 1";
+// The chunk holding row ?2 (chunks are contiguous, so it is the last one starting at or
+// before it). Searching by first_index <= ?2 keeps this an index seek; a condition on
+// first_index + row_count would scan the run's chunks from the start on every call.
+const char* const kChunkHolding =
+    "SELECT first_index, row_count, cols, data FROM samples "
+    "WHERE run_id=?1 AND first_index<=?2 ORDER BY first_index DESC LIMIT 1";
+}  // namespace
+
 bool RunStore::for_each_chunk(std::int64_t id, const ChunkFn& fn) {
-    {
-        std::lock_guard<std::mutex> lock(mutex_);
-        Stmt st(*this, "SELECT 1 FROM runs WHERE id=?1", "read samples");
-        st.bind(1, id);
-        if (!st.step()) return false;
-    }
+    if (!run_exists(id, "read samples")) return false;
     std::vector<double> data;
-    std::int64_t next = 0;
-    for (;;) {
-        std::int64_t first = 0, rows = 0;
-        int cols = 0;
-        {
-            // One chunk per lock: the callback runs without it.
-            std::lock_guard<std::mutex> lock(mutex_);
-            Stmt st(*this,
-                    "SELECT first_index, row_count, cols, data FROM samples "
-                    "WHERE run_id=?1 AND first_index>=?2 ORDER BY first_index LIMIT 1",
-                    "read samples");
-            st.bind(1, id).bind(2, next);
-            if (!st.step()) return true;
-            first = st.int64(0);
-            rows = st.int64(1);
-            cols = static_cast<int>(st.int64(2));
-            const std::size_t n = static_cast<std::size_t>(rows) * static_cast<std::size_t>(cols);
-            const int bytes = sqlite3_column_bytes(st.get(), 3);
-            if (rows <= 0 || cols <= 0 || static_cast<std::size_t>(bytes) != n * 8)
-                throw Error("read samples", "corrupt chunk at row " + std::to_string(first) +
-                                                " of run " + std::to_string(id));
-            decode(sqlite3_column_blob(st.get(), 3), n, data);
-        }
+    std::int64_t next = 0, first = 0, rows = 0;
+    int cols = 0;
+    while (read_chunk(kChunkFrom, id, next, first, rows, cols, data)) {
         fn(first, data.data(), rows, cols);
         next = first + rows;
+    }
+    return true;
+}
+
+std::int64_t RunStore::read_rows(std::int64_t id, std::int64_t from_index, std::int64_t max_rows,
+                                 const ChunkFn& fn) {
+    if (from_index < 0)
+        throw std::invalid_argument("read_rows: from_index " + std::to_string(from_index) + " < 0");
+    if (!run_exists(id, "read samples")) return -1;
+    std::vector<double> data;
+    std::int64_t next = from_index, delivered = 0, first = 0, rows = 0;
+    int cols = 0;
+    // The first chunk may start before from_index: hand over only its tail.
+    if (read_chunk(kChunkHolding, id, from_index, first, rows, cols, data) && first + rows > from_index) {
+        const std::int64_t skip = from_index - first;
+        fn(from_index, data.data() + skip * cols, rows - skip, cols);
+        delivered = rows - skip;
+        next = first + rows;
+    }
+    while ((max_rows <= 0 || delivered < max_rows) &&
+           read_chunk(kChunkFrom, id, next, first, rows, cols, data)) {
+        fn(first, data.data(), rows, cols);
+        delivered += rows;
+        next = first + rows;
+    }
+    return next;
+}
+
+std::string csv_header(const std::vector<std::string>& columns) {
+    std::string out;
+    for (std::size_t i = 0; i < columns.size(); ++i) {
+        if (i) out += ',';
+        out += columns[i];
+    }
+    out += '\n';
+    return out;
+}
+
+void append_csv_rows(std::string& out, const std::vector<std::string>& columns, const double* data,
+                     std::int64_t rows, int cols) {
+    // 0: %.6f (time), 1: %.10g, 2: integer (mode), as spec::write_csv.
+    std::vector<int> kind(static_cast<std::size_t>(std::max(cols, 0)), 1);
+    for (std::size_t c = 0; c < kind.size() && c < columns.size(); ++c) {
+        if (c == 0) kind[c] = 0;
+        else if (columns[c] == "mode") kind[c] = 2;
+    }
+    char buf[64];
+    for (std::int64_t r = 0; r < rows; ++r) {
+        const double* row = data + r * cols;
+        for (int c = 0; c < cols; ++c) {
+            const int k = kind[static_cast<std::size_t>(c)];
+            const char* sep = c ? "," : "";
+            if (k == 0)
+                std::snprintf(buf, sizeof buf, "%s%.6f", sep, row[c]);
+            else if (k == 2 && std::isfinite(row[c]))
+                std::snprintf(buf, sizeof buf, "%s%lld", sep, static_cast<long long>(row[c]));
+            else
+                std::snprintf(buf, sizeof buf, "%s%.10g", sep, row[c]);
+            out += buf;
+        }
+        out += '\n';
     }
 }
 
@@ -522,33 +638,12 @@ bool RunStore::export_csv(std::int64_t id, std::ostream& out) {
         if (!st.step()) return false;
         columns = parse_columns(st.text(0));
     }
-    // 0: %.6f (time), 1: %.10g, 2: integer (mode), as spec::write_csv.
-    std::vector<int> kind(columns.size(), 1);
-    for (std::size_t i = 0; i < columns.size(); ++i) {
-        out << (i ? "," : "") << columns[i];
-        if (i == 0) kind[i] = 0;
-        else if (columns[i] == "mode") kind[i] = 2;
-    }
-    out << "\n";
+    const std::string header = csv_header(columns);
+    out.write(header.data(), static_cast<std::streamsize>(header.size()));
     std::string text;
-    char buf[64];
     return for_each_chunk(id, [&](std::int64_t, const double* data, std::int64_t rows, int cols) {
         text.clear();
-        for (std::int64_t r = 0; r < rows; ++r) {
-            const double* row = data + r * cols;
-            for (int c = 0; c < cols; ++c) {
-                const int k = static_cast<std::size_t>(c) < kind.size() ? kind[c] : 1;
-                const char* sep = c ? "," : "";
-                if (k == 0)
-                    std::snprintf(buf, sizeof buf, "%s%.6f", sep, row[c]);
-                else if (k == 2 && std::isfinite(row[c]))
-                    std::snprintf(buf, sizeof buf, "%s%lld", sep, static_cast<long long>(row[c]));
-                else
-                    std::snprintf(buf, sizeof buf, "%s%.10g", sep, row[c]);
-                text += buf;
-            }
-            text += '\n';
-        }
+        append_csv_rows(text, columns, data, rows, cols);
         out.write(text.data(), static_cast<std::streamsize>(text.size()));
     });
 }

@@ -43,14 +43,16 @@
 //
 // On open, every run whose status is `running` (its process died) becomes `interrupted`, with
 // `finished` set to the time of the open; their ids are kept in interrupted_on_open() so the
-// server can compute their metrics from the stored samples and set_result() them. Only one
-// process should serve a given file (a second opener would mark the first one's running runs
-// interrupted).
+// server can compute their metrics from the stored samples and set_result() them.
+//
+// One store per file at a time: the constructor takes an exclusive flock on "<path>.lock"
+// and throws db::Error naming the holder's pid when another store (this process or another)
+// has the file open, so a second server cannot mark the first one's live runs interrupted.
 //
 // Thread safety: one connection per RunStore, every call serialized by a mutex. WAL keeps
-// readers cheap. for_each_chunk()/export_csv() take the lock per chunk and call the callback
-// (or write the stream) without it, so a slow consumer does not block run threads, and the
-// callback may itself call the store.
+// readers cheap. for_each_chunk()/read_rows()/export_csv() take the lock per chunk and call the
+// callback (or write the stream) without it, so a slow consumer does not block run threads,
+// and the callback may itself call the store.
 //
 // Errors: SQLite failures throw db::Error naming the operation and SQLite's message; bad
 // arguments (unknown status, wrong column count, non-contiguous chunk) throw
@@ -156,9 +158,21 @@ public:
                                        std::int64_t rows, int cols)>;
     bool for_each_chunk(std::int64_t id, const ChunkFn& fn);
 
+    // A range read, for consumers that take a run piece by piece (the HTTP CSV stream): calls
+    // fn for the stored rows from row `from_index` on, in row order, the chunk holding
+    // from_index sliced so that the first call starts exactly at from_index. Stops once at
+    // least max_rows rows were delivered (it delivers whole chunks after the first, so it may
+    // deliver more); max_rows <= 0 means no limit. `data` is valid only during the call.
+    // Returns the index one past the last row delivered, == from_index when there is nothing
+    // from there on (from_index at or past sample_count), or -1 when the run does not exist.
+    // Throws std::invalid_argument when from_index < 0.
+    std::int64_t read_rows(std::int64_t id, std::int64_t from_index, std::int64_t max_rows,
+                           const ChunkFn& fn);
+
     // Writes the run as CSV, chunk by chunk, byte-identical to spec::write_csv for the same
     // samples: the header from `columns`, then the first column with %.6f, a column named
     // "mode" as an integer, the rest with %.10g. False when the run does not exist.
+    // Built from csv_header() and append_csv_rows() below, the one CSV formatter.
     bool export_csv(std::int64_t id, std::ostream& out);
 
 private:
@@ -168,7 +182,14 @@ private:
     void exec(const char* sql, const char* operation);
     void migrate();
     void mark_interrupted();
+    void lock_exclusive();
+    void unlock();
     RunRow read_row(sqlite3_stmt* st);
+    // Takes the lock, runs `sql` (a samples query bound with ?1 = id, ?2 = index, giving
+    // first_index, row_count, cols, data) and decodes its first row; false when it has none.
+    bool read_chunk(const char* sql, std::int64_t id, std::int64_t index, std::int64_t& first,
+                    std::int64_t& rows, int& cols, std::vector<double>& data);
+    bool run_exists(std::int64_t id, const char* operation);
     [[noreturn]] void fail(const std::string& operation, int rc);
 
     std::string path_;
@@ -176,6 +197,18 @@ private:
     std::mutex mutex_;
     std::map<std::string, sqlite3_stmt*> cache_;
     std::vector<std::int64_t> interrupted_;
+    int lock_fd_ = -1;
 };
+
+// The run's CSV piece by piece, in the format of spec::write_csv / `fulcrum simulate --csv`
+// (export_csv is these two). csv_header: the column names joined by ',' and a '\n'.
+// append_csv_rows: appends `rows` rows of `cols` doubles (row-major, as a ChunkFn gets them),
+// each as one line ending in '\n': column 0 with %.6f, a column named "mode" as an integer
+// (%.10g when not finite), every other column with %.10g; `columns` are the run's names
+// (columns beyond them format as %.10g). Concatenating the header and the rows of
+// consecutive pieces gives exactly export_csv's bytes.
+std::string csv_header(const std::vector<std::string>& columns);
+void append_csv_rows(std::string& out, const std::vector<std::string>& columns, const double* data,
+                     std::int64_t rows, int cols);
 
 }  // namespace fulcrum::db

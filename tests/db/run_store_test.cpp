@@ -373,6 +373,177 @@ TEST_CASE("run store: CSV export is byte-identical to fulcrum simulate --csv", "
     CHECK(exported.str() == reference.str());
 }
 
+namespace {
+struct Piece {
+    std::int64_t first, rows;
+    int cols;
+    std::vector<double> data;
+};
+
+// read_rows into a list of the calls it made; `next` gets its return value.
+std::vector<Piece> read_pieces(RunStore& store, std::int64_t id, std::int64_t from, std::int64_t max_rows,
+                               std::int64_t& next) {
+    std::vector<Piece> pieces;
+    next = store.read_rows(id, from, max_rows, [&](std::int64_t first, const double* d, std::int64_t rows, int cols) {
+        pieces.push_back({first, rows, cols, std::vector<double>(d, d + rows * cols)});
+    });
+    return pieces;
+}
+
+// Every value of the pieces equals value(); they follow each other from `from` without gaps.
+bool pieces_match(const std::vector<Piece>& pieces, std::int64_t from) {
+    std::int64_t at = from;
+    for (const auto& p : pieces) {
+        if (p.first != at || p.rows <= 0) return false;
+        for (std::int64_t r = 0; r < p.rows; ++r)
+            for (int c = 0; c < p.cols; ++c)
+                if (p.data[static_cast<std::size_t>(r * p.cols + c)] != value(p.first + r, c, p.cols)) return false;
+        at += p.rows;
+    }
+    return true;
+}
+}  // namespace
+
+TEST_CASE("run store: read_rows from row 0 stops after max_rows, rounded up to whole chunks", "[db]") {
+    TempDir dir;
+    RunStore store(dir.file());
+    const auto id = store.create_run("", "seesaw", json::object(), {"t", "x", "mode"});
+    append_all(store, id, 95, 10, 3);  // chunks at 0, 10, ..., 90 (the last one 5 rows)
+    std::int64_t next = 0;
+    auto pieces = read_pieces(store, id, 0, 25, next);
+    CHECK(next == 30);
+    REQUIRE(pieces.size() == 3);
+    CHECK(pieces_match(pieces, 0));
+    CHECK(pieces[0].rows == 10);
+
+    pieces = read_pieces(store, id, 0, 0, next);  // no limit
+    CHECK(next == 95);
+    CHECK(pieces.size() == 10);
+    CHECK(pieces_match(pieces, 0));
+    pieces = read_pieces(store, id, 0, -1, next);
+    CHECK(next == 95);
+
+    // Paging with the return value visits every row once.
+    std::int64_t at = 0, rows = 0;
+    int calls = 0;
+    for (;;) {
+        const std::int64_t n = read_pieces(store, id, at, 7, next).size();
+        if (next == at) break;
+        CHECK(n >= 1);
+        rows += next - at;
+        at = next;
+        ++calls;
+    }
+    CHECK(rows == 95);
+    CHECK(calls == 10);
+}
+
+TEST_CASE("run store: read_rows from the middle of a chunk slices that chunk", "[db]") {
+    TempDir dir;
+    RunStore store(dir.file());
+    const auto id = store.create_run("", "seesaw", json::object(), {"t", "x", "mode"});
+    append_all(store, id, 95, 10, 3);
+    std::int64_t next = 0;
+    auto pieces = read_pieces(store, id, 13, 5, next);
+    REQUIRE(pieces.size() == 1);
+    CHECK(pieces[0].first == 13);
+    CHECK(pieces[0].rows == 7);  // 13 .. 19, the rest of the chunk at 10
+    CHECK(pieces[0].cols == 3);
+    CHECK(pieces_match(pieces, 13));
+    CHECK(next == 20);
+
+    pieces = read_pieces(store, id, 13, 8, next);  // 7 in the first slice, then one whole chunk
+    CHECK(pieces.size() == 2);
+    CHECK(pieces_match(pieces, 13));
+    CHECK(next == 30);
+
+    pieces = read_pieces(store, id, 94, 100, next);  // the last row of the last chunk
+    REQUIRE(pieces.size() == 1);
+    CHECK(pieces[0].rows == 1);
+    CHECK(pieces_match(pieces, 94));
+    CHECK(next == 95);
+
+    pieces = read_pieces(store, id, 40, 0, next);  // a chunk boundary: no slicing
+    CHECK(pieces.size() == 6);
+    CHECK(pieces[0].rows == 10);
+    CHECK(pieces_match(pieces, 40));
+    CHECK(next == 95);
+}
+
+TEST_CASE("run store: read_rows past the end delivers nothing, an unknown run is -1", "[db]") {
+    TempDir dir;
+    RunStore store(dir.file());
+    const auto id = store.create_run("", "seesaw", json::object(), {"t", "x", "mode"});
+    append_all(store, id, 95, 10, 3);
+    std::int64_t next = 0;
+    CHECK(read_pieces(store, id, 95, 10, next).empty());
+    CHECK(next == 95);
+    CHECK(read_pieces(store, id, 1000, 10, next).empty());
+    CHECK(next == 1000);
+    const auto empty = store.create_run("", "seesaw", json::object(), {"t", "mode"});
+    CHECK(read_pieces(store, empty, 0, 10, next).empty());
+    CHECK(next == 0);
+    CHECK(read_pieces(store, 9999, 0, 10, next).empty());
+    CHECK(next == -1);
+    CHECK(read_pieces(store, 9999, 50, 0, next).empty());
+    CHECK(next == -1);
+    CHECK_THROWS_AS(store.read_rows(id, -1, 10, [](std::int64_t, const double*, std::int64_t, int) {}),
+                    std::invalid_argument);
+    // Deleted: gone for read_rows too.
+    REQUIRE(store.remove(id));
+    CHECK(read_pieces(store, id, 0, 10, next).empty());
+    CHECK(next == -1);
+}
+
+TEST_CASE("run store: read_rows callbacks run without the lock", "[db]") {
+    TempDir dir;
+    RunStore store(dir.file());
+    const auto id = store.create_run("", "seesaw", json::object(), {"t", "x", "mode"});
+    append_all(store, id, 30, 10, 3);
+    int calls = 0;
+    CHECK(store.read_rows(id, 5, 0, [&](std::int64_t, const double*, std::int64_t, int) {
+        ++calls;
+        CHECK(store.get(id));
+    }) == 30);
+    CHECK(calls == 3);
+}
+
+TEST_CASE("run store: CSV pieces from read_rows concatenate to export_csv byte for byte", "[db]") {
+    TempDir dir;
+    RunStore store(dir.file());
+    const std::int64_t total = 2345;
+    const int cols = 13;
+    const auto id = store.create_run("", "seesaw", json::object(), columns_13());
+    append_all(store, id, total, 20, cols);  // 20-row chunks, as the lab server writes them
+    std::ostringstream exported;
+    REQUIRE(store.export_csv(id, exported));
+
+    const auto row = store.get(id);
+    REQUIRE(row);
+    CHECK(fulcrum::db::csv_header(row->columns) ==
+          "t,x_c,theta,x_c_dot,theta_dot,u,x_c_hat,theta_hat,x_c_dot_hat,theta_dot_hat,x_c_meas,theta_meas,mode\n");
+    // Pieces of odd sizes that start mid-chunk, as a streaming reader with a row budget sees them.
+    for (const std::int64_t budget : {std::int64_t{1}, std::int64_t{7}, std::int64_t{333}, std::int64_t{0}}) {
+        std::string csv = fulcrum::db::csv_header(row->columns);
+        std::int64_t at = 0;
+        for (;;) {
+            std::int64_t left = budget;  // slice to exactly `budget` rows, so the next read starts mid-chunk
+            const std::int64_t next =
+                store.read_rows(id, at, budget, [&](std::int64_t, const double* d, std::int64_t rows, int c) {
+                    const std::int64_t take = budget > 0 ? std::min(rows, left) : rows;
+                    fulcrum::db::append_csv_rows(csv, row->columns, d, take, c);
+                    left -= take;
+                });
+            REQUIRE(next >= at);
+            if (next == at) break;
+            at = budget > 0 ? std::min(next, at + budget) : next;
+        }
+        INFO("budget " << budget);
+        CHECK(at == total);
+        CHECK(csv == exported.str());
+    }
+}
+
 TEST_CASE("run store: 20,001 x 13 samples: append throughput and a streamed export", "[db]") {
     TempDir dir;
     RunStore store(dir.file());
@@ -488,9 +659,37 @@ TEST_CASE("run store: a run whose process _exits mid-run is interrupted with its
     CHECK(r->sample_count == 500);
     CHECK(check_samples(store, id) == 500);
     CHECK(store.list(10, 0, "", "interrupted").size() == 1);
-    // Opening again finds nothing new to interrupt.
-    RunStore second(path);
-    CHECK(second.interrupted_on_open().empty());
+}
+
+TEST_CASE("run store: a second store on an open file is refused, naming the holder, and leaves its runs alone",
+          "[db]") {
+    TempDir dir;
+    const auto path = dir.file();
+    RunStore store(path);
+    const auto id = store.create_run("live", "seesaw", json::object(), columns_13());
+    store.set_status(id, "running");
+    try {
+        RunStore second(path);
+        FAIL("a second store opened the same file");
+    } catch (const fulcrum::db::Error& e) {
+        CHECK_THAT(e.what(), Catch::Matchers::Contains("in use by process " + std::to_string(::getpid())));
+        CHECK_THAT(e.what(), Catch::Matchers::Contains("--db"));
+    }
+    CHECK(store.get(id)->status == "running");  // not marked interrupted by the refused opener
+}
+
+TEST_CASE("run store: the lock goes with the store, reopening finds nothing new to interrupt", "[db]") {
+    TempDir dir;
+    const auto path = dir.file();
+    std::int64_t id = 0;
+    {
+        RunStore store(path);
+        id = store.create_run("done", "seesaw", json::object(), columns_13());
+        store.set_status(id, "completed");
+    }
+    RunStore again(path);
+    CHECK(again.interrupted_on_open().empty());
+    CHECK(again.get(id)->status == "completed");
 }
 
 TEST_CASE("run store: a run whose process is SIGKILLed mid-run keeps every committed chunk", "[db][crash]") {
