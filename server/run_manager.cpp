@@ -23,167 +23,153 @@ RunManager::RunManager(RunSink& sink, std::size_t batch_rows)
 RunManager::~RunManager() {
     stop_all();
     {
-        std::lock_guard<std::mutex> lock(queue_mutex_);
+        std::lock_guard<std::mutex> lock(mutex_);
         quit_ = true;
     }
-    queue_cv_.notify_all();
+    cv_.notify_all();
     writer_.join();
 }
 
 void RunManager::start(std::int64_t id, spec::PreparedRun run, bool realtime) {
-    reap();
-    auto state = std::make_unique<Run>();
+    auto state = std::make_shared<Run>();
+    state->id = id;
+    state->realtime = realtime;
+    const auto rows = static_cast<std::size_t>(std::floor(run.duration_s / run.dt_s + 1e-9)) + 1;
+    state->ring = std::make_unique<SampleRing>(std::min<std::size_t>(rows, 16384), run.columns.size());
     Run& ref = *state;
     {
-        std::lock_guard<std::mutex> lock(runs_mutex_);
-        runs_[id] = std::move(state);
+        std::lock_guard<std::mutex> lock(mutex_);
+        runs_[id] = state;
     }
-    ref.thread = std::thread([this, id, realtime, &ref, r = std::move(run)]() mutable { loop(id, std::move(r), realtime, ref); });
+    cv_.notify_all();
+    ref.thread = std::thread([this, &ref, r = std::move(run)]() mutable { loop(std::move(r), ref); });
 }
 
 bool RunManager::stop(std::int64_t id) {
-    std::lock_guard<std::mutex> lock(runs_mutex_);
+    std::lock_guard<std::mutex> lock(mutex_);
     const auto it = runs_.find(id);
-    if (it == runs_.end() || it->second->done) return false;
+    if (it == runs_.end() || it->second->done.load(std::memory_order_acquire)) return false;
     it->second->stop = true;
     return true;
 }
 
 bool RunManager::running(std::int64_t id) const {
-    std::lock_guard<std::mutex> lock(runs_mutex_);
-    const auto it = runs_.find(id);
-    return it != runs_.end() && !it->second->done;
+    std::lock_guard<std::mutex> lock(mutex_);
+    return runs_.count(id) != 0;
 }
 
 std::size_t RunManager::active() const {
-    std::lock_guard<std::mutex> lock(runs_mutex_);
-    return static_cast<std::size_t>(
-        std::count_if(runs_.begin(), runs_.end(), [](const auto& r) { return !r.second->done; }));
+    std::lock_guard<std::mutex> lock(mutex_);
+    return runs_.size();
 }
 
 void RunManager::stop_all() {
-    std::map<std::int64_t, std::unique_ptr<Run>> all;
-    {
-        std::lock_guard<std::mutex> lock(runs_mutex_);
-        for (auto& [id, r] : runs_) r->stop = true;
-        all.swap(runs_);
-    }
-    for (auto& [id, r] : all)
-        if (r->thread.joinable()) r->thread.join();
-    // Wait until the writer has handed everything to the sink.
-    std::unique_lock<std::mutex> lock(queue_mutex_);
-    queue_cv_.wait(lock, [this] { return queue_.empty(); });
+    std::unique_lock<std::mutex> lock(mutex_);
+    for (auto& [id, r] : runs_) r->stop = true;
+    cv_.wait(lock, [this] { return runs_.empty(); });
 }
 
-// Joins the threads of finished runs, so a long-lived server does not accumulate them.
-void RunManager::reap() {
-    std::vector<std::unique_ptr<Run>> finished;
-    {
-        std::lock_guard<std::mutex> lock(runs_mutex_);
-        for (auto it = runs_.begin(); it != runs_.end();) {
-            if (it->second->done) {
-                finished.push_back(std::move(it->second));
-                it = runs_.erase(it);
-            } else {
-                ++it;
-            }
-        }
+bool RunManager::drain(Run& r) {
+    if (!r.started_sent) {
+        sink_.on_started(r.id);
+        r.started_sent = true;
     }
-    for (auto& r : finished)
-        if (r->thread.joinable()) r->thread.join();
-}
-
-void RunManager::push(Batch b) {
-    {
-        std::lock_guard<std::mutex> lock(queue_mutex_);
-        queue_.push_back(std::move(b));
+    // Read `done` before the ring: once the loop has ended, every row it wrote is visible.
+    const bool ended = r.done.load(std::memory_order_acquire);
+    SampleRing& ring = *r.ring;
+    const std::size_t piece = r.realtime ? batch_rows_ : 50 * batch_rows_;
+    std::vector<double> rows;
+    for (;;) {
+        const auto waiting = static_cast<std::size_t>(ring.written() - ring.consumed());
+        // A real-time run goes out in whole frames while it runs; the tail goes at the end.
+        if (waiting == 0 || (!ended && waiting < batch_rows_)) break;
+        const std::int64_t first = ring.consumed();
+        rows.clear();
+        ring.pop(rows, piece);
+        sink_.on_samples(r.id, first, rows, ring.cols());
     }
-    queue_cv_.notify_all();
+    if (!ended) return false;
+    sink_.on_finished(r.id, r.status, r.result, r.error);
+    return true;
 }
 
 void RunManager::writer() {
+    std::unique_lock<std::mutex> lock(mutex_);
     for (;;) {
-        Batch b;
-        {
-            std::unique_lock<std::mutex> lock(queue_mutex_);
-            queue_cv_.wait(lock, [this] { return quit_ || !queue_.empty(); });
-            if (queue_.empty()) return;
-            b = std::move(queue_.front());
+        if (runs_.empty()) {
+            if (quit_) return;
+            cv_.wait(lock, [this] { return quit_ || !runs_.empty(); });
+            continue;
         }
-        // The sink may be slow (disk, clients); no lock is held while it works.
-        try {
-            if (b.started) sink_.on_started(b.id);
-            if (!b.rows.empty()) sink_.on_samples(b.id, b.first, b.rows, b.cols);
-            if (b.finished) sink_.on_finished(b.id, b.status, b.result, b.error);
-        } catch (...) {
-            // A failing sink must not take the writer (and every run's data) down with it.
+        std::vector<std::shared_ptr<Run>> active;
+        for (const auto& [id, r] : runs_) active.push_back(r);
+        lock.unlock();
+        // The sink may be slow (disk, clients): no lock is held while it works.
+        std::vector<std::int64_t> delivered;
+        for (const auto& r : active) {
+            bool over = false;
+            try {
+                over = drain(*r);
+            } catch (...) {
+                // A failing sink must not take the writer, and every run's data, down with it.
+                over = r->done.load(std::memory_order_acquire);
+            }
+            if (over) {
+                r->thread.join();  // the loop has returned: this is immediate
+                delivered.push_back(r->id);
+            }
         }
-        {
-            std::lock_guard<std::mutex> lock(queue_mutex_);
-            queue_.pop_front();
-        }
-        queue_cv_.notify_all();
+        lock.lock();
+        for (const std::int64_t id : delivered) runs_.erase(id);
+        if (!delivered.empty()) cv_.notify_all();
+        // Poll: the loops never signal (a notify is a system call in their real-time path).
+        if (!runs_.empty()) cv_.wait_for(lock, std::chrono::milliseconds(2));
     }
 }
 
-void RunManager::loop(std::int64_t id, spec::PreparedRun run, bool realtime, Run& state) {
+void RunManager::loop(spec::PreparedRun run, Run& state) {
     using clock = std::chrono::steady_clock;
-    Batch started;
-    started.id = id;
-    started.started = true;
-    push(std::move(started));
-
+    const bool realtime = state.realtime;
     core::SimulatedRig& rig = *run.rig;
     const Eigen::Index n = run.plant->n(), m = run.plant->m();
     const auto p = static_cast<Eigen::Index>(rig.measured_names().size());
     const std::size_t cols = run.columns.size();
-    core::RunRecord rec;  // what summarize() scores at the end
-    std::vector<double> t;
-    std::vector<double> xs, us;
-    std::vector<int> modes;
-    auto fresh = [&](std::int64_t first) {
-        Batch b;
-        b.id = id;
-        b.first = first;
-        b.cols = cols;
-        b.rows.reserve(batch_rows_ * cols);
-        return b;
-    };
-    Batch batch = fresh(0);
-    std::vector<double> lateness_us;
+    SampleRing& ring = *state.ring;
+    // Everything the run records is allocated and touched before the first sample: a vector
+    // that grows copies megabytes in the middle of a sample, and a first write to a fresh page
+    // is a page fault, which a real-time loop cannot afford either.
+    const auto N = static_cast<std::size_t>(std::floor(run.duration_s / run.dt_s + 1e-9)) + 1;
+    std::vector<double> t(N), xs(N * static_cast<std::size_t>(n)), us(N * static_cast<std::size_t>(m));
+    std::vector<int> modes(N);
+    std::vector<double> lateness_us(realtime ? N : 0);
+    std::vector<double> row(cols);
+    std::size_t k = 0, late = 0;
     RunTiming timing;
     timing.realtime = realtime;
-    // Reserve everything the run will record: a vector that grows copies megabytes in the
-    // middle of a sample, which a real-time loop cannot afford.
-    const auto N = static_cast<std::size_t>(std::floor(run.duration_s / run.dt_s + 1e-9)) + 1;
-    t.reserve(N);
-    xs.reserve(N * static_cast<std::size_t>(n));
-    us.reserve(N * static_cast<std::size_t>(m));
-    modes.reserve(N);
-    if (realtime) lateness_us.reserve(N);
-    const auto t0 = clock::now();
     std::string status = "completed", error;
 
     core::LoopHooks hooks;
     hooks.true_state = [&]() -> const Eigen::VectorXd& { return rig.state(); };
     hooks.on_sample = [&](const core::SampleView& v) {
-        t.push_back(v.t);
-        for (Eigen::Index i = 0; i < n; ++i) xs.push_back((*v.x)(i));
-        for (Eigen::Index i = 0; i < m; ++i) us.push_back(v.u(i));
-        modes.push_back(v.mode);
-        batch.rows.push_back(v.t);
-        for (Eigen::Index i = 0; i < n; ++i) batch.rows.push_back((*v.x)(i));
-        for (Eigen::Index i = 0; i < m; ++i) batch.rows.push_back(v.u(i));
-        for (Eigen::Index i = 0; i < n; ++i) batch.rows.push_back(v.x_hat(i));
-        for (Eigen::Index i = 0; i < p; ++i) batch.rows.push_back(v.y(i));
-        batch.rows.push_back(v.mode);
-        if (batch.rows.size() >= batch_rows_ * cols) {
-            const std::int64_t next = batch.first + static_cast<std::int64_t>(batch.rows.size() / cols);
-            push(std::move(batch));
-            batch = fresh(next);
-        }
+        if (k >= N) return false;  // cannot happen with run_loop_streaming's count; never write past
+        t[k] = v.t;
+        for (Eigen::Index i = 0; i < n; ++i) xs[k * n + i] = (*v.x)(i);
+        for (Eigen::Index i = 0; i < m; ++i) us[k * m + i] = v.u(i);
+        modes[k] = v.mode;
+        ++k;
+        std::size_t c = 0;
+        row[c++] = v.t;
+        for (Eigen::Index i = 0; i < n; ++i) row[c++] = (*v.x)(i);
+        for (Eigen::Index i = 0; i < m; ++i) row[c++] = v.u(i);
+        for (Eigen::Index i = 0; i < n; ++i) row[c++] = v.x_hat(i);
+        for (Eigen::Index i = 0; i < p; ++i) row[c++] = v.y(i);
+        row[c++] = v.mode;
+        // A full ring means the writer is 16 s behind (real time) or outrun (fast): wait for it
+        // rather than lose the row.
+        while (!ring.push_row(row.data())) std::this_thread::sleep_for(std::chrono::microseconds(200));
         return !state.stop.load(std::memory_order_relaxed);
     };
+    const auto t0 = clock::now();
     if (realtime) {
         // A real-time run asks for SCHED_FIFO above the network and writer threads, so
         // WebSocket clients and SQLite on the same cores do not make it late. Without the
@@ -195,7 +181,8 @@ void RunManager::loop(std::int64_t id, spec::PreparedRun run, bool realtime, Run
             const auto deadline = t0 + std::chrono::duration_cast<clock::duration>(std::chrono::duration<double>(t_next));
             if (clock::now() > deadline) ++timing.overruns;  // the work ran past the next deadline
             std::this_thread::sleep_until(deadline);
-            lateness_us.push_back(std::chrono::duration<double, std::micro>(clock::now() - deadline).count());
+            if (late < lateness_us.size())
+                lateness_us[late++] = std::chrono::duration<double, std::micro>(clock::now() - deadline).count();
         };
     }
     try {
@@ -209,37 +196,40 @@ void RunManager::loop(std::int64_t id, spec::PreparedRun run, bool realtime, Run
         status = "failed";
         error = e.what();
     }
-    if (!batch.rows.empty()) push(std::move(batch));
+    if (realtime) {
+        // Back to normal priority for the scoring below, which is not real-time work.
+        sched_param sp{};
+        pthread_setschedparam(pthread_self(), SCHED_OTHER, &sp);
+    }
 
-    timing.samples = static_cast<std::int64_t>(t.size());
-    if (!lateness_us.empty()) {
-        std::sort(lateness_us.begin(), lateness_us.end());
-        auto pct = [&](double q) { return lateness_us[static_cast<std::size_t>(q * (lateness_us.size() - 1))]; };
+    timing.samples = static_cast<std::int64_t>(k);
+    if (late > 0) {
+        std::sort(lateness_us.begin(), lateness_us.begin() + static_cast<std::ptrdiff_t>(late));
+        auto pct = [&](double q) { return lateness_us[static_cast<std::size_t>(q * static_cast<double>(late - 1))]; };
         timing.lateness_p50_us = pct(0.5);
         timing.lateness_p99_us = pct(0.99);
-        timing.lateness_max_us = lateness_us.back();
+        timing.lateness_max_us = lateness_us[late - 1];
     }
-    Batch fin = fresh(0);
-    fin.finished = true;
-    fin.status = status;
-    fin.error = error;
-    if (!t.empty()) {
-        rec.t = t;
-        rec.x = Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(
-            xs.data(), static_cast<Eigen::Index>(t.size()), n);
-        rec.u = Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(
-            us.data(), static_cast<Eigen::Index>(t.size()), m);
-        rec.mode = modes;
+    nlohmann::json result;
+    if (k > 0) {
+        core::RunRecord rec;  // what summarize() scores
+        rec.t.assign(t.begin(), t.begin() + static_cast<std::ptrdiff_t>(k));
+        using RowMajor = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+        rec.x = Eigen::Map<RowMajor>(xs.data(), static_cast<Eigen::Index>(k), n);
+        rec.u = Eigen::Map<RowMajor>(us.data(), static_cast<Eigen::Index>(k), m);
+        rec.mode.assign(modes.begin(), modes.begin() + static_cast<std::ptrdiff_t>(k));
         try {
-            fin.result = spec::summarize(run, rec);
+            result = spec::summarize(run, rec);
         } catch (const std::exception& e) {
-            if (status == "completed") status = fin.status = "failed";
-            if (fin.error.empty()) fin.error = e.what();
+            if (status == "completed") status = "failed";
+            if (error.empty()) error = e.what();
         }
     }
-    fin.result["timing"] = timing.to_json();
-    push(std::move(fin));
-    state.done = true;
+    result["timing"] = timing.to_json();
+    state.status = status;
+    state.error = error;
+    state.result = std::move(result);
+    state.done.store(true, std::memory_order_release);  // publishes the three fields above
 }
 
 }  // namespace fulcrum::server
