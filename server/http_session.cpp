@@ -6,7 +6,9 @@
 #include <boost/beast/http.hpp>
 #include <boost/beast/websocket/rfc6455.hpp>
 #include <chrono>
+#include <functional>
 #include <optional>
+#include <string>
 
 #include "server/websocket_session.hpp"
 
@@ -66,12 +68,15 @@ private:
                     return write(*d.reject, false);
                 }
                 stream_.expires_never();
-                run_websocket_session(stream_.release_socket(), req, std::move(d.route), ctx_->state, ctx_->body_limit);
+                run_websocket_session(stream_.release_socket(), req, std::move(d.route), ctx_->state,
+                                      {ctx_->body_limit, ctx_->ws_queue_bytes});
                 return;
             }
             req.body = std::move(msg.body());
             const bool head = req.method == "HEAD";
-            return write(ctx_->router->handle(req), head);
+            Response res = ctx_->router->handle(req);
+            if (res.stream) return start_stream(std::move(res), head);
+            return write(res, head);
         } catch (const std::exception& e) {
             keep_alive_ = false;
             return write(error_response(500, std::string("internal error: ") + e.what(), "", "internal"), false);
@@ -87,16 +92,22 @@ private:
         write(error_response(status, message, field, kind), false);
     }
 
+    // Status line and header fields of every answer, buffered or streamed.
+    template <class Body>
+    void set_fields(http::response<Body>& res, const Response& r) const {
+        res.version(version_ ? version_ : 11);
+        res.result(static_cast<unsigned>(r.status));
+        res.set(http::field::server, "fulcrum");
+        res.set(http::field::content_type, r.content_type);
+        res.set("X-Content-Type-Options", "nosniff");
+        if (r.content_type.rfind("application/json", 0) == 0) res.set(http::field::cache_control, "no-store");
+        for (const auto& [name, value] : r.headers) res.set(name, value);
+        res.keep_alive(keep_alive_);
+    }
+
     void write(const Response& r, bool head) {
         res_ = {};
-        res_.version(version_ ? version_ : 11);
-        res_.result(static_cast<unsigned>(r.status));
-        res_.set(http::field::server, "fulcrum");
-        res_.set(http::field::content_type, r.content_type);
-        res_.set("X-Content-Type-Options", "nosniff");
-        if (r.content_type.rfind("application/json", 0) == 0) res_.set(http::field::cache_control, "no-store");
-        for (const auto& [name, value] : r.headers) res_.set(name, value);
-        res_.keep_alive(keep_alive_);
+        set_fields(res_, r);
         if (head) {
             res_.content_length(r.body.size());
         } else {
@@ -106,6 +117,105 @@ private:
         http::async_write(stream_, res_, [self = shared_from_this()](beast::error_code ec, std::size_t) {
             self->on_write(ec);
         });
+    }
+
+    // A Response with `stream` (router.hpp has the contract): the header through a serializer
+    // of an empty body, then each piece as one HTTP chunk, then the last chunk. Only one piece
+    // exists at a time: the next is asked for once the previous one is on the socket.
+    void start_stream(Response r, bool head) {
+        stream_fn_ = std::move(r.stream);
+        piece_.clear();
+        more_ = false;
+        if (!head) {
+            // The first piece comes before the header, so a failing source can still be a 500.
+            try {
+                more_ = next_piece();
+            } catch (const std::exception& e) {
+                stream_fn_ = nullptr;
+                keep_alive_ = false;
+                return write(error_response(500, std::string("internal error: ") + e.what(), "", "internal"), false);
+            } catch (...) {
+                stream_fn_ = nullptr;
+                keep_alive_ = false;
+                return write(error_response(500, "internal error", "", "internal"), false);
+            }
+        }
+        // HTTP/1.0 has no chunked encoding: there the end of the body is the end of the
+        // connection.
+        chunked_ = version_ >= 11;
+        if (!chunked_) keep_alive_ = false;
+        stream_res_.emplace();
+        set_fields(*stream_res_, r);
+        if (chunked_) stream_res_->chunked(true);
+        stream_sr_.emplace(*stream_res_);
+        // A deadline per write, not one for the whole body: a big download to a slow but
+        // reading client goes on, a client that stops reading is dropped.
+        stream_.expires_after(std::chrono::seconds(ctx_->read_timeout_s));
+        http::async_write_header(stream_, *stream_sr_, [self = shared_from_this(), head](beast::error_code ec, std::size_t) {
+            self->on_stream_header(ec, head);
+        });
+    }
+
+    // Asks the source for the next non-empty piece (an empty chunk would end the body);
+    // returns whether more follows. Throws what the source throws.
+    bool next_piece() {
+        bool more = true;
+        do {
+            piece_.clear();
+            more = stream_fn_(piece_);
+        } while (more && piece_.empty());
+        return more;
+    }
+
+    void on_stream_header(beast::error_code ec, bool head) {
+        stream_sr_.reset();
+        stream_res_.reset();
+        if (ec) return end_stream_early();
+        if (head) {
+            stream_fn_ = nullptr;
+            return on_write(ec);
+        }
+        write_piece();
+    }
+
+    void write_piece() {
+        if (piece_.empty()) return write_last_chunk();  // the source ended with an empty piece
+        stream_.expires_after(std::chrono::seconds(ctx_->read_timeout_s));
+        auto done = [self = shared_from_this()](beast::error_code ec, std::size_t) { self->on_piece(ec); };
+        if (chunked_)
+            net::async_write(stream_, http::make_chunk(net::buffer(piece_)), std::move(done));
+        else
+            net::async_write(stream_, net::buffer(piece_), std::move(done));
+    }
+
+    void on_piece(beast::error_code ec) {
+        if (ec) return end_stream_early();
+        if (!more_) return write_last_chunk();
+        try {
+            more_ = next_piece();
+        } catch (...) {
+            // The 200 and part of the body are out: all that is left is to not end the body
+            // properly, so the client cannot take the truncated data for the whole.
+            return end_stream_early();
+        }
+        write_piece();
+    }
+
+    void write_last_chunk() {
+        stream_fn_ = nullptr;
+        piece_.clear();
+        piece_.shrink_to_fit();  // a kept-alive connection should not hold the last piece
+        if (!chunked_) return on_write({});
+        stream_.expires_after(std::chrono::seconds(ctx_->read_timeout_s));
+        net::async_write(stream_, http::make_chunk_last(),
+                         [self = shared_from_this()](beast::error_code ec, std::size_t) { self->on_write(ec); });
+    }
+
+    void end_stream_early() {
+        stream_fn_ = nullptr;
+        piece_.clear();
+        piece_.shrink_to_fit();
+        stream_.close();
     }
 
     void on_write(beast::error_code ec) {
@@ -149,6 +259,14 @@ private:
     std::shared_ptr<const ServerContext> ctx_;
     std::optional<http::request_parser<http::string_body>> parser_;
     http::response<http::string_body> res_;
+    // A streamed answer (start_stream): header message and its serializer, while the header
+    // is written; the source and its current piece until the last chunk.
+    std::optional<http::response<http::empty_body>> stream_res_;
+    std::optional<http::response_serializer<http::empty_body>> stream_sr_;
+    std::function<bool(std::string&)> stream_fn_;
+    std::string piece_;
+    bool more_ = false;
+    bool chunked_ = true;
     std::array<char, 16384> scratch_{};
     std::size_t drained_ = 0;
     unsigned version_ = 11;

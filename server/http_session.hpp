@@ -17,6 +17,7 @@ struct ServerContext {
     std::shared_ptr<const Router> router;
     std::shared_ptr<shared_state> state;
     std::size_t body_limit = 1u << 20;     // bytes of request body (and WebSocket message)
+    std::size_t ws_queue_bytes = 1u << 20; // see Config::ws_queue_bytes
     std::size_t read_timeout_s = 30;
 };
 

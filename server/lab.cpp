@@ -15,6 +15,9 @@ namespace {
 
 std::string topic(std::int64_t id) { return "run:" + std::to_string(id); }
 
+// Rows per replayed frame: 1 s at 1 kHz, about 250 KB of JSON.
+constexpr std::int64_t kReplayRows = 1000;
+
 std::int64_t run_id(const Params& p) {
     const std::string& s = p.at("id");
     std::int64_t v = 0;
@@ -64,6 +67,15 @@ std::string samples_message(const std::vector<std::string>& columns, std::int64_
         m[columns[c]] = std::move(col);
     }
     return json_body(m);
+}
+
+Frame done_frame(const std::string& status, const nlohmann::json& metrics, const std::string& error) {
+    nlohmann::json done = {{"type", "done"}, {"status", status}, {"metrics", metrics}};
+    if (!error.empty()) done["error"] = error;
+    Frame f;
+    f.kind = Frame::Kind::done;
+    f.text = std::make_shared<const std::string>(json_body(done));
+    return f;
 }
 
 }  // namespace
@@ -116,9 +128,24 @@ void Lab::recover_interrupted() {
 void Lab::on_started(std::int64_t id) { store_->set_status(id, "running"); }
 
 void Lab::on_samples(std::int64_t id, std::int64_t first, const std::vector<double>& rows, std::size_t cols) {
-    store_->append_samples(id, first, rows.data(), rows.size() / cols, cols);
-    const auto row = store_->get(id);
-    if (row) server_.state().send(topic(id), samples_message(row->columns, first, rows.data(), rows.size() / cols, cols));
+    const auto n = static_cast<std::int64_t>(rows.size() / cols);
+    // Stored before it is broadcast: a client replaying from the store then never misses a
+    // frame it skipped while replaying (see WebSocketRoute).
+    store_->append_samples(id, first, rows.data(), n, static_cast<int>(cols));
+    std::vector<std::string> columns;
+    {
+        std::lock_guard<std::mutex> lock(columns_mutex_);
+        const auto it = columns_.find(id);
+        if (it != columns_.end()) columns = it->second;
+    }
+    if (columns.empty()) return;
+    if (server_.state().count(topic(id)) == 0) return;  // nobody watching: no JSON to build
+    Frame f;
+    f.kind = Frame::Kind::samples;
+    f.first_index = first;
+    f.end_index = first + n;
+    f.text = std::make_shared<const std::string>(samples_message(columns, first, rows.data(), rows.size() / cols, cols));
+    server_.state().send(topic(id), std::move(f));
 }
 
 void Lab::on_finished(std::int64_t id, const std::string& status, const nlohmann::json& result,
@@ -126,9 +153,11 @@ void Lab::on_finished(std::int64_t id, const std::string& status, const nlohmann
     store_->set_result(id, result.value("K", nlohmann::json()), result.value("timing", nlohmann::json()),
                        result.value("metrics", nlohmann::json()));
     store_->set_status(id, status, error);
-    nlohmann::json done = {{"type", "done"}, {"status", status}, {"metrics", result.value("metrics", nlohmann::json())}};
-    if (!error.empty()) done["error"] = error;
-    server_.state().send(topic(id), json_body(done));
+    {
+        std::lock_guard<std::mutex> lock(columns_mutex_);
+        columns_.erase(id);
+    }
+    server_.state().send(topic(id), done_frame(status, result.value("metrics", nlohmann::json()), error));
 }
 
 nlohmann::json Lab::row_json(const db::RunRow& r) const {
@@ -158,6 +187,10 @@ void Lab::add_routes() {
         spec::PreparedRun run = spec::prepare_run(spec);  // every bad field fails here, as a 400
         const std::int64_t id = store_->create_run(name, run.plant->id(), spec, run.columns);
         store_->set_result(id, spec::to_json(run.K), nullptr, nullptr);
+        {
+            std::lock_guard<std::mutex> lock(columns_mutex_);
+            columns_[id] = run.columns;
+        }
         manager_->start(id, std::move(run), realtime);
         return json_response(201, {{"id", id}, {"status", "running"}, {"realtime", realtime}});
     });
@@ -179,7 +212,24 @@ void Lab::add_routes() {
     router.add("GET", "/api/runs/{id}", [this](const Request&, const Params& p) {
         const auto row = store_->get(run_id(p));
         if (!row) throw HttpError{404, "no run " + p.at("id"), "id", "not_found"};
-        return json_response(200, row_json(*row));
+        nlohmann::json j = row_json(*row);
+        // Since this server started: who watches the run, and what slow clients lost.
+        j["stream"] = {{"clients", server_.state().count(topic(row->id))},
+                       {"frames_dropped", server_.state().dropped(topic(row->id))}};
+        return json_response(200, j);
+    });
+    router.add("PATCH", "/api/runs/{id}", [this](const Request& req, const Params& p) {
+        const std::int64_t id = run_id(p);
+        const nlohmann::json body = parse_json_body(req.body);
+        if (!body.is_object()) throw HttpError{400, "expected a JSON object like {\"name\": \"...\"}", "body", "value"};
+        for (const auto& [key, value] : body.items())
+            if (key != "name") throw HttpError{400, "unknown field \"" + key + "\" (only name can change)", key, "unknown"};
+        if (!body.contains("name") || !body["name"].is_string())
+            throw HttpError{400, "name must be a string", "name", "value"};
+        const std::string name = body["name"].get<std::string>();
+        if (name.size() > 200) throw HttpError{400, "name is longer than 200 bytes", "name", "value"};
+        if (!store_->rename(id, name)) throw HttpError{404, "no run " + p.at("id"), "id", "not_found"};
+        return json_response(200, row_json(*store_->get(id)));
     });
     router.add("POST", "/api/runs/{id}/stop", [this](const Request&, const Params& p) {
         const std::int64_t id = run_id(p);
@@ -199,12 +249,46 @@ void Lab::add_routes() {
     });
     router.add("GET", "/api/runs/{id}/samples.csv", [this](const Request&, const Params& p) {
         const std::int64_t id = run_id(p);
-        std::ostringstream out;
-        if (!store_->export_csv(id, out)) throw HttpError{404, "no run " + p.at("id"), "id", "not_found"};
+        // Checked here, before the streaming answer exists, so an unknown run is a plain JSON 404.
+        const auto row = store_->get(id);
+        if (!row) throw HttpError{404, "no run " + p.at("id"), "id", "not_found"};
+        // Streamed from the database piece by piece (a 20 s run is ~3 MB of CSV): the header,
+        // then rows from read_rows, formatted by the store's one CSV formatter. The cursor is
+        // shared by the copies of the stream function; the store outlives the server's sessions.
+        struct Cursor {
+            std::vector<std::string> columns;
+            std::int64_t next = 0;
+            bool header_sent = false;
+        };
+        auto cursor = std::make_shared<Cursor>();
+        cursor->columns = row->columns;
+        // About 64 KiB a piece (Response::stream's contract): a row is at most ~16 bytes a column
+        // (%.10g and its comma); 13 columns give ~315 rows a piece.
+        const std::int64_t cols = std::max<std::int64_t>(1, static_cast<std::int64_t>(row->columns.size()));
+        const std::int64_t rows_per_piece = std::clamp<std::int64_t>((64 * 1024) / (16 * cols), 64, 2000);
+        db::RunStore* store = store_.get();
         Response r;
         r.content_type = "text/csv";
-        r.body = out.str();
         r.headers.push_back({"Content-Disposition", "attachment; filename=\"run-" + std::to_string(id) + ".csv\""});
+        r.stream = [store, id, cursor, rows_per_piece](std::string& out) {
+            if (!cursor->header_sent) {
+                out += db::csv_header(cursor->columns);
+                cursor->header_sent = true;
+            }
+            // read_rows hands over whole stored chunks (a batch run stores large ones): take only
+            // rows_per_piece rows, the next call starts in the middle of the chunk.
+            std::int64_t taken = 0;
+            const std::int64_t next = store->read_rows(
+                id, cursor->next, rows_per_piece, [&](std::int64_t, const double* d, std::int64_t rows, int c) {
+                    const std::int64_t n = std::min(rows, rows_per_piece - taken);
+                    db::append_csv_rows(out, cursor->columns, d, n, c);
+                    taken += n;
+                });
+            // Deleted mid-download: fail, so the client gets a truncated body, not a short "complete" one.
+            if (next < 0) throw std::runtime_error("run " + std::to_string(id) + " was deleted during the export");
+            cursor->next += taken;
+            return taken > 0;  // a still-running run: rows up to where the read catches up
+        };
         return r;
     });
     router.add_websocket("/ws/runs/{id}", [this](const Request& req, const Params& p) {
@@ -216,17 +300,52 @@ void Lab::add_routes() {
         if (from != "start" && from != "now") throw HttpError{400, "from must be \"start\" or \"now\"", "from", "value"};
         WebSocketRoute route;
         route.topic = topic(id);
-        route.on_open = [this, id, from](const std::function<void(std::string)>& send) {
-            const auto r = store_->get(id);
-            if (!r) return;
-            if (from == "start")
-                store_->for_each_chunk(id, [&](std::int64_t first, const double* d, std::size_t rows, std::size_t cols) {
-                    send(samples_message(r->columns, first, d, rows, cols));
-                });
-            // A finished run replays and ends with its result.
-            if (db::is_final_status(r->status))
-                send(json_body({{"type", "done"}, {"status", r->status}, {"metrics", r->metrics}}));
-        };
+        if (from == "start")
+            route.replay = [this, id](std::int64_t from_row) {
+                ReplayPiece piece;
+                piece.next = from_row;
+                // Status first, rows second: a run that was over at this moment has all its
+                // rows stored, so the read below gets them all before done goes out.
+                const auto r = store_->get(id);
+                if (!r) {
+                    piece.caught_up = true;
+                    return piece;
+                }
+                const bool over = db::is_final_status(r->status);
+                // One frame per piece, however the rows were chunked when stored.
+                std::vector<double> buf;
+                std::int64_t first = from_row, rows = 0;
+                std::size_t cols = 0;
+                const std::int64_t next = store_->read_rows(
+                    id, from_row, kReplayRows, [&](std::int64_t f0, const double* d, std::int64_t n, int c) {
+                        if (rows == 0) first = f0;
+                        cols = static_cast<std::size_t>(c);
+                        buf.insert(buf.end(), d, d + n * c);
+                        rows += n;
+                    });
+                if (rows > 0) {
+                    Frame f;
+                    f.kind = Frame::Kind::samples;
+                    f.first_index = first;
+                    f.end_index = first + rows;
+                    f.text = std::make_shared<const std::string>(
+                        samples_message(r->columns, first, buf.data(), static_cast<std::size_t>(rows), cols));
+                    piece.frames.push_back(std::move(f));
+                }
+                if (next >= 0) piece.next = next;
+                piece.caught_up = next < 0 || next == from_row;
+                if (piece.caught_up && over) piece.frames.push_back(done_frame(r->status, r->metrics, r->error));
+                return piece;
+            };
+        else
+            route.replay = [this, id](std::int64_t) {
+                // from=now: nothing to replay, but a run that is already over says so.
+                ReplayPiece piece;
+                piece.caught_up = true;
+                const auto r = store_->get(id);
+                if (r && db::is_final_status(r->status)) piece.frames.push_back(done_frame(r->status, r->metrics, r->error));
+                return piece;
+            };
         return route;
     });
 }

@@ -2,18 +2,22 @@
 // The lab: the run store, the run manager and the runs API on one server.
 //   POST   /api/runs                    the simulate spec + "realtime" (bool) + "name" -> 201 {id, status}
 //   GET    /api/runs                    newest first; ?limit=&offset=&plant=&status=
-//   GET    /api/runs/{id}               spec, status, K, timing, metrics, samples
+//   GET    /api/runs/{id}               spec, status, K, timing, metrics, samples, stream
+//   PATCH  /api/runs/{id}               {"name": "..."}: renames the run
 //   POST   /api/runs/{id}/stop          409 when the run is not running
 //   DELETE /api/runs/{id}               stops it first when running
 //   GET    /api/runs/{id}/samples.csv   the CSV of fulcrum simulate --csv (attachment)
 //   WS     /ws/runs/{id}[?from=start|now]
 //          {"type": "samples", "first_index": k, "t": [...], "<column>": [...]} batches, then
-//          {"type": "done", "status": ..., "metrics": {...}}; from=start (default) replays the
-//          stored samples first. A replayed batch and a live one can overlap at the seam:
-//          first_index lets a client drop what it has.
+//          {"type": "done", "status": ..., "metrics": {...}}, then the server closes.
+//          from=start (default) replays the stored samples first (1000-row frames), then
+//          follows live; every row arrives once, in order. A slow client gets
+//          {"type": "dropped", ...} notices instead of the frames it could not take.
 // On start, runs the store found `running` (the process died) become `interrupted`, and
 // their metrics are computed from the samples that were written.
+#include <map>
 #include <memory>
+#include <mutex>
 #include <string>
 
 #include "db/run_store.hpp"
@@ -46,6 +50,8 @@ private:
     Server& server_;
     std::unique_ptr<db::RunStore> store_;
     std::unique_ptr<RunManager> manager_;
+    std::mutex columns_mutex_;
+    std::map<std::int64_t, std::vector<std::string>> columns_;  // runs in the manager
 };
 
 }  // namespace fulcrum::server

@@ -1,6 +1,7 @@
 #pragma once
 // The JSON API of the lab server, independent of sockets: a function from an HTTP request
-// (method, target, headers, body) to a response (status, content type, body, extra headers).
+// (method, target, headers, body) to a response (status, content type, body or a streamed
+// body, extra headers).
 // http_session feeds it what Beast parsed; the tests call it directly too.
 //
 // Routes are a table of (method, path pattern, handler); a pattern segment "{name}" matches
@@ -13,7 +14,9 @@
 // status, anything else -> 500. The router never throws.
 //
 // Routes are added before the server starts; the table is read-only while it runs.
+#include <cstdint>
 #include <functional>
+#include <memory>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <optional>
@@ -38,6 +41,27 @@ struct Response {
     std::string content_type = "application/json";
     std::string body;
     std::vector<std::pair<std::string, std::string>> headers;  // extra fields (Allow, ...)
+
+    // A streamed body, for answers too big to hold in memory (the CSV of a run). When set,
+    // `body` is ignored and http_session sends the answer with `Transfer-Encoding: chunked`
+    // (no Content-Length; to an HTTP/1.0 client: no length, the connection closes at the end).
+    // Contract:
+    //   - http_session clears `out`, then calls stream(out) for each piece, one at a time, on
+    //     the connection's strand; the next call comes only after the previous piece was
+    //     written to the socket, so memory stays at one piece.
+    //   - Each call appends the next piece of the body to `out`, at most about 64 KiB (a
+    //     bigger piece still works: it is one HTTP chunk, held in memory until written), and
+    //     returns true while more follows, false with (or after) the last piece. An empty
+    //     piece is allowed (nothing is sent for it) but every call must make progress.
+    //   - The first call runs before the status line goes out: if it throws, the client gets a
+    //     500 JSON error instead. Once the header is sent the status cannot change, so a
+    //     later throw ends the connection without the last chunk (the client sees a truncated
+    //     body, never a complete-looking one).
+    //   - HEAD: the header only (status, Transfer-Encoding: chunked); stream is never called.
+    //   - It may outlive the handler call (captured state must be owned, by value or
+    //     shared_ptr) and is dropped, unfinished, when the client goes away or the server stops.
+    // The router itself never calls it; tests calling Router::handle() can.
+    std::function<bool(std::string& out)> stream;
 };
 
 using Params = std::map<std::string, std::string>;
@@ -51,15 +75,37 @@ struct HttpError {
     std::string kind;
 };
 
-// What a WebSocket route does with a session: the shared_state topic it joins (run streams
-// will use "run:<id>"), and what to do with each text frame from the client (`reply` queues
-// a frame to this client only, and only during the call; on_text runs on the session's
-// strand). on_text may be empty (server-to-client streams).
+// One WebSocket text frame, with what a session needs to drop or order it without parsing it.
+// A `samples` frame carries rows [first_index, end_index) of a run; a slow client may lose
+// samples frames (counted), never a `message` or `done` frame.
+struct Frame {
+    enum class Kind { message, samples, done };
+    std::shared_ptr<const std::string> text;
+    Kind kind = Kind::message;
+    std::int64_t first_index = 0, end_index = 0;
+};
+
+// What replay(from_row) hands a session: the next stored frames from row `from_row`, the row
+// to ask for next, and whether it has reached the end of what is stored (then `frames` ends
+// with the `done` frame when the run is over).
+struct ReplayPiece {
+    std::vector<Frame> frames;
+    std::int64_t next = 0;
+    bool caught_up = false;
+};
+
+// What a WebSocket route does with a session: the shared_state topic it joins ("run:<id>"
+// for a run's sample stream), how to replay what came before it joined, and what to do with
+// each text frame from the client (`reply` queues a frame to this client only, and only
+// during the call; on_text runs on the session's strand). replay and on_text may be empty.
+//
+// With replay set, the session joins its topic, then pulls replay pieces (on its strand, one
+// at a time, as its write queue empties) until caught_up; live samples frames that arrive
+// meanwhile are skipped (they are in the store, so the replay brings them), and after it only
+// rows past the replay's end go out. The client therefore sees every row once, in order.
 struct WebSocketRoute {
     std::string topic;
-    // Called once the session has joined its topic, on the session's strand: messages sent
-    // here (a replay of what came before) go out before any later broadcast on the topic.
-    std::function<void(const std::function<void(std::string)>& send)> on_open;
+    std::function<ReplayPiece(std::int64_t from_row)> replay;
     std::function<void(const std::string& text, const std::function<void(std::string)>& reply)> on_text;
 };
 using WebSocketHandler = std::function<WebSocketRoute(const Request&, const Params&)>;

@@ -82,6 +82,7 @@ void Server::start() {
     ctx->router = s.router;
     ctx->state = s.state;
     ctx->body_limit = s.config.body_limit;
+    ctx->ws_queue_bytes = s.config.ws_queue_bytes;
     s.acceptor->run(ctx);
 
     s.work = std::make_unique<net::executor_work_guard<net::io_context::executor_type>>(s.ioc->get_executor());

@@ -24,6 +24,9 @@ struct Config {
     std::string token;                   // required unless host is a loopback address
     std::size_t threads = 2;
     std::size_t body_limit = 1u << 20;   // 1 MiB of request body / WebSocket message
+    // Bytes of samples frames that may wait for one WebSocket client before newer ones are
+    // dropped for it: 1 MiB is about 4 s of a 1 kHz run, so a slow client stays near live.
+    std::size_t ws_queue_bytes = 1u << 20;
 };
 
 class Server {

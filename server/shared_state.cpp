@@ -28,11 +28,28 @@ std::vector<std::shared_ptr<websocket_session>> shared_state::snapshot(const std
     return out;
 }
 
-std::size_t shared_state::send(const std::string& topic, std::string message) {
+std::size_t shared_state::send(const std::string& topic, Frame frame) {
+    // Broadcast outside the lock: each session only posts the frame to its own strand.
     const auto sessions = snapshot(&topic);
-    const auto shared = std::make_shared<const std::string>(std::move(message));
-    for (const auto& s : sessions) s->send(shared);
+    for (const auto& s : sessions) s->send(frame);
     return sessions.size();
+}
+
+std::size_t shared_state::send(const std::string& topic, std::string message) {
+    Frame f;
+    f.text = std::make_shared<const std::string>(std::move(message));
+    return send(topic, std::move(f));
+}
+
+void shared_state::note_dropped(const std::string& topic, std::uint64_t frames) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    dropped_[topic] += frames;
+}
+
+std::uint64_t shared_state::dropped(const std::string& topic) const {
+    std::lock_guard<std::mutex> lock(mutex_);
+    const auto it = dropped_.find(topic);
+    return it == dropped_.end() ? 0 : it->second;
 }
 
 std::size_t shared_state::count(const std::string& topic) const {

@@ -1,15 +1,18 @@
 #pragma once
-// The live WebSocket sessions of one server, by topic ("echo", later "run:<id>" for a run's
+// The live WebSocket sessions of one server, by topic ("echo", "run:<id>" for a run's
 // sample stream). Sessions join when their handshake completes and leave from their
 // destructor. send() copies the topic's session list under the mutex and queues the
 // message on each session outside it; each session writes from its own queue on its own
 // strand, so a slow client never holds up the others or the sender.
 #include <cstddef>
+#include <cstdint>
 #include <memory>
 #include <mutex>
 #include <string>
 #include <unordered_map>
 #include <vector>
+
+#include "server/router.hpp"
 
 namespace fulcrum::server {
 
@@ -21,7 +24,11 @@ public:
     void leave(const std::string& topic, websocket_session* session);
 
     // Queues one text frame for every session on `topic`; returns how many it reached.
-    std::size_t send(const std::string& topic, std::string message);
+    std::size_t send(const std::string& topic, Frame frame);
+    std::size_t send(const std::string& topic, std::string message);  // a Frame::Kind::message
+    // Samples frames dropped for slow clients on `topic`, since the server started.
+    void note_dropped(const std::string& topic, std::uint64_t frames);
+    std::uint64_t dropped(const std::string& topic) const;
     std::size_t count(const std::string& topic) const;
     std::size_t count() const;
     // Sends a close frame to every session (server shutdown).
@@ -32,6 +39,7 @@ private:
 
     mutable std::mutex mutex_;
     std::unordered_map<std::string, std::unordered_map<websocket_session*, std::weak_ptr<websocket_session>>> topics_;
+    std::unordered_map<std::string, std::uint64_t> dropped_;
 };
 
 }  // namespace fulcrum::server

@@ -6,6 +6,8 @@
 #include <boost/beast/http.hpp>
 #include <boost/beast/websocket.hpp>
 #include <deque>
+#include <nlohmann/json.hpp>
+#include <optional>
 
 #include "server/shared_state.hpp"
 
@@ -19,8 +21,9 @@ namespace net = boost::asio;
 
 class session final : public websocket_session, public std::enable_shared_from_this<session> {
 public:
-    session(net::ip::tcp::socket socket, WebSocketRoute route, std::shared_ptr<shared_state> state)
-        : ws_(std::move(socket)), route_(std::move(route)), state_(std::move(state)) {}
+    session(net::ip::tcp::socket socket, WebSocketRoute route, std::shared_ptr<shared_state> state,
+            std::size_t queue_bytes)
+        : ws_(std::move(socket)), route_(std::move(route)), state_(std::move(state)), queue_limit_(queue_bytes) {}
 
     ~session() override {
         if (joined_) state_->leave(route_.topic, this);
@@ -36,9 +39,9 @@ public:
 
     net::any_io_executor executor() { return ws_.get_executor(); }
 
-    void send(std::shared_ptr<const std::string> message) override {
-        net::post(ws_.get_executor(), [self = shared_from_this(), message = std::move(message)]() mutable {
-            self->on_send(std::move(message));
+    void send(Frame frame) override {
+        net::post(ws_.get_executor(), [self = shared_from_this(), frame = std::move(frame)]() mutable {
+            self->on_live(std::move(frame));
         });
     }
 
@@ -54,14 +57,104 @@ private:
         if (ec) return;
         state_->join(route_.topic, shared_from_this());
         joined_ = true;
-        if (route_.on_open) {
+        replaying_ = static_cast<bool>(route_.replay);
+        if (replaying_) next_row_ = 0;
+        pump_replay();
+        do_read();
+    }
+
+    // Pulls replay pieces while the queue is short, so a long run replays at the client's
+    // pace with a few frames in memory, not the whole run.
+    void pump_replay() {
+        while (replaying_ && !close_sent_ && queue_.size() < 4) {
+            ReplayPiece piece;
             try {
-                route_.on_open([this](std::string m) { on_send(std::make_shared<const std::string>(std::move(m))); });
+                piece = route_.replay(next_row_);
             } catch (...) {
-                // A failing replay must not take the session down; live messages still flow.
+                // The store failed under us: go live from here; the client sees the gap by
+                // first_index.
+                piece.caught_up = true;
+                piece.next = next_row_;
+            }
+            next_row_ = piece.next;
+            for (auto& f : piece.frames) {
+                if (f.kind == Frame::Kind::done) done_sent_ = true;
+                enqueue(std::move(f));
+            }
+            if (piece.caught_up) {
+                replaying_ = false;
+                // The run ended while this client replayed: its done was held back.
+                if (held_done_ && !done_sent_) on_live(std::move(*held_done_));
+                held_done_.reset();
+                if (done_sent_) closing_ = true;
             }
         }
-        do_read();
+        if (closing_ && queue_.empty()) do_close();
+    }
+
+    // A frame broadcast on the topic (on the strand).
+    void on_live(Frame f) {
+        if (close_sent_) return;
+        switch (f.kind) {
+        case Frame::Kind::done:
+            if (done_sent_) return;
+            if (replaying_) {
+                held_done_ = std::move(f);
+                return;
+            }
+            done_sent_ = true;
+            enqueue(std::move(f));
+            closing_ = true;  // a run's stream ends with done
+            return;
+        case Frame::Kind::samples:
+            // While replaying, the store holds this frame and the replay will bring it; after,
+            // only rows past what this client has.
+            if (replaying_ || done_sent_ || (next_row_ >= 0 && f.end_index <= next_row_)) return;
+            if (queued_bytes_ > queue_limit_) {
+                ++dropped_frames_;
+                dropped_rows_ += f.end_index - f.first_index;
+                ++dropped_total_;
+                state_->note_dropped(route_.topic, 1);
+                return;
+            }
+            if (next_row_ >= 0) next_row_ = f.end_index;
+            enqueue(std::move(f));
+            return;
+        case Frame::Kind::message:
+            enqueue(std::move(f));
+            return;
+        }
+    }
+
+    void enqueue(Frame f) {
+        if (close_sent_) return;
+        if (queue_.size() >= kMaxQueue) {
+            // Too slow a reader even for frames that cannot be dropped: end it rather than
+            // grow without bound.
+            queue_.clear();
+            queued_bytes_ = 0;
+            beast::error_code ignored;
+            ws_.next_layer().socket().close(ignored);
+            return;
+        }
+        if (dropped_frames_ > 0) {
+            // Tell the client what it lost before it gets anything newer.
+            const nlohmann::json notice = {{"type", "dropped"},
+                                           {"frames", dropped_frames_},
+                                           {"rows", dropped_rows_},
+                                           {"resume_index", f.kind == Frame::Kind::samples ? f.first_index : next_row_},
+                                           {"total_frames", dropped_total_}};
+            dropped_frames_ = 0;
+            dropped_rows_ = 0;
+            push(std::make_shared<const std::string>(notice.dump()));
+        }
+        push(std::move(f.text));
+    }
+
+    void push(std::shared_ptr<const std::string> text) {
+        queued_bytes_ += text->size();
+        queue_.push_back(std::move(text));
+        if (queue_.size() == 1) do_write();  // otherwise on_write continues the queue
     }
 
     void do_read() {
@@ -76,26 +169,15 @@ private:
         if (text && route_.on_text) {
             try {
                 route_.on_text(message, [this](std::string reply) {
-                    on_send(std::make_shared<const std::string>(std::move(reply)));  // already on the strand
+                    Frame f;  // already on the strand
+                    f.text = std::make_shared<const std::string>(std::move(reply));
+                    enqueue(std::move(f));
                 });
             } catch (...) {
                 // A handler fault ends nothing but this frame.
             }
         }
         do_read();
-    }
-
-    void on_send(std::shared_ptr<const std::string> message) {
-        if (closing_ || close_sent_) return;
-        if (queue_.size() >= kMaxQueue) {
-            // Too slow a reader: drop it rather than grow without bound.
-            queue_.clear();
-            ws_.next_layer().socket().close();
-            return;
-        }
-        queue_.push_back(std::move(message));
-        if (queue_.size() > 1) return;  // a write is in flight; on_write continues the queue
-        do_write();
     }
 
     void do_write() {
@@ -107,42 +189,58 @@ private:
     void on_write(beast::error_code ec) {
         if (ec) {
             queue_.clear();
+            queued_bytes_ = 0;
+            replaying_ = false;
+            close_sent_ = true;  // the connection is gone: queue nothing more
             return;
         }
+        queued_bytes_ -= queue_.front()->size();
         queue_.pop_front();
-        if (!queue_.empty()) do_write();
-        else if (closing_) do_close();
+        if (!queue_.empty()) do_write();  // before refilling: a push into a non-empty queue starts no write
+        if (replaying_ && queue_.size() < 2) pump_replay();
+        if (queue_.empty() && closing_) do_close();
     }
 
     void do_close() {
         if (close_sent_ || !ws_.is_open()) return;
         close_sent_ = true;
-        ws_.async_close(websocket::close_code::going_away, [self = shared_from_this()](beast::error_code) {});
+        // Normal after a run's done; going away when the server shuts down.
+        ws_.async_close(done_sent_ ? websocket::close_code::normal : websocket::close_code::going_away, [self = shared_from_this()](beast::error_code) {});
     }
 
     websocket::stream<beast::tcp_stream> ws_;
     beast::flat_buffer buffer_;
     std::deque<std::shared_ptr<const std::string>> queue_;
+    std::size_t queued_bytes_ = 0;
     WebSocketRoute route_;
     std::shared_ptr<shared_state> state_;
+    std::size_t queue_limit_;
     bool joined_ = false;
     bool closing_ = false;
     bool close_sent_ = false;
+    bool replaying_ = false;
+    bool done_sent_ = false;
+    std::optional<Frame> held_done_;
+    std::int64_t next_row_ = -1;  // the next row this client needs; -1: joined live, any
+    std::int64_t dropped_frames_ = 0, dropped_rows_ = 0, dropped_total_ = 0;
 };
 
 }  // namespace
 
 void run_websocket_session(net::ip::tcp::socket socket, const Request& upgrade, WebSocketRoute route,
-                           std::shared_ptr<shared_state> state, std::size_t message_limit) {
+                           std::shared_ptr<shared_state> state, WebSocketLimits limits) {
     http::request<http::string_body> req;
     req.method_string(upgrade.method);
     req.target(upgrade.target);
     req.version(11);
     for (const auto& [name, value] : upgrade.headers) req.insert(name, value);
-    auto s = std::make_shared<session>(std::move(socket), std::move(route), std::move(state));
+    // A bounded kernel buffer: beyond it the session's own queue, with its drop policy, decides.
+    beast::error_code ignored;
+    socket.set_option(net::socket_base::send_buffer_size(256 * 1024), ignored);
+    auto s = std::make_shared<session>(std::move(socket), std::move(route), std::move(state), limits.queue_bytes);
     // The socket's executor is the session's strand: start there.
-    net::dispatch(s->executor(), [s, req = std::move(req), message_limit]() mutable {
-        s->start(std::move(req), message_limit);
+    net::dispatch(s->executor(), [s, req = std::move(req), limit = limits.message_bytes]() mutable {
+        s->start(std::move(req), limit);
     });
 }
 

@@ -2,8 +2,15 @@
 // One WebSocket client. The interface is Beast-free so shared_state (and whoever streams
 // runs) can queue frames without the Beast headers; the implementation, in
 // websocket_session.cpp, keeps a per-session write queue on the session's strand and writes
-// one frame at a time from it. A client that lets its queue grow past kMaxQueue frames is
-// closed rather than allowed to hold unbounded memory.
+// one frame at a time from it.
+//
+// A slow client loses frames, not the run and not the others: once more than
+// WebSocketLimits::queue_bytes are waiting for it (the kernel's send buffer for the socket is
+// held at 256 KiB, so the queue, not the kernel, decides), new `samples` frames are dropped (counted per session and, through
+// shared_state::note_dropped, per topic). Before the next frame it does get, it receives
+//   {"type": "dropped", "frames": k, "rows": r, "resume_index": i, "total_frames": K}
+// so it knows rows are missing up to i. `message` and `done` frames are never dropped; a
+// client that lets kMaxQueue of those pile up is closed. After `done` the session closes.
 #include <boost/asio/ip/tcp.hpp>
 #include <cstddef>
 #include <memory>
@@ -17,18 +24,23 @@ class shared_state;
 
 class websocket_session {
 public:
-    static constexpr std::size_t kMaxQueue = 4096;
+    static constexpr std::size_t kMaxQueue = 4096;  // frames, of any kind
 
     virtual ~websocket_session() = default;
     // Thread-safe: queues a text frame (posted to the session's strand).
-    virtual void send(std::shared_ptr<const std::string> message) = 0;
+    virtual void send(Frame frame) = 0;
     // Thread-safe: sends a close frame after the queued ones.
     virtual void close() = 0;
 };
 
 // Takes over a socket whose HTTP upgrade request `upgrade` the router accepted: completes
-// the handshake, joins route.topic in `state`, runs route.on_text for each text frame.
+// the handshake, joins route.topic in `state`, replays with route.replay, runs route.on_text
+// for each text frame.
+struct WebSocketLimits {
+    std::size_t message_bytes = 1u << 20;  // largest frame read from the client
+    std::size_t queue_bytes = 1u << 20;    // samples frames waiting before new ones are dropped
+};
 void run_websocket_session(boost::asio::ip::tcp::socket socket, const Request& upgrade, WebSocketRoute route,
-                           std::shared_ptr<shared_state> state, std::size_t message_limit);
+                           std::shared_ptr<shared_state> state, WebSocketLimits limits);
 
 }  // namespace fulcrum::server

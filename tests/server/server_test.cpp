@@ -446,7 +446,7 @@ TEST_CASE("curl, an independent client, gets /api/health", "[server]") {
 
 namespace {
 struct LabFixture {
-    LabFixture() {
+    explicit LabFixture(std::size_t ws_queue_bytes = 1u << 20) : ws_queue_bytes(ws_queue_bytes) {
         base = fs::temp_directory_path() / ("fulcrum-lab-test-" + std::to_string(::getpid()));
         fs::remove_all(base);
         fs::create_directories(base);
@@ -456,6 +456,7 @@ struct LabFixture {
         Config c;
         c.host = "127.0.0.1";
         c.port = 0;
+        c.ws_queue_bytes = ws_queue_bytes;
         server = std::make_unique<Server>(c);
         lab = std::make_unique<fulcrum::server::Lab>(*server, (base / "fulcrum.db").string());
         server->start();
@@ -483,6 +484,7 @@ struct LabFixture {
             std::this_thread::sleep_for(std::chrono::milliseconds(20));
         }
     }
+    std::size_t ws_queue_bytes;
     fs::path base;
     std::unique_ptr<Server> server;
     std::unique_ptr<fulcrum::server::Lab> lab;
@@ -532,6 +534,143 @@ TEST_CASE("a seesaw LQR1 run through the API scores as fulcrum simulate, its CSV
     CHECK(get(f.port, "/api/runs/" + std::to_string(id)).status == 404);
 }
 
+TEST_CASE("curl gets samples.csv streamed chunked (no Content-Length), equal to fulcrum simulate --csv",
+          "[server][lab]") {
+    if (std::system("which curl > /dev/null 2>&1") != 0) {
+        WARN("curl not installed: chunked CSV download check skipped");
+        return;
+    }
+    LabFixture f;
+    const Reply created = call(f.port, http::verb::post, "/api/runs", lqr1_run(false).dump());
+    REQUIRE(created.status == 201);
+    const std::int64_t id = created.json_body().at("id");
+    const json run = f.wait_final(id);
+    REQUIRE(run.at("status") == "completed");
+    REQUIRE(run.at("samples") == 20001);
+    json spec = lqr1_run(false);
+    spec.erase("realtime");
+    spec.erase("name");
+    std::ostringstream expected_out;
+    fulcrum::spec::write_csv(fulcrum::spec::simulate(spec), expected_out);
+    const std::string expected = expected_out.str();
+
+    const auto slurp = [](const fs::path& p) {
+        std::ifstream in(p, std::ios::binary);
+        return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+    };
+    const auto lower = [](std::string t) {
+        for (auto& c : t) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+        return t;
+    };
+    const std::string url = "http://127.0.0.1:" + std::to_string(f.port) + "/api/runs/";
+    const fs::path header_file = f.base / "headers.txt", body_file = f.base / "body.csv";
+    const auto curl = [&](const std::string& options, const std::string& target) {
+        fs::remove(header_file);
+        fs::remove(body_file);
+        const std::string cmd = "curl -sS --max-time 30 " + options + " -D '" + header_file.string() + "' -o '" +
+                                body_file.string() + "' '" + url + target + "'";
+        INFO(cmd);
+        REQUIRE(std::system(cmd.c_str()) == 0);
+    };
+
+    curl("", std::to_string(id) + "/samples.csv");
+    const std::string headers = lower(slurp(header_file));
+    INFO(headers);
+    CHECK(headers.rfind("http/1.1 200", 0) == 0);
+    CHECK_THAT(headers, Catch::Matchers::Contains("\r\ntransfer-encoding: chunked\r\n"));
+    CHECK_THAT(headers, !Catch::Matchers::Contains("content-length"));
+    CHECK_THAT(headers, Catch::Matchers::Contains("\r\ncontent-type: text/csv\r\n"));
+    CHECK_THAT(headers, Catch::Matchers::Contains("content-disposition: attachment; filename=\"run-" +
+                                                  std::to_string(id) + ".csv\""));
+    const std::string body = slurp(body_file);
+    CHECK(std::count(body.begin(), body.end(), '\n') == 20002);  // header + 20,001 rows
+    CHECK(body == expected);
+
+    // The raw chunked framing: several chunks, none over ~64 KiB, decoding to the same bytes.
+    curl("--raw", std::to_string(id) + "/samples.csv");
+    const std::string raw = slurp(body_file);
+    std::string decoded;
+    std::size_t at = 0, chunks = 0, largest = 0;
+    bool last_seen = false;
+    while (at < raw.size()) {
+        const auto eol = raw.find("\r\n", at);
+        REQUIRE(eol != std::string::npos);
+        const std::size_t size = std::stoul(raw.substr(at, eol - at), nullptr, 16);
+        at = eol + 2;
+        if (size == 0) {
+            last_seen = true;
+            CHECK(raw.substr(at) == "\r\n");
+            break;
+        }
+        REQUIRE(at + size + 2 <= raw.size());
+        decoded.append(raw, at, size);
+        CHECK(raw.substr(at + size, 2) == "\r\n");
+        at += size + 2;
+        ++chunks;
+        largest = std::max(largest, size);
+    }
+    CHECK(last_seen);
+    CHECK(decoded == expected);
+    CHECK(chunks > 10);
+    CHECK(largest <= 64u * 1024u);
+
+    // HEAD: the header only (curl -I puts the header in the output file too, and nothing else).
+    curl("-I", std::to_string(id) + "/samples.csv");
+    const std::string head = lower(slurp(header_file));
+    CHECK(head.rfind("http/1.1 200", 0) == 0);
+    CHECK_THAT(head, Catch::Matchers::Contains("transfer-encoding: chunked"));
+    CHECK(lower(slurp(body_file)) == head);
+
+    // HTTP/1.0 has no chunked encoding: the body ends with the connection.
+    curl("-0", std::to_string(id) + "/samples.csv");
+    const std::string h10 = lower(slurp(header_file));
+    CHECK(h10.rfind("http/1.0 200", 0) == 0);
+    CHECK_THAT(h10, !Catch::Matchers::Contains("transfer-encoding"));
+    CHECK(slurp(body_file) == expected);
+
+    // An unknown run is a normal JSON 404, not a stream.
+    const std::string cmd404 = "curl -sS --max-time 10 -D '" + header_file.string() + "' -o '" + body_file.string() +
+                               "' '" + url + "999/samples.csv'";
+    REQUIRE(std::system(cmd404.c_str()) == 0);
+    const std::string h404 = lower(slurp(header_file));
+    CHECK(h404.rfind("http/1.1 404", 0) == 0);
+    CHECK_THAT(h404, Catch::Matchers::Contains("content-type: application/json"));
+    CHECK_THAT(h404, Catch::Matchers::Contains("content-length"));
+    CHECK_THAT(h404, !Catch::Matchers::Contains("transfer-encoding"));
+    const json err = json::parse(slurp(body_file));
+    CHECK(err.at("field") == "id");
+    CHECK(err.at("kind") == "not_found");
+    const Reply beast404 = get(f.port, "/api/runs/999/samples.csv");
+    CHECK(beast404.status == 404);
+    CHECK(beast404.json_body().at("kind") == "not_found");
+
+    // Keep-alive after a streamed answer, HEAD or GET: the next requests on the same connection
+    // are answered (a HEAD that sent body bytes would break the next parse).
+    net::io_context ioc;
+    beast::tcp_stream stream(ioc);
+    stream.connect(net::ip::tcp::endpoint(net::ip::make_address("127.0.0.1"), f.port));
+    stream.expires_after(std::chrono::seconds(20));
+    beast::flat_buffer buffer;
+    const std::string csv_target = "/api/runs/" + std::to_string(id) + "/samples.csv";
+    const std::vector<std::pair<http::verb, std::string>> requests = {
+        {http::verb::head, csv_target}, {http::verb::get, csv_target}, {http::verb::get, "/api/health"}};
+    for (const auto& [verb, target] : requests) {
+        http::request<http::empty_body> req{verb, target, 11};
+        req.set(http::field::host, "127.0.0.1");
+        http::write(stream, req);
+        http::response_parser<http::string_body> parser;
+        parser.body_limit(64u << 20);
+        parser.skip(verb == http::verb::head);
+        http::read(stream, buffer, parser);
+        INFO(target);
+        CHECK(parser.get().result_int() == 200);
+        CHECK(parser.get().keep_alive());
+        if (target == "/api/health") CHECK(json::parse(parser.get().body()).at("status") == "ok");
+        else if (verb == http::verb::get) CHECK(parser.get().body() == expected);
+        else CHECK(parser.get().chunked());
+    }
+}
+
 TEST_CASE("a bad run spec is a 400 naming the field, the server goes on", "[server][lab]") {
     LabFixture f;
     json bad = lqr1_run(false);
@@ -546,50 +685,170 @@ TEST_CASE("a bad run spec is a 400 naming the field, the server goes on", "[serv
     CHECK(get(f.port, "/api/health").status == 200);
 }
 
-TEST_CASE("the WebSocket of a realtime run delivers every sample, in order, then done", "[server][lab]") {
-    LabFixture f;
-    const Reply created = call(f.port, http::verb::post, "/api/runs", lqr1_run(true, 1.0).dump());
-    REQUIRE(created.status == 201);
-    const std::int64_t id = created.json_body().at("id");
-    WsClient ws;
-    ws.connect(f.port, "/ws/runs/" + std::to_string(id));  // from=start: replay, then live
-    std::int64_t next = 0;
+namespace {
+// Reads a run's stream to its end: every row must come once, in order (first_index equal to
+// the next row expected), unless a "dropped" notice says where it resumes. Returns the rows
+// received; `done` gets the done message, `notices` the dropped notices.
+struct StreamLog {
+    std::int64_t first_row = -1, next = 0, rows = 0, frames = 0;
     json done;
-    while (done.is_null()) {
+    std::vector<json> notices;
+    std::vector<double> t;
+};
+StreamLog read_stream(WsClient& ws, double dt_s) {
+    StreamLog log;
+    for (;;) {
         const json m = json::parse(ws.read());
-        if (m.at("type") == "done") {
-            done = m;
+        const std::string type = m.at("type");
+        if (type == "done") {
+            log.done = m;
             break;
         }
-        REQUIRE(m.at("type") == "samples");
+        if (type == "dropped") {
+            log.notices.push_back(m);
+            log.next = m.at("resume_index");
+            continue;
+        }
+        REQUIRE(type == "samples");
         const std::int64_t first = m.at("first_index");
         const auto& t = m.at("t");
-        // A replayed batch and a live one may overlap at the seam; never a gap.
-        REQUIRE(first <= next);
-        for (std::size_t i = 0; i < t.size(); ++i) {
-            const std::int64_t k = first + static_cast<std::int64_t>(i);
-            if (k < next) continue;
-            CHECK(t[i].get<double>() == Approx(0.001 * static_cast<double>(k)).margin(1e-9));
-            next = k + 1;
+        if (log.first_row < 0) {
+            log.first_row = first;
+            log.next = first;
         }
+        REQUIRE(first == log.next);  // no gap, no repeat
+        for (std::size_t i = 0; i < t.size(); ++i) {
+            const double expected = dt_s * static_cast<double>(first + static_cast<std::int64_t>(i));
+            if (t[i].get<double>() != Approx(expected).margin(1e-9)) FAIL("row " << first + i << " has t = " << t[i]);
+        }
+        log.next = first + static_cast<std::int64_t>(t.size());
+        log.rows += static_cast<std::int64_t>(t.size());
+        ++log.frames;
     }
-    CHECK(next == 1001);
-    CHECK(done.at("status") == "completed");
+    // A run's stream ends with done, then the server closes it.
+    beast::error_code ec;
+    ws.buffer.consume(ws.buffer.size());
+    ws.ws.read(ws.buffer, ec);
+    CHECK(ec == websocket::error::closed);
+    return log;
+}
+}  // namespace
+
+TEST_CASE("a 20 s realtime run: every sample reaches a fast client in order, late joiners replay or join live",
+          "[server][lab]") {
+    LabFixture f;
+    const Reply created = call(f.port, http::verb::post, "/api/runs", lqr1_run(true, 20).dump());
+    REQUIRE(created.status == 201);
+    const std::int64_t id = created.json_body().at("id");
+    const std::string path = "/ws/runs/" + std::to_string(id);
+    WsClient first;
+    first.connect(f.port, path);  // from=start: replay, then live
+    StreamLog a;
+    std::thread reader([&] { a = read_stream(first, 0.001); });
+    // 5 s in: one client replays from the start, another joins live.
+    std::this_thread::sleep_for(std::chrono::seconds(5));
+    WsClient late, live;
+    late.connect(f.port, path + "?from=start");
+    live.connect(f.port, path + "?from=now");
+    StreamLog b, c;
+    std::thread reader_b([&] { b = read_stream(late, 0.001); });
+    std::thread reader_c([&] { c = read_stream(live, 0.001); });
+    reader.join();
+    reader_b.join();
+    reader_c.join();
+    for (const StreamLog* log : {&a, &b}) {
+        CHECK(log->first_row == 0);
+        CHECK(log->rows == 20001);
+        CHECK(log->notices.empty());
+        CHECK(log->done.at("status") == "completed");
+    }
+    CHECK(c.first_row > 4000);  // joined about 5 s in
+    CHECK(c.first_row < 7000);
+    CHECK(c.next == 20001);
+    CHECK(c.notices.empty());
+    CHECK(c.done.at("status") == "completed");
     const json run = f.wait_final(id);
     CHECK(run.at("timing").at("realtime") == true);
-    WARN("1 s realtime run: lateness p50 " << run["timing"]["lateness_p50_us"] << " us, p99 "
-                                           << run["timing"]["lateness_p99_us"] << " us, overruns "
-                                           << run["timing"]["overruns"]);
-    // A finished run replays and ends with done.
-    WsClient again;
-    again.connect(f.port, "/ws/runs/" + std::to_string(id));
-    std::size_t rows = 0;
-    for (;;) {
-        const json m = json::parse(again.read());
-        if (m.at("type") == "done") break;
-        rows += m.at("t").size();
+    CHECK(run.at("timing").at("samples") == 20001);
+    CHECK(run.at("stream").at("frames_dropped") == 0);
+    CHECK(a.done.at("metrics") == run.at("metrics"));
+    WARN("20 s realtime run: lateness p50 " << run["timing"]["lateness_p50_us"] << " us, p99 "
+                                            << run["timing"]["lateness_p99_us"] << " us, max "
+                                            << run["timing"]["lateness_max_us"] << " us, overruns "
+                                            << run["timing"]["overruns"] << ", frames to the first client "
+                                            << a.frames);
+    // A finished run replays in full and ends with done; from=now gets done alone.
+    WsClient again, now;
+    again.connect(f.port, path);
+    const StreamLog d = read_stream(again, 0.001);
+    CHECK(d.rows == 20001);
+    CHECK(d.frames == 21);  // 1000-row replay frames
+    CHECK(d.done.at("metrics") == run.at("metrics"));
+    now.connect(f.port, path + "?from=now");
+    const StreamLog e = read_stream(now, 0.001);
+    CHECK(e.rows == 0);
+    CHECK(e.done.at("status") == "completed");
+}
+
+TEST_CASE("a slow WebSocket client loses frames, counted and announced, not the run nor the other clients",
+          "[server][lab]") {
+    // 64 KiB may wait per client: about 0.25 s of a 1 kHz run.
+    LabFixture f(64u << 10);
+    const Reply created = call(f.port, http::verb::post, "/api/runs", lqr1_run(true, 6).dump());
+    REQUIRE(created.status == 201);
+    const std::int64_t id = created.json_body().at("id");
+    const std::string path = "/ws/runs/" + std::to_string(id);
+    // The slow client: a 4 KiB receive buffer, and it reads nothing until the run is over.
+    WsClient slow;
+    auto& sock = beast::get_lowest_layer(slow.ws).socket();
+    sock.open(net::ip::tcp::v4());
+    sock.set_option(net::socket_base::receive_buffer_size(4096));
+    slow.connect(f.port, path + "?from=now");
+    WsClient fast;
+    fast.connect(f.port, path);
+    StreamLog fl;
+    std::thread reader([&] { fl = read_stream(fast, 0.001); });
+    const json run = f.wait_final(id, 60);
+    reader.join();
+    REQUIRE(run.at("status") == "completed");
+    CHECK(run.at("samples") == 6001);
+    CHECK(fl.rows == 6001);  // the fast client lost nothing
+    CHECK(fl.notices.empty());
+    // Now the slow client reads what it was sent: rows, gaps announced, then done.
+    beast::get_lowest_layer(slow.ws).expires_after(std::chrono::seconds(60));
+    const StreamLog sl = read_stream(slow, 0.001);
+    REQUIRE_FALSE(sl.notices.empty());
+    std::int64_t lost_rows = 0, lost_frames = 0;
+    for (const json& n : sl.notices) {
+        lost_rows += n.at("rows").get<std::int64_t>();
+        lost_frames += n.at("frames").get<std::int64_t>();
     }
-    CHECK(rows == 1001);
+    CHECK(sl.rows + lost_rows == 6001 - sl.first_row);
+    CHECK(sl.notices.back().at("total_frames") == lost_frames);
+    CHECK(sl.done.at("status") == "completed");
+    CHECK(get(f.port, "/api/runs/" + std::to_string(id)).json_body().at("stream").at("frames_dropped") == lost_frames);
+    WARN("slow client: received " << sl.rows << " rows, lost " << lost_rows << " rows in " << lost_frames
+                                  << " frames; run overruns " << run["timing"]["overruns"]);
+    CHECK(get(f.port, "/api/health").status == 200);
+}
+
+TEST_CASE("PATCH /api/runs/{id} renames a run, refusing anything but a string name", "[server][lab]") {
+    LabFixture f;
+    const std::int64_t id = call(f.port, http::verb::post, "/api/runs", lqr1_run(false, 1).dump()).json_body().at("id");
+    const std::string path = "/api/runs/" + std::to_string(id);
+    const Reply ok = call(f.port, http::verb::patch, path, R"({"name": "LQR1, second try"})");
+    CHECK(ok.status == 200);
+    CHECK(ok.json_body().at("name") == "LQR1, second try");
+    CHECK(get(f.port, path).json_body().at("name") == "LQR1, second try");
+    const Reply wrong_type = call(f.port, http::verb::patch, path, R"({"name": 7})");
+    CHECK(wrong_type.status == 400);
+    CHECK(wrong_type.json_body().at("field") == "name");
+    const Reply other_field = call(f.port, http::verb::patch, path, R"({"name": "x", "status": "completed"})");
+    CHECK(other_field.status == 400);
+    CHECK(other_field.json_body().at("field") == "status");
+    CHECK(call(f.port, http::verb::patch, path, "[1]").status == 400);
+    CHECK(call(f.port, http::verb::patch, "/api/runs/999", R"({"name": "x"})").status == 404);
+    CHECK(get(f.port, path).json_body().at("name") == "LQR1, second try");
 }
 
 TEST_CASE("stopping a realtime run stores it as stopped with its samples", "[server][lab]") {
