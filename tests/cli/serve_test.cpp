@@ -1,0 +1,452 @@
+// `fulcrum serve` as a process: started, driven over HTTP, stopped by a signal, restarted on
+// the same run store. cli_tests link neither Boost nor SQLite, so the HTTP client here is a
+// few POSIX socket calls and the store is read back through a second server.
+#include <catch2/catch.hpp>
+
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <signal.h>
+#include <sys/socket.h>
+#include <sys/time.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cctype>
+#include <chrono>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <stdexcept>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+using nlohmann::json;
+using Catch::Matchers::Contains;
+using clock_type = std::chrono::steady_clock;
+
+namespace {
+
+// A fresh directory under /tmp, removed with everything in it at the end of the scope.
+struct TempDir {
+    std::string path;
+    TempDir() {
+        char p[] = "/tmp/fulcrum-serve-test-XXXXXX";
+        if (!mkdtemp(p)) throw std::runtime_error("mkdtemp failed");
+        path = p;
+    }
+    ~TempDir() {
+        std::error_code ec;
+        std::filesystem::remove_all(path, ec);
+    }
+    TempDir(const TempDir&) = delete;
+    TempDir& operator=(const TempDir&) = delete;
+};
+
+std::string slurp(const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+}
+
+// `fulcrum <args...>` as a child process, stdout and stderr going to files in `dir`. The
+// destructor SIGKILLs and reaps a child that is still there, so a failing REQUIRE never
+// leaves a server behind.
+class Child {
+public:
+    Child(const std::vector<std::string>& args, const std::string& dir, const std::string& tag)
+        : out_path_(dir + "/" + tag + ".out"), err_path_(dir + "/" + tag + ".err") {
+        std::vector<std::string> argv_s{FULCRUM_CLI};
+        argv_s.insert(argv_s.end(), args.begin(), args.end());
+        std::vector<char*> argv;
+        for (auto& a : argv_s) argv.push_back(a.data());
+        argv.push_back(nullptr);
+        pid_ = fork();
+        if (pid_ < 0) throw std::runtime_error("fork failed");
+        if (pid_ == 0) {
+            // The child: default signal handling (Catch2 installs handlers in the parent;
+            // exec resets those, but not a blocked mask or an ignored SIGPIPE).
+            sigset_t none;
+            sigemptyset(&none);
+            sigprocmask(SIG_SETMASK, &none, nullptr);
+            ::signal(SIGPIPE, SIG_DFL);
+            if (!freopen(out_path_.c_str(), "w", stdout) || !freopen(err_path_.c_str(), "w", stderr)) _exit(126);
+            execv(argv[0], argv.data());
+            _exit(127);
+        }
+    }
+    ~Child() {
+        if (pid_ > 0) {
+            kill(pid_, SIGKILL);
+            int status = 0;
+            waitpid(pid_, &status, 0);
+        }
+    }
+    Child(const Child&) = delete;
+    Child& operator=(const Child&) = delete;
+
+    pid_t pid() const { return pid_; }
+    bool running() const { return pid_ > 0; }
+    std::string out() const { return slurp(out_path_); }
+    std::string err() const { return slurp(err_path_); }
+
+    void send_signal(int sig) const {
+        if (pid_ > 0) kill(pid_, sig);
+    }
+
+    // Waits up to `timeout` for the child to exit. True when it did; `status` is its waitpid
+    // status. False when it is still running.
+    bool wait_exit(std::chrono::milliseconds timeout, int& status) {
+        const auto deadline = clock_type::now() + timeout;
+        for (;;) {
+            if (pid_ <= 0) {  // already reaped (by wait_listening)
+                status = exit_status_;
+                return true;
+            }
+            const pid_t r = waitpid(pid_, &status, WNOHANG);
+            if (r == pid_) {
+                pid_ = -1;
+                exit_status_ = status;
+                return true;
+            }
+            if (r < 0) throw std::runtime_error(std::string("waitpid: ") + std::strerror(errno));
+            if (clock_type::now() > deadline) return false;
+            std::this_thread::sleep_for(std::chrono::milliseconds(5));
+        }
+    }
+
+    // The port of "fulcrum serve: listening on http://127.0.0.1:PORT"; 0 when the line did not
+    // come within `timeout` or the child exited first.
+    unsigned short wait_listening(std::chrono::milliseconds timeout) {
+        const auto deadline = clock_type::now() + timeout;
+        const std::string marker = "listening on http://";
+        while (clock_type::now() < deadline) {
+            const std::string o = out();
+            const auto at = o.find(marker);
+            const auto eol = at == std::string::npos ? std::string::npos : o.find('\n', at);
+            if (eol != std::string::npos) {
+                // host:port or [v6]:port, then "," or " (" or the end of the line.
+                const std::string rest = o.substr(at + marker.size(), eol - at - marker.size());
+                const auto colon = rest.find(':', rest[0] == '[' ? rest.find(']') : 0);
+                if (colon == std::string::npos) return 0;
+                return static_cast<unsigned short>(std::strtoul(rest.c_str() + colon + 1, nullptr, 10));
+            }
+            if (pid_ <= 0 || waitpid(pid_, &exit_status_, WNOHANG) == pid_) {
+                pid_ = -1;
+                return 0;
+            }
+            std::this_thread::sleep_for(std::chrono::milliseconds(10));
+        }
+        return 0;
+    }
+
+private:
+    pid_t pid_ = -1;
+    int exit_status_ = 0;
+    std::string out_path_, err_path_;
+};
+
+struct HttpResponse {
+    int status = 0;  // 0: no answer (connection refused, timeout, garbage)
+    std::string headers;
+    std::string body;       // de-chunked when the answer was chunked
+    bool complete = false;  // Content-Length bytes, the last chunk, or (no length) EOF, all there
+    json body_json() const {
+        json j = json::parse(body, nullptr, false);
+        return j.is_discarded() ? json() : j;
+    }
+};
+
+// A chunked body (RFC 9112 7.1): "<hex size>[;ext]\r\n<data>\r\n" ... "0\r\n\r\n". Appends the
+// data to `out`; true when the last chunk was there.
+bool dechunk(const std::string& in, std::string& out) {
+    std::size_t pos = 0;
+    for (;;) {
+        const auto eol = in.find("\r\n", pos);
+        if (eol == std::string::npos) return false;
+        char* end = nullptr;
+        const unsigned long long size = std::strtoull(in.c_str() + pos, &end, 16);
+        if (end == in.c_str() + pos) return false;  // no hex digits
+        pos = eol + 2;
+        if (size == 0) return true;  // trailers, if any, are not needed here
+        if (pos + size + 2 > in.size() || in.compare(pos + size, 2, "\r\n") != 0) return false;
+        out.append(in, pos, size);
+        pos += size + 2;
+    }
+}
+
+// One HTTP/1.1 request with "Connection: close" to 127.0.0.1:port; reads to EOF.
+HttpResponse http(unsigned short port, const std::string& method, const std::string& target,
+                  const std::string& body = "", const std::string& extra_headers = "") {
+    HttpResponse res;
+    const int fd = socket(AF_INET, SOCK_STREAM, 0);
+    if (fd < 0) return res;
+    timeval tv{5, 0};
+    setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+    setsockopt(fd, SOL_SOCKET, SO_SNDTIMEO, &tv, sizeof tv);
+    sockaddr_in addr{};
+    addr.sin_family = AF_INET;
+    addr.sin_port = htons(port);
+    addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    if (connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) != 0) {
+        close(fd);
+        return res;
+    }
+    std::string req = method + " " + target + " HTTP/1.1\r\nHost: 127.0.0.1:" + std::to_string(port) +
+                      "\r\nConnection: close\r\n" + extra_headers;
+    if (!body.empty() || method == "POST")
+        req += "Content-Type: application/json\r\nContent-Length: " + std::to_string(body.size()) + "\r\n";
+    req += "\r\n" + body;
+    for (std::size_t sent = 0; sent < req.size();) {
+        const ssize_t n = send(fd, req.data() + sent, req.size() - sent, MSG_NOSIGNAL);
+        if (n <= 0) {
+            close(fd);
+            return res;
+        }
+        sent += static_cast<std::size_t>(n);
+    }
+    std::string raw;
+    char buf[16384];
+    for (;;) {
+        const ssize_t n = recv(fd, buf, sizeof buf, 0);
+        if (n <= 0) break;  // EOF, or the 5 s timeout
+        raw.append(buf, static_cast<std::size_t>(n));
+    }
+    close(fd);
+    const auto head_end = raw.find("\r\n\r\n");
+    if (raw.compare(0, 9, "HTTP/1.1 ") != 0 || head_end == std::string::npos) return res;
+    res.status = std::atoi(raw.c_str() + 9);
+    res.headers = raw.substr(0, head_end);
+    std::string lower_headers = res.headers;
+    for (auto& ch : lower_headers) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
+    std::string rest = raw.substr(head_end + 4);
+    if (lower_headers.find("\r\ntransfer-encoding: chunked") != std::string::npos) {
+        res.complete = dechunk(rest, res.body);
+    } else if (const auto cl = lower_headers.find("\r\ncontent-length:"); cl != std::string::npos) {
+        const auto length = std::strtoull(lower_headers.c_str() + cl + 17, nullptr, 10);
+        res.complete = rest.size() == length;
+        res.body = std::move(rest);
+    } else {
+        res.complete = true;  // delimited by the end of the connection
+        res.body = std::move(rest);
+    }
+    return res;
+}
+
+// Polls GET /api/health until it answers 200 (or `timeout` passes).
+bool wait_healthy(unsigned short port, std::chrono::milliseconds timeout) {
+    const auto deadline = clock_type::now() + timeout;
+    while (clock_type::now() < deadline) {
+        const HttpResponse r = http(port, "GET", "/api/health");
+        if (r.status == 200 && r.body_json().value("status", "") == "ok") return true;
+        std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+    return false;
+}
+
+std::string describe_exit(int status) {
+    if (WIFEXITED(status)) return "exit " + std::to_string(WEXITSTATUS(status));
+    if (WIFSIGNALED(status)) return "killed by signal " + std::to_string(WTERMSIG(status));
+    return "status " + std::to_string(status);
+}
+
+std::size_t count_lines(const std::string& text) {
+    std::size_t n = 0;
+    for (char c : text)
+        if (c == '\n') ++n;
+    if (!text.empty() && text.back() != '\n') ++n;
+    return n;
+}
+
+// The 20 s LQR1 seesaw run of docs and benches, real-time.
+json realtime_seesaw_run() {
+    return json::parse(R"({"plant":"seesaw","duration_s":20,"dt_s":0.001,
+                           "x0":[-0.374,0.212232037043,0,0],
+                           "controller":{"method":"lqr","Q_diag":[2000,6000,0,0],"R":10},
+                           "actuator":{"saturation_v":6},"realtime":true})");
+}
+
+}  // namespace
+
+TEST_CASE("fulcrum serve stops cleanly on SIGTERM, a running realtime run is stored as stopped", "[cli][serve]") {
+    const TempDir dir;
+    const std::string db = dir.path + "/runs.db";
+    std::int64_t id = 0;
+
+    {
+        Child srv({"serve", "--host", "127.0.0.1", "--port", "0", "--db", db}, dir.path, "first");
+        const unsigned short port = srv.wait_listening(std::chrono::seconds(10));
+        INFO("stdout: " << srv.out() << "\nstderr: " << srv.err());
+        REQUIRE(port != 0);
+        REQUIRE(wait_healthy(port, std::chrono::seconds(5)));
+
+        const HttpResponse created = http(port, "POST", "/api/runs", realtime_seesaw_run().dump());
+        INFO("POST /api/runs -> " << created.status << " " << created.body);
+        REQUIRE(created.status == 201);
+        const json c = created.body_json();
+        REQUIRE(c.contains("id"));
+        id = c["id"].get<std::int64_t>();
+        CHECK(c.value("status", "") == "running");
+        CHECK(c.value("realtime", false) == true);
+
+        std::this_thread::sleep_for(std::chrono::seconds(1));
+        // Still running one second into its 20 s: the signal below lands mid-run.
+        const HttpResponse mid = http(port, "GET", "/api/runs/" + std::to_string(id));
+        INFO("GET /api/runs/" << id << " before the signal -> " << mid.status << " " << mid.body);
+        REQUIRE(mid.status == 200);
+        REQUIRE(mid.body_json().value("status", "") == "running");
+
+        const auto t_signal = clock_type::now();
+        srv.send_signal(SIGTERM);
+        int status = 0;
+        const bool exited = srv.wait_exit(std::chrono::seconds(5), status);
+        const auto took_ms =
+            std::chrono::duration_cast<std::chrono::milliseconds>(clock_type::now() - t_signal).count();
+        INFO("after SIGTERM: " << (exited ? describe_exit(status) : "still running") << " after " << took_ms
+                               << " ms\nstdout: " << srv.out() << "\nstderr: " << srv.err());
+        REQUIRE(exited);
+        CHECK(WIFEXITED(status));
+        CHECK(WEXITSTATUS(status) == 0);
+        CHECK_THAT(srv.out(), Contains("signal 15, stopping"));
+        CHECK_THAT(srv.out(), Contains("fulcrum serve: stopped"));
+    }
+
+    // A second server on the same store: the run must be `stopped` (stored by the first
+    // server's clean shutdown), not `interrupted` (what recovery makes of a run left running).
+    Child srv({"serve", "--host", "127.0.0.1", "--port", "0", "--db", db}, dir.path, "second");
+    const unsigned short port = srv.wait_listening(std::chrono::seconds(10));
+    INFO("second server stdout: " << srv.out() << "\nstderr: " << srv.err());
+    REQUIRE(port != 0);
+    REQUIRE(wait_healthy(port, std::chrono::seconds(5)));
+
+    const HttpResponse got = http(port, "GET", "/api/runs/" + std::to_string(id));
+    REQUIRE(got.status == 200);
+    const json run = got.body_json();
+    INFO("GET /api/runs/" << id << " -> " << run.dump());
+    REQUIRE(run.is_object());
+    CHECK(run.value("status", "") == "stopped");
+    CHECK_FALSE(run.contains("error"));
+    REQUIRE(run["samples"].is_number_integer());
+    const auto samples = run["samples"].get<std::int64_t>();
+    CHECK(samples > 500);     // ran for about a second at 1 kHz
+    CHECK(samples < 20001);   // and not to the end
+    CHECK(run.contains("started"));
+    CHECK(run.contains("finished"));
+    CHECK(run["K"].is_array());
+    REQUIRE(run["metrics"].is_object());
+    CHECK(run["metrics"].value("signal", "") == "theta");
+    REQUIRE(run["timing"].is_object());
+    CHECK(run["timing"].value("realtime", false) == true);
+    CHECK(run["timing"].value("samples", std::int64_t{-1}) == samples);
+
+    // The list agrees, and nothing is left running or interrupted.
+    const HttpResponse list = http(port, "GET", "/api/runs");
+    REQUIRE(list.status == 200);
+    const json l = list.body_json();
+    INFO("GET /api/runs -> " << l.dump());
+    REQUIRE(l["runs"].is_array());
+    REQUIRE(l["runs"].size() == 1);
+    CHECK(l["runs"][0].value("status", "") == "stopped");
+    CHECK(l["runs"][0].value("samples", std::int64_t{-1}) == samples);
+
+    const HttpResponse csv = http(port, "GET", "/api/runs/" + std::to_string(id) + "/samples.csv");
+    INFO("samples.csv headers: " << csv.headers);
+    REQUIRE(csv.status == 200);
+    CHECK(csv.complete);
+    CHECK_THAT(csv.headers, Contains("text/csv"));
+    CHECK(count_lines(csv.body) == static_cast<std::size_t>(samples) + 1);  // header + one line a sample
+    CHECK(csv.body.compare(0, 2, "t,") == 0);
+
+    srv.send_signal(SIGINT);
+    int status = 0;
+    const bool exited = srv.wait_exit(std::chrono::seconds(5), status);
+    INFO("after SIGINT: " << (exited ? describe_exit(status) : "still running") << "\nstdout: " << srv.out());
+    REQUIRE(exited);
+    CHECK(WIFEXITED(status));
+    CHECK(WEXITSTATUS(status) == 0);
+    CHECK_THAT(srv.out(), Contains("signal 2, stopping"));
+    CHECK_THAT(srv.out(), Contains("fulcrum serve: stopped"));
+}
+
+TEST_CASE("fulcrum serve refuses a non-loopback host without --token", "[cli][serve]") {
+    const TempDir dir;
+    const std::string db = dir.path + "/runs.db";
+
+    SECTION("--host 0.0.0.0 without --token exits 2 with an error naming the token") {
+        Child srv({"serve", "--host", "0.0.0.0", "--port", "0", "--db", db}, dir.path, "open");
+        int status = 0;
+        const bool exited = srv.wait_exit(std::chrono::seconds(5), status);
+        INFO((exited ? describe_exit(status) : "still running") << "\nstdout: " << srv.out()
+                                                                << "\nstderr: " << srv.err());
+        REQUIRE(exited);
+        REQUIRE(WIFEXITED(status));
+        CHECK(WEXITSTATUS(status) == 2);
+        // The error is the CLI's JSON error object on stdout.
+        const json e = json::parse(srv.out(), nullptr, false);
+        REQUIRE(e.is_object());
+        CHECK(e.value("kind", "") == "serve");
+        const std::string message = e.value("error", "");
+        CHECK_THAT(message, Contains("without a token"));
+        CHECK_THAT(message, Contains("--token"));
+        CHECK_THAT(message, Contains("0.0.0.0"));
+        CHECK_THAT(srv.out(), !Contains("listening on"));
+    }
+
+    SECTION("--host 0.0.0.0 with --token starts, and /api wants the bearer token") {
+        Child srv({"serve", "--host", "0.0.0.0", "--port", "0", "--db", db, "--token", "s3cret"}, dir.path, "tok");
+        const unsigned short port = srv.wait_listening(std::chrono::seconds(10));
+        INFO("stdout: " << srv.out() << "\nstderr: " << srv.err());
+        REQUIRE(port != 0);
+        CHECK_THAT(srv.out(), Contains("(bearer token required)"));
+        // 0.0.0.0 answers on loopback too.
+        HttpResponse r;
+        const auto deadline = clock_type::now() + std::chrono::seconds(5);
+        do {
+            r = http(port, "GET", "/api/health", "", "Authorization: Bearer s3cret\r\n");
+            if (r.status == 200) break;
+            std::this_thread::sleep_for(std::chrono::milliseconds(20));
+        } while (clock_type::now() < deadline);
+        CHECK(r.status == 200);
+        CHECK(http(port, "GET", "/api/runs").status == 401);
+        CHECK(http(port, "GET", "/api/runs", "", "Authorization: Bearer wrong\r\n").status == 401);
+        CHECK(http(port, "GET", "/api/runs", "", "Authorization: Bearer s3cret\r\n").status == 200);
+
+        srv.send_signal(SIGTERM);
+        int status = 0;
+        REQUIRE(srv.wait_exit(std::chrono::seconds(5), status));
+        CHECK(WIFEXITED(status));
+        CHECK(WEXITSTATUS(status) == 0);
+    }
+}
+
+TEST_CASE("a second fulcrum serve on the same database is refused and leaves the first one's runs alone",
+          "[cli][serve]") {
+    const TempDir dir;
+    const std::string db = dir.path + "/runs.db";
+    Child first({"serve", "--host", "127.0.0.1", "--port", "0", "--db", db}, dir.path, "first");
+    const unsigned short port = first.wait_listening(std::chrono::seconds(10));
+    REQUIRE(port != 0);
+    REQUIRE(wait_healthy(port, std::chrono::seconds(5)));
+    const HttpResponse created = http(port, "POST", "/api/runs", realtime_seesaw_run().dump());
+    REQUIRE(created.status == 201);
+    const std::int64_t id = created.body_json()["id"].get<std::int64_t>();
+
+    Child second({"serve", "--host", "127.0.0.1", "--port", "0", "--db", db}, dir.path, "second");
+    int status = 0;
+    const bool exited = second.wait_exit(std::chrono::seconds(5), status);
+    INFO((exited ? describe_exit(status) : "still running") << "\nstdout: " << second.out());
+    REQUIRE(exited);
+    REQUIRE(WIFEXITED(status));
+    CHECK(WEXITSTATUS(status) == 2);
+    const json e = json::parse(second.out(), nullptr, false);
+    REQUIRE(e.is_object());
+    CHECK_THAT(e.value("error", ""), Contains("in use by process"));
+    CHECK_THAT(second.out(), !Contains("listening on"));
+    // The first server's run is still running, not marked interrupted.
+    const HttpResponse run = http(port, "GET", "/api/runs/" + std::to_string(id));
+    REQUIRE(run.status == 200);
+    CHECK(run.body_json().value("status", "") == "running");
+}
