@@ -1,7 +1,9 @@
 // The lab server under load: one 1 kHz realtime seesaw run of 60 s with 20 WebSocket clients
-// attached (loopback), and the SQLite write path. Run: build/bench/server_bench
-// (about a minute). Reports the run's overruns and lateness p50/p99/max, the frames and
-// samples each client received, and the fan-out rate.
+// attached (loopback); the same 1 kHz sleep-to-deadline loop with no server at all (what the
+// machine itself allows); the WebSocket fan-out rate; the SQLite write path.
+// Run: build/bench/server_bench (about two and a half minutes), or one part with
+// --benchmark_filter=realtime|bare|fanout|sqlite. Reports overruns and lateness p50/p99/max,
+// the hypervisor's steal time over the run (from /proc/stat), frames and samples per client.
 #include <benchmark/benchmark.h>
 
 #include <atomic>
@@ -9,12 +11,19 @@
 #include <boost/asio/ip/tcp.hpp>
 #include <boost/beast/core.hpp>
 #include <boost/beast/websocket.hpp>
+#include <pthread.h>
+#include <sched.h>
+
+#include <algorithm>
 #include <chrono>
 #include <filesystem>
+#include <fstream>
+#include <sstream>
 #include <nlohmann/json.hpp>
 #include <thread>
 #include <vector>
 
+#include "db/run_store.hpp"
 #include "server/lab.hpp"
 #include "server/server.hpp"
 
@@ -23,6 +32,16 @@ namespace {
 namespace beast = boost::beast;
 namespace net = boost::asio;
 using nlohmann::json;
+
+// Steal time (ms) of all CPUs so far: time the hypervisor ran something else on our vCPUs.
+double steal_ms() {
+    std::ifstream in("/proc/stat");
+    std::string cpu;
+    double v[8] = {};
+    in >> cpu;
+    for (double& x : v) in >> x;
+    return v[7] * 1000.0 / static_cast<double>(sysconf(_SC_CLK_TCK));
+}
 
 json lqr1_run(double duration) {
     return {{"plant", "seesaw"},
@@ -50,6 +69,7 @@ void BM_realtime_run_60s_20_ws_clients(benchmark::State& state) {
         const std::int64_t run = created.at("id");
         std::vector<std::thread> threads;
         std::atomic<long> frames{0}, samples{0};
+        const double steal0 = steal_ms();
         for (int i = 0; i < clients; ++i)
             threads.emplace_back([&, port = server.port()] {
                 net::io_context ioc;
@@ -71,6 +91,8 @@ void BM_realtime_run_60s_20_ws_clients(benchmark::State& state) {
         for (auto& t : threads) t.join();
         const auto r = json::parse(server.router().handle({"GET", "/api/runs/" + std::to_string(run), {}, ""}).body);
         const auto& timing = r.at("timing");
+        state.counters["steal_ms"] = steal_ms() - steal0;
+        state.counters["sched_fifo"] = timing.at("sched_fifo").get<bool>() ? 1 : 0;
         state.counters["overruns"] = timing.at("overruns").get<double>();
         state.counters["lateness_p50_us"] = timing.at("lateness_p50_us").get<double>();
         state.counters["lateness_p99_us"] = timing.at("lateness_p99_us").get<double>();
@@ -83,5 +105,118 @@ void BM_realtime_run_60s_20_ws_clients(benchmark::State& state) {
     }
 }
 BENCHMARK(BM_realtime_run_60s_20_ws_clients)->Args({60, 20})->Iterations(1)->Unit(benchmark::kSecond)->UseRealTime();
+
+// The floor: a SCHED_FIFO thread that only sleeps to 1 kHz absolute deadlines, as the run
+// loop does, with no simulation, server or client. Its overruns are the machine's.
+void BM_bare_loop_1khz(benchmark::State& state) {
+    const auto n = static_cast<std::size_t>(state.range(0)) * 1000;
+    for (auto _ : state) {
+        std::vector<double> lateness(n);
+        long overruns = 0;
+        bool fifo = false;
+        const double steal0 = steal_ms();
+        std::thread t([&] {
+            sched_param sp{};
+            sp.sched_priority = 50;
+            fifo = pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp) == 0;
+            using clock = std::chrono::steady_clock;
+            const auto t0 = clock::now();
+            for (std::size_t k = 0; k < n; ++k) {
+                const auto deadline = t0 + std::chrono::microseconds(1000 * (k + 1));
+                if (clock::now() > deadline) ++overruns;
+                std::this_thread::sleep_until(deadline);
+                lateness[k] = std::chrono::duration<double, std::micro>(clock::now() - deadline).count();
+            }
+        });
+        t.join();
+        std::sort(lateness.begin(), lateness.end());
+        state.counters["steal_ms"] = steal_ms() - steal0;
+        state.counters["sched_fifo"] = fifo ? 1 : 0;
+        state.counters["overruns"] = static_cast<double>(overruns);
+        state.counters["lateness_p50_us"] = lateness[n / 2];
+        state.counters["lateness_p99_us"] = lateness[n * 99 / 100];
+        state.counters["lateness_max_us"] = lateness.back();
+    }
+}
+BENCHMARK(BM_bare_loop_1khz)->Arg(60)->Iterations(1)->Unit(benchmark::kSecond)->UseRealTime();
+
+// Fan-out: 2,000 frames of a 20-sample batch (the size a 1 kHz run sends every 20 ms)
+// broadcast to 20 clients as fast as shared_state takes them; counted when every client has
+// read every frame.
+void BM_websocket_fanout(benchmark::State& state) {
+    const int clients = static_cast<int>(state.range(0));
+    const int n_frames = 2000;
+    std::string frame;
+    {
+        json m = {{"type", "samples"}, {"first_index", 0}};
+        for (const char* c : {"t", "x_c", "theta", "x_c_dot", "theta_dot", "u", "x_c_hat", "theta_hat", "x_c_dot_hat",
+                              "theta_dot_hat", "x_c_meas", "theta_meas", "mode"})
+            m[c] = std::vector<double>(20, 0.123456789012);
+        frame = m.dump();
+    }
+    for (auto _ : state) {
+        fulcrum::server::Config c;
+        c.port = 0;
+        c.ws_queue_bytes = 64u << 20;  // measure throughput, not the drop policy
+        fulcrum::server::Server server(c);
+        server.start();
+        std::vector<std::thread> threads;
+        std::atomic<int> ready{0};
+        std::atomic<long> received{0};
+        for (int i = 0; i < clients; ++i)
+            threads.emplace_back([&, port = server.port()] {
+                net::io_context ioc;
+                beast::websocket::stream<beast::tcp_stream> ws(ioc);
+                beast::get_lowest_layer(ws).connect(net::ip::tcp::endpoint(net::ip::make_address("127.0.0.1"), port));
+                ws.handshake("127.0.0.1", "/ws/echo");
+                ++ready;
+                beast::flat_buffer buf;
+                for (int k = 0; k < n_frames; ++k) {
+                    buf.consume(buf.size());
+                    beast::error_code ec;
+                    ws.read(buf, ec);
+                    if (ec) return;
+                    ++received;
+                }
+            });
+        while (ready < clients || server.state().count("echo") < static_cast<std::size_t>(clients))
+            std::this_thread::yield();
+        const auto t0 = std::chrono::steady_clock::now();
+        for (int k = 0; k < n_frames; ++k) server.state().send("echo", frame);
+        for (auto& t : threads) t.join();
+        const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        state.SetIterationTime(s);
+        state.counters["frames_per_s"] = static_cast<double>(received) / s;
+        state.counters["MB_per_s"] = static_cast<double>(received) * static_cast<double>(frame.size()) / s / 1e6;
+        state.counters["frame_bytes"] = static_cast<double>(frame.size());
+        server.stop();
+    }
+}
+BENCHMARK(BM_websocket_fanout)->Arg(20)->Iterations(3)->UseManualTime()->Unit(benchmark::kMillisecond);
+
+// SQLite: append a 60 s, 13-column run at 1 kHz in the server's batch size (20 rows, one
+// transaction each) and in 1,000-row batches (a fast run's), to a real file.
+void BM_sqlite_append(benchmark::State& state) {
+    const auto batch = static_cast<std::int64_t>(state.range(0));
+    const std::int64_t rows = 60000;
+    const int cols = 13;
+    std::vector<double> data(static_cast<std::size_t>(batch * cols), 0.5);
+    const auto dir = std::filesystem::temp_directory_path() / "fulcrum-sqlite-bench";
+    for (auto _ : state) {
+        std::filesystem::remove_all(dir);
+        fulcrum::db::RunStore store((dir / "bench.db").string());
+        std::vector<std::string> columns(cols, "c");
+        for (int i = 0; i < cols; ++i) columns[static_cast<std::size_t>(i)] += std::to_string(i);
+        const auto id = store.create_run("bench", "seesaw", json::object(), columns);
+        const auto t0 = std::chrono::steady_clock::now();
+        for (std::int64_t first = 0; first < rows; first += batch) store.append_samples(id, first, data.data(), batch, cols);
+        const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        state.SetIterationTime(s);
+        state.counters["rows_per_s"] = static_cast<double>(rows) / s;
+        state.counters["transactions_per_s"] = static_cast<double>(rows / batch) / s;
+    }
+    std::filesystem::remove_all(dir);
+}
+BENCHMARK(BM_sqlite_append)->Arg(20)->Arg(1000)->Iterations(3)->UseManualTime()->Unit(benchmark::kMillisecond);
 
 }  // namespace
