@@ -11,6 +11,7 @@
 #include "core/plant.hpp"
 #include "spec/design.hpp"
 #include "spec/json_io.hpp"
+#include "spec/simulate.hpp"
 
 namespace fulcrum::server {
 namespace {
@@ -204,6 +205,20 @@ Router::Router(Options options) : options_(std::move(options)) {
         if (std::find(ids.begin(), ids.end(), id) == ids.end())
             throw HttpError{404, "unknown plant \"" + id + "\"", "id", "not_found"};
         return json_response(200, plant_detail(*core::make_plant(id)));
+    });
+    // The same model summary for edited parameters: {"params": {...}, "parameter_set": "..."}.
+    add("POST", "/api/plants/{id}/model", [](const Request& r, const Params& p) {
+        const std::string& id = p.at("id");
+        const auto ids = core::plant_ids();
+        if (std::find(ids.begin(), ids.end(), id) == ids.end())
+            throw HttpError{404, "unknown plant \"" + id + "\"", "id", "not_found"};
+        json body = r.body.empty() ? json::object() : parse_json_body(r.body);
+        if (!body.is_object()) throw HttpError{400, "expected a JSON object with params", "body", "value"};
+        for (const auto& [key, value] : body.items())
+            if (key != "params" && key != "parameter_set")
+                throw HttpError{400, "unknown field \"" + key + "\" (params, parameter_set)", key, "unknown"};
+        body["plant"] = id;
+        return json_response(200, plant_detail(*spec::plant_from_json(body)));
     });
     add("POST", "/api/design", [](const Request& r, const Params&) {
         return json_response(200, spec::design(parse_json_body(r.body)));

@@ -204,6 +204,29 @@ TEST_CASE("GET /api/plants lists the three rigs, one plant adds its linearizatio
     CHECK(missing.json_body().at("field") == "id");
 }
 
+TEST_CASE("POST /api/plants/{id}/model linearizes with edited parameters, a bad one is a 400 naming it",
+          "[server]") {
+    Fixture f;
+    const json defaults = get(f.port, "/api/plants/seesaw").json_body();
+    const Reply same = call(f.port, http::verb::post, "/api/plants/seesaw/model", "{}");
+    REQUIRE(same.status == 200);
+    CHECK(same.json_body() == defaults);
+    // A heavier cart: the model changes, and it equals what design sees for the same params.
+    const json params = {{"params", {{"m_c", 0.8}}}};
+    const Reply heavier = call(f.port, http::verb::post, "/api/plants/seesaw/model", params.dump());
+    REQUIRE(heavier.status == 200);
+    const json lin = heavier.json_body().at("linearization").at("upright");
+    CHECK(lin.at("A") != defaults.at("linearization").at("upright").at("A"));
+    const json d = fulcrum::spec::design({{"plant", "seesaw"}, {"params", {{"m_c", 0.8}}}, {"Q_diag", {1, 1, 0, 0}}, {"R", 1}});
+    CHECK(lin.at("A") == d.at("linearization").at("A"));
+    CHECK(lin.at("B") == d.at("linearization").at("B"));
+    const Reply bad = call(f.port, http::verb::post, "/api/plants/seesaw/model", R"({"params": {"m_x": 1}})");
+    CHECK(bad.status == 400);
+    CHECK(bad.json_body().at("field") == "params.m_x");
+    CHECK(call(f.port, http::verb::post, "/api/plants/seesaw/model", R"({"plant": "qube"})").status == 400);
+    CHECK(call(f.port, http::verb::post, "/api/plants/nope/model", "{}").status == 404);
+}
+
 TEST_CASE("POST /api/design answers exactly spec::design, a bad Q is a 400 naming Q_diag", "[server]") {
     Fixture f;
     const json request = lqr1_request();
