@@ -37,6 +37,14 @@ add_subdirectory(server)
 add_subdirectory(db)
 add_subdirectory(cli)
 
+# The dashboard's document root, build/web: web/ plus uPlot from node_modules, redone on every
+# build (a few hundred KB) so an edit in web/ is served after `cmake --build`.
+set(FULCRUM_WEB_ROOT "${CMAKE_BINARY_DIR}/web")
+add_custom_target(web ALL
+  COMMAND ${CMAKE_COMMAND} -DSRC=${PROJECT_SOURCE_DIR} -DDST=${FULCRUM_WEB_ROOT}
+          -P ${PROJECT_SOURCE_DIR}/cmake/assemble_web.cmake
+  COMMENT "Assembling the dashboard in ${FULCRUM_WEB_ROOT}")
+
 if(FULCRUM_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)

@@ -1,5 +1,5 @@
 file(GLOB FULCRUM_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 add_executable(fulcrum ${FULCRUM_CLI_SOURCES})
 target_link_libraries(fulcrum PRIVATE fulcrum_spec fulcrum_server)
-target_compile_definitions(fulcrum PRIVATE FULCRUM_WEB_DIR="${PROJECT_SOURCE_DIR}/web")
+target_compile_definitions(fulcrum PRIVATE FULCRUM_WEB_DIR="${CMAKE_BINARY_DIR}/web")
 set_target_properties(fulcrum PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})

@@ -6,4 +6,4 @@ cd "$(dirname "$0")/.."
 scripts/install-deps.sh
 scripts/build.sh
 mkdir -p data
-exec build/fulcrum serve --host 127.0.0.1 --port 8080 --db ./data/fulcrum.db --web ./web
+exec build/fulcrum serve --host 127.0.0.1 --port 8080 --db ./data/fulcrum.db --web build/web
