@@ -331,15 +331,18 @@ void RunStore::migrate() {
 void RunStore::mark_interrupted() {
     Transaction tx(*this, "mark interrupted runs");
     {
-        Stmt st(*this, "SELECT id FROM runs WHERE status='running' ORDER BY id",
+        // A run still queued never started: the process ended before its loop did.
+        Stmt st(*this, "SELECT id FROM runs WHERE status IN ('running','queued') ORDER BY id",
                 "mark interrupted runs");
         while (st.step()) interrupted_.push_back(st.int64(0));
     }
     if (!interrupted_.empty()) {
         Stmt(*this,
              "UPDATE runs SET status='interrupted', finished=" FULCRUM_NOW ", "
-             "error=CASE WHEN error='' THEN 'the process ended while the run was running' "
-             "ELSE error END WHERE status='running'",
+             "error=CASE WHEN error<>'' THEN error WHEN status='queued' "
+             "THEN 'the process ended before the run started' "
+             "ELSE 'the process ended while the run was running' END "
+             "WHERE status IN ('running','queued')",
              "mark interrupted runs")
             .run();
     }

@@ -41,7 +41,8 @@
 // current sample_count, so the rows of a run are always rows 0 .. sample_count-1 with no gaps.
 // A process killed mid-run therefore leaves every chunk committed before the crash intact.
 //
-// On open, every run whose status is `running` (its process died) becomes `interrupted`, with
+// On open, every run whose status is `running` or `queued` (its process died) becomes
+// `interrupted`, with
 // `finished` set to the time of the open; their ids are kept in interrupted_on_open() so the
 // server can compute their metrics from the stored samples and set_result() them.
 //

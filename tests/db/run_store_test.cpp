@@ -151,7 +151,7 @@ TEST_CASE("run store: a fresh file is migrated, in WAL mode, and keeps its data 
     REQUIRE(r);
     CHECK(r->name == "first");
     CHECK(r->plant == "seesaw");
-    CHECK(r->status == "queued");
+    CHECK(r->status == "interrupted");  // it was queued when its store closed
     CHECK(r->spec == json{{"plant", "seesaw"}, {"dt_s", 0.001}});
     CHECK(r->columns == std::vector<std::string>{"t", "x", "mode"});
     CHECK(r->sample_count == 2);
@@ -766,4 +766,24 @@ TEST_CASE("run store: a run whose process is SIGKILLed mid-run keeps every commi
     CHECK(after->metrics == before.metrics);
     CHECK(after->sample_count == 1234);
     CHECK(check_samples(store, done) == 1234);
+}
+
+TEST_CASE("run store: a run left queued by a dead process is interrupted on open, saying it never started",
+          "[db]") {
+    TempDir dir;
+    const auto path = dir.file();
+    std::int64_t queued = 0, done = 0;
+    {
+        RunStore store(path);
+        queued = store.create_run("never started", "seesaw", json::object(), columns_13());
+        done = store.create_run("done", "seesaw", json::object(), columns_13());
+        store.set_status(done, "completed");
+    }
+    RunStore again(path);
+    CHECK(again.interrupted_on_open() == std::vector<std::int64_t>{queued});
+    const auto r = again.get(queued);
+    CHECK(r->status == "interrupted");
+    CHECK(r->error == "the process ended before the run started");
+    CHECK(r->finished);
+    CHECK(again.get(done)->status == "completed");
 }
