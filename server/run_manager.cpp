@@ -38,11 +38,14 @@ void RunManager::start(std::int64_t id, spec::PreparedRun run, bool realtime) {
     state->ring = std::make_unique<SampleRing>(std::min<std::size_t>(rows, 16384), run.columns.size());
     Run& ref = *state;
     {
+        // The thread is assigned under the lock: the writer joins a run's thread as soon as
+        // it has delivered its end, which for a short fast run can come before start()
+        // would otherwise have stored the std::thread.
         std::lock_guard<std::mutex> lock(mutex_);
         runs_[id] = state;
+        ref.thread = std::thread([this, &ref, r = std::move(run)]() mutable { loop(std::move(r), ref); });
     }
     cv_.notify_all();
-    ref.thread = std::thread([this, &ref, r = std::move(run)]() mutable { loop(std::move(r), ref); });
 }
 
 bool RunManager::stop(std::int64_t id) {

@@ -131,3 +131,20 @@ TEST_CASE("sixteen runs at once all complete", "[run_manager]") {
         CHECK(r.rows.size() / r.cols == 2001);
     }
 }
+
+TEST_CASE("two hundred very short runs started back to back all reach the sink", "[run_manager]") {
+    // A 10 ms fast run can end, and be delivered, before start() returns: the writer must
+    // never join a thread that start() has not stored yet.
+    MemorySink sink;
+    {
+        RunManager rm(sink, 20);
+        for (std::int64_t id = 1; id <= 200; ++id) rm.start(id, fulcrum::spec::prepare_run(lqr1(0.01)), false);
+        for (std::int64_t id = 1; id <= 200; ++id) wait_done(rm, id);
+        CHECK(rm.active() == 0);
+    }
+    for (std::int64_t id = 1; id <= 200; ++id) {
+        const auto r = sink.get(id);
+        CHECK(r.status == "completed");
+        CHECK(r.rows.size() == 11 * r.cols);
+    }
+}
