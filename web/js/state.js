@@ -1,0 +1,48 @@
+// What the panels share: the chosen plant, its edited parameters, the last design, and a bus
+// of events between panels. Each panel owns its DOM; they talk only through this module.
+//
+// Events (bus.emit(name, detail) / bus.on(name, fn)):
+//   plant-changed   {plant}            GET /api/plants/{id} (or .../model) answer, params edited
+//   design-changed  {request, response} a successful POST /api/design
+//   design-cleared  {}                  inputs changed since the last design, or it failed
+//   run-started     {id, realtime}
+//   run-finished    {id, run}           GET /api/runs/{id} once the run is final
+//   runs-changed    {}                  a run was added, renamed or deleted: history reloads
+//   open-run        {id}                show a stored run in the plots and metrics
+//   overlay         {ids}               draw these stored runs on the same axes
+
+const target = new EventTarget();
+
+export const bus = {
+  emit(name, detail = {}) {
+    target.dispatchEvent(new CustomEvent(name, { detail }));
+  },
+  on(name, fn) {
+    const h = (e) => fn(e.detail);
+    target.addEventListener(name, h);
+    return () => target.removeEventListener(name, h);
+  },
+};
+
+export const state = {
+  plants: [],          // GET /api/plants
+  plant: null,         // the chosen plant's detail (states, parameters, linearization, ...)
+  params: {},          // parameter overrides by name, SI units
+  design: null,        // {request, response} of the last successful design, or null
+  // Set by the design panel: the "controller" object of a run spec for the current editor
+  // contents ({method, Q_diag, R, ...} or {K}), plus estimator / swing_up; throws an Error
+  // naming the field when the editor holds something invalid.
+  controllerSpec: () => {
+    throw new Error('no controller yet');
+  },
+};
+
+// Formats a number for display: 4 significant digits, SI; full precision stays in data-value.
+export function fmt(v, digits = 4) {
+  if (v === null || v === undefined || Number.isNaN(v)) return '—';
+  if (typeof v !== 'number') return String(v);
+  if (v === 0) return '0';
+  const a = Math.abs(v);
+  if (a >= 1e5 || a < 1e-3) return v.toExponential(digits - 1);
+  return Number(v.toPrecision(digits)).toString();
+}
