@@ -1,0 +1,264 @@
+// The metrics panel of the run panel (web/js/run.js): t_b, I_p, the spreads, the seed's
+// pass/fail checks, the timing of the run and its CSV link. Undefined metrics show the
+// server's reason (metrics.reasons), never a number.
+import { fmt } from './state.js';
+import { api } from './api.js';
+
+const SEESAW_TB_MAX_S = 5;      // seed 000: balanced within 5 s
+const SEESAW_IP_MAX = 0.02;     // seed 000: I_p below 0.02 rad
+const ROTARY_LIMITS_DEG = { arm: 30, pendulum: 3 }; // seed 001, 6.2
+
+function el(tag, attrs = {}, ...children) {
+  const e = document.createElement(tag);
+  for (const [k, v] of Object.entries(attrs)) {
+    if (v === undefined || v === null || v === false) continue;
+    if (k === 'class') e.className = v;
+    else if (k === 'text') e.textContent = v;
+    else if (k.startsWith('data-') || k.startsWith('aria-') || k === 'role' || k === 'title' || k === 'href' || k === 'download' || k === 'id' || k === 'scope') e.setAttribute(k, v === true ? '' : v);
+    else e[k] = v;
+  }
+  for (const c of children) if (c !== null && c !== undefined) e.append(c);
+  return e;
+}
+
+function unitOf(plant, name) {
+  if (!plant) return '';
+  if (name === 'u') return (plant.inputs && plant.inputs[0]) || 'V';
+  const i = (plant.states || []).indexOf(name);
+  return i >= 0 && plant.units ? plant.units[i] || '' : '';
+}
+
+// A metric's value element: the number (full precision in data-value), or "undefined"
+// with the reason beside it.
+function metricValue(key, value, unit, reason) {
+  const defined = typeof value === 'number' && Number.isFinite(value);
+  const v = el('span', {
+    class: defined ? 'metric-value' : 'metric-value undefined',
+    'data-metric': key,
+    'data-value': defined ? String(value) : '',
+    'data-reason': defined ? null : reason || 'not computed',
+    title: defined ? String(value) : reason || 'not computed',
+    text: defined ? `${fmt(value)}${unit ? ` ${unit}` : ''}` : 'undefined',
+  });
+  return v;
+}
+
+function reasonOf(metrics, key) {
+  const r = metrics && metrics.reasons ? metrics.reasons[key] : '';
+  return r || '';
+}
+
+// The checks of the seeds for a plant: [{name, label, pass, detail}].
+export function runChecks(plant, metrics, data) {
+  const checks = [];
+  if (!metrics) return checks;
+  const plantId = plant ? plant.id : '';
+  const tb = metrics.balance_time_s;
+  const limits = metrics.limits && typeof metrics.limits === 'object' ? metrics.limits : null;
+  const rotary = plantId === 'qube' || plantId === 'furuta' || (plant && plant.balanced_signal === 'pendulum');
+  if (plantId === 'seesaw' || (!rotary && !limits)) {
+    checks.push({
+      name: 'balance_time',
+      label: `t_b < ${SEESAW_TB_MAX_S} s`,
+      pass: typeof tb === 'number' && tb < SEESAW_TB_MAX_S,
+      detail: typeof tb === 'number' ? `t_b = ${fmt(tb)} s` : `undefined: ${reasonOf(metrics, 'balance_time_s') || 'never balanced'}`,
+      source: 'seed 000 specification',
+    });
+    const ip = metrics.deviation_index;
+    checks.push({
+      name: 'deviation_index',
+      label: `I_p < ${SEESAW_IP_MAX}`,
+      pass: typeof ip === 'number' && ip < SEESAW_IP_MAX,
+      detail: typeof ip === 'number' ? `I_p = ${fmt(ip)}` : `undefined: ${reasonOf(metrics, 'deviation_index') || 'not computed'}`,
+      source: 'seed 000 specification',
+    });
+    return checks;
+  }
+  // Rotary plants: |arm| and |pendulum| after t_b within the seed's limits.
+  const names = limits ? Object.keys(limits) : Object.keys(ROTARY_LIMITS_DEG);
+  for (const name of names) {
+    const lim = limits ? limits[name] : null;
+    let limitDeg = lim && typeof lim.limit_deg === 'number' ? lim.limit_deg : ROTARY_LIMITS_DEG[name];
+    let maxDeg = lim && typeof lim.max_abs_deg === 'number' ? lim.max_abs_deg : null;
+    let pass = lim && typeof lim.pass === 'boolean' ? lim.pass : null;
+    let detail = '';
+    let source = 'metrics.limits (server)';
+    if (!lim) {
+      source = 'computed here from the samples after t_b';
+      const col = data ? data.column(name) : null;
+      const t = data ? data.column('t') : null;
+      if (typeof tb !== 'number') {
+        pass = false;
+        detail = `undefined: ${reasonOf(metrics, 'balance_time_s') || 'never balanced'}`;
+      } else if (!col || !t || !t.length) {
+        pass = false;
+        detail = 'undefined: no samples of this signal';
+      } else {
+        let m = 0;
+        for (let i = 0; i < t.length; i += 1) if (t[i] >= tb && Math.abs(col[i]) > m) m = Math.abs(col[i]);
+        maxDeg = (m * 180) / Math.PI;
+        pass = maxDeg < limitDeg;
+      }
+    }
+    if (!detail) {
+      detail = maxDeg === null ? `undefined: ${reasonOf(metrics, `limits.${name}`) || 'not computed'}` : `max |${name}| = ${fmt(maxDeg, 3)}°`;
+    }
+    if (limitDeg === undefined) limitDeg = NaN;
+    checks.push({ name: `limits.${name}`, label: `|${name}| < ${fmt(limitDeg, 3)}° after t_b`, pass: pass === true, detail, source });
+  }
+  return checks;
+}
+
+function checksList(checks) {
+  const list = el('ul', { class: 'checks', 'aria-label': 'Pass/fail checks' });
+  for (const c of checks) {
+    list.append(el('li', { class: c.pass ? 'check pass' : 'check fail', 'data-check': c.name, title: c.source },
+      el('span', { class: 'check-mark', 'aria-hidden': 'true', text: c.pass ? '✓' : '✗' }),
+      el('span', { class: 'check-label', text: c.label }),
+      el('span', { class: 'check-verdict', text: c.pass ? 'pass' : 'fail' }),
+      el('span', { class: 'check-detail', text: c.detail })));
+  }
+  return list;
+}
+
+export function timingText(run) {
+  const t = run && run.timing;
+  if (!t) return 'Timing: not recorded';
+  const us = (v) => (typeof v === 'number' ? `${fmt(v, 3)} µs` : '—');
+  if (!t.realtime) return `Timing: as fast as possible (not paced), ${t.samples ?? run.samples ?? '—'} samples`;
+  return `Timing: realtime, SCHED_FIFO ${t.sched_fifo ? 'yes' : 'no'}, overruns ${t.overruns ?? '—'}, `
+    + `lateness p50 ${us(t.lateness_p50_us)} / p99 ${us(t.lateness_p99_us)} / max ${us(t.lateness_max_us)}, ${t.samples ?? '—'} samples`;
+}
+
+function timingBlock(run) {
+  const t = run && run.timing;
+  const box = el('div', { id: 'timing', class: 'timing', role: 'group', 'aria-label': 'Timing', 'data-realtime': t ? String(Boolean(t.realtime)) : null });
+  box.title = timingText(run);
+  const item = (label, value, cls = '') => el('span', { class: `timing-item ${cls}` },
+    el('span', { class: 'timing-label', text: `${label}:` }), el('span', { class: 'timing-value', text: `${value} ` }));
+  if (!t) {
+    box.append(item('timing', 'not recorded'));
+    return box;
+  }
+  const us = (v) => (typeof v === 'number' ? `${fmt(v, 3)} µs` : '—');
+  box.append(item('pacing', t.realtime ? 'realtime' : 'as fast as possible'));
+  if (t.realtime) {
+    box.append(item('SCHED_FIFO', t.sched_fifo ? 'yes' : 'no'));
+    box.append(item('overruns', String(t.overruns ?? '—'), t.overruns > 0 ? 'warn' : ''));
+    box.append(item('lateness p50', us(t.lateness_p50_us)));
+    box.append(item('lateness p99', us(t.lateness_p99_us)));
+    box.append(item('lateness max', us(t.lateness_max_us)));
+  }
+  box.append(item('samples', String(t.samples ?? run.samples ?? '—')));
+  return box;
+}
+
+// The panel for one run. run: GET /api/runs/{id} (or a partial {id, name} while only the
+// "done" message is known); metrics: its metrics block.
+export function renderMetrics(panel, { run, metrics, plant, data, final = true }) {
+  panel.replaceChildren();
+  panel.classList.remove('empty');
+  const head = el('div', { class: 'metrics-head' },
+    el('h3', { text: 'Metrics' }),
+    el('span', { class: 'metrics-run', text: run ? `run ${run.id}${run.name ? ` · ${run.name}` : ''}` : '' }));
+  panel.append(head);
+  if (!metrics) {
+    panel.append(el('p', { class: 'hint', text: final ? `No metrics: ${run && run.error ? run.error : 'the run stored none'}.` : 'Metrics appear when the run ends.' }));
+  } else {
+    const signal = metrics.signal || (plant && plant.balanced_signal) || '';
+    const sUnit = unitOf(plant, signal);
+    const card = (label, key, value, unit, help) => el('div', { class: 'metric-card' },
+      el('div', { class: 'metric-label', title: help, text: label }),
+      metricValue(key, value, unit, reasonOf(metrics, key)),
+      typeof value === 'number' ? null : el('div', { class: 'metric-reason', text: reasonOf(metrics, key) || 'not computed' }));
+    const cards = el('div', { class: 'metric-cards' },
+      card('t_b balance time', 'balance_time_s', metrics.balance_time_s, 's',
+        `first time |${signal}| <= ${metrics.band ?? 0.05} ${sUnit}`),
+      card('I_p deviation index', 'deviation_index', metrics.deviation_index, sUnit,
+        `mean |${signal}| over ${metrics.window_s ?? 10} s from t_b`),
+      card(`max |${signal}| after t_b`, 'max_abs_after_balance', metrics.max_abs_after_balance, sUnit, 'largest deviation from t_b to the end'));
+    const checks = runChecks(plant, metrics, data);
+    const top = el('div', { class: 'metrics-top' }, cards, checksList(checks));
+    panel.append(top);
+  }
+  const lower = el('div', { class: 'metrics-lower' });
+  if (metrics) lower.append(spreadTable(metrics, plant));
+  const foot = el('div', { class: 'metrics-foot' });
+  if (run && run.timing) foot.append(timingBlock(run));
+  else foot.append(el('div', { id: 'timing', class: 'timing' }, el('span', { class: 'hint', text: 'Timing: loading…' })));
+  if (run && run.id !== undefined) {
+    foot.append(el('a', { id: 'csv-link', class: 'csv-link', href: api.csvUrl(run.id), download: `fulcrum-run-${run.id}.csv`, text: 'Download CSV' }));
+  }
+  lower.append(foot);
+  panel.append(lower);
+}
+
+function spreadTable(metrics, plant) {
+  const spread = metrics.spread && typeof metrics.spread === 'object' ? metrics.spread : {};
+  const order = [...((plant && plant.states) || []), 'u'];
+  const names = Object.keys(spread).sort((a, b) => {
+    const ia = order.indexOf(a); const ib = order.indexOf(b);
+    return (ia < 0 ? 99 : ia) - (ib < 0 ? 99 : ib) || a.localeCompare(b);
+  });
+  const win = Array.isArray(metrics.spread_window_s) ? metrics.spread_window_s : null;
+  const wrap = el('div', { class: 'spread-wrap' });
+  const caption = el('caption', { text: `Spreads over ${win ? `[${fmt(win[0])}, ${fmt(win[1])}] s` : 't_b to the end'} (seed 001, 6.2)` });
+  const table = el('table', { class: 'data spread-table' }, caption);
+  const kinds = ['mean', 'rms4', 'rms6'];
+  table.append(el('thead', {}, el('tr', {}, el('th', { scope: 'col', text: 'signal' }), ...kinds.map((k) => el('th', { scope: 'col', class: 'num', text: k })))));
+  const body = el('tbody');
+  if (!names.length) {
+    const reason = reasonOf(metrics, 'spread') || 'no spreads (the run never balanced)';
+    body.append(el('tr', {}, el('td', { colSpan: 4, class: 'hint', text: reason })));
+  }
+  for (const name of names) {
+    const s = spread[name];
+    const unit = unitOf(plant, name);
+    const tr = el('tr', {}, el('th', { scope: 'row', text: unit ? `${name} (${unit})` : name }));
+    for (const k of kinds) {
+      const key = `spread.${name}.${k}`;
+      const value = s && typeof s === 'object' ? s[k] : null;
+      const reason = reasonOf(metrics, key) || reasonOf(metrics, `spread.${name}`) || reasonOf(metrics, 'spread');
+      const td = el('td', { class: 'num' }, metricValue(key, value, '', reason));
+      if (!(typeof value === 'number')) td.append(el('span', { class: 'metric-reason', text: reason || 'not computed' }));
+      tr.append(td);
+    }
+    body.append(tr);
+  }
+  table.append(body);
+  wrap.append(table);
+  return wrap;
+}
+
+// Several runs drawn together: a comparison table, no per-run detail.
+export function renderOverlaySummary(panel, entries, plantOf) {
+  panel.replaceChildren();
+  panel.classList.remove('empty');
+  panel.append(el('div', { class: 'metrics-head' }, el('h3', { text: 'Metrics of the overlaid runs' }),
+    el('span', { class: 'metrics-run', text: 'open one run for its spreads, timing and CSV' })));
+  const table = el('table', { class: 'data overlay-table' });
+  table.append(el('thead', {}, el('tr', {},
+    ...['run', 'name', 'status', 't_b (s)', 'I_p', 'checks'].map((h) => el('th', { scope: 'col', text: h })))));
+  const body = el('tbody');
+  for (const e of entries) {
+    const m = e.metrics;
+    const checks = m ? runChecks(plantOf(e.run), m, e.data) : [];
+    const passed = checks.filter((c) => c.pass).length;
+    body.append(el('tr', {},
+      el('td', {}, el('span', { class: 'swatch', style: `background:${e.color}`, 'aria-hidden': 'true' }), document.createTextNode(` ${e.id}`)),
+      el('td', { text: (e.run && e.run.name) || '' }),
+      el('td', { text: e.status || (e.run && e.run.status) || '' }),
+      el('td', { class: 'num', title: m ? reasonOf(m, 'balance_time_s') : '', text: m ? (typeof m.balance_time_s === 'number' ? fmt(m.balance_time_s) : 'undefined') : '…' }),
+      el('td', { class: 'num', title: m ? reasonOf(m, 'deviation_index') : '', text: m ? (typeof m.deviation_index === 'number' ? fmt(m.deviation_index) : 'undefined') : '…' }),
+      el('td', { class: checks.length && passed === checks.length ? 'pass' : checks.length ? 'fail' : '',
+        title: checks.map((c) => `${c.label}: ${c.pass ? 'pass' : 'fail'} (${c.detail})`).join('\n'),
+        text: checks.length ? `${passed}/${checks.length} pass` : '—' })));
+  }
+  table.append(body);
+  panel.append(table);
+}
+
+export function renderEmpty(panel, text) {
+  panel.replaceChildren(el('h3', { text: 'Metrics' }), el('p', { class: 'hint', text }));
+  panel.classList.add('empty');
+}

@@ -1,0 +1,544 @@
+// Live plots of a run (web/js/run.js): the samples of one or more runs as they stream in,
+// one uPlot chart per signal group. RunData keeps every received row (and, past DRAW_CAP
+// rows, an incremental min/max decimation for display); RunPlots draws at most every
+// DRAW_MS in an animation frame, the balance band and the t_b markers included.
+
+const uPlot = window.uPlot;
+
+export const DRAW_CAP = 20000;   // points per series handed to uPlot
+const DRAW_MS = 50;              // redraw at most this often
+const BUCKETS_MIN = DRAW_CAP / 4; // decimation keeps between DRAW_CAP/4 and DRAW_CAP/2 buckets
+
+// Colours with at least 4.5:1 on white: per signal for one run, per run for an overlay.
+export const PALETTE = ['#0b57d0', '#b3261e', '#116329', '#7b2cbf', '#a0522d', '#00707a', '#b0008a', '#4a5360'];
+const DASHES = [[], [7, 4], [2, 3], [10, 3, 2, 3]];
+
+function el(tag, cls, text) {
+  const e = document.createElement(tag);
+  e.className = cls;
+  e.textContent = text;
+  return e;
+}
+
+function grow(arr, need) {
+  let cap = arr.length || 1024;
+  while (cap < need) cap *= 2;
+  const out = new Float64Array(cap);
+  out.set(arr);
+  return out;
+}
+
+// Incremental min/max decimation: buckets of k rows; each bucket becomes two display points
+// (its first and last time, the extremes in the order they occurred), so spikes survive.
+class Decimator {
+  constructor(names) {
+    this.names = names;
+    this.k = 2;
+    this.nb = 0;           // closed buckets
+    this.cnt = 0;          // rows in the open bucket
+    this.cap = 0;
+    this.t0 = new Float64Array(0);
+    this.t1 = new Float64Array(0);
+    this.mn = names.map(() => new Float64Array(0));
+    this.mx = names.map(() => new Float64Array(0));
+    this.mnI = names.map(() => new Float64Array(0));
+    this.mxI = names.map(() => new Float64Array(0));
+  }
+
+  ensure(need) {
+    if (need <= this.cap) return;
+    this.cap = Math.max(need, this.cap * 2, 1024);
+    this.t0 = grow(this.t0, this.cap);
+    this.t1 = grow(this.t1, this.cap);
+    for (let c = 0; c < this.names.length; c += 1) {
+      this.mn[c] = grow(this.mn[c], this.cap);
+      this.mx[c] = grow(this.mx[c], this.cap);
+      this.mnI[c] = grow(this.mnI[c], this.cap);
+      this.mxI[c] = grow(this.mxI[c], this.cap);
+    }
+  }
+
+  add(t, cols, from, to) {
+    for (let i = from; i < to; i += 1) {
+      const b = this.nb;
+      if (this.cnt === 0) {
+        this.ensure(b + 1);
+        this.t0[b] = t[i];
+        for (let c = 0; c < cols.length; c += 1) {
+          const v = cols[c][i];
+          this.mn[c][b] = v; this.mx[c][b] = v; this.mnI[c][b] = i; this.mxI[c][b] = i;
+        }
+      } else {
+        for (let c = 0; c < cols.length; c += 1) {
+          const v = cols[c][i];
+          if (v < this.mn[c][b]) { this.mn[c][b] = v; this.mnI[c][b] = i; }
+          if (v > this.mx[c][b]) { this.mx[c][b] = v; this.mxI[c][b] = i; }
+        }
+      }
+      this.t1[b] = t[i];
+      this.cnt += 1;
+      if (this.cnt >= this.k) {
+        this.nb += 1;
+        this.cnt = 0;
+        if (this.nb >= 2 * BUCKETS_MIN) this.halve();
+      }
+    }
+  }
+
+  // Merges bucket pairs: twice the rows per bucket, half the buckets.
+  halve() {
+    const half = this.nb >> 1;
+    for (let j = 0; j < half; j += 1) {
+      const a = 2 * j;
+      const b = a + 1;
+      this.t0[j] = this.t0[a];
+      this.t1[j] = this.t1[b];
+      for (let c = 0; c < this.names.length; c += 1) {
+        const mn = this.mn[c]; const mx = this.mx[c]; const mnI = this.mnI[c]; const mxI = this.mxI[c];
+        if (mn[b] < mn[a]) { mn[j] = mn[b]; mnI[j] = mnI[b]; } else { mn[j] = mn[a]; mnI[j] = mnI[a]; }
+        if (mx[b] > mx[a]) { mx[j] = mx[b]; mxI[j] = mxI[b]; } else { mx[j] = mx[a]; mxI[j] = mxI[a]; }
+      }
+    }
+    // An odd bucket left over becomes the start of the open one.
+    if (this.nb % 2 === 1) {
+      const last = this.nb - 1;
+      this.t0[half] = this.t0[last];
+      this.t1[half] = this.t1[last];
+      for (let c = 0; c < this.names.length; c += 1) {
+        this.mn[c][half] = this.mn[c][last]; this.mnI[c][half] = this.mnI[c][last];
+        this.mx[c][half] = this.mx[c][last]; this.mxI[c][half] = this.mxI[c][last];
+      }
+      // It holds k rows, the open bucket (which is empty at this point) now holds 2k.
+      this.cnt = this.k;
+    }
+    this.nb = half;
+    this.k *= 2;
+  }
+
+  // [t, ...cols] display arrays.
+  arrays() {
+    const nb = this.nb + (this.cnt > 0 ? 1 : 0);
+    const x = new Float64Array(2 * nb);
+    const ys = this.names.map(() => new Float64Array(2 * nb));
+    for (let b = 0; b < nb; b += 1) {
+      x[2 * b] = this.t0[b];
+      x[2 * b + 1] = this.t1[b];
+      for (let c = 0; c < this.names.length; c += 1) {
+        const minFirst = this.mnI[c][b] <= this.mxI[c][b];
+        ys[c][2 * b] = minFirst ? this.mn[c][b] : this.mx[c][b];
+        ys[c][2 * b + 1] = minFirst ? this.mx[c][b] : this.mn[c][b];
+      }
+    }
+    return [x, ...ys];
+  }
+}
+
+// Every received row of the columns we plot.
+export class RunData {
+  constructor(names) {
+    this.names = names.filter((n) => n !== 't');
+    this.n = 0;
+    this.t = new Float64Array(4096);
+    this.cols = this.names.map(() => new Float64Array(4096));
+    this.index = new Map(this.names.map((n, i) => [n, i]));
+    this.dec = null;
+    this.version = 0;
+  }
+
+  // A "samples" frame of the stream; returns the rows added.
+  append(frame) {
+    const t = frame.t;
+    if (!Array.isArray(t) || t.length === 0) return 0;
+    const m = t.length;
+    const need = this.n + m;
+    if (need > this.t.length) {
+      this.t = grow(this.t, need);
+      this.cols = this.cols.map((c) => grow(c, need));
+    }
+    this.t.set(t, this.n);
+    this.names.forEach((name, c) => {
+      const src = frame[name];
+      if (Array.isArray(src) && src.length === m) this.cols[c].set(src, this.n);
+      else this.cols[c].fill(NaN, this.n, need);
+    });
+    const from = this.n;
+    this.n = need;
+    if (this.dec) {
+      this.dec.add(this.t, this.cols, from, this.n);
+    } else if (this.n > DRAW_CAP) {
+      this.dec = new Decimator(this.names);
+      this.dec.add(this.t, this.cols, 0, this.n);
+    }
+    this.version += 1;
+    return m;
+  }
+
+  lastT() {
+    return this.n ? this.t[this.n - 1] : 0;
+  }
+
+  column(name) {
+    if (name === 't') return this.t.subarray(0, this.n);
+    const c = this.index.get(name);
+    return c === undefined ? null : this.cols[c].subarray(0, this.n);
+  }
+
+  // {t, cols: {name: array}} to draw: every row, or the decimation past DRAW_CAP rows.
+  display() {
+    if (!this.dec) {
+      const cols = {};
+      this.names.forEach((n, c) => { cols[n] = this.cols[c].subarray(0, this.n); });
+      return { t: this.t.subarray(0, this.n), cols };
+    }
+    const [x, ...ys] = this.dec.arrays();
+    const cols = {};
+    this.names.forEach((n, c) => { cols[n] = ys[c]; });
+    return { t: x, cols };
+  }
+}
+
+// The plotted groups of a plant: the balanced signal alone, the other positions, the
+// velocities, the input. `data-signal` of a group is its first column.
+export function signalGroups(plant, columns) {
+  const states = plant && Array.isArray(plant.states) ? plant.states : [];
+  const units = plant && Array.isArray(plant.units) ? plant.units : [];
+  const has = (c) => !columns || columns.includes(c);
+  const unitOf = (c) => {
+    const i = states.indexOf(c);
+    if (i >= 0) return units[i] || '';
+    if (c === 'u') return (plant && plant.inputs && plant.inputs[0]) || 'V';
+    return '';
+  };
+  const balanced = (plant && plant.balanced_signal) || states[1] || states[0];
+  const groups = [];
+  // One colour per coordinate (a position and its velocity share it): the balanced one blue,
+  // the others red, green, ...; u purple.
+  const others = states.filter((s) => !s.endsWith('_dot') && s !== balanced);
+  const colorOf = (c) => {
+    if (c === 'u') return '#7b2cbf';
+    const base = c.replace(/_dot$/, '');
+    if (base === balanced) return PALETTE[0];
+    const k = others.indexOf(base);
+    return PALETTE[1 + (k >= 0 ? k : 0) % (PALETTE.length - 1)];
+  };
+  const col = (name) => ({ name, unit: unitOf(name), color: colorOf(name) });
+  if (balanced && has(balanced)) {
+    groups.push({ signal: balanced, title: `${balanced} — balanced signal`, cols: [col(balanced)], balanced: true });
+  }
+  const positions = states.filter((s) => !s.endsWith('_dot') && s !== balanced && has(s));
+  if (positions.length) groups.push({ signal: positions[0], title: positions.length > 1 ? 'Positions' : positions[0], axisName: 'position', cols: positions.map(col) });
+  const velocities = states.filter((s) => s.endsWith('_dot') && has(s));
+  if (velocities.length) groups.push({ signal: velocities[0], title: 'Velocities', axisName: 'velocity', cols: velocities.map(col) });
+  if (has('u')) groups.push({ signal: 'u', title: 'Input u', cols: [col('u')] });
+  return groups;
+}
+
+export function plottedColumns(groups) {
+  const out = ['t'];
+  for (const g of groups) for (const c of g.cols) if (!out.includes(c.name)) out.push(c.name);
+  return out;
+}
+
+const AXIS = {
+  stroke: '#1b1f24',
+  grid: { stroke: '#e3e7ec', width: 1 },
+  ticks: { stroke: '#c9d0d8', width: 1, size: 4 },
+  font: '11px system-ui, -apple-system, "Segoe UI", Roboto, sans-serif',
+  labelFont: '600 11px system-ui, -apple-system, "Segoe UI", Roboto, sans-serif',
+};
+
+// The charts in #plots. show() builds them for a set of runs: [{key, label, color, data,
+// tb}] (one run: colours per signal; several: one colour per run, dashes per signal).
+export class RunPlots {
+  constructor(container) {
+    this.el = container;
+    this.charts = [];      // {group, u, el, series: [{run, col}]}
+    this.runs = [];
+    this.band = 0.05;
+    this.xMax = null;
+    this.zoom = null;
+    this.pending = false;
+    this.lastDraw = 0;
+    this.syncing = false;
+    this.resizer = new ResizeObserver(() => this.resize());
+    this.resizer.observe(this.el);
+  }
+
+  clear(message = '') {
+    for (const c of this.charts) c.u.destroy();
+    this.charts = [];
+    this.runs = [];
+    this.zoom = null;
+    this.el.replaceChildren();
+    this.el.classList.toggle('empty', true);
+    if (message) {
+      const p = document.createElement('p');
+      p.className = 'plots-placeholder';
+      p.textContent = message;
+      this.el.append(p);
+    }
+  }
+
+  // groups: signalGroups(); runs: [{key, label, color, data: RunData, tb: null}]
+  show({ groups, runs, xMax, band }) {
+    this.clear();
+    this.el.classList.toggle('empty', false);
+    this.groups = groups;
+    this.runs = runs;
+    this.xMax = xMax || null;
+    this.band = band > 0 ? band : 0.05;
+    const overlay = runs.length > 1;
+    this.overlay = overlay;
+    const width = this.cellWidth();
+    groups.forEach((group, gi) => {
+      const cell = document.createElement('figure');
+      cell.className = 'plot';
+      cell.dataset.signal = group.signal;
+      cell.dataset.signals = group.cols.map((c) => c.name).join(' ');
+      cell.dataset.points = '0';
+      cell.setAttribute('role', 'group');
+      const units = [...new Set(group.cols.map((c) => c.unit))];
+      const cap = document.createElement('figcaption');
+      cap.className = 'plot-title';
+      cap.textContent = group.title;
+      if (overlay && group.cols.length > 1) {
+        const key = group.cols.map((c, ci) => `${c.name} ${['solid', 'dashed', 'dotted', 'dash-dot'][ci % 4]}`).join(', ');
+        cap.append(el('span', 'plot-key', ` — ${key}`));
+      }
+      cell.setAttribute('aria-label', `${group.title}: ${group.cols.map((c) => `${c.name}${c.unit ? ` (${c.unit})` : ''}`).join(', ')} against t (s)`);
+      cell.append(cap);
+      this.el.append(cell);
+
+      const series = [{ label: 't (s)', value: (u, v) => (v == null ? '—' : v.toFixed(3)) }];
+      const refs = [];
+      runs.forEach((run, ri) => {
+        group.cols.forEach((c, ci) => {
+          if (!run.data.index.has(c.name)) return;
+          const color = overlay ? run.color : c.color;
+          series.push({
+            label: overlay ? `${run.label}${group.cols.length > 1 ? ` ${c.name}` : ''}` : c.name,
+            scale: c.unit || '_',
+            stroke: color,
+            width: 1.25,
+            dash: overlay ? DASHES[ci % DASHES.length] : DASHES[0],
+            spanGaps: overlay,
+            points: { show: false },
+            value: (u, v) => (v == null ? '—' : fmtTick(v)),
+          });
+          refs.push({ run: ri, col: c.name });
+        });
+      });
+      const scales = { x: { time: false, range: (u, min, max) => this.xRange(min, max) } };
+      const axes = [{ ...AXIS, label: 't (s)', labelSize: 16, size: 30, values: (u, vals) => vals.map(fmtTick) }];
+      units.forEach((unit, k) => {
+        const key = unit || '_';
+        scales[key] = {
+          auto: true,
+          range: (u, min, max) => this.yRange(min, max, group.balanced && k === 0),
+        };
+        const names = group.cols.filter((c) => c.unit === unit).map((c) => c.name);
+        axes.push({
+          ...AXIS,
+          scale: key,
+          side: k === 0 ? 3 : 1,
+          grid: k === 0 ? AXIS.grid : { show: false },
+          label: `${names.length > 1 ? (group.axisName || names[0]) : names[0]}${unit ? ` (${unit})` : ''}`,
+          labelSize: 16,
+          size: 52,
+          values: (u, vals) => vals.map(fmtTick),
+        });
+      });
+      const opts = {
+        width,
+        height: 168,
+        series,
+        scales,
+        axes,
+        // An overlay has #overlay-legend (colour per run) and the dash key in the title.
+        legend: { show: !overlay, live: true },
+        cursor: {
+          sync: { key: 'fulcrum-run-plots' },
+          drag: { x: true, y: false, setScale: false },
+          points: { size: 5 },
+        },
+        hooks: {
+          drawClear: group.balanced ? [(u) => this.drawBand(u)] : [],
+          draw: group.balanced ? [(u) => this.drawMarkers(u)] : [],
+          setSelect: [(u) => this.onSelect(u)],
+        },
+      };
+      const data = [new Float64Array(0), ...refs.map(() => new Float64Array(0))];
+      const u = new uPlot(opts, data, cell);
+      u.over.addEventListener('dblclick', () => this.setZoom(null));
+      this.charts.push({ group, u, el: cell, refs });
+    });
+    this.drawNow();
+  }
+
+  xRange(min, max) {
+    if (this.zoom) return [this.zoom.min, this.zoom.max];
+    const hi = Math.max(this.xMax || 0, Number.isFinite(max) ? max : 0) || 1;
+    return [0, hi];
+  }
+
+  yRange(min, max, withBand) {
+    let lo = Number.isFinite(min) ? min : -1;
+    let hi = Number.isFinite(max) ? max : 1;
+    if (withBand) {
+      lo = Math.min(lo, -1.6 * this.band);
+      hi = Math.max(hi, 1.6 * this.band);
+    }
+    if (hi - lo < 1e-9) {
+      const d = Math.abs(hi) * 0.1 || 0.1;
+      lo -= d;
+      hi += d;
+    }
+    return uPlot.rangeNum(lo, hi, 0.08, true);
+  }
+
+  onSelect(u) {
+    const w = u.select.width;
+    if (w < 4) return;
+    const min = u.posToVal(u.select.left, 'x');
+    const max = u.posToVal(u.select.left + w, 'x');
+    u.setSelect({ left: 0, top: 0, width: 0, height: 0 }, false);
+    if (max > min) this.setZoom({ min, max });
+  }
+
+  setZoom(z) {
+    this.zoom = z;
+    for (const c of this.charts) {
+      const [min, max] = this.xRange(0, this.dataMaxT());
+      c.u.setScale('x', { min, max });
+    }
+  }
+
+  dataMaxT() {
+    return Math.max(0, ...this.runs.map((r) => r.data.lastT()));
+  }
+
+  drawBand(u) {
+    const b = this.band;
+    const key = u.series[1] ? u.series[1].scale : null;
+    if (!key || !u.scales[key] || u.scales[key].min == null) return;
+    const ctx = u.ctx;
+    const { left, top, width, height } = u.bbox;
+    const y0 = Math.max(top, Math.min(top + height, u.valToPos(b, key, true)));
+    const y1 = Math.max(top, Math.min(top + height, u.valToPos(-b, key, true)));
+    ctx.save();
+    ctx.fillStyle = 'rgba(17, 99, 41, 0.10)';
+    ctx.fillRect(left, y0, width, y1 - y0);
+    ctx.strokeStyle = 'rgba(17, 99, 41, 0.55)';
+    ctx.lineWidth = uPlot.pxRatio;
+    ctx.setLineDash([4 * uPlot.pxRatio, 3 * uPlot.pxRatio]);
+    ctx.beginPath();
+    ctx.moveTo(left, y0); ctx.lineTo(left + width, y0);
+    ctx.moveTo(left, y1); ctx.lineTo(left + width, y1);
+    ctx.stroke();
+    ctx.setLineDash([]);
+    ctx.fillStyle = '#116329';
+    ctx.font = `${10 * uPlot.pxRatio}px system-ui, sans-serif`;
+    ctx.textAlign = 'right';
+    ctx.textBaseline = 'bottom';
+    ctx.fillText(`band ±${fmtTick(b)}`, left + width - 4 * uPlot.pxRatio, y0 - 2 * uPlot.pxRatio);
+    ctx.restore();
+  }
+
+  drawMarkers(u) {
+    const marks = this.runs.map((r) => ({ tb: r.tb, color: this.overlay ? r.color : '#1b1f24', label: r.label }))
+      .filter((m) => Number.isFinite(m.tb));
+    if (!marks.length) return;
+    const ctx = u.ctx;
+    const px = uPlot.pxRatio;
+    const { left, top, width, height } = u.bbox;
+    ctx.save();
+    ctx.font = `600 ${10.5 * px}px system-ui, sans-serif`;
+    ctx.textAlign = 'left';
+    ctx.textBaseline = 'top';
+    marks.forEach((m, i) => {
+      const x = u.valToPos(m.tb, 'x', true);
+      if (x < left - 1 || x > left + width + 1) return;
+      ctx.strokeStyle = m.color;
+      ctx.lineWidth = 1.5 * px;
+      ctx.setLineDash([5 * px, 3 * px]);
+      ctx.beginPath();
+      ctx.moveTo(x, top);
+      ctx.lineTo(x, top + height);
+      ctx.stroke();
+      ctx.setLineDash([]);
+      const text = `t_b = ${m.tb.toFixed(3)} s`;
+      const tw = ctx.measureText(text).width;
+      const right = x + 4 * px + tw + 6 * px <= left + width;
+      const tx = right ? x + 4 * px : x - 4 * px - tw - 6 * px;
+      const ty = top + 4 * px + i * 15 * px;
+      ctx.fillStyle = 'rgba(255, 255, 255, 0.9)';
+      ctx.fillRect(tx, ty, tw + 6 * px, 13 * px);
+      ctx.fillStyle = m.color;
+      ctx.fillText(text, tx + 3 * px, ty + 1.5 * px);
+    });
+    ctx.restore();
+  }
+
+  // Asks for a redraw: in an animation frame, at most every DRAW_MS.
+  schedule() {
+    if (this.pending) return;
+    this.pending = true;
+    const wait = Math.max(0, DRAW_MS - (performance.now() - this.lastDraw));
+    setTimeout(() => requestAnimationFrame(() => {
+      if (!this.pending) return;
+      this.drawNow();
+    }), wait);
+  }
+
+  // Draws now (after "done": the final picture before the status says so).
+  drawNow() {
+    this.pending = false;
+    this.lastDraw = performance.now();
+    if (!this.charts.length) return;
+    const shown = this.runs.map((r) => r.data.display());
+    for (const chart of this.charts) {
+      let data;
+      if (this.runs.length === 1) {
+        const d = shown[0];
+        data = [d.t, ...chart.refs.map((ref) => d.cols[ref.col])];
+      } else {
+        // One table per run, joined on t (runs of other lengths or steps leave gaps).
+        const tables = [];
+        const order = [];
+        this.runs.forEach((run, ri) => {
+          const refs = chart.refs.filter((ref) => ref.run === ri);
+          if (!refs.length) return;
+          const d = shown[ri];
+          tables.push([Array.from(d.t), ...refs.map((ref) => Array.from(d.cols[ref.col]))]);
+          order.push(...refs);
+        });
+        data = tables.length ? uPlot.join(tables) : [[], ...chart.refs.map(() => [])];
+      }
+      chart.u.setData(data, true);
+      const points = this.runs.reduce((s, r, ri) => s + (chart.refs.some((ref) => ref.run === ri) ? r.data.n : 0), 0);
+      chart.el.dataset.points = String(points);
+    }
+  }
+
+  cellWidth() {
+    const w = this.el.clientWidth || 860;
+    const cols = w >= 640 ? 2 : 1;
+    return Math.max(240, Math.floor((w - (cols - 1) * 10) / cols) - 2);
+  }
+
+  resize() {
+    if (!this.charts.length) return;
+    const width = this.cellWidth();
+    for (const c of this.charts) {
+      if (Math.abs(c.u.width - width) > 1) c.u.setSize({ width, height: c.u.height });
+    }
+  }
+}
+
+export function fmtTick(v) {
+  if (v == null || !Number.isFinite(v)) return '';
+  if (v === 0) return '0';
+  const a = Math.abs(v);
+  if (a >= 1e4 || a < 1e-3) return v.toExponential(1);
+  return String(Number(v.toPrecision(4)));
+}
