@@ -55,3 +55,15 @@ catch_discover_tests(server_tests TEST_PREFIX "server: " EXTRA_ARGS --warn NoTes
 # pass; this check fails the suite when a name has one.
 add_test(NAME test_names_have_no_semicolons
          COMMAND sh -c "! grep -rn --include=*_test.cpp 'TEST_CASE(\"[^\"]*;' '${CMAKE_CURRENT_SOURCE_DIR}'")
+
+# The dashboard end to end: node's test runner drives Debian's Chromium with playwright-core
+# (node_modules, from `npm ci`) against a real `fulcrum serve`. Screenshots of every step go
+# to build/web-artifacts/.
+find_program(NODE_EXECUTABLE node REQUIRED)
+foreach(suite dashboard realtime keyboard)
+  add_test(NAME "web: ${suite}"
+           COMMAND ${CMAKE_COMMAND} -E env "FULCRUM_CLI=$<TARGET_FILE:fulcrum>" "FULCRUM_WEB=${FULCRUM_WEB_ROOT}"
+                   "FULCRUM_ARTIFACTS=${CMAKE_BINARY_DIR}/web-artifacts"
+                   ${NODE_EXECUTABLE} --test --test-reporter=spec ${CMAKE_CURRENT_SOURCE_DIR}/web/${suite}_test.mjs)
+  set_tests_properties("web: ${suite}" PROPERTIES TIMEOUT 240)
+endforeach()

@@ -1,0 +1,113 @@
+// What the dashboard's end-to-end tests share: a real `fulcrum serve` on an ephemeral port
+// with a fresh SQLite file, a real headless Chromium (Debian's, driven by playwright-core),
+// and numbered screenshots under build/web-artifacts/<test>/.
+import { spawn } from 'node:child_process';
+import { mkdtempSync, mkdirSync, readFileSync, rmSync } from 'node:fs';
+import { tmpdir } from 'node:os';
+import path from 'node:path';
+import { fileURLToPath } from 'node:url';
+import { chromium } from 'playwright-core';
+
+const here = path.dirname(fileURLToPath(import.meta.url));
+export const repo = path.resolve(here, '..', '..');
+const env = (name, fallback) => process.env[name] || fallback;
+export const cli = env('FULCRUM_CLI', path.join(repo, 'build', 'fulcrum'));
+export const webRoot = env('FULCRUM_WEB', path.join(repo, 'build', 'web'));
+export const artifacts = env('FULCRUM_ARTIFACTS', path.join(repo, 'build', 'web-artifacts'));
+export const chromiumPath = env('FULCRUM_CHROMIUM', '/usr/bin/chromium');
+export const seeds = JSON.parse(readFileSync(path.join(repo, 'tests', 'data', 'seed-values.json'), 'utf8'));
+
+// Starts the server; resolves to {url, port, stop()} once it prints its address.
+export async function startServer() {
+  const dir = mkdtempSync(path.join(tmpdir(), 'fulcrum-web-test-'));
+  const child = spawn(cli, ['serve', '--host', '127.0.0.1', '--port', '0', '--db', path.join(dir, 'fulcrum.db'), '--web', webRoot],
+    { stdio: ['ignore', 'pipe', 'pipe'] });
+  let out = '';
+  const port = await new Promise((resolve, reject) => {
+    const timer = setTimeout(() => reject(new Error(`fulcrum serve did not start within 10 s:\n${out}`)), 10000);
+    const onData = (chunk) => {
+      out += chunk;
+      const m = out.match(/listening on http:\/\/127\.0\.0\.1:(\d+)/);
+      if (m) {
+        clearTimeout(timer);
+        resolve(Number(m[1]));
+      }
+    };
+    child.stdout.on('data', onData);
+    child.stderr.on('data', (c) => { out += c; });
+    child.on('exit', (code) => {
+      clearTimeout(timer);
+      reject(new Error(`fulcrum serve exited with ${code}:\n${out}`));
+    });
+  });
+  const url = `http://127.0.0.1:${port}`;
+  return {
+    url,
+    port,
+    output: () => out,
+    async stop() {
+      child.removeAllListeners('exit');
+      const exited = new Promise((r) => child.once('exit', r));
+      child.kill('SIGTERM');
+      const t = setTimeout(() => child.kill('SIGKILL'), 5000);
+      await exited;
+      clearTimeout(t);
+      rmSync(dir, { recursive: true, force: true });
+    },
+  };
+}
+
+// Headless Chromium as the machine has it: no download of a browser, no background traffic
+// (this machine's network is closed and Chromium otherwise retries its services at start).
+export async function launchBrowser() {
+  const userDataDir = mkdtempSync(path.join(tmpdir(), 'fulcrum-chromium-'));
+  const context = await chromium.launchPersistentContext(userDataDir, {
+    executablePath: chromiumPath,
+    headless: true,
+    viewport: { width: 1366, height: 768 },
+    acceptDownloads: true,
+    args: ['--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run', '--disable-background-networking',
+      '--disable-component-update', '--disable-sync', '--disable-default-apps', '--disable-extensions'],
+  });
+  return {
+    context,
+    async close() {
+      await context.close();
+      rmSync(userDataDir, { recursive: true, force: true });
+    },
+  };
+}
+
+// A page that fails the test on any console error or uncaught exception.
+export async function openDashboard(context, url) {
+  const page = context.pages()[0] || (await context.newPage());
+  const problems = [];
+  page.on('console', (m) => {
+    // Chromium logs every 4xx response as a console error; a 400 the page shows inline (a
+    // bad Q, say) is the expected answer, not a fault of the page.
+    if (m.type() === 'error' && !/Failed to load resource: the server responded with a status of 400/.test(m.text()))
+      problems.push(`console: ${m.text()}`);
+  });
+  page.on('pageerror', (e) => problems.push(`page error: ${e.message}`));
+  await page.goto(url);
+  await page.waitForSelector('body[data-ready="true"]', { timeout: 15000 });
+  return { page, problems };
+}
+
+// Numbered screenshots: build/web-artifacts/<suite>/01-<name>.png.
+export function screenshots(suite) {
+  const dir = path.join(artifacts, suite);
+  rmSync(dir, { recursive: true, force: true });
+  mkdirSync(dir, { recursive: true });
+  let n = 0;
+  return async (page, name) => {
+    n += 1;
+    const file = path.join(dir, `${String(n).padStart(2, '0')}-${name}.png`);
+    await page.screenshot({ path: file, fullPage: false });
+    return file;
+  };
+}
+
+export function relClose(a, b, tol) {
+  return Math.abs(a - b) <= tol * Math.max(Math.abs(a), Math.abs(b));
+}
