@@ -3,25 +3,15 @@
 // see the plot and the metrics, download the CSV, find the run in the history, overlay it
 // with a second run, and see an inline error for a bad Q. A screenshot per step goes to
 // build/web-artifacts/dashboard/.
-import { test, before, after } from 'node:test';
+import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import { readFileSync } from 'node:fs';
-import { startServer, launchBrowser, openDashboard, screenshots, seeds, relClose } from './support.mjs';
+import { useLab, openDashboard, screenshots, seeds, relClose } from './support.mjs';
 
 const seesaw = seeds.seesaw;
 const LQR1 = seesaw.lqr[0];
 const LQR2 = seesaw.lqr[1];
-let server;
-let browser;
-
-before(async () => {
-  server = await startServer();
-  browser = await launchBrowser();
-});
-after(async () => {
-  if (browser) await browser.close();
-  if (server) await server.stop();
-});
+const lab = useLab();
 
 async function enterLqr(page, qDiag, r) {
   await page.selectOption('#method-select', 'lqr');
@@ -62,7 +52,7 @@ async function runFast(page, name) {
 
 test('design LQR1, run, metrics, CSV, history, overlay, bad Q', async () => {
   const shot = screenshots('dashboard');
-  const { page, problems } = await openDashboard(browser.context, server.url);
+  const { page, problems } = await openDashboard(lab.browser.context, lab.server.url);
   await shot(page, 'opened');
 
   // The plant and its model.
@@ -83,7 +73,7 @@ test('design LQR1, run, metrics, CSV, history, overlay, bad Q', async () => {
 
   // A fast run from the seed's start.
   const id1 = await runFast(page, 'LQR1 from the dashboard');
-  const run1 = await (await page.request.get(`${server.url}/api/runs/${id1}`)).json();
+  const run1 = await (await page.request.get(`${lab.server.url}/api/runs/${id1}`)).json();
   assert.equal(run1.samples, 20001);
   const points = await page.$$eval('#plots .plot[data-signal]', (els) => els.map((e) => Number(e.dataset.points)));
   assert.ok(points.length >= 2, `plots: ${points}`);

@@ -1,20 +1,11 @@
 // The main path without a mouse: Tab to each control, type, Enter or Space to act. Every
 // control on the way must be reachable in the tab order; the run must start and finish and
 // its metrics show. Screenshots in build/web-artifacts/keyboard/.
-import { test, before, after } from 'node:test';
+import { test } from 'node:test';
 import assert from 'node:assert/strict';
-import { startServer, launchBrowser, openDashboard, screenshots, seeds, relClose } from './support.mjs';
+import { useLab, openDashboard, screenshots, seeds, relClose } from './support.mjs';
 
-let server;
-let browser;
-before(async () => {
-  server = await startServer();
-  browser = await launchBrowser();
-});
-after(async () => {
-  if (browser) await browser.close();
-  if (server) await server.stop();
-});
+const lab = useLab();
 
 // Presses Tab until the focused element matches `selector`; fails if it is not in the order.
 async function tabTo(page, selector, max = 400) {
@@ -33,7 +24,7 @@ async function typeInto(page, selector, text) {
 
 test('design LQR1 and run it with the keyboard only', async () => {
   const shot = screenshots('keyboard');
-  const { page, problems } = await openDashboard(browser.context, server.url);
+  const { page, problems } = await openDashboard(lab.browser.context, lab.server.url);
   await page.evaluate(() => document.activeElement && document.activeElement.blur());
 
   await tabTo(page, '#plant-select');

@@ -1,20 +1,11 @@
 // Joining a realtime run in progress: a run started through the API (as a script would),
 // then opened from the dashboard's history while it goes; the plot must grow as samples
 // stream in, and end with the run's full length. Screenshots in build/web-artifacts/realtime/.
-import { test, before, after } from 'node:test';
+import { test } from 'node:test';
 import assert from 'node:assert/strict';
-import { startServer, launchBrowser, openDashboard, screenshots, seeds } from './support.mjs';
+import { useLab, openDashboard, screenshots, seeds } from './support.mjs';
 
-let server;
-let browser;
-before(async () => {
-  server = await startServer();
-  browser = await launchBrowser();
-});
-after(async () => {
-  if (browser) await browser.close();
-  if (server) await server.stop();
-});
+const lab = useLab();
 
 const drawn = (page) =>
   page.$$eval('#plots .plot[data-signal]', (els) => Math.max(0, ...els.map((e) => Number(e.dataset.points || 0))));
@@ -26,11 +17,11 @@ test('join a realtime run in progress and see the plot grow', async () => {
     controller: { method: 'lqr', Q_diag: seeds.seesaw.lqr[0].Q_diag, R: seeds.seesaw.lqr_R },
     actuator: { saturation_v: 6 }, realtime: true, name: 'realtime, joined from the dashboard',
   };
-  const res = await fetch(`${server.url}/api/runs`, { method: 'POST', body: JSON.stringify(spec) });
+  const res = await fetch(`${lab.server.url}/api/runs`, { method: 'POST', body: JSON.stringify(spec) });
   assert.equal(res.status, 201);
   const { id } = await res.json();
 
-  const { page, problems } = await openDashboard(browser.context, server.url);
+  const { page, problems } = await openDashboard(lab.browser.context, lab.server.url);
   await page.waitForSelector(`#history-table tr[data-run-id="${id}"]`);
   await page.click(`#history-table tr[data-run-id="${id}"] button.open-run`);
   await page.waitForFunction(() => {
@@ -47,7 +38,7 @@ test('join a realtime run in progress and see the plot grow', async () => {
   assert.ok(second < 8001, 'still running');
   await page.waitForFunction(
     () => Number(document.querySelector('#plots .plot[data-signal]').dataset.points) === 8001, null, { timeout: 20000 });
-  const run = await (await fetch(`${server.url}/api/runs/${id}`)).json();
+  const run = await (await fetch(`${lab.server.url}/api/runs/${id}`)).json();
   assert.equal(run.status, 'completed');
   await shot(page, 'finished');
   assert.deepEqual(problems, []);

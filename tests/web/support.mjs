@@ -6,6 +6,7 @@ import { mkdtempSync, mkdirSync, readFileSync, rmSync } from 'node:fs';
 import { tmpdir } from 'node:os';
 import path from 'node:path';
 import { fileURLToPath } from 'node:url';
+import { before, after } from 'node:test';
 import { chromium } from 'playwright-core';
 
 const here = path.dirname(fileURLToPath(import.meta.url));
@@ -110,4 +111,19 @@ export function screenshots(suite) {
 
 export function relClose(a, b, tol) {
   return Math.abs(a - b) <= tol * Math.max(Math.abs(a), Math.abs(b));
+}
+
+// Registers before/after hooks for a test file: one server and one browser for all its
+// tests. Returns {server, browser}, filled in once the hooks have run.
+export function useLab() {
+  const lab = { server: null, browser: null };
+  before(async () => {
+    lab.server = await startServer();
+    lab.browser = await launchBrowser();
+  });
+  after(async () => {
+    if (lab.browser) await lab.browser.close();
+    if (lab.server) await lab.server.stop();
+  });
+  return lab;
 }

@@ -9,6 +9,7 @@ import { api, ApiError } from './api.js';
 import { state, bus, fmt } from './state.js';
 import { drawPolePlot, eigenvalues, formatPole, poleFull, zOf, isUnstable } from './splane.js';
 import { schematicSVG } from './schematics.js';
+import { el as h } from './dom.js';
 
 const OP = 'upright';
 const ROTARY = new Set(['qube', 'furuta']);
@@ -42,23 +43,6 @@ class FieldError extends Error {
 
 // ---- small DOM helpers ------------------------------------------------------------------
 
-function h(tag, attrs = {}, ...children) {
-  const e = document.createElement(tag);
-  for (const [k, v] of Object.entries(attrs)) {
-    if (v === undefined || v === null || v === false) continue;
-    if (k === 'class') e.className = v;
-    else if (k === 'text') e.textContent = v;
-    else if (k === 'dataset') Object.assign(e.dataset, v);
-    else if (k.startsWith('on') && typeof v === 'function') e.addEventListener(k.slice(2), v);
-    else if (v === true) e.setAttribute(k, '');
-    else e.setAttribute(k, String(v));
-  }
-  for (const c of children.flat()) {
-    if (c === null || c === undefined || c === false) continue;
-    e.append(c instanceof Node ? c : String(c));
-  }
-  return e;
-}
 
 const numInput = (attrs) =>
   h('input', { type: 'text', inputmode: 'decimal', autocomplete: 'off', spellcheck: 'false', class: 'num', ...attrs });

@@ -5,6 +5,7 @@
 // nor throws away a rename being typed.
 import { api } from './api.js';
 import { state, bus, fmt } from './state.js';
+import { el } from './dom.js';
 
 const PAGE = 50;
 const POLL_MS = 2000;
@@ -34,20 +35,6 @@ function timeOf(iso) {
   return Number.isNaN(t) ? null : t;
 }
 
-function el(tag, props = {}, ...children) {
-  const e = document.createElement(tag);
-  for (const [k, v] of Object.entries(props)) {
-    if (v === undefined || v === null || v === false) continue;
-    if (k === 'class') e.className = v;
-    else if (k === 'text') e.textContent = v;
-    else if (k === 'dataset') Object.assign(e.dataset, v);
-    else if (k.startsWith('on')) e.addEventListener(k.slice(2), v);
-    else if (k in e && typeof v !== 'string') e[k] = v;
-    else e.setAttribute(k, v === true ? '' : v);
-  }
-  for (const c of children) if (c !== null && c !== undefined) e.append(c);
-  return e;
-}
 
 function setText(node, text) {
   if (node.textContent !== text) node.textContent = text;

@@ -3,23 +3,12 @@
 // server's reason (metrics.reasons), never a number.
 import { fmt } from './state.js';
 import { api } from './api.js';
+import { el } from './dom.js';
 
 const SEESAW_TB_MAX_S = 5;      // seed 000: balanced within 5 s
 const SEESAW_IP_MAX = 0.02;     // seed 000: I_p below 0.02 rad
 const ROTARY_LIMITS_DEG = { arm: 30, pendulum: 3 }; // seed 001, 6.2
 
-function el(tag, attrs = {}, ...children) {
-  const e = document.createElement(tag);
-  for (const [k, v] of Object.entries(attrs)) {
-    if (v === undefined || v === null || v === false) continue;
-    if (k === 'class') e.className = v;
-    else if (k === 'text') e.textContent = v;
-    else if (k.startsWith('data-') || k.startsWith('aria-') || k === 'role' || k === 'title' || k === 'href' || k === 'download' || k === 'id' || k === 'scope') e.setAttribute(k, v === true ? '' : v);
-    else e[k] = v;
-  }
-  for (const c of children) if (c !== null && c !== undefined) e.append(c);
-  return e;
-}
 
 function unitOf(plant, name) {
   if (!plant) return '';

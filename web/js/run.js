@@ -5,6 +5,7 @@ import { api } from './api.js';
 import { state, bus, fmt } from './state.js';
 import { RunData, RunPlots, signalGroups, plottedColumns, PALETTE } from './plots.js';
 import { renderMetrics, renderOverlaySummary, renderEmpty } from './metrics.js';
+import { el } from './dom.js';
 
 const FINAL = new Set(['completed', 'stopped', 'failed', 'interrupted']);
 const STATUS_TEXT = {
@@ -17,19 +18,6 @@ const SEESAW_SEED_X0 = [-0.374, 0.212232037043, 0, 0];
 const DEFAULT_BAND = 0.05;  // fulcrum metrics --band default (rad)
 
 let uid = 0;
-function el(tag, attrs = {}, ...children) {
-  const e = document.createElement(tag);
-  for (const [k, v] of Object.entries(attrs)) {
-    if (v === undefined || v === null || v === false) continue;
-    if (k === 'class') e.className = v;
-    else if (k === 'text') e.textContent = v;
-    else if (k === 'value') e.value = v;
-    else if (k === 'checked') e.checked = v;
-    else e.setAttribute(k, v === true ? '' : v);
-  }
-  for (const c of children) if (c !== null && c !== undefined) e.append(c);
-  return e;
-}
 
 // A labelled input: <label class="field"><span>text</span><input ...></label>
 function field(text, input, extraClass = '') {
