@@ -55,6 +55,15 @@ test('design LQR1, run, metrics, CSV, history, overlay, bad Q', async () => {
   const { page, problems } = await openDashboard(lab.browser.context, lab.server.url);
   await shot(page, 'opened');
 
+  // Swing-up is offered where the server has the model for it (the QUBE), not on the
+  // Arduino rig; the seesaw has none.
+  await page.selectOption('#plant-select', 'furuta');
+  await page.waitForSelector('#swingup-unavailable:not([hidden])');
+  assert.equal(await page.isDisabled('#swingup-enabled'), true);
+  await page.selectOption('#plant-select', 'qube');
+  await page.waitForSelector('#swingup-unavailable[hidden]', { state: 'attached' });
+  assert.equal(await page.isDisabled('#swingup-enabled'), false);
+
   // The plant and its model.
   await page.selectOption('#plant-select', 'seesaw');
   await page.waitForSelector('#matrix-A td');

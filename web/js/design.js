@@ -13,6 +13,10 @@ import { el as h } from './dom.js';
 
 const OP = 'upright';
 const ROTARY = new Set(['qube', 'furuta']);
+// The energy swing-up computes its voltage from the QUBE's motor and arm parameters (L_r,
+// J_r, R_m, k_t: docs/models.md, "QUBE swing-up"); the Arduino rig's model has none, and the
+// server refuses swing-up for it. Its catch range still applies.
+const SWING_UP = new Set(['qube']);
 const DEBOUNCE_MS = 300;
 const DEFAULT_DT = 0.001;
 const DEFAULT_CUTOFF = 50;
@@ -239,6 +243,8 @@ function buildSkeleton(root) {
   ui.swingBox = h('fieldset', { class: 'subgroup', id: 'swingup-fields', hidden: true },
     h('legend', { text: 'Swing-up (rotary plants)' }),
     h('div', { class: 'row' }, ui.swingEnabled, h('label', { for: 'swingup-enabled', text: 'Energy swing-up from hanging' })),
+    ui.swingUnavailable = h('p', { class: 'hint', id: 'swingup-unavailable', hidden: true,
+      text: 'Swing-up needs the motor and arm parameters of the QUBE model; this rig has none, so only the catch range applies.' }),
     h('div', { class: 'grid-rows' }, swingRows,
       h('div', { class: 'grid-row' }, h('label', { for: 'catch-deg', text: 'catch_deg' }), ui.catchDeg, h('span', { class: 'unit', text: 'deg' }))),
     h('p', { class: 'hint', text: `Empty swing-up fields take the server’s defaults (docs/models.md, “QUBE swing-up”). catch_deg: balance within this angle of upright, swing up outside (${DEFAULT_CATCH_DEG}° when swing-up is turned on).` }));
@@ -633,6 +639,12 @@ function buildEditors(plant) {
   editors = { lqr: buildLqr(plant), place: buildPlace(plant), K: buildK(plant) };
   const rotary = ROTARY.has(plant.id);
   ui.swingBox.hidden = !rotary;
+  ui.swingEnabled.disabled = !SWING_UP.has(plant.id);
+  ui.swingUnavailable.hidden = !rotary || SWING_UP.has(plant.id);
+  if (!SWING_UP.has(plant.id) && ui.swingEnabled.checked) {
+    ui.swingEnabled.checked = false;
+    syncSwingUp();
+  }
   if (!rotary) {
     ui.swingEnabled.checked = false;
     ui.catchDeg.value = '';
@@ -767,7 +779,7 @@ function readEstimator() {
 function readSwingUp() {
   const out = {};
   if (!ROTARY.has(plantId)) return out;
-  if (ui.swingEnabled.checked) {
+  if (ui.swingEnabled.checked && SWING_UP.has(plantId)) {
     const su = {};
     for (const f of SWINGUP_FIELDS) {
       const v = parseNumber(ui.swingInputs[f.key], `swing_up.${f.key}`, { allowEmpty: true });
