@@ -53,6 +53,11 @@ void require_symmetric(const std::string& field, const Eigen::Ref<const Eigen::M
     }
 }
 
+Eigen::MatrixXd symmetric_part(const Eigen::Ref<const Eigen::MatrixXd>& M) {
+    Eigen::MatrixXd S = 0.5 * (M + M.transpose());  // M is not S: no aliasing
+    return S;
+}
+
 namespace {
 double min_eigenvalue(const Eigen::Ref<const Eigen::MatrixXd>& M) {
     Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(0.5 * (M + M.transpose()),

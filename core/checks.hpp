@@ -23,6 +23,11 @@ void require_pd(const std::string& field, const Eigen::Ref<const Eigen::MatrixXd
 // x > 0 and finite, else ValueError.
 void require_positive(const std::string& field, double x);
 
+// (M + M') / 2, evaluated into a new matrix, so `W = symmetric_part(W)` is safe. Written in
+// place, `W = 0.5 * (W + W.transpose())` reads entries it has already overwritten (Eigen's
+// aliasing rule) and leaves W less symmetric than before.
+Eigen::MatrixXd symmetric_part(const Eigen::Ref<const Eigen::MatrixXd>& M);
+
 // "4x4" for error messages.
 std::string shape_string(const Eigen::Ref<const Eigen::MatrixXd>& M);
 // Formats a complex number as "3.14" or "-1.7 + 1.15i" for error messages.

@@ -58,7 +58,7 @@ LqrdResult lqrd(const Eigen::Ref<const Eigen::MatrixXd>& A, const Eigen::Ref<con
     F.topRightCorner(n, m) = B;
     Eigen::MatrixXd W(k, k);
     W << Q, Nz, Nz.transpose(), R;
-    W = 0.5 * (W + W.transpose());
+    W = symmetric_part(W);
     Eigen::MatrixXd M = Eigen::MatrixXd::Zero(2 * k, 2 * k);
     M.topLeftCorner(k, k) = -F.transpose();
     M.topRightCorner(k, k) = W;
@@ -66,7 +66,7 @@ LqrdResult lqrd(const Eigen::Ref<const Eigen::MatrixXd>& A, const Eigen::Ref<con
     const Eigen::MatrixXd E = (M * Ts).exp();
     const Eigen::MatrixXd E22 = E.bottomRightCorner(k, k);
     Eigen::MatrixXd Wd = E22.transpose() * E.topRightCorner(k, k);
-    Wd = 0.5 * (Wd + Wd.transpose());
+    Wd = symmetric_part(Wd);
 
     LqrdResult out;
     out.Ad = E22.topLeftCorner(n, n);

@@ -42,8 +42,8 @@ Problem check_and_reduce(const Eigen::Ref<const Eigen::MatrixXd>& A, const Eigen
     Problem p;
     p.A = A;
     p.B = B;
-    p.Q = 0.5 * (Q + Q.transpose());
-    p.R = 0.5 * (R + R.transpose());
+    p.Q = symmetric_part(Q);
+    p.R = symmetric_part(R);
     p.discrete = discrete;
     if (N.size() == 0) {
         p.N = Eigen::MatrixXd::Zero(n, m);
@@ -56,7 +56,7 @@ Problem check_and_reduce(const Eigen::Ref<const Eigen::MatrixXd>& A, const Eigen
     const Eigen::MatrixXd RinvNt = Rllt.solve(p.N.transpose());  // m x n
     p.Ar = p.A - p.B * RinvNt;
     p.Qr = p.Q - p.N * RinvNt;
-    p.Qr = 0.5 * (p.Qr + p.Qr.transpose());
+    p.Qr = symmetric_part(p.Qr);
     if (N.size() != 0) {
         Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(p.Qr, Eigen::EigenvaluesOnly);
         if (es.eigenvalues().minCoeff() < -1e-12 * std::max(1.0, p.Q.norm())) {
@@ -67,7 +67,7 @@ Problem check_and_reduce(const Eigen::Ref<const Eigen::MatrixXd>& A, const Eigen
         }
     }
     p.G = p.B * Rllt.solve(p.B.transpose());
-    p.G = 0.5 * (p.G + p.G.transpose());
+    p.G = symmetric_part(p.G);
     // Without a cross term both PBH tests are on A itself: one eigenvalue solve serves both.
     const Eigen::VectorXcd eig_A = poles(p.A);
     require_stabilizable(p.A, p.B, discrete, "(A, B)", "B", &eig_A);
@@ -87,7 +87,7 @@ Eigen::MatrixXd gain(const Problem& p, const Eigen::MatrixXd& S) {
 
 RiccatiResult finish(const Problem& p, Eigen::MatrixXd S, const char* method) {
     RiccatiResult r;
-    r.S = 0.5 * (S + S.transpose());
+    r.S = symmetric_part(S);
     r.K = gain(p, r.S);
     r.closed_loop_poles = poles(p.A - p.B * r.K);
     r.residual = p.discrete ? dare_residual(p.A, p.B, p.Q, p.R, p.N, r.S)

@@ -99,6 +99,24 @@ TEST_CASE("lqrd: scalar plant, discrete weights match the integrals in closed fo
     CHECK(rel_error(r.K, d.K) < 1e-12);
 }
 
+TEST_CASE("lqrd on the seesaw at long samples: exactly symmetric weights, a stabilizing gain", "[lqr][seed]") {
+    // Symmetrizing Van Loan's weights in place (W = (W + W')/2 on W itself) read entries it
+    // had overwritten: at Ts = 2 s the seesaw's Qd came out asymmetric by 20 and the design
+    // was refused as "Q must be symmetric". Now the weights are exactly symmetric.
+    const auto& s = seed_values()["seesaw"];
+    const Eigen::MatrixXd A = to_matrix(s["A"]), B = to_matrix(s["B"]);
+    const Eigen::MatrixXd Q = Eigen::Vector4d(2000, 6000, 0, 0).asDiagonal();
+    for (const double Ts : {0.001, 0.1, 0.5, 2.0}) {
+        INFO("Ts = " << Ts);
+        const auto r = lqrd(A, B, Q, scalar(10), Eigen::MatrixXd(), Ts);
+        CHECK((r.Qd - r.Qd.transpose()).cwiseAbs().maxCoeff() == 0.0);
+        CHECK((r.Rd - r.Rd.transpose()).cwiseAbs().maxCoeff() == 0.0);
+        // The discrete closed loop is stable: every pole inside the unit circle.
+        const Eigen::VectorXcd z = (r.Ad - r.Bd * r.K).eigenvalues();
+        CHECK(z.cwiseAbs().maxCoeff() < 1.0);
+    }
+}
+
 TEST_CASE("lqrd tends to lqr as Ts -> 0 on the seesaw (first order in Ts)", "[lqr][seed]") {
     const auto& s = seed_values()["seesaw"];
     const auto A = to_matrix(s["A"]), B = to_matrix(s["B"]);
