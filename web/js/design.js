@@ -56,20 +56,44 @@ function panelSection(title, id, ...content) {
     h('summary', {}, h('h3', { text: title })), ...content);
 }
 
+// Decimal numbers only: optional sign, digits with an optional '.', optional exponent. No hex
+// (0x10), binary (0b1), 'Infinity', digit grouping or decimal comma, which Number() accepts or
+// half-accepts.
+const NUM = String.raw`[+-]?(?:\d+\.?\d*|\.\d+)(?:e[+-]?\d+)?`;
+const UNUM = String.raw`(?:\d+\.?\d*|\.\d+)(?:e[+-]?\d+)?`;
+const DECIMAL = new RegExp(`^${NUM}$`, 'i');
+
+// The value of a decimal text, NaN for anything else (also for a value out of double's range).
+function decimal(s) {
+  const t = String(s).trim();
+  if (!DECIMAL.test(t)) return NaN;
+  const v = Number(t);
+  return Number.isFinite(v) ? v : NaN;
+}
+
+function notANumber(field, s, inputs) {
+  if (s.includes(',')) return new FieldError(field, `is not a number: "${s}": use "." as the decimal point`, inputs);
+  if (DECIMAL.test(s)) return new FieldError(field, `is out of range: "${s}"`, inputs);
+  return new FieldError(field, `is not a number: "${s}" (decimal only, e.g. -1.5 or 2e-3)`, inputs);
+}
+
 function parseNumber(input, field, { allowEmpty = false } = {}) {
   const s = input.value.trim();
   if (s === '') {
     if (allowEmpty) return undefined;
     throw new FieldError(field, 'is empty: enter a number', [input]);
   }
-  const v = Number(s);
-  if (!Number.isFinite(v)) throw new FieldError(field, `is not a number: "${s}"`, [input]);
+  const v = decimal(s);
+  if (Number.isNaN(v)) throw notANumber(field, s, [input]);
   return v;
 }
 
-// "1, 2 3; 4" -> [1, 2, 3, 4]; with complex, "-3+2j" -> [-3, 2] and "-3±2j" -> both.
-const NUM = String.raw`[+-]?(?:\d+\.?\d*|\.\d+)(?:e[+-]?\d+)?`;
-const COMPLEX = new RegExp(String.raw`^(${NUM})\s*([+\-±])\s*((?:\d+\.?\d*|\.\d+)(?:e[+-]?\d+)?)\s*[ij]$`, 'i');
+// A list of numbers, as the panel displays them (splane.js formatPole): items separated by
+// commas or semicolons (or spaces); with `complex`, an item may be "re + imj" or "re - imj",
+// spaces around the sign allowed, and "re ± imj" stands for the conjugate pair.
+//   "1, 2 3; 4" -> [1, 2, 3, 4];  "-30 + 5j, -50" -> [[-30, 5], -50];  "-3 ± 2j" -> [[-3, 2], [-3, -2]]
+const REAL_AT = new RegExp(String.raw`(${NUM})(?=\s|$)`, 'iy');
+const COMPLEX_AT = new RegExp(String.raw`(${NUM})\s*([+\-±])\s*(${UNUM})\s*[ij](?=\s|$)`, 'iy');
 function parseList(input, field, { complex = false, allowEmpty = false } = {}) {
   const s = input.value.trim();
   if (s === '') {
@@ -77,18 +101,36 @@ function parseList(input, field, { complex = false, allowEmpty = false } = {}) {
     throw new FieldError(field, 'is empty: enter numbers separated by commas', [input]);
   }
   const out = [];
-  for (const tok of s.split(/[,;]+|\s+(?=[+-]?[\d.])/).map((t) => t.trim()).filter(Boolean)) {
-    const v = Number(tok);
-    if (Number.isFinite(v)) {
-      out.push(v);
-      continue;
+  for (const chunk of s.split(/[,;]/).map((t) => t.trim())) {
+    if (chunk === '') continue;
+    let pos = 0;
+    while (pos < chunk.length) {
+      let m = null;
+      if (complex) {
+        COMPLEX_AT.lastIndex = pos;
+        m = COMPLEX_AT.exec(chunk);
+      }
+      if (m) {
+        const re = Number(m[1]), im = Number(m[3]);
+        if (!Number.isFinite(re) || !Number.isFinite(im)) m = null;
+        else if (m[2] === '±') out.push([re, im], [re, -im]);
+        else out.push([re, m[2] === '-' ? -im : im]);
+      } else {
+        REAL_AT.lastIndex = pos;
+        m = REAL_AT.exec(chunk);
+        if (m && Number.isFinite(Number(m[1]))) out.push(Number(m[1]));
+        else m = null;
+      }
+      if (!m) {
+        const rest = chunk.slice(pos);
+        const where = rest === chunk ? `"${chunk}"` : `"${rest}" (in "${chunk}")`;
+        throw new FieldError(field, `${where} is not a number${complex ? ' (complex: -3 + 2j, or -3 ± 2j for a pair)' : ''}`, [input]);
+      }
+      pos += m[0].length;
+      while (pos < chunk.length && /\s/.test(chunk[pos])) pos++;
     }
-    const m = complex ? COMPLEX.exec(tok.replace(/\s+/g, '')) : null;
-    if (!m) throw new FieldError(field, `"${tok}" is not a number${complex ? ' (complex: -3+2j, or -3±2j for a pair)' : ''}`, [input]);
-    const re = Number(m[1]), im = Number(m[3]);
-    if (m[2] === '±') out.push([re, im], [re, -im]);
-    else out.push([re, m[2] === '-' ? -im : im]);
   }
+  if (!out.length) throw new FieldError(field, 'is empty: enter numbers separated by commas', [input]);
   return out;
 }
 
@@ -115,6 +157,14 @@ let plantSeq = 0;        // bumps on every plant switch: late answers for an old
 let modelSeq = 0;        // the same for parameter updates
 let modelTimer = null;
 let modelPending = null; // the promise of the running model update
+let modelError = null;   // {field, message} when the latest model update failed, else null
+let plantPending = null; // the promise of the running (or last) plant load
+// Bumps on every input the design depends on (the method editor, the parameters, the run's dt
+// for a discrete design) and on every plant switch. A design answer that arrives for an older
+// sequence is dropped, not shown: the editor no longer holds what it was computed for (the K
+// shown, if any, has been marked stale by the edit already).
+let editSeq = 0;
+let designsRunning = 0;
 let defaults = {};       // parameter name -> default value
 let defaultText = {};    // parameter name -> the default as shown (text left as is = the exact default)
 let editors = {};        // per plant: {lqr, place, K} sections and their inputs
@@ -128,14 +178,18 @@ const inputName = (plant, i) => `${plant.inputs.length > 1 ? `u${i}` : 'u'}${pla
 const isDiscrete = () => method() === 'lqr' && ui.domain.value === 'discrete';
 const linearization = () => state.plant?.linearization?.[OP] || null;
 
-// The run's control period from the Run panel (the design panel does not own #dt-input).
+// The run's control period from the Run panel (the design panel does not own #dt-input). It is
+// an <input type="number">: text the browser cannot parse reads as '' with validity.badInput,
+// so an empty value is only taken as the default when there is no dt input at all.
 function readDt() {
   const el = document.getElementById('dt-input');
-  const s = el && typeof el.value === 'string' ? el.value.trim() : '';
-  if (s === '') return DEFAULT_DT;
-  const v = Number(s);
-  if (!(Number.isFinite(v) && v > 0))
-    throw new FieldError('Ts', `the discrete design uses the Run panel's dt, which is not a positive number ("${s}")`);
+  if (!el || typeof el.value !== 'string') return DEFAULT_DT;
+  const s = el.value.trim();
+  if (el.validity?.badInput || s === '')
+    throw new FieldError('dt_s', 'the discrete design uses the Run panel\'s dt, which is empty or not a number: enter it in seconds', [el]);
+  const v = decimal(s);
+  if (!(v > 0))
+    throw new FieldError('dt_s', `the discrete design uses the Run panel's dt, which is not a positive number ("${s}")`, [el]);
   return v;
 }
 
@@ -156,8 +210,10 @@ function buildSkeleton(root) {
   ui.schematicBox = h('figure', { class: 'schematic-box' });
   ui.plantInfo = h('figcaption', { class: 'hint', id: 'plant-info' });
   ui.schematicBox.append(ui.plantInfo);
+  ui.plantError = h('div', { id: 'plant-error', class: 'error', role: 'alert' });
   const plantSec = panelSection('Plant', 'dp-plant',
     h('div', { class: 'row' }, h('label', { for: 'plant-select', text: 'Rig' }), ui.plantSelect),
+    ui.plantError,
     ui.schematicBox);
 
   // Parameters.
@@ -289,27 +345,44 @@ function buildSkeleton(root) {
 
 // ---- plant ------------------------------------------------------------------------------
 
-async function loadPlant(id) {
+// Switches to plant `id`. Nothing changes until GET /api/plants/{id} answers: until then the
+// previous plant (its parameters, model and editor) stays in use, a pending model update of
+// it included; on failure the selector returns to it and #plant-error says why.
+function loadPlant(id) {
+  plantPending = doLoadPlant(id).catch(reportUnexpected);
+  return plantPending;
+}
+
+async function doLoadPlant(id) {
   const seq = ++plantSeq;
-  clearTimeout(modelTimer);
-  modelTimer = null;
-  modelSeq++;
-  modelPending = null;
-  plantId = id;
+  editSeq++;
   ui.plantSelect.value = id;
-  ui.modelStatus.textContent = 'loading…';
+  ui.plantError.textContent = '';
+  ui.modelStatus.textContent = `loading ${id}…`;
   let detail;
   try {
     detail = await api.plant(id);
   } catch (e) {
     if (seq !== plantSeq) return;
     ui.modelStatus.textContent = '';
-    ui.paramsError.textContent = `Could not load ${id}: ${e.message}`;
+    if (plantId !== null) ui.plantSelect.value = plantId;
+    const name = state.plants.find((p) => p.id === id)?.name || id;
+    ui.plantError.textContent = `Could not load ${name}: ${e.message}` +
+      (plantId !== null ? ` (still showing ${state.plant?.name || plantId})` : '');
     return;
   }
   if (seq !== plantSeq) return;
+  // Commit: from here on the panel is the new plant's.
+  clearTimeout(modelTimer);
+  modelTimer = null;
+  modelSeq++;
+  modelPending = null;
+  modelError = null;
+  plantId = id;
+  ui.plantSelect.value = id;
   ui.modelStatus.textContent = '';
   ui.paramsError.textContent = '';
+  ui.modelSummary.classList.remove('outdated');
   state.plant = detail;
   state.params = {};
   defaults = Object.fromEntries(detail.parameters.map((p) => [p.name, p.value]));
@@ -388,7 +461,7 @@ function updateEditedMarks() {
   for (const input of ui.paramsBody.querySelectorAll('input[data-param]')) {
     const name = input.dataset.param;
     const s = input.value.trim();
-    const edited = s !== defaultText[name] && (s === '' || Number(s) !== defaults[name]);
+    const edited = s !== defaultText[name] && decimal(s) !== defaults[name];
     input.closest('tr').classList.toggle('edited', edited);
     if (edited) count++;
   }
@@ -405,36 +478,70 @@ function scheduleModel() {
   }, DEBOUNCE_MS);
 }
 
-// Runs a pending (debounced) model update now; resolves true when the model is current.
-async function flushModel() {
-  if (modelTimer) {
-    clearTimeout(modelTimer);
-    modelTimer = null;
-    modelPending = updateModel();
+// Runs a pending (debounced) model update now and waits until no update is pending or running
+// (one started while waiting included). modelError then tells whether the model is current.
+async function settleModel() {
+  for (;;) {
+    if (modelTimer) {
+      clearTimeout(modelTimer);
+      modelTimer = null;
+      modelPending = updateModel();
+    }
+    const p = modelPending;
+    if (p) await p;
+    if (!modelTimer && p === modelPending) return;
   }
-  return modelPending ? modelPending : true;
 }
 
+// Waits for a pending plant load and model update, also ones started meanwhile.
+async function settle() {
+  for (;;) {
+    const pl = plantPending;
+    if (pl) await pl;
+    await settleModel();
+    if (pl === plantPending && !modelTimer) return;
+  }
+}
+
+// Shows a parameter problem inline: #params-error and the inputs marked.
+function showParamsError(message, inputs) {
+  clearInvalid(ui.paramsBody);
+  ui.paramsError.textContent = message;
+  setInvalid(inputs, message);
+  ui.modelSummary.classList.add('outdated');
+  ui.modelStatus.textContent = 'shown for the last valid parameters';
+}
+
+// POST /api/plants/{id}/model for the table's overrides. Never rejects; sets modelError.
 async function updateModel() {
   const seq = ++modelSeq;
   const id = plantId;
-  clearInvalid(ui.paramsBody);
-  ui.paramsError.textContent = '';
-  let overrides;
   try {
-    overrides = readParams();
-  } catch (e) {
-    if (!(e instanceof FieldError)) throw e;
-    ui.paramsError.textContent = e.message;
-    setInvalid(e.inputs, e.message);
-    ui.modelSummary.classList.add('outdated');
-    ui.modelStatus.textContent = 'shown for the last valid parameters';
-    return false;
-  }
-  ui.modelStatus.textContent = 'updating…';
-  try {
-    const detail = await api.model(id, overrides);
-    if (seq !== modelSeq || id !== plantId) return false;
+    clearInvalid(ui.paramsBody);
+    ui.paramsError.textContent = '';
+    let overrides;
+    try {
+      overrides = readParams();
+    } catch (e) {
+      if (!(e instanceof FieldError)) throw e;
+      modelError = { field: e.field, message: e.message };
+      showParamsError(e.message, e.inputs);
+      return;
+    }
+    ui.modelStatus.textContent = 'updating…';
+    let detail;
+    try {
+      detail = await api.model(id, overrides);
+    } catch (e) {
+      if (!(e instanceof ApiError)) throw e;
+      if (seq !== modelSeq || id !== plantId) return;
+      const name = /^params\.(.+)$/.exec(e.field || '')?.[1];
+      modelError = { field: name ? `params.${name}` : (e.field || 'params'), message: e.message };
+      showParamsError(e.message, name ? [paramInput(name)] : []);
+      return;
+    }
+    if (seq !== modelSeq || id !== plantId) return;
+    modelError = null;
     state.params = overrides;
     state.plant = detail;
     ui.modelStatus.textContent = '';
@@ -442,16 +549,35 @@ async function updateModel() {
     renderModel(detail);
     redrawPoles();
     bus.emit('plant-changed', { plant: detail });
-    return true;
   } catch (e) {
-    if (seq !== modelSeq || id !== plantId) return false;
-    ui.paramsError.textContent = e.message;
-    const name = /^params\.(.+)$/.exec(e.field || '')?.[1];
-    setInvalid(name ? [paramInput(name)] : [], e.message);
-    ui.modelSummary.classList.add('outdated');
-    ui.modelStatus.textContent = 'shown for the last valid parameters';
-    return false;
+    if (seq === modelSeq && id === plantId) {
+      modelError = { field: 'params', message: `the model update failed: ${e.message || e}` };
+      ui.modelStatus.textContent = '';
+    }
+    reportUnexpected(e);
   }
+}
+
+// state.paramsReady: the parameters a run may use, once nothing is pending (see state.js).
+async function paramsReady() {
+  await settle();
+  if (!state.plant) return { ok: false, field: 'plant', message: 'plant: no plant loaded yet' };
+  let params;
+  try {
+    params = readParams();
+  } catch (e) {
+    if (!(e instanceof FieldError)) throw e;
+    showParamsError(e.message, e.inputs);
+    return { ok: false, field: e.field, message: e.message };
+  }
+  if (modelError) return { ok: false, field: modelError.field, message: modelError.message };
+  // What the server accepted is what the table holds (settle() leaves no update pending).
+  const same = (a, b) => Object.keys(a).length === Object.keys(b).length && Object.keys(a).every((k) => a[k] === b[k]);
+  if (!same(params, state.params)) {
+    const message = 'params: the model is not up to date with the parameter table; edit a value again';
+    return { ok: false, field: 'params', message };
+  }
+  return { ok: true, params: { ...params } };
 }
 
 // ---- model summary ----------------------------------------------------------------------
@@ -549,7 +675,7 @@ function buildLqr(plant) {
 
 function negText(s) {
   const t = s.trim().replace(/^\+/, '');
-  if (t === '' || Number(t) === 0) return '0';
+  if (t === '' || decimal(t) === 0) return '0';
   return t.startsWith('-') ? t.slice(1) : `-${t}`;
 }
 
@@ -577,8 +703,8 @@ function buildPlace(plant) {
     const f = new Array(n).fill(false);
     for (let k = 0; k < n; k++) {
       if (f[k]) continue;
-      const v = Number(im[k].value.trim());
-      if (im[k].value.trim() !== '' && Number.isFinite(v) && v !== 0 && k + 1 < n) f[k + 1] = true;
+      const v = decimal(im[k].value);
+      if (Number.isFinite(v) && v !== 0 && k + 1 < n) f[k + 1] = true;
     }
     return f;
   };
@@ -626,7 +752,7 @@ function buildK(plant) {
   copy.addEventListener('click', () => {
     if (!lastK) return;
     lastK.forEach((row, i) => row.forEach((v, j) => { if (k[i]?.[j]) k[i][j].value = String(v); }));
-    markStale();
+    edited();
   });
   const el = h('div', { class: 'method-k' },
     h('div', { class: 'qgrid-scroll' }, table),
@@ -741,8 +867,10 @@ function readPoles() {
   return poles.map(([re, im]) => (im === 0 ? re : [re, im]));
 }
 
+// A blank entry is 0, as its placeholder shows.
 function readK() {
-  return editors.K.k.map((row, i) => row.map((input, j) => parseNumber(input, `K[${i}][${j}] (${state.plant.states[j]})`)));
+  return editors.K.k.map((row, i) => row.map((input, j) =>
+    parseNumber(input, `K[${i}][${j}] (${state.plant.states[j]})`, { allowEmpty: true }) ?? 0));
 }
 
 // The "controller" request fields of the gain (no estimator / swing-up).
@@ -807,8 +935,10 @@ function controllerSpec() {
   } catch (e) {
     if (!(e instanceof FieldError)) throw e;
     setInvalid(e.inputs, e.message);
-    const err = new Error(`controller.${e.message}`);
-    err.field = `controller.${e.field.replace(/ \(.*\)$/, '')}`;
+    // The Run panel's dt is a run field, not a controller one.
+    const run = e.field === 'dt_s';
+    const err = new Error(run ? e.message : `controller.${e.message}`);
+    err.field = run ? 'dt_s' : `controller.${e.field.replace(/ \(.*\)$/, '')}`;
     throw err;
   }
 }
@@ -857,6 +987,15 @@ function showDesignError(message, inputs) {
   if (inputs.length && inputs[0]) ui.designError.dataset.field = inputs[0].dataset.q ?? inputs[0].id ?? '';
 }
 
+// An exception nothing expected (a bug, or an answer of an unexpected shape): shown in
+// #design-error rather than lost in an unhandled rejection; the console keeps the stack.
+function reportUnexpected(e) {
+  console.error(e);
+  if (!ui.designError) return;
+  ui.designError.textContent = `Unexpected error in the design panel: ${e && e.message ? e.message : String(e)}`;
+  ui.designError.dataset.field = 'unexpected';
+}
+
 function clearDesignErrors() {
   ui.designError.textContent = '';
   delete ui.designError.dataset.field;
@@ -891,17 +1030,33 @@ function resetResult() {
 async function runDesign() {
   if (!state.plant) return;
   clearDesignErrors();
+  designsRunning++;
   ui.designButton.disabled = true;
   ui.designStatus.textContent = 'designing…';
   try {
     await design();
+  } catch (e) {
+    ui.designStatus.textContent = '';
+    reportUnexpected(e);
   } finally {
-    ui.designButton.disabled = false;
-    if (ui.designStatus.textContent === 'designing…') ui.designStatus.textContent = '';
+    designsRunning--;
+    if (designsRunning === 0) {
+      ui.designButton.disabled = false;
+      if (ui.designStatus.textContent === 'designing…') ui.designStatus.textContent = '';
+    }
   }
 }
 
 async function design() {
+  // A plant switch in progress decides which plant (and editor) this is for.
+  await settle();
+  const seq = editSeq;
+  // The inputs changed while this design was on its way: its answer, good or bad, is dropped.
+  const outdated = () => {
+    if (seq === editSeq) return false;
+    ui.designStatus.textContent = 'The inputs changed while designing: press Design again.';
+    return true;
+  };
   const fail = (message, inputs = []) => {
     showDesignError(message, inputs);
     ui.designStatus.textContent = '';
@@ -917,25 +1072,24 @@ async function design() {
     gain = readGainSpec();
   } catch (e) {
     if (!(e instanceof FieldError)) throw e;
-    if (e.field.startsWith('params.')) {
-      clearInvalid(ui.paramsBody);
-      ui.paramsError.textContent = e.message;
-      setInvalid(e.inputs, e.message);
-    }
+    if (e.field.startsWith('params.')) showParamsError(e.message, e.inputs);
     fail(e.message, e.inputs);
     return;
   }
-  // The model must be the one of these parameters (a debounced update may be pending).
-  const current = await flushModel();
-  if (!current) {
-    const bad = ui.paramsBody.querySelector('[aria-invalid="true"]');
-    fail(ui.paramsError.textContent || 'the parameters are not valid', bad ? [bad] : []);
+  // The model must be the one of these parameters (settle() ran any pending update).
+  if (modelError) {
+    const name = /^params\.(.+)$/.exec(modelError.field)?.[1];
+    fail(modelError.message, name ? [paramInput(name)].filter(Boolean) : []);
     return;
   }
   const discrete = isDiscrete();
   let request, response;
   if (gain.K) {
     const lin = linearization();
+    if (!lin) {
+      fail(`no ${OP} linearization for this plant: cannot compute eig(A − BK)`);
+      return;
+    }
     const { A, B } = lin;
     const K = gain.K;
     const Acl = A.map((row, i) => row.map((a, j) => a - B[i].reduce((s, b, l) => s + b * K[l][j], 0)));
@@ -950,18 +1104,19 @@ async function design() {
       response = await api.design(request);
     } catch (e) {
       if (!(e instanceof ApiError)) throw e;
+      if (outdated()) return;
       const inputs = inputsForField(e.field, e.message);
       let msg = e.message;
       if (e.field === 'Ts') msg += ' (Ts is the Run panel’s dt)';
-      if (e.field.startsWith('params.')) {
-        ui.paramsError.textContent = e.message;
-        setInvalid(inputs, e.message);
-      }
+      if (e.field.startsWith('params.')) showParamsError(e.message, inputs);
       fail(msg, inputs);
       return;
     }
   }
-  if (request.plant !== plantId) return;
+  if (outdated() || request.plant !== plantId) return;
+  // An answer without a gain is not a design (thrown: runDesign shows it in #design-error).
+  if (!Array.isArray(response?.K) || !response.K.every(Array.isArray) || !Array.isArray(response.closed_loop_poles))
+    throw new Error('the design answer has no K or closed_loop_poles');
   lastResult = { request, response, discrete, Ts: discrete ? gain.Ts : 0, fresh: true };
   lastK = response.K;
   state.design = { request, response };
@@ -1002,7 +1157,7 @@ function redrawPoles() {
   if (!ui.plot) return;
   const lin = linearization();
   const discrete = isDiscrete();
-  let closed = null, stale = false, Ts = null;
+  let closed = null, stale = false, Ts = null, dtBad = false;
   if (lastResult && lastResult.discrete === discrete) {
     closed = lastResult.response.closed_loop_poles;
     stale = !lastResult.fresh;
@@ -1013,90 +1168,111 @@ function redrawPoles() {
       Ts = readDt();
     } catch {
       Ts = DEFAULT_DT;
+      dtBad = true;
     }
   }
   let open = lin ? lin.open_loop_poles : [];
   if (discrete) open = open.map((p) => zOf(p, Ts));
   drawPolePlot(ui.plot, {
     open, closed, stale, discrete, whole: ui.whole.checked,
-    note: discrete ? `open loop as z = e^(s·Ts), Ts = ${Ts} s` : '',
+    note: discrete ? `open loop as z = e^(s·Ts), Ts = ${Ts} s${dtBad ? ' (the Run panel’s dt is not valid)' : ''}` : '',
   });
   ui.wholeRow.hidden = !discrete;
 }
 
 // ---- wiring -----------------------------------------------------------------------------
 
-function wire() {
-  ui.plantSelect.addEventListener('change', () => loadPlant(ui.plantSelect.value));
+// An input the design depends on changed: answers under way are outdated, the shown K stale.
+function edited(reason) {
+  editSeq++;
+  markStale(reason);
+}
 
+// Wraps an event handler so that an exception, thrown or rejected, shows in #design-error.
+const guard = (fn) => (...args) => {
+  try {
+    const r = fn(...args);
+    if (r && typeof r.catch === 'function') r.catch(reportUnexpected);
+  } catch (e) {
+    reportUnexpected(e);
+  }
+};
+
+function wire() {
+  ui.plantSelect.addEventListener('change', guard(() => loadPlant(ui.plantSelect.value)));
+
+  const PARAMS_CHANGED = 'The parameters changed since this design: K is stale. Press Design to update it.';
   const onParam = (e) => {
     const input = e.target.closest('input[data-param]');
     if (!input) return;
     input.removeAttribute('aria-invalid');
     updateEditedMarks();
-    markStale('The parameters changed since this design: K is stale. Press Design to update it.');
+    edited(PARAMS_CHANGED);
     scheduleModel();
   };
-  ui.paramsBody.addEventListener('input', onParam);
-  ui.paramsReset.addEventListener('click', () => {
+  ui.paramsBody.addEventListener('input', guard(onParam));
+  ui.paramsReset.addEventListener('click', guard(() => {
     for (const input of ui.paramsBody.querySelectorAll('input[data-param]')) input.value = defaultText[input.dataset.param];
     updateEditedMarks();
-    markStale('The parameters changed since this design: K is stale. Press Design to update it.');
+    edited(PARAMS_CHANGED);
     clearTimeout(modelTimer);
     modelTimer = null;
     modelPending = updateModel();
-  });
+  }));
 
-  ui.method.addEventListener('change', () => {
+  ui.method.addEventListener('change', guard(() => {
     showMethod();
-    markStale();
-  });
-  ui.domain.addEventListener('change', () => {
+    edited();
+  }));
+  ui.domain.addEventListener('change', guard(() => {
     syncDomain();
-    markStale();
-  });
-  ui.methodEditor.addEventListener('input', (e) => {
+    edited();
+  }));
+  // The method editor (Q, R, poles, K; the K editor's copy button calls edited() itself).
+  ui.methodEditor.addEventListener('input', guard((e) => {
     e.target.removeAttribute?.('aria-invalid');
-    markStale();
-  });
-  ui.methodEditor.addEventListener('change', (e) => {
-    if (e.target.type === 'checkbox') markStale();
-  });
-  ui.estimator.addEventListener('change', syncEstimator);
-  ui.swingEnabled.addEventListener('change', syncSwingUp);
+    edited();
+  }));
+  ui.methodEditor.addEventListener('change', guard((e) => {
+    if (e.target.type === 'checkbox') edited();
+  }));
+  // The estimator and swing-up fields go into runs, not into the design: no edited() there.
+  ui.estimator.addEventListener('change', guard(syncEstimator));
+  ui.swingEnabled.addEventListener('change', guard(syncSwingUp));
   ui.catchDeg.addEventListener('input', () => { autoCatch = false; });
   for (const el of [ui.estimator, ui.estCutoff, ui.estPoles, ui.estQn, ui.estRn, ui.catchDeg, ...Object.values(ui.swingInputs), ui.swingEnabled])
     el.addEventListener('input', () => el.removeAttribute('aria-invalid'));
-  ui.whole.addEventListener('change', redrawPoles);
+  ui.whole.addEventListener('change', guard(redrawPoles));
 
-  ui.designButton.addEventListener('click', runDesign);
+  ui.designButton.addEventListener('click', guard(runDesign));
   // Enter in any editor field (parameters included) designs.
   const onEnter = (e) => {
     if (e.key !== 'Enter' || e.isComposing) return;
     const t = e.target;
     if (!(t instanceof HTMLInputElement)) return;
     e.preventDefault();
-    runDesign();
+    return runDesign();
   };
-  ui.controllerBox.addEventListener('keydown', onEnter);
-  ui.paramsBody.addEventListener('keydown', onEnter);
+  ui.controllerBox.addEventListener('keydown', guard(onEnter));
+  ui.paramsBody.addEventListener('keydown', guard(onEnter));
 
   // The discrete design depends on the Run panel's dt.
   const onDt = (e) => {
     if (e.target?.id !== 'dt-input') return;
     if (isDiscrete()) {
       syncDomain();
-      markStale('The run’s dt changed since this discrete design: K is stale. Press Design to update it.');
+      edited('The run’s dt changed since this discrete design: K is stale. Press Design to update it.');
     }
   };
-  document.addEventListener('input', onDt);
-  document.addEventListener('change', onDt);
+  document.addEventListener('input', guard(onDt));
+  document.addEventListener('change', guard(onDt));
 }
 
 export async function initDesign(section) {
   buildSkeleton(section);
   wire();
   state.controllerSpec = controllerSpec;
+  state.paramsReady = paramsReady;
   if (!state.plants.length) {
     ui.paramsError.textContent = 'The server lists no plants.';
     return;

@@ -35,6 +35,11 @@ export const state = {
   controllerSpec: () => {
     throw new Error('no controller yet');
   },
+  // Set by the design panel; await it before starting a run. It waits for a pending plant
+  // load and flushes the debounced model update, then resolves to {ok: true, params} (the
+  // overrides the parameter table holds and the server accepted, a copy to put in the run
+  // spec) or {ok: false, field: 'params.<name>', message} (the message shown inline).
+  paramsReady: async () => ({ ok: true, params: {} }),
 };
 
 // Formats a number for display: 4 significant digits, SI; full precision stays in data-value.
