@@ -175,11 +175,42 @@ export function renderMetrics(panel, { run, metrics, plant, data, final = true }
   const foot = el('div', { class: 'metrics-foot' });
   if (run && run.timing) foot.append(timingBlock(run));
   else foot.append(el('div', { id: 'timing', class: 'timing' }, el('span', { class: 'hint', text: 'Timing: loading…' })));
-  if (run && run.id !== undefined) {
-    foot.append(el('a', { id: 'csv-link', class: 'csv-link', href: api.csvUrl(run.id), download: `fulcrum-run-${run.id}.csv`, text: 'Download CSV' }));
-  }
+  if (run && run.id !== undefined) foot.append(csvLink(run.id));
   lower.append(foot);
   panel.append(lower);
+}
+
+// The run's CSV: a plain download link, or, when the server needs a token (a link cannot send
+// the Authorization header), the same link fetching the file with it and saving the Blob.
+function csvLink(id) {
+  const name = `fulcrum-run-${id}.csv`;
+  const link = el('a', { id: 'csv-link', class: 'csv-link', href: api.csvUrl(id), download: name, text: 'Download CSV' });
+  const note = el('span', { class: 'csv-error', role: 'alert' });
+  let busy = false;
+  link.addEventListener('click', async (ev) => {
+    if (!api.hasToken()) return;  // the browser's own download
+    ev.preventDefault();
+    if (busy) return;
+    busy = true;
+    link.setAttribute('aria-busy', 'true');
+    note.textContent = '';
+    try {
+      const blob = await api.csvBlob(id);
+      const url = URL.createObjectURL(blob);
+      const a = el('a', { href: url, download: name });
+      document.body.append(a);
+      a.click();
+      a.remove();
+      // Chromium reads the Blob after click() returns: release it a little later.
+      setTimeout(() => URL.revokeObjectURL(url), 60000);
+    } catch (e) {
+      note.textContent = `CSV of run ${id}: ${e && e.message ? e.message : String(e)}`;
+    } finally {
+      busy = false;
+      link.removeAttribute('aria-busy');
+    }
+  });
+  return el('span', { class: 'csv-wrap' }, link, note);
 }
 
 function spreadTable(metrics, plant) {

@@ -26,6 +26,15 @@ function field(text, input, extraClass = '') {
   return el('div', { class: `field ${extraClass}` }, el('label', { for: id, text }), input);
 }
 
+// A number field: text with the decimal keypad, parsed strictly by num() (a type="number"
+// input silently drops what it cannot parse: Chromium turns "5,5" into 55, "-0,1" into -1).
+function decimalInput(attrs) {
+  return el('input', { type: 'text', inputmode: 'decimal', autocomplete: 'off', ...attrs });
+}
+
+// A decimal number: optional sign, digits with an optional '.', optional exponent.
+const DECIMAL = /^[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?$/;
+
 class FieldError extends Error {
   constructor(field, message) {
     super(message);
@@ -86,20 +95,20 @@ function presets(plant) {
 
 export function initRun(section) {
   // ---- the DOM ------------------------------------------------------------------------------
-  const durationInput = el('input', { type: 'number', id: 'duration-input', min: '0.001', max: '3600', step: 'any', value: '20', inputmode: 'decimal' });
-  const dtInput = el('input', { type: 'number', id: 'dt-input', min: '0.0001', max: '0.1', step: 'any', value: '0.001', inputmode: 'decimal' });
+  const durationInput = decimalInput({ id: 'duration-input', value: '20', title: 'Run length, s (at most 3600)' });
+  const dtInput = decimalInput({ id: 'dt-input', value: '0.001', title: 'Control period, s (at most 0.1)' });
   const x0Box = el('div', { class: 'x0-inputs' });
   const presetSeed = el('button', { type: 'button', id: 'x0-preset-seed', class: 'small' }, 'Seed start');
   const presetTilt = el('button', { type: 'button', id: 'x0-preset-tilt', class: 'small', hidden: true }, 'Tilt');
   const presetZero = el('button', { type: 'button', id: 'x0-preset-zero', class: 'small' }, 'Zero');
-  const satInput = el('input', { type: 'number', id: 'saturation-input', min: '0', step: 'any', placeholder: 'none', inputmode: 'decimal', title: 'Console input limit, V; blank = no limit' });
-  const noiseInput = el('input', { type: 'number', id: 'noise-input', min: '0', step: 'any', placeholder: 'none', inputmode: 'decimal', title: 'Gaussian sensor noise, standard deviation in each measured state\'s unit; blank = none' });
+  const satInput = decimalInput({ id: 'saturation-input', placeholder: 'none', title: 'Console input limit, V; blank = no limit' });
+  const noiseInput = decimalInput({ id: 'noise-input', placeholder: 'none', title: 'Gaussian sensor noise, standard deviation in each measured state\'s unit; blank = none' });
   const distType = el('select', { id: 'disturbance-type' },
     el('option', { value: 'none', text: 'none' }),
     el('option', { value: 'input_step', text: 'input step' }),
     el('option', { value: 'input_impulse', text: 'input impulse' }));
-  const distTime = el('input', { type: 'number', id: 'disturbance-time', min: '0', step: 'any', value: '5', inputmode: 'decimal', title: 'When the disturbance starts, s' });
-  const distMag = el('input', { type: 'number', id: 'disturbance-magnitude', step: 'any', value: '1', inputmode: 'decimal', title: 'Added to the input voltage, V (impulse: for one control period)' });
+  const distTime = decimalInput({ id: 'disturbance-time', value: '5', title: 'When the disturbance starts, s' });
+  const distMag = decimalInput({ id: 'disturbance-magnitude', value: '1', title: 'Added to the input voltage, V (impulse: for one control period)' });
   const realtimeBox = el('input', { type: 'checkbox', id: 'realtime-checkbox', checked: true });
   const nameInput = el('input', { type: 'text', id: 'run-name', maxlength: '200', placeholder: 'optional', autocomplete: 'off' });
 
@@ -111,6 +120,11 @@ export function initRun(section) {
   const idEl = el('span', { id: 'run-id', class: 'run-id' });
   const droppedEl = el('span', { id: 'run-dropped', class: 'run-dropped', hidden: true });
   const errorEl = el('div', { id: 'run-error', class: 'error', role: 'alert' });
+  // The run started here, while the plots show another: "run N is running — Show".
+  const liveText = el('span', { class: 'live-run-text' });
+  const liveShow = el('button', { type: 'button', id: 'live-run-show', class: 'small', text: 'Show' });
+  const liveBar = el('div', { id: 'live-run-bar', class: 'live-run-bar', role: 'status', hidden: true },
+    el('span', { class: 'live-run-dot', 'aria-hidden': 'true' }), liveText, liveShow);
   const legendEl = el('div', { id: 'overlay-legend', class: 'overlay-legend', hidden: true, 'aria-label': 'Overlaid runs' });
   const plotsEl = el('div', { id: 'plots', class: 'plots' });
   const metricsPanel = el('section', { id: 'metrics-panel', class: 'metrics-panel', 'aria-label': 'Run metrics' });
@@ -137,7 +151,7 @@ export function initRun(section) {
       runButton, stopButton, progress, statusEl, timeEl, idEl, droppedEl));
 
   section.classList.add('run-panel');
-  section.append(form, errorEl, legendEl, plotsEl,
+  section.append(form, liveBar, errorEl, legendEl, plotsEl,
     el('p', { class: 'hint plots-hint', text: 'Drag across a plot to zoom in time, double-click to reset.' }),
     metricsPanel);
 
@@ -174,7 +188,7 @@ export function initRun(section) {
     }
     plant.states.forEach((name, i) => {
       const unit = plant.units && plant.units[i] ? plant.units[i] : '';
-      const input = el('input', { type: 'number', step: 'any', inputmode: 'decimal', 'data-x0': String(i), id: `x0-input-${i}` });
+      const input = decimalInput({ 'data-x0': String(i), id: `x0-input-${i}` });
       x0Inputs.push(input);
       x0Box.append(field(unit ? `${name} (${unit})` : name, input, 'narrow x0-field'));
     });
@@ -220,20 +234,23 @@ export function initRun(section) {
       if (optional) return null;
       throw new FieldError(name, `${name}: enter a number`);
     }
+    if (raw.includes(',')) throw new FieldError(name, `${name}: "${raw}": use "." as the decimal point`);
+    if (!DECIMAL.test(raw)) throw new FieldError(name, `${name}: "${raw}" is not a number`);
     const v = Number(raw);
-    if (!Number.isFinite(v)) throw new FieldError(name, `${name}: "${raw}" is not a number`);
+    if (!Number.isFinite(v)) throw new FieldError(name, `${name}: "${raw}" is out of range`);
     if (positive && !(v > 0)) throw new FieldError(name, `${name} must be positive`);
     if (min !== null && v < min) throw new FieldError(name, `${name} must be at least ${min}`);
     if (max !== null && v > max) throw new FieldError(name, `${name} must be at most ${max}`);
     return v;
   }
 
-  function buildSpec() {
+  // params: the design panel's checked parameter overrides (state.paramsReady()).
+  function buildSpec(params) {
     const plant = chosenPlant();
     if (!plant) throw new FieldError('plant', 'plant: choose a plant in the design panel first');
     if (!plant.states || x0Inputs.length !== plant.states.length) buildPlantSettings(plant);
     const spec = { plant: plant.id };
-    if (state.params && Object.keys(state.params).length) spec.params = { ...state.params };
+    if (params && Object.keys(params).length) spec.params = { ...params };
     // The limits of docs/cli.md, checked here to point at the input before a round trip.
     spec.duration_s = num(durationInput, 'duration_s', { positive: true, max: 3600 });
     spec.dt_s = num(dtInput, 'dt_s', { positive: true, max: 0.1 });
@@ -299,6 +316,7 @@ export function initRun(section) {
     let msg = e && e.message ? e.message : String(e);
     if (f && !msg.includes(f)) msg = `${f}: ${msg}`;
     if (e && e.controller) msg = `Controller (design panel) — ${msg}`;
+    if (e && e.params) msg = `Plant parameters (design panel) — ${msg}`;
     errorEl.textContent = prefix ? `${prefix}${msg}` : msg;
     const inputs = inputFor(f);
     inputs.forEach((i) => i.setAttribute('aria-invalid', 'true'));
@@ -339,13 +357,118 @@ export function initRun(section) {
     timeEl.textContent = d > 0 ? `t = ${t.toFixed(2)} / ${fmt(d)} s` : '';
   }
 
-  function updateButtons() {
+  // The shown run when it is running (opened from the history while it goes, or our own).
+  function shownLiveEntry() {
     const s = current && current.mode === 'single' ? current.entries[0] : null;
-    const live = Boolean(s && !s.finished && s.live);
-    stopButton.disabled = !live || s.stopping;
-    runButton.disabled = starting || live;
-    runButton.title = live ? 'A run is in progress: stop it first' : '';
+    return s && !s.finished && s.live ? s : null;
   }
+
+  // What Stop stops: the run started here while it goes, whatever the plots show; else a
+  // running run the plots show.
+  function stopTarget() {
+    return liveActive() ? live : shownLiveEntry();
+  }
+
+  function updateButtons() {
+    const target = stopTarget();
+    stopButton.disabled = !target || target.stopping;
+    stopButton.title = target ? `Stop run ${target.id}` : '';
+    runButton.disabled = starting || Boolean(target);
+    runButton.title = target ? `Run ${target.id} is in progress: stop it first` : '';
+  }
+
+  // ---- the live run started from this page --------------------------------------------------
+  // Tracked apart from what the plots show, so opening or overlaying stored runs does not
+  // abandon it: Stop still stops it, Run waits for it, and while the plots show something
+  // else GET /api/runs/{id} every second finds its end (then "run-finished" as when shown).
+  let live = null;  // {id, plant, spec, stopping, finished, timer, polling, gen}
+
+  function liveActive() {
+    return Boolean(live && !live.finished);
+  }
+
+  function liveShown() {
+    if (!liveActive() || !current || current.closed || current.mode !== 'single') return false;
+    const e = current.entries[0];
+    return Boolean(e && e.own && e.id === live.id && !e.finished);
+  }
+
+  function syncLive() {
+    const active = liveActive();
+    const shown = liveShown();
+    liveBar.hidden = !active || shown;
+    if (active) {
+      liveText.textContent = `run ${live.id} is ${live.stopping ? 'stopping' : 'running'} — `;
+      liveShow.setAttribute('aria-label', `Show run ${live.id} in the plots`);
+    }
+    if (active && !shown) startLivePoll();
+    else stopLivePoll();
+    updateButtons();
+  }
+
+  function stopLivePoll() {
+    if (!live) return;
+    if (live.timer) clearTimeout(live.timer);
+    live.timer = null;
+    live.polling = false;
+    live.gen += 1;
+  }
+
+  function startLivePoll() {
+    if (!live || live.polling) return;
+    const me = live;
+    me.polling = true;
+    const gen = me.gen;
+    const stale = () => me !== live || me.gen !== gen || me.finished;
+    const tick = async () => {
+      me.timer = null;
+      if (stale()) return;
+      let run = null;
+      let wait = 1000;
+      try {
+        run = await api.run(me.id);
+      } catch (e) {
+        if (stale()) return;
+        if (e.status === 404) {  // deleted from the history (which stops it first)
+          endLive(me.id, null);
+          return;
+        }
+        wait = 5000;  // the server is away: try again, less often
+      }
+      if (stale()) return;
+      if (run && FINAL.has(run.status)) {
+        endLive(me.id, run);
+        return;
+      }
+      me.timer = setTimeout(tick, wait);
+    };
+    me.timer = setTimeout(tick, 1000);
+  }
+
+  // The live run is final (run: GET /api/runs/{id}, or null when it is gone).
+  function endLive(id, run) {
+    if (!live || live.id !== id || live.finished) return;
+    stopLivePoll();
+    live.finished = true;
+    live = null;
+    syncLive();
+    if (run) bus.emit('run-finished', { id, run });
+    bus.emit('runs-changed', {});
+  }
+
+  // The live run in the plots again: its stored samples replayed, then followed live.
+  function showLive() {
+    if (!liveActive() || liveShown()) return;
+    clearError();
+    const session = newSession('single');
+    const entry = newEntry(live.id, live.plant, live.spec, null);
+    entry.own = true;
+    showSingle(session, entry, { own: true, storedStatus: live.stopping ? 'stopping' : 'running' });
+  }
+
+  liveShow.addEventListener('click', () => {
+    if (liveActive()) bus.emit('open-run', { id: live.id });  // the history marks the row too
+  });
 
   // ---- sessions: what the plots show now ----------------------------------------------------
   let current = null;
@@ -366,6 +489,7 @@ export function initRun(section) {
       current.timers.forEach((t) => clearTimeout(t));
     }
     current = { mode, sockets: [], timers: [], entries: [], closed: false };
+    syncLive();  // the live run, if not shown now, is followed by polling
     return current;
   }
 
@@ -421,7 +545,7 @@ export function initRun(section) {
       data: new RunData(cols),
       tb: run && run.metrics && typeof run.metrics.balance_time_s === 'number' ? run.metrics.balance_time_s : null,
       duration: (spec && spec.duration_s) || (run && run.spec && run.spec.duration_s) || 0,
-      dropped: 0, droppedRows: 0, doneMsg: null, finished: false, live: false, stopping: false,
+      dropped: 0, droppedRows: 0, doneMsg: null, finished: false, live: false, stopping: false, own: false,
       groups: g,
     };
   }
@@ -449,7 +573,7 @@ export function initRun(section) {
       renderEmpty(metricsPanel, 'The metrics appear when the run ends.');
       setStatus(storedStatus || 'running');
     }
-    updateButtons();
+    syncLive();
     stream(session, entry, {
       samples: (e) => {
         setProgress(e);
@@ -499,7 +623,9 @@ export function initRun(section) {
     if (final === 'failed' && run.error) errorEl.textContent = `Run ${entry.id} failed: ${run.error}`;
     setStatus(final);
     updateButtons();
-    if (wasLive) {
+    if (entry.own) {
+      endLive(entry.id, run);
+    } else if (wasLive) {
       bus.emit('run-finished', { id: entry.id, run });
       bus.emit('runs-changed', {});
     }
@@ -547,7 +673,9 @@ export function initRun(section) {
           showError(e, `Lost run ${entry.id}: `);
           setStatus('error', 'Stream lost');
           entry.live = false;
-          updateButtons();
+          // Our own run: no longer followed here, so watched in the background.
+          entry.own = false;
+          syncLive();
         }
         return;
       }
@@ -562,19 +690,34 @@ export function initRun(section) {
   }
 
   // ---- Run / Stop ---------------------------------------------------------------------------
+  // The design panel's parameter overrides, checked (state.paramsReady, when it has one).
+  async function readyParams() {
+    if (typeof state.paramsReady !== 'function') return { ok: true, params: state.params || {} };
+    return state.paramsReady();
+  }
+
   form.addEventListener('submit', async (ev) => {
     ev.preventDefault();
-    if (runButton.disabled) return;
+    if (runButton.disabled || starting || liveActive()) return;
     clearError();
+    starting = true;  // Run stays disabled while the parameters are checked
+    updateButtons();
     let spec;
     try {
-      spec = buildSpec();
+      const p = await readyParams();
+      if (!p || !p.ok) {
+        const f = (p && p.field) || 'params';
+        const err = new FieldError(f, (p && p.message) || 'not valid');
+        err.params = true;
+        throw err;
+      }
+      spec = buildSpec(p.params || {});
     } catch (e) {
+      starting = false;
+      updateButtons();
       showError(e);
       return;
     }
-    starting = true;
-    updateButtons();
     setStatus('starting');
     let res;
     try {
@@ -587,33 +730,45 @@ export function initRun(section) {
       return;
     }
     starting = false;
+    const plant = chosenPlant();
+    live = { id: res.id, plant, spec, stopping: false, finished: false, timer: null, polling: false, gen: 0 };
     const session = newSession('single');
-    const entry = newEntry(res.id, chosenPlant(), spec, null);
+    const entry = newEntry(res.id, plant, spec, null);
+    entry.own = true;
     bus.emit('run-started', { id: res.id, realtime: res.realtime !== undefined ? res.realtime : spec.realtime });
     showSingle(session, entry, { own: true, storedStatus: res.status || 'running' });
   });
 
   stopButton.addEventListener('click', async () => {
-    const entry = current && current.mode === 'single' ? current.entries[0] : null;
-    if (!entry || entry.finished) return;
-    entry.stopping = true;
-    updateButtons();
-    setStatus('stopping');
+    const target = stopTarget();
+    if (!target || target.stopping) return;
+    const id = target.id;
+    const shown = shownLiveEntry();
+    const isShown = () => Boolean(shown && shown === shownLiveEntry() && shown.id === id);
+    target.stopping = true;
+    if (shown && shown.id === id) shown.stopping = true;
+    syncLive();
+    if (isShown()) setStatus('stopping');
     try {
-      await api.stopRun(entry.id);
+      await api.stopRun(id);
     } catch (e) {
-      entry.stopping = false;
-      showError(e, `Stop run ${entry.id}: `);
-      if (!entry.finished) setStatus('running');
-      updateButtons();
+      target.stopping = false;
+      if (shown && shown.id === id) shown.stopping = false;
+      showError(e, `Stop run ${id}: `);
+      if (isShown()) setStatus('running');
+      syncLive();
     }
-    // "done" (status stopped) follows on the stream.
+    // "done" (status stopped) follows on the stream, or the poll of the live run finds it.
   });
 
   // ---- stored runs --------------------------------------------------------------------------
   bus.on('open-run', async (d) => {
     const id = d && Number(d.id);
     if (!Number.isFinite(id)) return;
+    if (liveActive() && id === live.id) {
+      showLive();
+      return;
+    }
     clearError();
     const session = newSession('single');
     updateButtons();
@@ -685,14 +840,24 @@ export function initRun(section) {
       progress.value = totalDuration > 0 ? Math.min(1, t / totalDuration) : 0;
     };
     const settle = async (e, msg) => {
-      if (msg && msg.metrics && !(e.run && FINAL.has(e.run.status))) {
+      if (!(e.run && FINAL.has(e.run.status))) {
         try {
           e.run = await api.run(e.id);
         } catch {
-          e.run = { ...e.run, status: msg.status, metrics: msg.metrics };
+          if (msg) e.run = { ...e.run, status: msg.status, metrics: msg.metrics };
         }
       }
       if (session.closed) return;
+      // Frames skipped while following live (as finish() does): the stored run has them all.
+      if (e.run && FINAL.has(e.run.status) && typeof e.run.samples === 'number' && e.data.n < e.run.samples) {
+        setStatus(statusEl.dataset.status, `Loading the ${e.run.samples - e.data.n} skipped samples of run ${e.id}…`);
+        const full = await replayAll(session, e);
+        if (session.closed) return;
+        if (full) {
+          e.data = full;
+          e.reloaded = true;
+        }
+      }
       e.finished = true;
       if (e.tb === null && e.run && e.run.metrics && typeof e.run.metrics.balance_time_s === 'number') e.tb = e.run.metrics.balance_time_s;
       plots.drawNow();
@@ -702,7 +867,10 @@ export function initRun(section) {
         progress.value = 1;
         const dropped = entries.reduce((s, x) => s + x.dropped, 0);
         setStatus('overlay', `${entries.length} runs overlaid`);
-        if (dropped) setDropped({ dropped, droppedRows: entries.reduce((s, x) => s + x.droppedRows, 0) });
+        if (dropped) {
+          setDropped({ dropped, droppedRows: entries.reduce((s, x) => s + x.droppedRows, 0) });
+          if (entries.every((x) => !x.dropped || x.reloaded)) droppedEl.textContent = `${dropped} frames skipped live, reloaded from the store`;
+        }
       }
     };
     for (const e of entries) {
