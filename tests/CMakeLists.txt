@@ -65,5 +65,7 @@ foreach(suite dashboard realtime keyboard design_input run_input token)
            COMMAND ${CMAKE_COMMAND} -E env "FULCRUM_CLI=$<TARGET_FILE:fulcrum>" "FULCRUM_WEB=${FULCRUM_WEB_ROOT}"
                    "FULCRUM_ARTIFACTS=${CMAKE_BINARY_DIR}/web-artifacts"
                    ${NODE_EXECUTABLE} --test --test-reporter=spec ${CMAKE_CURRENT_SOURCE_DIR}/web/${suite}_test.mjs)
-  set_tests_properties("web: ${suite}" PROPERTIES TIMEOUT 240)
+  # One browser at a time: two Chromiums beside the C++ tests on 2 cores make the timing of
+  # the realtime checks depend on the load rather than on the page.
+  set_tests_properties("web: ${suite}" PROPERTIES TIMEOUT 240 RESOURCE_LOCK chromium)
 endforeach()

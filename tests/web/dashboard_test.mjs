@@ -6,48 +6,17 @@
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import { readFileSync } from 'node:fs';
-import { useLab, openDashboard, screenshots, seeds, relClose } from './support.mjs';
+import { useLab, openDashboard, screenshots, seeds, relClose, enterLqr, pressDesign, runFast } from './support.mjs';
 
 const seesaw = seeds.seesaw;
 const LQR1 = seesaw.lqr[0];
 const LQR2 = seesaw.lqr[1];
 const lab = useLab();
 
-async function enterLqr(page, qDiag, r) {
-  await page.selectOption('#method-select', 'lqr');
-  await page.selectOption('#domain-select', 'continuous');
-  if (!(await page.isChecked('#q-diagonal-only'))) await page.check('#q-diagonal-only');
-  for (let i = 0; i < qDiag.length; i += 1) await page.fill(`input[data-q="${i},${i}"]`, String(qDiag[i]));
-  await page.fill('#r-input', String(r));
-}
-
-async function design(page) {
-  await page.click('#design-button');
-  await page.waitForFunction(() => {
-    const e = document.getElementById('design-error');
-    return (e && e.textContent.trim() !== '') || document.querySelector('#k-result [data-k="0,0"]');
-  });
-}
-
 async function readK(page, n) {
   const k = [];
   for (let j = 0; j < n; j += 1) k.push(Number(await page.getAttribute(`#k-result [data-k="0,${j}"]`, 'data-value')));
   return k;
-}
-
-async function runFast(page, name) {
-  if (await page.isChecked('#realtime-checkbox')) await page.uncheck('#realtime-checkbox');
-  await page.fill('#duration-input', '20');
-  await page.fill('#dt-input', '0.001');
-  await page.click('#x0-preset-seed');
-  await page.fill('#run-name', name);
-  const created = page.waitForResponse((r) => r.url().endsWith('/api/runs') && r.request().method() === 'POST');
-  await page.click('#run-button');
-  const res = await created;
-  assert.equal(res.status(), 201, await res.text());
-  const { id } = await res.json();
-  await page.waitForSelector('#run-status[data-status="completed"]', { timeout: 60000 });
-  return id;
 }
 
 test('design LQR1, run, metrics, CSV, history, overlay, bad Q', async () => {
@@ -73,7 +42,7 @@ test('design LQR1, run, metrics, CSV, history, overlay, bad Q', async () => {
 
   // LQR1: K as seed 000's Table 4 (Octave's lqr), to the 12 digits the reference keeps.
   await enterLqr(page, LQR1.Q_diag, seesaw.lqr_R);
-  await design(page);
+  await pressDesign(page);
   assert.equal(await page.textContent('#design-error'), '');
   const k = await readK(page, 4);
   LQR1.K[0].forEach((expected, j) => assert.ok(relClose(k[j], expected, 1e-9), `K[${j}] = ${k[j]}, seed ${expected}`));
@@ -108,7 +77,7 @@ test('design LQR1, run, metrics, CSV, history, overlay, bad Q', async () => {
   await page.waitForSelector(`#history-table tr[data-run-id="${id1}"]`);
   assert.match(await page.textContent(`#history-table tr[data-run-id="${id1}"]`), /LQR1 from the dashboard/);
   await enterLqr(page, LQR2.Q_diag, seesaw.lqr_R);
-  await design(page);
+  await pressDesign(page);
   const k2 = await readK(page, 4);
   LQR2.K[0].forEach((expected, j) => assert.ok(relClose(k2[j], expected, 1e-9), `LQR2 K[${j}] = ${k2[j]}`));
   const id2 = await runFast(page, 'LQR2 from the dashboard');
@@ -129,7 +98,7 @@ test('design LQR1, run, metrics, CSV, history, overlay, bad Q', async () => {
   // A bad Q: a clear inline error naming it, and the input marked.
   await page.locator('#design-panel').scrollIntoViewIfNeeded();
   await page.fill('input[data-q="0,0"]', '-1');
-  await design(page);
+  await pressDesign(page);
   const err = await page.textContent('#design-error');
   assert.match(err, /Q/);
   assert.ok((await page.locator('#design-panel [aria-invalid="true"]').count()) >= 1, 'the bad input is marked');

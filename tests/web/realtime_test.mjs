@@ -12,8 +12,10 @@ const drawn = (page) =>
 
 test('join a realtime run in progress and see the plot grow', async () => {
   const shot = screenshots('realtime');
+  // The page first (a slow machine takes seconds to start Chromium), then the run.
+  const { page, problems } = await openDashboard(lab.browser.context, lab.server.url);
   const spec = {
-    plant: 'seesaw', duration_s: 8, dt_s: 0.001, x0: seeds.seesaw.initial_state,
+    plant: 'seesaw', duration_s: 15, dt_s: 0.001, x0: seeds.seesaw.initial_state,
     controller: { method: 'lqr', Q_diag: seeds.seesaw.lqr[0].Q_diag, R: seeds.seesaw.lqr_R },
     actuator: { saturation_v: 6 }, realtime: true, name: 'realtime, joined from the dashboard',
   };
@@ -21,7 +23,6 @@ test('join a realtime run in progress and see the plot grow', async () => {
   assert.equal(res.status, 201);
   const { id } = await res.json();
 
-  const { page, problems } = await openDashboard(lab.browser.context, lab.server.url);
   await page.waitForSelector(`#history-table tr[data-run-id="${id}"]`);
   await page.click(`#history-table tr[data-run-id="${id}"] button.open-run`);
   await page.waitForFunction(() => {
@@ -35,9 +36,9 @@ test('join a realtime run in progress and see the plot grow', async () => {
   await shot(page, 'growing');
   // 1.5 s at 1 kHz: about 1,500 more samples (at least 1,000 allows for a slow machine).
   assert.ok(second - first >= 1000, `the plot grew from ${first} to ${second} samples`);
-  assert.ok(second < 8001, 'still running');
+  assert.ok(second < 15001, 'still running');
   await page.waitForFunction(
-    () => Number(document.querySelector('#plots .plot[data-signal]').dataset.points) === 8001, null, { timeout: 20000 });
+    () => Number(document.querySelector('#plots .plot[data-signal]').dataset.points) === 15001, null, { timeout: 30000 });
   const run = await (await fetch(`${lab.server.url}/api/runs/${id}`)).json();
   assert.equal(run.status, 'completed');
   await shot(page, 'finished');

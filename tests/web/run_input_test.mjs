@@ -4,22 +4,11 @@
 // build/web-artifacts/run-input/.
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
-import { useLab, openDashboard, screenshots, seeds } from './support.mjs';
+import { useLab, openDashboard, screenshots, seeds, designSeesawLqr1 } from './support.mjs';
 
 const lab = useLab();
 const LQR1 = seeds.seesaw.lqr[0];
 
-async function designLqr1(page) {
-  await page.selectOption('#plant-select', 'seesaw');
-  await page.waitForSelector('#matrix-A td');
-  await page.selectOption('#method-select', 'lqr');
-  await page.selectOption('#domain-select', 'continuous');
-  if (!(await page.isChecked('#q-diagonal-only'))) await page.check('#q-diagonal-only');
-  for (let i = 0; i < LQR1.Q_diag.length; i += 1) await page.fill(`input[data-q="${i},${i}"]`, String(LQR1.Q_diag[i]));
-  await page.fill('#r-input', String(seeds.seesaw.lqr_R));
-  await page.click('#design-button');
-  await page.waitForSelector('#k-result [data-k="0,0"]');
-}
 
 const runsTotal = async () => (await (await fetch(`${lab.server.url}/api/runs`)).json()).total;
 const runOf = async (id) => (await fetch(`${lab.server.url}/api/runs/${id}`)).json();
@@ -32,7 +21,7 @@ async function runError(page) {
 test('a comma in a number field is an error naming it; nothing starts', async () => {
   const shot = screenshots('run-input');
   const { page, problems } = await openDashboard(lab.browser.context, lab.server.url);
-  await designLqr1(page);
+  await designSeesawLqr1(page);
   assert.equal(await page.getAttribute('#saturation-input', 'type'), 'text');
   assert.equal(await page.getAttribute('#saturation-input', 'inputmode'), 'decimal');
 
@@ -87,7 +76,7 @@ test('the live run stays stoppable while a stored run is shown', async () => {
     window.finishedRuns = [];
     bus.on('run-finished', (d) => window.finishedRuns.push(d.id));
   });
-  await designLqr1(page);
+  await designSeesawLqr1(page);
   await page.click('#x0-preset-seed');
   await page.fill('#saturation-input', '6');
   await page.fill('#duration-input', '10');

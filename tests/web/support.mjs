@@ -7,6 +7,7 @@ import { tmpdir } from 'node:os';
 import path from 'node:path';
 import { fileURLToPath } from 'node:url';
 import { before, after } from 'node:test';
+import assert from 'node:assert/strict';
 import { chromium } from 'playwright-core';
 
 const here = path.dirname(fileURLToPath(import.meta.url));
@@ -91,7 +92,7 @@ export async function openDashboard(context, url) {
   });
   page.on('pageerror', (e) => problems.push(`page error: ${e.message}`));
   await page.goto(url);
-  await page.waitForSelector('body[data-ready="true"]', { timeout: 15000 });
+  await page.waitForSelector('body[data-ready="true"]', { timeout: 60000 });
   return { page, problems };
 }
 
@@ -126,4 +127,49 @@ export function useLab() {
     if (lab.server) await lab.server.stop();
   });
   return lab;
+}
+
+// ---- the dashboard's main path, step by step (ids: web/README.md) ----
+
+// Continuous LQR with a diagonal Q on the plant already picked.
+export async function enterLqr(page, qDiag, r) {
+  await page.selectOption('#method-select', 'lqr');
+  await page.selectOption('#domain-select', 'continuous');
+  if (!(await page.isChecked('#q-diagonal-only'))) await page.check('#q-diagonal-only');
+  for (let i = 0; i < qDiag.length; i += 1) await page.fill(`input[data-q="${i},${i}"]`, String(qDiag[i]));
+  await page.fill('#r-input', String(r));
+}
+
+// Presses Design and waits for K or an inline error.
+export async function pressDesign(page) {
+  await page.click('#design-button');
+  await page.waitForFunction(() => {
+    const e = document.getElementById('design-error');
+    return (e && e.textContent.trim() !== '') || document.querySelector('#k-result [data-k="0,0"]');
+  });
+}
+
+// The seesaw with seed 000's LQR1 weights, designed without error.
+export async function designSeesawLqr1(page) {
+  await page.selectOption('#plant-select', 'seesaw');
+  await page.waitForSelector('#matrix-A td');
+  await enterLqr(page, seeds.seesaw.lqr[0].Q_diag, seeds.seesaw.lqr_R);
+  await pressDesign(page);
+  assert.equal(await page.textContent('#design-error'), '');
+}
+
+// A fast 20 s run from the seed's start under `name`; resolves to its id once completed.
+export async function runFast(page, name) {
+  if (await page.isChecked('#realtime-checkbox')) await page.uncheck('#realtime-checkbox');
+  await page.fill('#duration-input', '20');
+  await page.fill('#dt-input', '0.001');
+  await page.click('#x0-preset-seed');
+  await page.fill('#run-name', name);
+  const created = page.waitForResponse((r) => r.url().endsWith('/api/runs') && r.request().method() === 'POST');
+  await page.click('#run-button');
+  const res = await created;
+  assert.equal(res.status(), 201, await res.text());
+  const { id } = await res.json();
+  await page.waitForSelector('#run-status[data-status="completed"]', { timeout: 60000 });
+  return id;
 }

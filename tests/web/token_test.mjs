@@ -9,10 +9,9 @@ import { spawn } from 'node:child_process';
 import { mkdtempSync, readFileSync, rmSync } from 'node:fs';
 import { tmpdir } from 'node:os';
 import path from 'node:path';
-import { cli, webRoot, launchBrowser, openDashboard, screenshots, seeds } from './support.mjs';
+import { cli, webRoot, launchBrowser, openDashboard, screenshots, seeds, designSeesawLqr1, runFast } from './support.mjs';
 
 const TOKEN = 's3cret';
-const LQR1 = seeds.seesaw.lqr[0];
 // Chromium logs each 401 answer as a console error; before the token is known they are the
 // expected answer, not a fault of the page.
 const unexpected = (problems) => problems.filter((p) => !/status of 401/.test(p));
@@ -55,18 +54,6 @@ after(async () => {
   if (server.dir) rmSync(server.dir, { recursive: true, force: true });
 });
 
-async function designLqr1(page) {
-  await page.selectOption('#plant-select', 'seesaw');
-  await page.waitForSelector('#matrix-A td');
-  await page.selectOption('#method-select', 'lqr');
-  await page.selectOption('#domain-select', 'continuous');
-  if (!(await page.isChecked('#q-diagonal-only'))) await page.check('#q-diagonal-only');
-  for (let i = 0; i < LQR1.Q_diag.length; i += 1) await page.fill(`input[data-q="${i},${i}"]`, String(LQR1.Q_diag[i]));
-  await page.fill('#r-input', String(seeds.seesaw.lqr_R));
-  await page.click('#design-button');
-  await page.waitForSelector('#k-result [data-k="0,0"]');
-  assert.equal(await page.textContent('#design-error'), '');
-}
 
 test('the server refuses requests without the token', async () => {
   const bare = await fetch(`${server.url}/api/health`);
@@ -85,18 +72,8 @@ test('token in the fragment: boot, design, run, CSV', async () => {
     assert.match(await page.textContent('#server-status'), /server ok/);
     await shot(page, 'booted');
 
-    await designLqr1(page);
-    if (await page.isChecked('#realtime-checkbox')) await page.uncheck('#realtime-checkbox');
-    await page.fill('#duration-input', '20');
-    await page.fill('#dt-input', '0.001');
-    await page.click('#x0-preset-seed');
-    await page.fill('#run-name', 'LQR1 behind a token');
-    const created = page.waitForResponse((r) => r.url().endsWith('/api/runs') && r.request().method() === 'POST');
-    await page.click('#run-button');
-    const res = await created;
-    assert.equal(res.status(), 201, await res.text());
-    const { id } = await res.json();
-    await page.waitForSelector('#run-status[data-status="completed"]', { timeout: 60000 });
+    await designSeesawLqr1(page);
+    const id = await runFast(page, 'LQR1 behind a token');
     // The samples came over the WebSocket (?token=): every plot drew them all.
     const points = await page.$$eval('#plots .plot[data-signal]', (els) => els.map((e) => Number(e.dataset.points)));
     assert.ok(points.length >= 2 && points.every((p) => p === 20001), `plots: ${points}`);

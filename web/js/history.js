@@ -1,14 +1,18 @@
 // The run history panel: a table of stored runs (GET /api/runs), one page of 50 at a time,
 // filtered by plant and status on the server and by name here, sorted here over the loaded
 // page. Per row: pick for an overlay, Open, Rename (inline), Delete (inline confirmation).
-// Rows are kept by id between reloads, so polling while a run goes neither moves the focus
-// nor throws away a rename being typed.
+// Rows are kept by id between reloads, so polling (every 2 s while a run goes, every 5 s
+// otherwise, for runs started elsewhere) neither moves the focus nor throws away a rename
+// being typed.
 import { api } from './api.js';
 import { state, bus, fmt } from './state.js';
 import { el } from './dom.js';
 
 const PAGE = 50;
 const POLL_MS = 2000;
+// Runs also start from scripts, the CLI or another student's browser: the list looks for
+// them every 5 s while the page is visible (one GET of at most 50 rows).
+const IDLE_POLL_MS = 5000;
 const STATUSES = ['queued', 'running', 'completed', 'stopped', 'failed', 'interrupted'];
 const LIVE = new Set(['queued', 'running']);
 const FALLBACK_PLANTS = ['seesaw', 'qube', 'furuta'];
@@ -168,8 +172,12 @@ export function initHistory(section) {
   function schedulePoll() {
     clearTimeout(pollTimer);
     pollTimer = null;
-    if (view.runs.some((r) => LIVE.has(r.status))) pollTimer = setTimeout(() => load(), POLL_MS);
+    const live = view.runs.some((r) => LIVE.has(r.status));
+    if (live || document.visibilityState === 'visible') pollTimer = setTimeout(() => load(), live ? POLL_MS : IDLE_POLL_MS);
   }
+  document.addEventListener('visibilitychange', () => {
+    if (document.visibilityState === 'visible') load();
+  });
 
   async function load() {
     if (loading) {
