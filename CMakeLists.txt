@@ -12,6 +12,8 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 option(FULCRUM_BUILD_TESTS "Build the Catch2 test suite" ON)
 option(FULCRUM_BUILD_BENCH "Build the Google Benchmark programs" ON)
 # With clang: instrument everything for libFuzzer and AddressSanitizer and build fuzz/ only.
+# Line tables only (enough for the sanitizers' stack traces): full -g made the fuzz build,
+# which the test command runs first, about 50 s longer on 2 cores.
 option(FULCRUM_FUZZ "Build the libFuzzer targets (clang)" OFF)
 
 # Every dependency is a Debian 12 package, found on the system; nothing is downloaded.
@@ -23,7 +25,7 @@ find_library(SLICOT_LIBRARY NAMES slicot REQUIRED)
 
 add_compile_options(-Wall -Wextra -Wpedantic)
 if(FULCRUM_FUZZ)
-  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined -g -O1)
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined -gline-tables-only -O1)
   add_link_options(-fsanitize=address,undefined)
 endif()
 

@@ -1,11 +1,15 @@
 find_package(Catch2 2.13 REQUIRED)
 include(Catch)
 
+# Catch2's main, compiled once for the five test programs (about 25 s of -O2 each time).
+add_library(fulcrum_test_main STATIC main.cpp)
+target_link_libraries(fulcrum_test_main PUBLIC Catch2::Catch2)
+
 # Tests mirror the tree: tests/core/lqr_test.cpp tests core/lqr.hpp.
 file(GLOB FULCRUM_CORE_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/core/*_test.cpp)
-add_executable(core_tests main.cpp support/seed_values.cpp ${FULCRUM_CORE_TESTS})
+add_executable(core_tests support/seed_values.cpp ${FULCRUM_CORE_TESTS})
 target_include_directories(core_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(core_tests PRIVATE fulcrum_core Catch2::Catch2 nlohmann_json::nlohmann_json
+target_link_libraries(core_tests PRIVATE fulcrum_test_main fulcrum_core Catch2::Catch2 nlohmann_json::nlohmann_json
                       ${SLICOT_LIBRARY} ${LAPACK_LIBRARIES})
 target_compile_definitions(core_tests PRIVATE
   FULCRUM_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
@@ -13,9 +17,9 @@ target_compile_definitions(core_tests PRIVATE
 catch_discover_tests(core_tests TEST_PREFIX "core: " EXTRA_ARGS --warn NoTests)
 
 file(GLOB FULCRUM_CLI_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*_test.cpp)
-add_executable(cli_tests main.cpp support/seed_values.cpp support/run_cli.cpp ${FULCRUM_CLI_TESTS})
+add_executable(cli_tests support/seed_values.cpp support/run_cli.cpp ${FULCRUM_CLI_TESTS})
 target_include_directories(cli_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(cli_tests PRIVATE fulcrum_core Catch2::Catch2 nlohmann_json::nlohmann_json)
+target_link_libraries(cli_tests PRIVATE fulcrum_test_main fulcrum_core Catch2::Catch2 nlohmann_json::nlohmann_json)
 target_compile_definitions(cli_tests PRIVATE
   FULCRUM_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
   FULCRUM_SHARED_REFERENCE="${PROJECT_SOURCE_DIR}/../shared/reference/seed-values.json"
@@ -24,9 +28,9 @@ add_dependencies(cli_tests fulcrum)
 catch_discover_tests(cli_tests TEST_PREFIX "cli: " EXTRA_ARGS --warn NoTests)
 
 file(GLOB FULCRUM_SPEC_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/spec/*_test.cpp)
-add_executable(spec_tests main.cpp support/seed_values.cpp ${FULCRUM_SPEC_TESTS})
+add_executable(spec_tests support/seed_values.cpp ${FULCRUM_SPEC_TESTS})
 target_include_directories(spec_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(spec_tests PRIVATE fulcrum_spec Catch2::Catch2 nlohmann_json::nlohmann_json)
+target_link_libraries(spec_tests PRIVATE fulcrum_test_main fulcrum_spec Catch2::Catch2 nlohmann_json::nlohmann_json)
 target_compile_definitions(spec_tests PRIVATE
   FULCRUM_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
   FULCRUM_SHARED_REFERENCE="${PROJECT_SOURCE_DIR}/../shared/reference/seed-values.json")
@@ -36,16 +40,16 @@ catch_discover_tests(spec_tests TEST_PREFIX "spec: " EXTRA_ARGS --warn NoTests)
 # SQLite itself (a raw second connection looks at the file from outside the store).
 find_package(SQLite3 REQUIRED)
 file(GLOB FULCRUM_DB_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/db/*_test.cpp)
-add_executable(db_tests main.cpp ${FULCRUM_DB_TESTS})
+add_executable(db_tests ${FULCRUM_DB_TESTS})
 target_include_directories(db_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(db_tests PRIVATE fulcrum_db fulcrum_spec SQLite::SQLite3 Catch2::Catch2
+target_link_libraries(db_tests PRIVATE fulcrum_test_main fulcrum_db fulcrum_spec SQLite::SQLite3 Catch2::Catch2
                       nlohmann_json::nlohmann_json)
 catch_discover_tests(db_tests TEST_PREFIX "db: " EXTRA_ARGS --warn NoTests)
 
 file(GLOB FULCRUM_SERVER_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/server/*_test.cpp)
-add_executable(server_tests main.cpp support/seed_values.cpp ${FULCRUM_SERVER_TESTS})
+add_executable(server_tests support/seed_values.cpp ${FULCRUM_SERVER_TESTS})
 target_include_directories(server_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(server_tests PRIVATE fulcrum_server Catch2::Catch2 nlohmann_json::nlohmann_json)
+target_link_libraries(server_tests PRIVATE fulcrum_test_main fulcrum_server Catch2::Catch2 nlohmann_json::nlohmann_json)
 target_compile_definitions(server_tests PRIVATE
   FULCRUM_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
   FULCRUM_SHARED_REFERENCE="${PROJECT_SOURCE_DIR}/../shared/reference/seed-values.json")
