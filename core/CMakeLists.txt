@@ -1,5 +1,11 @@
-# fulcrum::core: the numerics. Each module is a .hpp/.cpp pair in this folder.
-file(GLOB FULCRUM_CORE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
-add_library(fulcrum_core ${FULCRUM_CORE_SOURCES})
-target_include_directories(fulcrum_core PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(fulcrum_core PUBLIC Eigen3::Eigen PRIVATE ${SLICOT_LIBRARY} ${LAPACK_LIBRARIES})
+# fulcrum::core, one CMake target per folder, each depending only on the ones before it:
+#   control  (numerics: state space, Riccati, LQR, placement, c2d, observers, filters)
+#   <- plants  (the rigs' nonlinear models and what each declares about itself)
+#   <- runtime (rig interface, clocks, the loop, the sample layout, controllers, estimators,
+#               swing-up, the simulated rig, the runner)
+#   <- metrics (t_b, I_p, spreads, limits, step figures, fits)
+add_subdirectory(log)
+add_subdirectory(control)
+add_subdirectory(plants)
+add_subdirectory(runtime)
+add_subdirectory(metrics)
