@@ -1,10 +1,10 @@
-#include "core/swing_up.hpp"
+#include "core/runtime/swing_up.hpp"
 
 #include <algorithm>
 #include <cmath>
 #include <string>
 
-#include "core/errors.hpp"
+#include "core/control/errors.hpp"
 
 namespace fulcrum::core {
 

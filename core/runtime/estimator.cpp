@@ -1,12 +1,12 @@
-#include "core/estimator.hpp"
+#include "core/runtime/estimator.hpp"
 
 #include <cmath>
 
-#include "core/checks.hpp"
-#include "core/discretize.hpp"
-#include "core/errors.hpp"
-#include "core/observer.hpp"
-#include "core/place.hpp"
+#include "core/control/checks.hpp"
+#include "core/control/discretize.hpp"
+#include "core/control/errors.hpp"
+#include "core/control/observer.hpp"
+#include "core/control/place.hpp"
 
 namespace fulcrum::core {
 

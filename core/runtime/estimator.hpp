@@ -15,8 +15,8 @@
 #include <string>
 #include <vector>
 
-#include "core/filters.hpp"
-#include "core/state_space.hpp"
+#include "core/control/filters.hpp"
+#include "core/control/state_space.hpp"
 
 namespace fulcrum::core {
 

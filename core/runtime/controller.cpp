@@ -1,8 +1,8 @@
-#include "core/controller.hpp"
+#include "core/runtime/controller.hpp"
 
 #include <cmath>
 
-#include "core/errors.hpp"
+#include "core/control/errors.hpp"
 
 namespace fulcrum::core {
 

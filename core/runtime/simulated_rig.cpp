@@ -1,11 +1,11 @@
-#include "core/simulator.hpp"
+#include "core/runtime/simulated_rig.hpp"
 
 #include <algorithm>
 #include <cmath>
 
-#include "core/checks.hpp"
-#include "core/discretize.hpp"
-#include "core/errors.hpp"
+#include "core/control/checks.hpp"
+#include "core/control/discretize.hpp"
+#include "core/control/errors.hpp"
 
 namespace fulcrum::core {
 
@@ -30,10 +30,16 @@ SimulatedRig::SimulatedRig(const Plant& plant, SimulatedRigConfig config, const 
         throw DimensionError("sensors.noise_std", "noise_std has " + std::to_string(c_.noise_std.size()) +
                                                       " entries but " + std::to_string(measured_.size()) +
                                                       " states are measured");
+    const auto names = plant_->state_names();
+    const auto units = plant_->state_units();
+    for (auto i : measured_)
+        measured_channels_.push_back({names[static_cast<std::size_t>(i)], units[static_cast<std::size_t>(i)]});
+    for (Eigen::Index j = 0; j < plant_->m(); ++j)
+        command_channels_.push_back({plant_->m() == 1 ? "u" : "u_" + std::to_string(j), "V"});
     u_applied_ = Eigen::VectorXd::Zero(plant_->m());
     y_.resize(static_cast<Eigen::Index>(measured_.size()));
     kicked_.assign(c_.disturbances.size(), false);
-    for (auto* v : {&k1_, &k2_, &k3_, &k4_, &k5_, &k6_, &k7_, &xt_}) v->resize(n);
+    for (auto* v : {&k1_, &k2_, &k3_, &k4_, &k5_, &k6_, &k7_, &xt_, &x5_}) v->resize(n);
     if (c_.integrator == Integrator::linear) {
         if (c_.x_op.size() != n) c_.x_op = Eigen::VectorXd::Zero(n);
         if (c_.u_op.size() != plant_->m()) c_.u_op = Eigen::VectorXd::Zero(plant_->m());
@@ -43,14 +49,38 @@ SimulatedRig::SimulatedRig(const Plant& plant, SimulatedRigConfig config, const 
     }
 }
 
-std::vector<std::string> SimulatedRig::measured_names() const {
+SampleLayout SimulatedRig::layout() const {
+    std::vector<Channel> states;
     const auto names = plant_->state_names();
-    std::vector<std::string> out;
-    for (auto i : measured_) out.push_back(names[static_cast<std::size_t>(i)]);
-    return out;
+    const auto units = plant_->state_units();
+    for (std::size_t i = 0; i < names.size(); ++i) states.push_back({names[i], units[i]});
+    return SampleLayout(std::move(states), command_channels_, measured_channels_);
 }
 
-const Eigen::VectorXd& SimulatedRig::read() {
+RigStatus SimulatedRig::configure() {
+    error_.clear();
+    return RigStatus::ok;
+}
+
+RigStatus SimulatedRig::activate() {
+    active_ = true;
+    u_applied_.setZero();
+    return RigStatus::ok;
+}
+
+RigStatus SimulatedRig::deactivate() {
+    // The motor is off from here: the model coasts with zero input if read again.
+    u_applied_.setZero();
+    active_ = false;
+    return RigStatus::ok;
+}
+
+RigStatus SimulatedRig::read(double t, double /*period*/) {
+    if (!active_) {
+        error_ = "read before activate()";
+        return RigStatus::not_active;
+    }
+    if (t > t_ + 1e-12) advance_to(t);
     for (std::size_t i = 0; i < measured_.size(); ++i) {
         const Eigen::Index k = static_cast<Eigen::Index>(i);
         double v = x_(measured_[i]);
@@ -59,10 +89,18 @@ const Eigen::VectorXd& SimulatedRig::read() {
         if (c_.quantize && q_(k) > 0) v = q_(k) * std::round(v / q_(k));
         y_(k) = v;
     }
-    return y_;
+    return x_.allFinite() ? RigStatus::ok : (error_ = "the simulated state is not finite at t = " + std::to_string(t_) + " s", RigStatus::error);
 }
 
-const Eigen::VectorXd& SimulatedRig::write(const Eigen::VectorXd& u) {
+RigStatus SimulatedRig::write(double /*t*/, double /*period*/, const Eigen::VectorXd& u) {
+    if (!active_) {
+        error_ = "write before activate()";
+        return RigStatus::not_active;
+    }
+    if (u.size() != u_applied_.size()) {
+        error_ = "write got " + std::to_string(u.size()) + " commands for " + std::to_string(u_applied_.size()) + " inputs";
+        return RigStatus::error;
+    }
     u_applied_ = u;
     if (c_.saturation_v) u_applied_ = u_applied_.cwiseMax(-*c_.saturation_v).cwiseMin(*c_.saturation_v);
     for (const auto& d : c_.disturbances) {
@@ -73,7 +111,7 @@ const Eigen::VectorXd& SimulatedRig::write(const Eigen::VectorXd& u) {
         if (on) u_applied_.array() += d.magnitude;
     }
     if (c_.integrator != Integrator::linear) plant_->actuate_in_place(u_applied_);
-    return u_applied_;
+    return RigStatus::ok;
 }
 
 void SimulatedRig::rk4_step(double h) {
@@ -117,21 +155,21 @@ void SimulatedRig::dopri5_to(double t_end) {
         plant_->derivatives_into(xt_, u, k5_);
         xt_ = x_ + h * (a61 * k1_ + a62 * k2_ + a63 * k3_ + a64 * k4_ + a65 * k5_);
         plant_->derivatives_into(xt_, u, k6_);
-        const Eigen::VectorXd x5 = x_ + h * (b1 * k1_ + b3 * k3_ + b4 * k4_ + b5 * k5_ + b6 * k6_);
-        plant_->derivatives_into(x5, u, k7_);
+        x5_ = x_ + h * (b1 * k1_ + b3 * k3_ + b4 * k4_ + b5 * k5_ + b6 * k6_);
+        plant_->derivatives_into(x5_, u, k7_);
         const Eigen::VectorXd err = h * (e1 * k1_ + e3 * k3_ + e4 * k4_ + e5 * k5_ + e6 * k6_ + e7 * k7_);
-        const Eigen::VectorXd scale = (x_.cwiseAbs().cwiseMax(x5.cwiseAbs()).array() + 1e-3).matrix() * c_.rtol;
+        const Eigen::VectorXd scale = (x_.cwiseAbs().cwiseMax(x5_.cwiseAbs()).array() + 1e-3).matrix() * c_.rtol;
         const double ratio = (err.array() / scale.array()).abs().maxCoeff();
         if (ratio <= 1.0 || h < 1e-12) {
             t += h;
-            x_ = x5;
+            x_ = x5_;
             plant_->enforce_limits(x_);
         }
         h *= std::clamp(0.9 * std::pow(std::max(ratio, 1e-10), -0.2), 0.2, 5.0);
     }
 }
 
-void SimulatedRig::wait_until(double t_next) {
+void SimulatedRig::advance_to(double t_next) {
     const double h = t_next - t_;
     if (c_.integrator == Integrator::linear) {
         x_ = c_.x_op + linear_.A * (x_ - c_.x_op) + linear_.B * (u_applied_ - c_.u_op);
@@ -147,60 +185,6 @@ void SimulatedRig::wait_until(double t_next) {
         x_(d.state) += d.magnitude;
         kicked_[i] = true;
     }
-}
-
-Eigen::Index run_loop_streaming(Rig& rig, Controller& controller, double duration_s, double dt_s, Eigen::Index m,
-                                const LoopHooks& hooks) {
-    require_positive("dt_s", dt_s);
-    require_positive("duration_s", duration_s);
-    const auto N = static_cast<Eigen::Index>(std::floor(duration_s / dt_s + 1e-9)) + 1;
-    controller.reset(rig.read());
-    Eigen::VectorXd u_prev = Eigen::VectorXd::Zero(m);
-    for (Eigen::Index k = 0; k < N; ++k) {
-        const double t = static_cast<double>(k) * dt_s;
-        const Eigen::VectorXd& y = rig.read();
-        const Eigen::VectorXd& u = controller.update(t, y, u_prev);
-        u_prev = rig.write(u);
-        if (hooks.on_sample) {
-            const SampleView v{k, t, hooks.true_state ? &hooks.true_state() : nullptr, u_prev, y,
-                               controller.estimate(), controller.mode()};
-            if (!hooks.on_sample(v)) return k + 1;
-        }
-        if (k + 1 < N) {
-            const double t_next = static_cast<double>(k + 1) * dt_s;
-            rig.wait_until(t_next);
-            if (hooks.pace) hooks.pace(t_next);
-        }
-    }
-    return N;
-}
-
-RunRecord run_loop(Rig& rig, Controller& controller, double duration_s, double dt_s, Eigen::Index n, Eigen::Index m,
-                   Eigen::Index p, const std::function<const Eigen::VectorXd&()>& true_state) {
-    require_positive("dt_s", dt_s);
-    require_positive("duration_s", duration_s);
-    const auto N = static_cast<Eigen::Index>(std::floor(duration_s / dt_s + 1e-9)) + 1;
-    RunRecord r;
-    r.t.resize(static_cast<std::size_t>(N));
-    r.x.resize(N, n);
-    r.u.resize(N, m);
-    r.y.resize(N, p);
-    r.x_hat.resize(N, n);
-    r.mode.resize(static_cast<std::size_t>(N));
-    LoopHooks hooks;
-    hooks.true_state = true_state;
-    hooks.on_sample = [&](const SampleView& v) {
-        const auto k = static_cast<std::size_t>(v.k);
-        r.t[k] = v.t;
-        if (v.x) r.x.row(v.k) = v.x->transpose();
-        r.u.row(v.k) = v.u.transpose();
-        r.y.row(v.k) = v.y.transpose();
-        r.x_hat.row(v.k) = v.x_hat.transpose();
-        r.mode[k] = v.mode;
-        return true;
-    };
-    run_loop_streaming(rig, controller, duration_s, dt_s, m, hooks);
-    return r;
 }
 
 }  // namespace fulcrum::core

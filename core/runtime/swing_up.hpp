@@ -21,7 +21,7 @@
 // see the 2 pi jump when the pendulum hangs at +-pi (the controller wraps it back).
 #include <memory>
 
-#include "core/controller.hpp"
+#include "core/runtime/controller.hpp"
 
 namespace fulcrum::core {
 

@@ -2,8 +2,8 @@
 
 #include <cmath>
 
-#include "core/discretize.hpp"
-#include "core/estimator.hpp"
+#include "core/control/discretize.hpp"
+#include "core/runtime/estimator.hpp"
 #include "support/seed_values.hpp"
 
 using namespace fulcrum::core;

@@ -5,14 +5,14 @@
 //                    (K_i, z: optional integral action on one state, seed 003 section 5.3)
 //   catch range:     with catch_rad > 0 the feedback acts only while |x_hat[s] - x_op[s]| <=
 //                    catch_rad for the balanced state s, else u = 0 (balance-only mode, 003 5.3.3)
-//   swing-up:        core/swing_up.hpp
+//   swing-up:        core/runtime/swing_up.hpp
 #include <Eigen/Dense>
 #include <memory>
 #include <string>
 #include <vector>
 
-#include "core/estimator.hpp"
-#include "core/plant.hpp"
+#include "core/runtime/estimator.hpp"
+#include "core/plants/plant.hpp"
 
 namespace fulcrum::core {
 

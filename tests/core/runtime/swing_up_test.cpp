@@ -3,11 +3,11 @@
 #include <algorithm>
 #include <cmath>
 
-#include "core/controller.hpp"
-#include "core/errors.hpp"
-#include "core/estimator.hpp"
-#include "core/qube.hpp"
-#include "core/swing_up.hpp"
+#include "core/runtime/controller.hpp"
+#include "core/control/errors.hpp"
+#include "core/runtime/estimator.hpp"
+#include "core/plants/qube.hpp"
+#include "core/runtime/swing_up.hpp"
 
 using namespace fulcrum::core;
 

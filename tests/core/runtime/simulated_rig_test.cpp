@@ -2,12 +2,14 @@
 
 #include <cmath>
 
-#include "core/discretize.hpp"
-#include "core/errors.hpp"
-#include "core/estimator.hpp"
-#include "core/lqr.hpp"
-#include "core/response.hpp"
-#include "core/simulator.hpp"
+#include "core/control/discretize.hpp"
+#include "core/control/errors.hpp"
+#include "core/runtime/estimator.hpp"
+#include "core/control/lqr.hpp"
+#include "core/control/response.hpp"
+#include "core/plants/plant_registry.hpp"
+#include "core/runtime/control_loop.hpp"
+#include "core/runtime/simulated_rig.hpp"
 #include "support/seed_values.hpp"
 
 using namespace fulcrum::core;
@@ -29,12 +31,38 @@ std::unique_ptr<Controller> ideal_feedback(const Plant& plant, const Eigen::Matr
     return make_state_feedback(c, make_finite_difference(plant.n(), all, none, dt), dt);
 }
 
-RunRecord run(const Plant& plant, SimulatedRigConfig rc, const Eigen::MatrixXd& K, const Eigen::VectorXd& x0,
-              double T, double dt) {
+// The true states and the applied input of a run, sample by sample (row k is t_k).
+struct Trace {
+    std::vector<double> t;
+    Eigen::MatrixXd x, u;
+};
+
+Trace run(const Plant& plant, SimulatedRigConfig rc, const Eigen::MatrixXd& K, const Eigen::VectorXd& x0, double T,
+          double dt) {
     SimulatedRig rig(plant, rc, x0, dt);
     auto ctl = ideal_feedback(plant, K, dt);
-    const auto p = static_cast<Eigen::Index>(rig.measured_names().size());
-    return run_loop(rig, *ctl, T, dt, plant.n(), plant.m(), p, [&]() -> const Eigen::VectorXd& { return rig.state(); });
+    Recording rec(rig.layout(), sample_count(T, dt));
+    SimulatedClock clock;
+    LoopOptions o;
+    o.duration_s = T;
+    o.dt_s = dt;
+    const LoopResult r = run_loop(rig, *ctl, clock, rec, o);
+    REQUIRE(r.reason == StopReason::completed);
+    Trace out;
+    out.x.resize(rec.rows(), plant.n());
+    out.u.resize(rec.rows(), plant.m());
+    for (Eigen::Index i = 0; i < plant.n(); ++i) out.x.col(i) = rec.state(i);
+    for (Eigen::Index j = 0; j < plant.m(); ++j) out.u.col(j) = rec.input(j);
+    for (std::int64_t k = 0; k < rec.rows(); ++k) out.t.push_back(rec.row(k)[0]);
+    return out;
+}
+
+// The first measurement of a fresh rig (activated, read at t = 0).
+Eigen::VectorXd first_read(SimulatedRig& rig) {
+    REQUIRE(rig.configure() == RigStatus::ok);
+    REQUIRE(rig.activate() == RigStatus::ok);
+    REQUIRE(rig.read(0.0, 1e-3) == RigStatus::ok);
+    return rig.measurements();
 }
 
 Eigen::MatrixXd lqr1() { return to_matrix(seed_values()["seesaw"]["lqr"][0]["K"]); }
@@ -108,7 +136,7 @@ TEST_CASE("encoders report whole counts, noise is seeded and reproducible", "[si
     x0 << 0.01234567, 0.0234567, 0, 0;
     SimulatedRigConfig rc;
     SimulatedRig rig(*plant, rc, x0, 1e-3);
-    const Eigen::VectorXd y = rig.read();
+    const Eigen::VectorXd y = first_read(rig);
     for (Eigen::Index i = 0; i < y.size(); ++i) {
         CHECK(std::abs(y(i) / q(i) - std::round(y(i) / q(i))) < 1e-9);
         CHECK(std::abs(y(i) - x0(plant->measured_states()[static_cast<std::size_t>(i)])) <= 0.5 * q(i) + 1e-15);
@@ -120,7 +148,7 @@ TEST_CASE("encoders report whole counts, noise is seeded and reproducible", "[si
     SimulatedRig a(*plant, noisy, x0, 1e-3), b(*plant, noisy, x0, 1e-3);
     noisy.seed = 8;
     SimulatedRig c(*plant, noisy, x0, 1e-3);
-    const Eigen::VectorXd ya = a.read(), yb = b.read(), yc = c.read();
+    const Eigen::VectorXd ya = first_read(a), yb = first_read(b), yc = first_read(c);
     CHECK(ya == yb);
     CHECK(ya != yc);
 }

@@ -1,0 +1,82 @@
+#pragma once
+// The one owner of a run's time. The loop asks its clock to wait for each sample's deadline
+// t_k = k dt (seconds since the run started) and never reads another clock.
+//
+//   SimulatedClock  fast runs: time is the deadline itself, waiting costs nothing
+//   WallClock       real-time runs on a simulator: sleep to the absolute deadline
+//                   t0 + t_k on the monotonic clock (never a relative sleep, so lateness does
+//                   not accumulate); optionally sleep to spin_s before it and spin the rest
+//   RigPacedClock   a rig whose read() blocks until its hardware's next sample: the clock
+//                   does not wait, it only measures (the hardware is the time base)
+//
+// wait_until returns the lateness [s]: how long after the deadline the wait ended (0 for the
+// simulated clock). elapsed() is the time since start() on the clock's own base [s].
+#include <chrono>
+#include <memory>
+#include <string>
+
+namespace fulcrum::core {
+
+class Clock {
+public:
+    virtual ~Clock() = default;
+    virtual void start() = 0;
+    virtual double wait_until(double t_s) = 0;
+    virtual double elapsed() const = 0;
+    // True when elapsed() is wall time, so that overruns mean something.
+    virtual bool is_real_time() const = 0;
+    virtual std::string name() const = 0;
+};
+
+class SimulatedClock : public Clock {
+public:
+    void start() override { now_ = 0.0; }
+    double wait_until(double t_s) override {
+        now_ = t_s;
+        return 0.0;
+    }
+    double elapsed() const override { return now_; }
+    bool is_real_time() const override { return false; }
+    std::string name() const override { return "simulated"; }
+
+private:
+    double now_ = 0.0;
+};
+
+class WallClock : public Clock {
+public:
+    // spin_s: the last part of each wait spent spinning instead of sleeping (0: sleep only).
+    // Spinning trades a core for less wake-up jitter; bench/runtime_bench measures both.
+    explicit WallClock(double spin_s = 0.0) : spin_(std::chrono::duration<double>(spin_s)) {}
+    void start() override { t0_ = std::chrono::steady_clock::now(); }
+    double wait_until(double t_s) override;
+    double elapsed() const override {
+        return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0_).count();
+    }
+    bool is_real_time() const override { return true; }
+    std::string name() const override { return spin_.count() > 0 ? "wall+spin" : "wall"; }
+
+private:
+    std::chrono::duration<double> spin_;
+    std::chrono::steady_clock::time_point t0_{};
+};
+
+class RigPacedClock : public Clock {
+public:
+    void start() override { t0_ = std::chrono::steady_clock::now(); }
+    // The rig's read() does the waiting; lateness is how far wall time is past the deadline.
+    double wait_until(double t_s) override {
+        const double late = elapsed() - t_s;
+        return late > 0 ? late : 0.0;
+    }
+    double elapsed() const override {
+        return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0_).count();
+    }
+    bool is_real_time() const override { return true; }
+    std::string name() const override { return "rig"; }
+
+private:
+    std::chrono::steady_clock::time_point t0_{};
+};
+
+}  // namespace fulcrum::core

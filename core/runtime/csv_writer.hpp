@@ -1,0 +1,27 @@
+#pragma once
+// The one CSV format of a run's samples, written by `fulcrum simulate --csv`, the server's
+// samples.csv stream and anything else that exports a run:
+//   header   the layout's column names joined by ',' and a '\n'
+//   rows     one line a sample, '\n'-terminated: the time column with 6 decimals (1 us),
+//            "mode" as an integer, every other column as the shortest decimal that reads back
+//            to the same double (std::to_chars), "nan" for an unknown value (a real rig's
+//            true state).
+// The header and the rows of consecutive pieces concatenate to the whole file, so a stream
+// may write a run piece by piece.
+#include <cstddef>
+#include <cstdint>
+#include <ostream>
+#include <string>
+
+#include "core/runtime/recording.hpp"
+#include "core/runtime/sample_layout.hpp"
+
+namespace fulcrum::core {
+
+void append_csv_header(std::string& out, const SampleLayout& layout);
+// Appends `rows` rows of layout.width() doubles (row-major).
+void append_csv_rows(std::string& out, const SampleLayout& layout, const double* data, std::int64_t rows);
+// Header and every published row of the recording, to `out` in pieces of about 64 KiB.
+void write_csv(const Recording& recording, std::ostream& out);
+
+}  // namespace fulcrum::core

@@ -1,0 +1,65 @@
+#pragma once
+// A rig: what the control loop reads measurements from and writes commands to. The simulator
+// is one rig; the serial (Arduino) and DAQ (Quanser HIL) rigs are others (drivers/).
+//
+// The shape is ros2_control's hardware interface in miniature:
+//   configure()   check the hardware (or model), allocate everything the loop will need
+//   activate()    ready to take commands (motor amplifier enabled); commands are zero
+//   read(t, period)       measure the channels at loop time t [s]; period = dt [s]
+//   write(t, period, u)   apply the command u [V] from t until the next write
+//   deactivate()  command zero, amplifier off; the rig is safe to leave alone
+// read, write and deactivate return a RigStatus and never throw: they are the real-time path
+// (a driver's failure is a status, with last_error() saying what happened). configure and
+// activate may take their time, and return a status too.
+//
+// One owner, never copied: a rig holds a device (or a model with its state). The loop holds it
+// through RigSession (control_loop.hpp), which guarantees that the last command the rig gets
+// on every way out of a run is zero, followed by deactivate().
+#include <Eigen/Dense>
+#include <string>
+#include <vector>
+
+#include "core/runtime/sample_layout.hpp"
+
+namespace fulcrum::core {
+
+enum class RigStatus {
+    ok,
+    error,        // the device failed (last_error() says how); the loop stops the run
+    timeout,      // no answer in time (a serial rig that stopped talking)
+    not_active,   // read/write before activate() or after deactivate()
+};
+const char* to_string(RigStatus status);
+
+class Rig {
+public:
+    Rig() = default;
+    virtual ~Rig() = default;
+    Rig(const Rig&) = delete;
+    Rig& operator=(const Rig&) = delete;
+
+    // What the rig measures and what it takes, named, with units. Fixed from construction.
+    virtual const std::vector<Channel>& measured_channels() const = 0;
+    virtual const std::vector<Channel>& command_channels() const = 0;
+
+    virtual RigStatus configure() = 0;
+    virtual RigStatus activate() = 0;
+    virtual RigStatus read(double t, double period) = 0;
+    virtual RigStatus write(double t, double period, const Eigen::VectorXd& u) = 0;
+    virtual RigStatus deactivate() = 0;
+
+    // The last measurement (measured_channels() order) and the command really applied by the
+    // last write (after the console's saturation and the rig's own input path), valid until
+    // the next read / write.
+    virtual const Eigen::VectorXd& measurements() const = 0;
+    virtual const Eigen::VectorXd& applied() const = 0;
+    // The true state, for rigs that know it (a simulator); nullptr for hardware.
+    virtual const Eigen::VectorXd* true_state() const { return nullptr; }
+    // True when read() blocks until the hardware's next sample (a Quanser board's task, a
+    // microcontroller's timer tick): the loop then takes its pace from the rig (RigPacedClock).
+    virtual bool paces_itself() const { return false; }
+    // What the last non-ok status was about; empty when none.
+    virtual const std::string& last_error() const = 0;
+};
+
+}  // namespace fulcrum::core

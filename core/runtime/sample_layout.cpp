@@ -1,0 +1,95 @@
+#include "core/runtime/sample_layout.hpp"
+
+#include <limits>
+#include <stdexcept>
+
+namespace fulcrum::core {
+
+const char* to_string(ColumnRole role) {
+    switch (role) {
+        case ColumnRole::time: return "time";
+        case ColumnRole::state: return "state";
+        case ColumnRole::input: return "input";
+        case ColumnRole::estimate: return "estimate";
+        case ColumnRole::measurement: return "measurement";
+        case ColumnRole::mode: return "mode";
+    }
+    return "unknown";
+}
+
+SampleLayout::SampleLayout(std::vector<Channel> states, std::vector<Channel> inputs, std::vector<Channel> measured)
+    : n_(static_cast<Eigen::Index>(states.size())),
+      m_(static_cast<Eigen::Index>(inputs.size())),
+      p_(static_cast<Eigen::Index>(measured.size())) {
+    columns_.push_back({"t", "s", ColumnRole::time, 0, ColumnFormat::fixed_us});
+    for (Eigen::Index i = 0; i < n_; ++i) {
+        const Channel& c = states[static_cast<std::size_t>(i)];
+        columns_.push_back({c.name, c.unit, ColumnRole::state, i, ColumnFormat::shortest});
+    }
+    for (Eigen::Index i = 0; i < m_; ++i) {
+        const Channel& c = inputs[static_cast<std::size_t>(i)];
+        columns_.push_back({c.name, c.unit, ColumnRole::input, i, ColumnFormat::shortest});
+    }
+    for (Eigen::Index i = 0; i < n_; ++i) {
+        const Channel& c = states[static_cast<std::size_t>(i)];
+        columns_.push_back({c.name + "_hat", c.unit, ColumnRole::estimate, i, ColumnFormat::shortest});
+    }
+    for (Eigen::Index i = 0; i < p_; ++i) {
+        const Channel& c = measured[static_cast<std::size_t>(i)];
+        columns_.push_back({c.name + "_meas", c.unit, ColumnRole::measurement, i, ColumnFormat::shortest});
+    }
+    columns_.push_back({"mode", "", ColumnRole::mode, 0, ColumnFormat::integer});
+}
+
+SampleLayout SampleLayout::from_names(const std::vector<std::string>& names) {
+    auto ends = [](const std::string& s, const std::string& suffix) {
+        return s.size() > suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
+    };
+    if (names.size() < 3 || names.front() != "t" || names.back() != "mode")
+        throw std::invalid_argument("stored columns must start with t and end with mode");
+    std::vector<Channel> states, inputs, measured;
+    std::size_t i = 1;
+    for (; i + 1 < names.size() && !(names[i] == "u" || names[i].rfind("u_", 0) == 0); ++i) states.push_back({names[i], ""});
+    for (; i + 1 < names.size() && (names[i] == "u" || names[i].rfind("u_", 0) == 0); ++i) inputs.push_back({names[i], ""});
+    i += states.size();  // the estimates repeat the states
+    for (; i + 1 < names.size(); ++i) {
+        if (!ends(names[i], "_meas")) throw std::invalid_argument("stored column \"" + names[i] + "\" is not a measurement");
+        measured.push_back({names[i].substr(0, names[i].size() - 5), ""});
+    }
+    SampleLayout out(std::move(states), std::move(inputs), std::move(measured));
+    if (!out.matches(names)) throw std::invalid_argument("stored columns do not follow the sample layout");
+    return out;
+}
+
+std::vector<std::string> SampleLayout::names() const {
+    std::vector<std::string> out;
+    out.reserve(columns_.size());
+    for (const auto& c : columns_) out.push_back(c.name);
+    return out;
+}
+
+long SampleLayout::find(const std::string& name) const {
+    for (std::size_t i = 0; i < columns_.size(); ++i)
+        if (columns_[i].name == name) return static_cast<long>(i);
+    return -1;
+}
+
+bool SampleLayout::matches(const std::vector<std::string>& names) const {
+    if (names.size() != columns_.size()) return false;
+    for (std::size_t i = 0; i < names.size(); ++i)
+        if (names[i] != columns_[i].name) return false;
+    return true;
+}
+
+void SampleLayout::pack(double t, const Eigen::VectorXd* x, const Eigen::VectorXd& u, const Eigen::VectorXd& x_hat,
+                        const Eigen::VectorXd& y, int mode, double* row) const {
+    std::size_t c = 0;
+    row[c++] = t;
+    for (Eigen::Index i = 0; i < n_; ++i) row[c++] = x ? (*x)(i) : std::numeric_limits<double>::quiet_NaN();
+    for (Eigen::Index i = 0; i < m_; ++i) row[c++] = u(i);
+    for (Eigen::Index i = 0; i < n_; ++i) row[c++] = x_hat(i);
+    for (Eigen::Index i = 0; i < p_; ++i) row[c++] = y(i);
+    row[c] = static_cast<double>(mode);
+}
+
+}  // namespace fulcrum::core

@@ -1,0 +1,40 @@
+#include "core/runtime/clock.hpp"
+
+#include <catch2/catch.hpp>
+#include <chrono>
+#include <thread>
+
+using namespace fulcrum::core;
+
+TEST_CASE("the simulated clock is at the deadline it was asked for, at once", "[clock]") {
+    SimulatedClock c;
+    c.start();
+    CHECK(c.wait_until(12.5) == 0.0);
+    CHECK(c.elapsed() == 12.5);
+    CHECK_FALSE(c.is_real_time());
+}
+
+TEST_CASE("the wall clock never wakes before an absolute deadline, sleeping or spinning", "[clock]") {
+    for (const double spin : {0.0, 200e-6}) {
+        WallClock c(spin);
+        c.start();
+        for (int k = 1; k <= 20; ++k) {
+            const double late = c.wait_until(k * 1e-3);
+            CHECK(late >= 0.0);
+            CHECK(c.elapsed() >= k * 1e-3);
+        }
+        // A deadline already past returns at once with its lateness.
+        std::this_thread::sleep_for(std::chrono::milliseconds(5));
+        CHECK(c.wait_until(0.021) > 0.003);
+    }
+}
+
+TEST_CASE("the rig-paced clock does not wait and reports how late the rig's sample is", "[clock]") {
+    RigPacedClock c;
+    c.start();
+    const auto t0 = std::chrono::steady_clock::now();
+    CHECK(c.wait_until(1.0) == 0.0);  // 1 s ahead: the rig's read will do the waiting
+    CHECK(std::chrono::steady_clock::now() - t0 < std::chrono::milliseconds(100));
+    std::this_thread::sleep_for(std::chrono::milliseconds(3));
+    CHECK(c.wait_until(0.001) > 0.001);
+}

@@ -1,0 +1,65 @@
+#include "core/runtime/recording.hpp"
+
+#include <atomic>
+#include <catch2/catch.hpp>
+#include <thread>
+#include <vector>
+
+using namespace fulcrum::core;
+
+namespace {
+// 1 state, 1 input, 1 measurement: t, s, u, s_hat, s_meas, mode = 6 columns.
+SampleLayout small() { return SampleLayout({{"s", "m"}}, {{"u", "V"}}, {{"s", "m"}}); }
+}  // namespace
+
+TEST_CASE("a Recording refuses a row when full and reads columns by role", "[recording]") {
+    Recording rec(small(), 2);
+    const double a[6] = {0, 1, 2, 3, 4, 0}, b[6] = {0.001, 5, 6, 7, 8, 1}, c[6] = {};
+    CHECK(rec.append(a));
+    CHECK(rec.append(b));
+    CHECK_FALSE(rec.append(c));
+    CHECK(rec.rows() == 2);
+    CHECK(rec.state(0)(1) == 5);
+    CHECK(rec.input(0)(0) == 2);
+    CHECK(rec.estimate(0)(1) == 7);
+    CHECK(rec.measurement(0)(0) == 4);
+    CHECK(rec.mode()(1) == 1);
+    CHECK(rec.time()(1) == 0.001);
+    CHECK_THROWS_AS(rec.column(6), std::out_of_range);
+}
+
+TEST_CASE("Recording::from_rows refuses values that are not whole rows", "[recording]") {
+    CHECK_THROWS_AS(Recording::from_rows(small(), std::vector<double>(7, 0.0)), std::invalid_argument);
+    const auto r = Recording::from_rows(small(), std::vector<double>(12, 1.0));
+    CHECK(r->rows() == 2);
+}
+
+TEST_CASE("a Recording read by another thread while written loses and reorders nothing over a million rows",
+          "[recording]") {
+    const std::int64_t N = 1000000;
+    Recording rec(small(), N);
+    std::atomic<bool> refused{false};
+    std::thread producer([&] {
+        for (std::int64_t i = 0; i < N; ++i) {
+            const double v = static_cast<double>(i);
+            const double row[6] = {v, 2 * v, -v, 3 * v, 4 * v, static_cast<double>(i % 3)};
+            if (!rec.append(row)) refused = true;  // no REQUIRE off the main thread (Catch2)
+        }
+    });
+    std::int64_t next = 0, bad = 0, polls = 0;
+    while (next < N) {
+        const std::int64_t published = rec.rows();
+        ++polls;
+        for (; next < published; ++next) {
+            const double* r = rec.row(next);
+            const double v = static_cast<double>(next);
+            if (r[0] != v || r[1] != 2 * v || r[2] != -v || r[3] != 3 * v || r[4] != 4 * v) ++bad;
+        }
+        if (published == next) std::this_thread::yield();
+    }
+    producer.join();
+    CHECK_FALSE(refused);
+    CHECK(bad == 0);
+    CHECK(next == N);
+    WARN("the reader polled " << polls << " times");
+}
