@@ -8,7 +8,7 @@
 #include <string>
 #include <vector>
 
-namespace fulcrum::spec {
+namespace fulcrum::requests {
 
 // [[a, b], [c, d]] -> 2x2. A bare number is taken as 1x1 when allow_scalar is set.
 // [] (empty list) is an empty matrix. Rows must have equal length.
@@ -29,4 +29,4 @@ nlohmann::json poles_to_json(const Eigen::Ref<const Eigen::VectorXcd>& p);
 void reject_unknown_keys(const nlohmann::json& j, const std::vector<std::string>& allowed,
                          const std::string& where);
 
-}  // namespace fulcrum::spec
+}  // namespace fulcrum::requests

@@ -10,7 +10,7 @@
 // C syntax (the decimal separator is '.'), optionally in double quotes.
 //
 // The file is streamed line by line: only the parsed numbers are kept.
-// Errors are spec::RequestError with the file, the line and the column in the message
+// Errors are requests::RequestError with the file, the line and the column in the message
 // ("run.csv: line 12, column 'theta': not a number 'abc'"), field "csv" for the file and its
 // layout, or the column's name for a bad cell.
 #include <cstddef>
@@ -18,9 +18,9 @@
 #include <string>
 #include <vector>
 
-#include "spec/design.hpp"
+#include "requests/design.hpp"
 
-namespace fulcrum::spec {
+namespace fulcrum::requests {
 
 struct CsvTable {
     std::vector<std::string> names;             // header order
@@ -38,4 +38,4 @@ CsvTable read_csv(const std::string& path);
 // Reads from a stream; `source` names it in messages (a path, or "stdin").
 CsvTable read_csv(std::istream& in, const std::string& source);
 
-}  // namespace fulcrum::spec
+}  // namespace fulcrum::requests

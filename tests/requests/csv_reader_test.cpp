@@ -5,11 +5,11 @@
 #include <sstream>
 #include <unistd.h>
 
-#include "spec/csv.hpp"
+#include "requests/csv_reader.hpp"
 
-using fulcrum::spec::CsvTable;
-using fulcrum::spec::read_csv;
-using fulcrum::spec::RequestError;
+using fulcrum::requests::CsvTable;
+using fulcrum::requests::read_csv;
+using fulcrum::requests::RequestError;
 using Catch::Matchers::Contains;
 
 namespace {

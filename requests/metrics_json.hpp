@@ -1,7 +1,7 @@
 #pragma once
 // The run-metrics block printed by `fulcrum simulate` and `fulcrum metrics` (and stored with
 // every run): balance time, deviation index, max |.| after balance, spreads of every signal,
-// optional limit checks. Definitions: core/metrics.hpp (shared/REFERENCE.md).
+// optional limit checks. Definitions: core/metrics/metrics.hpp (shared/REFERENCE.md).
 //
 // {"signal": "theta", "band": 0.05, "window_s": 10,
 //  "balance_time_s": 1.78 | null, "deviation_index": 0.0012 | null,
@@ -20,9 +20,9 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
-#include "core/metrics.hpp"
+#include "core/metrics/metrics.hpp"
 
-namespace fulcrum::spec {
+namespace fulcrum::requests {
 
 struct RunMetricsOptions {
     double band = 0.05;      // t_b band, units of the balanced signal
@@ -40,4 +40,4 @@ struct RunMetricsOptions {
 nlohmann::json run_metrics_json(const core::SignalRef& t, const std::map<std::string, Eigen::VectorXd>& signals,
                                 const std::string& balanced_signal, const RunMetricsOptions& options = {});
 
-}  // namespace fulcrum::spec
+}  // namespace fulcrum::requests

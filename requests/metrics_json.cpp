@@ -1,11 +1,11 @@
-#include "spec/metrics_json.hpp"
+#include "requests/metrics_json.hpp"
 
 #include <cmath>
 
-#include "core/errors.hpp"
-#include "spec/design.hpp"
+#include "core/control/errors.hpp"
+#include "requests/design.hpp"
 
-namespace fulcrum::spec {
+namespace fulcrum::requests {
 
 namespace {
 
@@ -109,4 +109,4 @@ nlohmann::json run_metrics_json(const core::SignalRef& t, const std::map<std::st
     return out;
 }
 
-}  // namespace fulcrum::spec
+}  // namespace fulcrum::requests

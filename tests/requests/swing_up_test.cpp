@@ -4,10 +4,10 @@
 #include <cmath>
 #include <string>
 
-#include "spec/design.hpp"
-#include "spec/simulate.hpp"
+#include "requests/design.hpp"
+#include "requests/run_request.hpp"
 
-using fulcrum::spec::simulate;
+using fulcrum::requests::simulate;
 using nlohmann::json;
 using Catch::Matchers::Contains;
 
@@ -40,18 +40,18 @@ struct Outcome {
 // |pendulum| <= 5 deg from 1 s after the catch to the end.
 Outcome run(const json& spec) {
     const auto sim = simulate(spec);
-    const auto& r = sim.record;
+    const auto& r = *sim.recording;
     Outcome o;
     const json& engaged = sim.result["balance_engaged_s"];
     o.caught = engaged.is_number();
-    o.max_arm = r.x.col(0).cwiseAbs().maxCoeff();
-    o.max_u = r.u.cwiseAbs().maxCoeff();
+    o.max_arm = r.state(0).cwiseAbs().maxCoeff();
+    o.max_u = r.input(0).cwiseAbs().maxCoeff();
     if (!o.caught) return o;
     o.t_catch = engaged.get<double>();
-    for (std::size_t k = 0; k < r.t.size(); ++k)
-        if (r.t[k] >= o.t_catch + 1.0)
-            o.max_pend_after_deg =
-                std::max(o.max_pend_after_deg, std::abs(r.x(static_cast<Eigen::Index>(k), 1)) / kDeg);
+    const auto t = r.time();
+    const auto pendulum = r.state(1);
+    for (Eigen::Index k = 0; k < t.size(); ++k)
+        if (t(k) >= o.t_catch + 1.0) o.max_pend_after_deg = std::max(o.max_pend_after_deg, std::abs(pendulum(k)) / kDeg);
     return o;
 }
 

@@ -13,10 +13,10 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
-#include "core/errors.hpp"
-#include "core/state_space.hpp"
+#include "core/control/errors.hpp"
+#include "core/control/state_space.hpp"
 
-namespace fulcrum::spec {
+namespace fulcrum::requests {
 
 // A bad request: the field path in the request ("model.B", "Q_diag", "poles[1]") and what
 // kind of problem it is ("dimension", "not_stabilizable", ...), for the CLI's and the API's
@@ -43,4 +43,4 @@ nlohmann::json model_to_json(const core::StateSpace& model);
 nlohmann::json design(const nlohmann::json& request);
 nlohmann::json c2d(const nlohmann::json& request);
 
-}  // namespace fulcrum::spec
+}  // namespace fulcrum::requests

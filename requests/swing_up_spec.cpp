@@ -1,11 +1,11 @@
-#include "spec/swing_up_spec.hpp"
+#include "requests/swing_up_spec.hpp"
 
 #include <cmath>
 
-#include "spec/design.hpp"
-#include "spec/json_io.hpp"
+#include "requests/design.hpp"
+#include "requests/json_io.hpp"
 
-namespace fulcrum::spec {
+namespace fulcrum::requests {
 
 namespace {
 double number_in(const nlohmann::json& j, const std::string& key, double fallback, const std::string& field) {
@@ -28,7 +28,6 @@ core::SwingUpConfig swing_up_from_json(const nlohmann::json& sj, const core::Pla
             if (p.name == name) return p.value;
         throw RequestError("controller.swing_up", "swing-up needs the plant parameter " + std::string(name), "value");
     };
-    if (plant.id() == "seesaw") throw RequestError("controller.swing_up", "the seesaw has no swing-up", "value");
     // Defaults: the QUBE swing-up of docs/models.md, "QUBE swing-up" (catch within 15 s from
     // hanging under +-10 V with the 2048-count encoders and the 50 rad/s high-pass filter).
     su.k_e = number_in(sj, "k_e", 1000.0, "controller.swing_up.k_e");
@@ -65,4 +64,4 @@ core::SwingUpConfig swing_up_from_json(const nlohmann::json& sj, const core::Pla
     return su;
 }
 
-}  // namespace fulcrum::spec
+}  // namespace fulcrum::requests

@@ -6,9 +6,9 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
-#include "core/errors.hpp"
-#include "spec/design.hpp"
-#include "spec/simulate.hpp"
+#include "core/control/errors.hpp"
+#include "requests/design.hpp"
+#include "requests/run_request.hpp"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
     if (size == 0) return 0;
@@ -19,13 +19,13 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     if (spec.is_discarded()) return 0;
     try {
         if (which == 0) {
-            (void)fulcrum::spec::design(spec);
+            (void)fulcrum::requests::design(spec);
         } else if (which == 1) {
-            (void)fulcrum::spec::c2d(spec);
+            (void)fulcrum::requests::c2d(spec);
         } else {
             // prepare_run validates the whole spec and builds rig and controller without
             // running: the fuzzer would otherwise spend its time simulating.
-            (void)fulcrum::spec::prepare_run(spec);
+            (void)fulcrum::requests::prepare_run(spec);
         }
     } catch (const fulcrum::core::Error&) {
         // A clear, typed error is the expected answer to bad input.

@@ -1,4 +1,4 @@
-#include "spec/csv.hpp"
+#include "requests/csv_reader.hpp"
 
 #include <cerrno>
 #include <cctype>
@@ -8,7 +8,7 @@
 #include <fstream>
 #include <set>
 
-namespace fulcrum::spec {
+namespace fulcrum::requests {
 
 namespace {
 
@@ -177,4 +177,4 @@ CsvTable read_csv(std::istream& in, const std::string& source) {
     return table;
 }
 
-}  // namespace fulcrum::spec
+}  // namespace fulcrum::requests

@@ -4,12 +4,12 @@
 #include <limits>
 #include <sstream>
 
-#include "spec/design.hpp"
-#include "spec/simulate.hpp"
+#include "requests/design.hpp"
+#include "requests/run_request.hpp"
 #include "support/seed_values.hpp"
 
-using fulcrum::spec::RequestError;
-using fulcrum::spec::simulate;
+using fulcrum::requests::RequestError;
+using fulcrum::requests::simulate;
 using fulcrum::test::seed_values;
 using nlohmann::json;
 using Catch::Matchers::Contains;
@@ -75,7 +75,7 @@ TEST_CASE("the designed controller equals the given gain: design on the plant's 
     json spec = seesaw_run(nullptr);
     spec["controller"] = {{"method", "lqr"}, {"Q_diag", {2000, 6000, 0, 0}}, {"R", 10}};
     const auto designed = simulate(spec);
-    CHECK(fulcrum::test::rel_error(designed.K, fulcrum::test::to_matrix(s["lqr"][0]["K"])) < 1e-6);
+    CHECK(fulcrum::test::rel_error(designed.run.K, fulcrum::test::to_matrix(s["lqr"][0]["K"])) < 1e-6);
     const auto given = simulate(seesaw_run(s["lqr"][0]["K"]));
     CHECK(designed.result["metrics"]["balance_time_s"] == given.result["metrics"]["balance_time_s"]);
 }
@@ -95,25 +95,26 @@ TEST_CASE("furuta: the seed's final K balances from a 2 deg tilt within the seed
     CHECK(lim["pendulum"]["pass"] == true);
     // The PWM path really is in the loop: applied voltages are whole 8-bit steps of 12 V.
     const double step = 12.0 / 255.0;
-    for (Eigen::Index k = 0; k < sim.record.u.rows(); k += 97) {
-        const double counts = std::abs(sim.record.u(k, 0)) / step;
+    const auto u = sim.recording->input(0);
+    for (Eigen::Index k = 0; k < u.size(); k += 97) {
+        const double counts = std::abs(u(k)) / step;
         CHECK(std::abs(counts - std::round(counts)) < 1e-9);
     }
 }
 
 TEST_CASE("fulcrum design accepts a plant by name with params and an operating point", "[simulate][design]") {
-    const auto out = fulcrum::spec::design({{"plant", "seesaw"}, {"Q_diag", {2000, 6000, 0, 0}}, {"R", 10}});
+    const auto out = fulcrum::requests::design({{"plant", "seesaw"}, {"Q_diag", {2000, 6000, 0, 0}}, {"R", 10}});
     CHECK(fulcrum::test::rel_error(fulcrum::test::to_matrix(out["K"]),
                                    fulcrum::test::to_matrix(seed_values()["seesaw"]["lqr"][0]["K"])) < 1e-6);
     CHECK(out["linearization"]["operating_point"] == "upright");
-    const auto heavier = fulcrum::spec::design(
+    const auto heavier = fulcrum::requests::design(
         {{"plant", "seesaw"}, {"params", {{"m_c", 1.5}}}, {"Q_diag", {2000, 6000, 0, 0}}, {"R", 10}});
     CHECK(heavier["K"] != out["K"]);
-    const auto down = fulcrum::spec::design(
+    const auto down = fulcrum::requests::design(
         {{"plant", "qube"}, {"operating_point", "downright"}, {"Q_diag", {1, 1, 1, 1}}, {"R", 1}});
     CHECK(down["linearization"]["operating_point"] == "downright");
     try {
-        fulcrum::spec::design({{"plant", "qube"}, {"operating_point", "sideways"}, {"Q_diag", {1, 1, 1, 1}}, {"R", 1}});
+        fulcrum::requests::design({{"plant", "qube"}, {"operating_point", "sideways"}, {"Q_diag", {1, 1, 1, 1}}, {"R", 1}});
         FAIL("no error");
     } catch (const RequestError& e) {
         CHECK(e.field() == "operating_point");
@@ -155,7 +156,7 @@ TEST_CASE("the CSV has a header t,<states>,u and one row per sample", "[simulate
     spec["duration_s"] = 1;
     const auto sim = simulate(spec);
     std::ostringstream out;
-    fulcrum::spec::write_csv(sim, out);
+    fulcrum::requests::write_csv(sim, out);
     std::istringstream in(out.str());
     std::string header, line;
     std::getline(in, header);

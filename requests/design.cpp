@@ -1,16 +1,16 @@
-#include "spec/design.hpp"
+#include "requests/design.hpp"
 
 #include <map>
 #include <sstream>
 
-#include "core/analysis.hpp"
-#include "core/discretize.hpp"
-#include "core/lqr.hpp"
-#include "core/place.hpp"
-#include "spec/json_io.hpp"
-#include "spec/simulate.hpp"
+#include "core/control/analysis.hpp"
+#include "core/control/discretize.hpp"
+#include "core/control/lqr.hpp"
+#include "core/control/place.hpp"
+#include "requests/json_io.hpp"
+#include "requests/plant_request.hpp"
 
-namespace fulcrum::spec {
+namespace fulcrum::requests {
 
 namespace {
 
@@ -142,7 +142,7 @@ nlohmann::json design(const nlohmann::json& req) {
     nlohmann::json linearization;
     const core::StateSpace model = [&] {
         if (!req.contains("plant"))
-            return model_from_json(required(req, "model", "{\"A\": [[...]], \"B\": [[...]]} or \"plant\": \"seesaw\""),
+            return model_from_json(required(req, "model", "{\"A\": [[...]], \"B\": [[...]]} or \"plant\": a rig id from GET /api/plants"),
                                    "model");
         // A rig by name: design on its linearization at the operating point.
         const auto plant = plant_from_json(req);
@@ -247,4 +247,4 @@ nlohmann::json c2d(const nlohmann::json& req) {
     return out;
 }
 
-}  // namespace fulcrum::spec
+}  // namespace fulcrum::requests

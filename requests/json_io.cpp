@@ -1,11 +1,11 @@
-#include "spec/json_io.hpp"
+#include "requests/json_io.hpp"
 
 #include <algorithm>
 #include <cmath>
 
-#include "core/errors.hpp"
+#include "core/control/errors.hpp"
 
-namespace fulcrum::spec {
+namespace fulcrum::requests {
 
 using core::DimensionError;
 using core::ValueError;
@@ -103,4 +103,4 @@ void reject_unknown_keys(const nlohmann::json& j, const std::vector<std::string>
     }
 }
 
-}  // namespace fulcrum::spec
+}  // namespace fulcrum::requests

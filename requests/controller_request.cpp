@@ -1,0 +1,236 @@
+#include "requests/controller_request.hpp"
+
+#include <cmath>
+
+#include "core/control/errors.hpp"
+#include "core/control/lqr.hpp"
+#include "core/runtime/estimator.hpp"
+#include "core/runtime/swing_up.hpp"
+#include "requests/design.hpp"
+#include "requests/json_io.hpp"
+#include "requests/rig_request.hpp"
+#include "requests/swing_up_spec.hpp"
+
+namespace fulcrum::requests {
+
+namespace {
+
+constexpr double kDegree = M_PI / 180.0;
+
+// Re-labels an error raised while handling a sub-object ("Q_diag" -> "controller.Q_diag").
+template <class F>
+auto under(const std::string& prefix, F&& f) -> decltype(f()) {
+    try {
+        return f();
+    } catch (const core::Error& e) {
+        const std::string field = prefix.empty() ? e.field() : e.field().empty() ? prefix : prefix + "." + e.field();
+        throw RequestError(field, e.what(), error_kind(e));
+    }
+}
+
+std::unique_ptr<core::StateEstimator> estimator_from(const nlohmann::json& c, const core::Plant& plant,
+                                                     const core::StateSpace& lin, const Eigen::VectorXd& x_op,
+                                                     const Eigen::VectorXd& u_op, double dt, bool ideal) {
+    const Eigen::Index n = plant.n();
+    std::vector<Eigen::Index> measured = plant.measured_states(), velocity_of;
+    // The rigs measure positions; each position's velocity is the state n/2 further on.
+    for (auto i : measured) velocity_of.push_back(i + n / 2 < n ? i + n / 2 : -1);
+    const nlohmann::json e = c.value("estimator", nlohmann::json::object());
+    const std::string type = ideal ? "ideal" : e.value("type", "high_pass");
+    if (ideal || type == "ideal") {
+        if (!ideal)
+            throw RequestError("controller.estimator.type", "the ideal estimator needs \"sensors\": {\"ideal\": true}",
+                               "value");
+        std::vector<Eigen::Index> all, none;
+        for (Eigen::Index i = 0; i < n; ++i) {
+            all.push_back(i);
+            none.push_back(-1);
+        }
+        return core::make_finite_difference(n, all, none, dt);
+    }
+    reject_unknown_keys(e, {"type", "cutoff_rad_s", "poles", "Qn_diag", "Rn_diag"}, "controller.estimator");
+    if (type == "finite_difference") return core::make_finite_difference(n, measured, velocity_of, dt);
+    if (type == "high_pass")
+        return core::make_high_pass(n, measured, velocity_of, dt,
+                                    number_in(e, "cutoff_rad_s", 50.0, "controller.estimator.cutoff_rad_s"));
+    if (type == "luenberger") {
+        if (!e.contains("poles"))
+            throw RequestError("controller.estimator.poles", "a Luenberger observer needs \"poles\" (s-plane, n of them)",
+                               "missing");
+        return under("controller", [&] {
+            return core::make_luenberger(lin, x_op, u_op, dt, poles_from_json(e["poles"], "estimator.poles"));
+        });
+    }
+    if (type == "kalman") {
+        const Eigen::Index p = lin.C.rows();
+        // Default process noise: unknown forces on the velocities, next to none on the
+        // positions (a position-noise term that large would make velocities unobservable).
+        Eigen::VectorXd qn(n), rn(p);
+        for (Eigen::Index i = 0; i < n; ++i) qn(i) = i < n / 2 ? 1e-10 : 1e-4;
+        for (Eigen::Index i = 0; i < p; ++i) {
+            const double q = plant.quantization_steps()(i);
+            rn(i) = q > 0 ? q * q / 12.0 : 1e-8;  // quantization noise variance
+        }
+        if (e.contains("Qn_diag")) qn = under("controller", [&] { return vector_from_json(e["Qn_diag"], "estimator.Qn_diag"); });
+        if (e.contains("Rn_diag")) rn = under("controller", [&] { return vector_from_json(e["Rn_diag"], "estimator.Rn_diag"); });
+        if (qn.size() != n || rn.size() != p)
+            throw RequestError("controller.estimator", "Qn_diag needs " + std::to_string(n) + " entries and Rn_diag " +
+                                                           std::to_string(p), "dimension");
+        const Eigen::MatrixXd Qn = qn.asDiagonal(), Rn = rn.asDiagonal();
+        return under("controller", [&] { return core::make_kalman(lin, x_op, u_op, dt, Qn, Rn); });
+    }
+    throw RequestError("controller.estimator.type",
+                       "unknown estimator \"" + type + "\"; use high_pass, finite_difference, luenberger or kalman",
+                       "value");
+}
+
+// Integral action on one state (seed 003 section 5.3.4): [K_x, K_i] by lqi on the model
+// augmented with z' = r - x_i.
+void design_lqi(const nlohmann::json& c, const core::StateSpace& lin, Eigen::Index n, Eigen::Index integral_state,
+                ControllerPlan& plan, Eigen::MatrixXd& K_i) {
+    if (integral_state < 0)
+        throw RequestError("controller.integral_state", "lqi needs \"integral_state\": the state to integrate", "missing");
+    Eigen::MatrixXd C = Eigen::MatrixXd::Zero(1, n);
+    C(0, integral_state) = 1.0;
+    const Eigen::MatrixXd Q = [&]() -> Eigen::MatrixXd {
+        if (c.contains("Q_diag")) {
+            const Eigen::VectorXd d = under("controller", [&] { return vector_from_json(c["Q_diag"], "Q_diag"); });
+            if (d.size() != n + 1)
+                throw RequestError("controller.Q_diag", "lqi's Q_diag needs n + 1 = " + std::to_string(n + 1) +
+                                                            " entries: the states, then the integrator",
+                                   "dimension");
+            return d.asDiagonal();
+        }
+        return under("controller", [&] { return matrix_from_json(c.value("Q", nlohmann::json()), "Q"); });
+    }();
+    if (!c.contains("R")) throw RequestError("controller.R", "lqi needs R", "missing");
+    const Eigen::MatrixXd R = c["R"].is_number()
+                                  ? Eigen::MatrixXd::Constant(1, 1, number_from_json(c["R"], "controller.R"))
+                                  : under("controller", [&] { return matrix_from_json(c["R"], "R"); });
+    const core::LqrResult lq = under("controller", [&] {
+        try {
+            return core::lqi(lin.A, lin.B, C, Eigen::MatrixXd(), Q, R);
+        } catch (const core::Error& e) {
+            throw RequestError(e.field() == "Q" ? (c.contains("Q_diag") ? "Q_diag" : "Q") : e.field(), e.what(),
+                               error_kind(e));
+        }
+    });
+    plan.K = lq.K.leftCols(n);
+    K_i = lq.K.rightCols(1);
+    plan.design = {{"method", "lqi"}, {"closed_loop_poles", poles_to_json(lq.poles)}, {"K_i", to_json(K_i)}};
+}
+
+// The gain: given ("K"), or designed by `design` on the linearization.
+void choose_gain(const nlohmann::json& c, const core::StateSpace& lin, Eigen::Index n, Eigen::Index m,
+                 ControllerPlan& plan) {
+    if (c.contains("K")) {
+        if (c.contains("method"))
+            throw RequestError("controller.method", "give either K or a design method, not both", "value");
+        plan.K = under("controller", [&] { return matrix_from_json(c["K"], "K"); });
+        if (plan.K.rows() != m || plan.K.cols() != n)
+            throw RequestError("controller.K", "K must be " + std::to_string(m) + "x" + std::to_string(n) + ", got " +
+                                                   std::to_string(plan.K.rows()) + "x" + std::to_string(plan.K.cols()),
+                               "dimension");
+        if (!plan.K.allFinite()) throw RequestError("controller.K", "K must be finite", "non_finite");
+        return;
+    }
+    nlohmann::json d = {{"model", model_to_json(lin)}};
+    for (const char* k : {"method", "Q", "Q_diag", "R", "N", "poles", "Ts"})
+        if (c.contains(k)) d[k] = c[k];
+    if (!c.contains("method") && !c.contains("poles") && !c.contains("Q") && !c.contains("Q_diag"))
+        throw RequestError("controller", "controller needs \"K\", or \"method\" with Q_diag/R or poles", "missing");
+    const nlohmann::json designed = under("controller", [&] { return design(d); });
+    plan.K = matrix_from_json(designed["K"], "K");
+    plan.design = {{"closed_loop_poles", designed["closed_loop_poles"]}, {"method", designed["method"]}};
+}
+
+std::vector<core::Reference> references_from(const nlohmann::json& c, const core::Plant& plant) {
+    std::vector<core::Reference> out;
+    if (!c.contains("references")) return out;
+    if (!c["references"].is_array()) throw RequestError("controller.references", "references must be a list", "value");
+    for (std::size_t i = 0; i < c["references"].size(); ++i) {
+        const auto& rj = c["references"][i];
+        const std::string f = "controller.references[" + std::to_string(i) + "]";
+        if (!rj.is_object()) throw RequestError(f, f + " must be an object", "value");
+        reject_unknown_keys(rj, {"state", "shape", "amplitude", "offset", "t_start_s", "period_s"}, f);
+        core::Reference r;
+        r.state = state_index(plant, rj.value("state", nlohmann::json()), f + ".state");
+        const std::string shape = rj.value("shape", "step");
+        r.shape = shape == "square" ? core::Reference::Shape::square
+                  : shape == "sine" ? core::Reference::Shape::sine
+                  : shape == "step" ? core::Reference::Shape::step
+                                    : throw RequestError(f + ".shape", "shape must be step, square or sine", "value");
+        r.amplitude = number_in(rj, "amplitude", 0, f + ".amplitude");
+        r.offset = number_in(rj, "offset", 0, f + ".offset");
+        r.t_start_s = number_in(rj, "t_start_s", 0, f + ".t_start_s");
+        r.period_s = number_in(rj, "period_s", 1, f + ".period_s");
+        if (!(r.period_s > 0)) throw RequestError(f + ".period_s", "period_s must be > 0", "value");
+        out.push_back(r);
+    }
+    return out;
+}
+
+}  // namespace
+
+Eigen::VectorXd operating_point_from_json(const nlohmann::json& c, const core::Plant& plant) {
+    const std::string op = c.value("operating_point", "upright");
+    try {
+        return plant.operating_point(op);
+    } catch (const core::Error& e) {
+        throw RequestError("controller.operating_point", e.what(), "value");
+    }
+}
+
+ControllerPlan controller_from_json(const nlohmann::json& c, const core::Plant& plant, double dt, bool ideal) {
+    if (!c.is_object()) throw RequestError("controller", "controller must be an object", "value");
+    reject_unknown_keys(c, {"K", "method", "Q", "Q_diag", "R", "N", "poles", "Ts", "operating_point", "estimator",
+                            "catch_deg", "swing_up", "references", "integral_state", "K_i"},
+                        "controller");
+    const Eigen::Index n = plant.n(), m = plant.m();
+    const core::PlantFacts facts = plant.facts();
+    ControllerPlan plan;
+    plan.x_op = operating_point_from_json(c, plant);
+    plan.u_op = Eigen::VectorXd::Zero(m);
+    const core::StateSpace lin = plant.linearize(plan.x_op, plan.u_op);
+
+    Eigen::Index integral_state = -1;
+    Eigen::MatrixXd K_i;
+    if (c.contains("integral_state")) integral_state = state_index(plant, c["integral_state"], "controller.integral_state");
+    if (c.value("method", "") == "lqi") design_lqi(c, lin, n, integral_state, plan, K_i);
+    else choose_gain(c, lin, n, m, plan);
+
+    core::StateFeedbackConfig fb;
+    fb.K = plan.K;
+    fb.x_op = plan.x_op;
+    fb.u_op = plan.u_op;
+    fb.balanced_state = state_index(plant, nlohmann::json(plant.balanced_signal()), "signal");
+    fb.wrapped_states = facts.wrapped_states;
+    fb.catch_rad = number_in(c, "catch_deg", 0.0, "controller.catch_deg") * kDegree;
+    if (c.contains("K_i")) {
+        if (integral_state < 0) throw RequestError("controller.integral_state", "K_i needs \"integral_state\"", "missing");
+        K_i = Eigen::MatrixXd::Constant(m, 1, number_in(c, "K_i", 0.0, "controller.K_i"));
+    }
+    if (integral_state >= 0) {
+        if (K_i.size() == 0)
+            throw RequestError("controller.K_i", "integral_state needs \"method\": \"lqi\" or a gain \"K_i\"", "missing");
+        fb.integral_state = integral_state;
+        fb.K_i = K_i;
+    }
+    fb.references = references_from(c, plant);
+    auto estimator = estimator_from(c, plant, lin, plan.x_op, plan.u_op, dt, ideal);
+    const bool swing = c.contains("swing_up") && !c["swing_up"].is_null();
+    if (swing) {
+        if (!facts.swing_up)
+            throw RequestError("controller.swing_up", "the " + plant.id() + " has no swing-up: " + facts.swing_up_reason,
+                               "value");
+        if (fb.catch_rad <= 0) fb.catch_rad = 5 * kDegree;
+        const core::SwingUpConfig su = swing_up_from_json(c["swing_up"], plant);
+        plan.controller = core::make_swing_up(fb, su, std::move(estimator), plant, dt);
+    } else {
+        plan.controller = core::make_state_feedback(fb, std::move(estimator), dt);
+    }
+    plan.has_catch = swing || fb.catch_rad > 0;
+    return plan;
+}
+
+}  // namespace fulcrum::requests

@@ -1,0 +1,131 @@
+#include "requests/plant_request.hpp"
+
+#include "core/control/analysis.hpp"
+#include "core/plants/plant_registry.hpp"
+#include "requests/design.hpp"
+#include "requests/json_io.hpp"
+
+namespace fulcrum::requests {
+
+namespace {
+
+nlohmann::json poles_json(const std::vector<std::complex<double>>& poles) {
+    nlohmann::json out = nlohmann::json::array();
+    for (const auto& p : poles) out.push_back({p.real(), p.imag()});
+    return out;
+}
+
+std::vector<double> values(const Eigen::VectorXd& v) { return std::vector<double>(v.data(), v.data() + v.size()); }
+
+std::string known_plants() {
+    std::string known;
+    for (const auto& k : core::plant_ids()) known += (known.empty() ? "" : ", ") + k;
+    return known;
+}
+
+}  // namespace
+
+std::unique_ptr<core::Plant> plant_from_json(const nlohmann::json& req) {
+    if (!req.contains("plant") || !req["plant"].is_string())
+        throw RequestError("plant", "plant must be one of: " + known_plants(), "missing");
+    std::string set;
+    if (req.contains("parameter_set")) {
+        if (!req["parameter_set"].is_string())
+            throw RequestError("parameter_set", "parameter_set must be a name, e.g. \"quanser\"", "value");
+        set = req["parameter_set"].get<std::string>();
+    }
+    std::unique_ptr<core::Plant> plant;
+    try {
+        plant = core::make_plant(req["plant"].get<std::string>(), set);
+    } catch (const core::Error& e) {
+        throw RequestError(e.field(), e.what(), error_kind(e));
+    }
+    if (req.contains("params") && !req["params"].is_null()) {
+        if (!req["params"].is_object())
+            throw RequestError("params", "params must be an object of parameter overrides, e.g. {\"m_c\": 0.8}", "value");
+        for (const auto& item : req["params"].items()) {
+            const std::string field = "params." + item.key();
+            const double v = number_from_json(item.value(), field);
+            try {
+                plant->set_parameter(item.key(), v);
+            } catch (const core::Error& e) {
+                throw RequestError(field, e.what(), error_kind(e));
+            }
+        }
+    }
+    return plant;
+}
+
+std::map<std::string, double> check_limits_deg(const core::Plant& plant) {
+    std::map<std::string, double> out;
+    for (const auto& [name, deg] : core::limit_checks_deg(plant.facts())) out[name] = deg;
+    return out;
+}
+
+nlohmann::json plant_json(const core::Plant& p) {
+    const core::PlantFacts f = p.facts();
+    const auto names = p.state_names();
+    nlohmann::json params = nlohmann::json::array();
+    for (const auto& q : p.parameters())
+        params.push_back({{"name", q.name}, {"value", q.value}, {"unit", q.unit}, {"description", q.description}});
+    nlohmann::json wrapped = nlohmann::json::array();
+    for (auto i : f.wrapped_states) wrapped.push_back(names[static_cast<std::size_t>(i)]);
+    nlohmann::json swing = {{"available", f.swing_up}};
+    if (!f.swing_up) swing["reason"] = f.swing_up_reason;
+    nlohmann::json presets = nlohmann::json::array();
+    for (const auto& s : f.presets)
+        presets.push_back({{"id", s.id}, {"label", s.label}, {"title", s.title}, {"x0", values(s.x0)}});
+    nlohmann::json checks = nlohmann::json::array();
+    for (const auto& c : f.checks)
+        checks.push_back({{"id", c.id},
+                          {"label", c.label},
+                          {"metric", c.metric},
+                          {"threshold", c.threshold},
+                          {"unit", c.unit},
+                          {"source", c.source}});
+    nlohmann::json design = {{"poles", poles_json(f.default_poles)},
+                             {"Q_diag", values(f.default_Q_diag)},
+                             {"R", f.default_R},
+                             {"observer_poles", poles_json(f.default_observer_poles)}};
+    nlohmann::json inputs = nlohmann::json::array();
+    for (Eigen::Index j = 0; j < p.m(); ++j) inputs.push_back("V");
+    nlohmann::json out = {{"id", p.id()},
+                          {"name", p.name()},
+                          {"states", names},
+                          {"units", p.state_units()},
+                          {"inputs", inputs},
+                          {"balanced_signal", p.balanced_signal()},
+                          {"parameters", params},
+                          {"limits", {{"saturation_v", p.default_saturation_v()}}},
+                          {"operating_points", p.operating_points()},
+                          {"wrapped_states", wrapped},
+                          {"catch", {{"applies", f.catch_applies}, {"default_deg", f.default_catch_deg}}},
+                          {"swing_up", swing},
+                          {"default_design", design},
+                          {"presets", presets},
+                          {"checks", checks},
+                          {"default", p.id() == core::default_plant_id()}};
+    if (!f.schematic.empty()) out["schematic"] = f.schematic;
+    return out;
+}
+
+nlohmann::json plant_detail_json(const core::Plant& p) {
+    nlohmann::json out = plant_json(p);
+    nlohmann::json lin = nlohmann::json::object();
+    for (const auto& op : p.operating_points()) {
+        const Eigen::VectorXd x0 = p.operating_point(op);
+        const Eigen::VectorXd u0 = Eigen::VectorXd::Zero(p.m());
+        const core::StateSpace ss = p.linearize(x0, u0);
+        lin[op] = {{"x0", values(x0)},
+                   {"u0", values(u0)},
+                   {"A", to_json(ss.A)},
+                   {"B", to_json(ss.B)},
+                   {"open_loop_poles", poles_to_json(core::poles(ss.A))},
+                   {"controllable", core::is_controllable(ss.A, ss.B)},
+                   {"ctrb_rank", core::rank(core::ctrb(ss.A, ss.B))}};
+    }
+    out["linearization"] = lin;
+    return out;
+}
+
+}  // namespace fulcrum::requests
