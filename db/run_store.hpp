@@ -1,14 +1,17 @@
 #pragma once
-// fulcrum::db — the SQLite run store of the lab server.
+// fulcrum::db::RunStore — the run repository of the lab server, on the SQLite layer of
+// db/sqlite/ (Database, Statement, Transaction, migrate), db/file_lock.hpp and
+// db/sample_blob.hpp. It owns what a run is in the file; it formats nothing (the one CSV
+// writer is core/runtime/csv_writer.hpp).
 //
-// One file (e.g. ./data/fulcrum.db) holds every run: its spec, the gain K it used, its timing
-// figures and metrics, and its samples. The schema is versioned with PRAGMA user_version and
-// brought up to date by the migrations in run_store.cpp when the file is opened. The
-// connection runs with journal_mode=WAL, foreign_keys=ON, synchronous=NORMAL and a 5 s busy
-// timeout. Every statement is prepared once (sqlite3_prepare_v2) and bound; no SQL is built
-// from values.
+// One file (e.g. ./data/fulcrum.db) holds every run: its spec, the layout of its samples,
+// the gain K it used, its timing figures and metrics, and its samples. The schema is versioned
+// with PRAGMA user_version and brought up to date by the migrations in run_store.cpp when the
+// file is opened. The connection runs with journal_mode=WAL, foreign_keys=ON,
+// synchronous=NORMAL and a 5 s busy timeout. Every statement is prepared once and bound; no
+// SQL is built from values.
 //
-// Schema (version 1):
+// Schema (version 2 = version 1 + runs.layout):
 //
 //   CREATE TABLE runs(
 //     id           INTEGER PRIMARY KEY AUTOINCREMENT,
@@ -18,14 +21,16 @@
 //                                                 'stopped','failed','interrupted')),
 //     plant        TEXT NOT NULL,              -- "seesaw", "qube", "furuta", ...
 //     spec         TEXT NOT NULL,              -- the full run spec, JSON
-//     columns      TEXT NOT NULL,              -- JSON array of column names (the CSV header)
+//     columns      TEXT NOT NULL,              -- JSON array of the column names (layout's names)
 //     K            TEXT,                       -- JSON, the gain used (NULL until known)
 //     timing       TEXT,                       -- JSON, timing figures
 //     metrics      TEXT,                       -- JSON, run metrics
 //     error        TEXT NOT NULL DEFAULT '',
 //     sample_count INTEGER NOT NULL DEFAULT 0, -- rows stored in samples
 //     started      TEXT,                       -- set when the status first becomes running
-//     finished     TEXT);                      -- set on completed/stopped/failed/interrupted
+//     finished     TEXT,                       -- set on completed/stopped/failed/interrupted
+//     layout       TEXT);                      -- v2: JSON array of {"name", "unit", "role"},
+//                                              --     one per column; NULL for v1 runs
 //   CREATE INDEX runs_by_plant  ON runs(plant, id);
 //   CREATE INDEX runs_by_status ON runs(status, id);
 //   CREATE TABLE samples(
@@ -42,49 +47,38 @@
 // A process killed mid-run therefore leaves every chunk committed before the crash intact.
 //
 // On open, every run whose status is `running` or `queued` (its process died) becomes
-// `interrupted`, with
-// `finished` set to the time of the open; their ids are kept in interrupted_on_open() so the
-// server can compute their metrics from the stored samples and set_result() them.
+// `interrupted`, with `finished` set to the time of the open; their ids are kept in
+// interrupted_on_open() so the server can compute their metrics from the stored samples and
+// set_result() them.
 //
-// One store per file at a time: the constructor takes an exclusive flock on "<path>.lock"
-// and throws db::Error naming the holder's pid when another store (this process or another)
-// has the file open, so a second server cannot mark the first one's live runs interrupted.
+// One store per file at a time: the constructor takes the FileLock on "<path>.lock" and
+// throws db::Error naming the holder's pid when another store (this process or another) has
+// the file open, so a second server cannot mark the first one's live runs interrupted.
+// ":memory:" and "file:" URIs take no lock.
 //
 // Thread safety: one connection per RunStore, every call serialized by a mutex. WAL keeps
-// readers cheap. for_each_chunk()/read_rows()/export_csv() take the lock per chunk and call the
-// callback (or write the stream) without it, so a slow consumer does not block run threads,
-// and the callback may itself call the store.
+// readers cheap. for_each_chunk()/read_rows() take the lock per chunk and call the callback
+// without it, so a slow consumer does not block run threads, and the callback may itself
+// call the store.
 //
 // Errors: SQLite failures throw db::Error naming the operation and SQLite's message; bad
-// arguments (unknown status, wrong column count, non-contiguous chunk) throw
-// std::invalid_argument; an unknown run id is not an error: false / std::nullopt / 0.
+// arguments (unknown status, a layout that is not an array of named columns, wrong column
+// count, non-contiguous chunk) throw std::invalid_argument; an unknown run id is not an
+// error: false / std::nullopt / -1.
 
 #include <cstdint>
 #include <functional>
-#include <map>
 #include <mutex>
 #include <nlohmann/json.hpp>
 #include <optional>
-#include <ostream>
-#include <stdexcept>
 #include <string>
 #include <vector>
 
-struct sqlite3;
-struct sqlite3_stmt;
+#include "db/file_lock.hpp"
+#include "db/sqlite/database.hpp"
+#include "db/sqlite/error.hpp"
 
 namespace fulcrum::db {
-
-// A SQLite failure: what() is "<operation>: <sqlite message>".
-class Error : public std::runtime_error {
-public:
-    Error(const std::string& operation, const std::string& message)
-        : std::runtime_error(operation + ": " + message), operation_(operation) {}
-    const std::string& operation() const { return operation_; }
-
-private:
-    std::string operation_;
-};
 
 // queued, running, completed, stopped, failed, interrupted.
 const std::vector<std::string>& statuses();
@@ -99,7 +93,8 @@ struct RunRow {
     std::string status;
     std::string plant;
     nlohmann::json spec;                 // the full spec
-    std::vector<std::string> columns;    // the CSV header
+    std::vector<std::string> columns;    // the column names, in row order
+    nlohmann::json layout;               // [{"name", "unit", "role"}, ...]; null for a v1 run
     nlohmann::json K;                    // null until set_result
     nlohmann::json timing;               // null until set_result
     nlohmann::json metrics;              // null until set_result
@@ -111,25 +106,29 @@ struct RunRow {
 
 class RunStore {
 public:
-    static constexpr int kSchemaVersion = 1;
+    static constexpr int kSchemaVersion = 2;
 
     // Opens or creates the file (and its parent folders), migrates it to kSchemaVersion,
-    // then marks the runs left `running` as `interrupted`. ":memory:" works too (no WAL).
-    // Throws Error when the file cannot be opened or is from a newer schema.
+    // then marks the runs left `running` or `queued` as `interrupted`. ":memory:" works too
+    // (no WAL, no lock). Throws Error when the file cannot be opened, is locked by another
+    // store, or is from a newer schema.
     explicit RunStore(const std::string& path);
-    ~RunStore();
     RunStore(const RunStore&) = delete;
     RunStore& operator=(const RunStore&) = delete;
 
     const std::string& path() const { return path_; }
     // PRAGMA user_version of the open file.
     int schema_version();
-    // Runs found `running` at open and marked `interrupted`, in id order.
+    // Runs found `running`/`queued` at open and marked `interrupted`, in id order.
     const std::vector<std::int64_t>& interrupted_on_open() const { return interrupted_; }
 
-    // A new run, status queued; returns its id.
-    std::int64_t create_run(const std::string& name, const std::string& plant,
-                            const nlohmann::json& spec, const std::vector<std::string>& columns);
+    // A new run, status queued; returns its id. `layout` is the JSON array of the sample
+    // columns, one object each: {"name": string, "unit": string, "role": string} ("unit" and
+    // "role", when present, must be strings). `columns` is stored as the layout's names.
+    // std::invalid_argument naming the problem when the layout is not a non-empty array of
+    // objects with a string "name".
+    std::int64_t create_run(const std::string& name, const std::string& plant, const nlohmann::json& spec,
+                            const nlohmann::json& layout);
     // Sets status and error text (replacing the previous error). Becoming `running` sets
     // `started` (once); becoming final sets `finished`. Throws std::invalid_argument on an
     // unknown status; false when the run does not exist.
@@ -170,46 +169,21 @@ public:
     std::int64_t read_rows(std::int64_t id, std::int64_t from_index, std::int64_t max_rows,
                            const ChunkFn& fn);
 
-    // Writes the run as CSV, chunk by chunk, byte-identical to spec::write_csv for the same
-    // samples: the header from `columns`, then the first column with %.6f, a column named
-    // "mode" as an integer, the rest with %.10g. False when the run does not exist.
-    // Built from csv_header() and append_csv_rows() below, the one CSV formatter.
-    bool export_csv(std::int64_t id, std::ostream& out);
-
 private:
-    class Stmt;
-    class Transaction;
-    sqlite3_stmt* prepare(const char* sql);  // cached; caller holds mutex_
-    void exec(const char* sql, const char* operation);
-    void migrate();
     void mark_interrupted();
-    void lock_exclusive();
-    void unlock();
-    RunRow read_row(sqlite3_stmt* st);
     // Takes the lock, runs `sql` (a samples query bound with ?1 = id, ?2 = index, giving
     // first_index, row_count, cols, data) and decodes its first row; false when it has none.
     bool read_chunk(const char* sql, std::int64_t id, std::int64_t index, std::int64_t& first,
                     std::int64_t& rows, int& cols, std::vector<double>& data);
     bool run_exists(std::int64_t id, const char* operation);
-    [[noreturn]] void fail(const std::string& operation, int rc);
 
     std::string path_;
-    sqlite3* db_ = nullptr;
-    std::mutex mutex_;
-    std::map<std::string, sqlite3_stmt*> cache_;
+    // Members in this order: the lock is taken before the file is opened and released after
+    // it is closed; a constructor that throws unwinds both.
+    std::optional<FileLock> lock_;
+    Database db_;
+    std::mutex mutex_;  // serializes every use of db_
     std::vector<std::int64_t> interrupted_;
-    int lock_fd_ = -1;
 };
-
-// The run's CSV piece by piece, in the format of spec::write_csv / `fulcrum simulate --csv`
-// (export_csv is these two). csv_header: the column names joined by ',' and a '\n'.
-// append_csv_rows: appends `rows` rows of `cols` doubles (row-major, as a ChunkFn gets them),
-// each as one line ending in '\n': column 0 with %.6f, a column named "mode" as an integer
-// (%.10g when not finite), every other column with %.10g; `columns` are the run's names
-// (columns beyond them format as %.10g). Concatenating the header and the rows of
-// consecutive pieces gives exactly export_csv's bytes.
-std::string csv_header(const std::vector<std::string>& columns);
-void append_csv_rows(std::string& out, const std::vector<std::string>& columns, const double* data,
-                     std::int64_t rows, int cols);
 
 }  // namespace fulcrum::db

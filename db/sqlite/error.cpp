@@ -1,0 +1,21 @@
+#include "db/sqlite/error.hpp"
+
+#include <sqlite3.h>
+
+namespace fulcrum::db {
+
+Error::Error(const std::string& operation, const std::string& message, int code)
+    : std::runtime_error(operation + ": " + message + " (" + std::to_string(code) + ")"),
+      operation_(operation),
+      code_(code) {}
+
+Error::Error(const std::string& operation, const std::string& message)
+    : std::runtime_error(operation + ": " + message), operation_(operation) {}
+
+void throw_sqlite_error(sqlite3* db, const std::string& operation, int rc) {
+    // sqlite3_errmsg describes the connection's most recent failure, which is `rc` when the
+    // caller throws right after the call that returned it (every caller here does).
+    throw Error(operation, db ? sqlite3_errmsg(db) : sqlite3_errstr(rc), rc);
+}
+
+}  // namespace fulcrum::db

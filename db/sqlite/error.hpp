@@ -1,0 +1,39 @@
+#pragma once
+// fulcrum::db::Error — how every failure of the run store's database layer is reported.
+//
+// It owns the message format and nothing else:
+//   from SQLite   "<operation>: <sqlite3_errmsg> (<extended result code>)"
+//                 e.g. "append samples: UNIQUE constraint failed: samples.run_id, samples.first_index (1555)"
+//   found by us   "<operation>: <message>"  (code() == 0), e.g. a file locked by another
+//                 process, a schema newer than this build, a corrupt chunk
+// <operation> is what the caller was doing, in words ("create run", "migrate ./data/fulcrum.db"),
+// so a log line says what was lost without a stack trace.
+#include <stdexcept>
+#include <string>
+
+struct sqlite3;
+
+namespace fulcrum::db {
+
+class Error : public std::runtime_error {
+public:
+    // SQLite reported `code` (an extended result code, see sqlite.org/rescode.html) and
+    // `message` while doing `operation`.
+    Error(const std::string& operation, const std::string& message, int code);
+    // A failure found by Fulcrum's own code: code() is 0.
+    Error(const std::string& operation, const std::string& message);
+
+    const std::string& operation() const noexcept { return operation_; }
+    // The SQLite extended result code, 0 when the error is not SQLite's.
+    int code() const noexcept { return code_; }
+
+private:
+    std::string operation_;
+    int code_ = 0;
+};
+
+// Throws the Error for result code `rc` on connection `db`: its message is
+// sqlite3_errmsg(db), or sqlite3_errstr(rc) when there is no connection.
+[[noreturn]] void throw_sqlite_error(sqlite3* db, const std::string& operation, int rc);
+
+}  // namespace fulcrum::db
