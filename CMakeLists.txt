@@ -30,7 +30,7 @@ if(FULCRUM_FUZZ)
 endif()
 
 add_subdirectory(core)
-add_subdirectory(spec)
+add_subdirectory(requests)
 if(FULCRUM_FUZZ)
   add_subdirectory(fuzz)
   return()

@@ -1,5 +1,10 @@
-file(GLOB FULCRUM_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
-add_executable(fulcrum ${FULCRUM_CLI_SOURCES})
-target_link_libraries(fulcrum PRIVATE fulcrum_spec fulcrum_server)
-target_compile_definitions(fulcrum PRIVATE FULCRUM_WEB_DIR="${CMAKE_BINARY_DIR}/web")
+# The `fulcrum` command. Its commands are a library (fulcrum_cli) so that a test program can
+# run the same `serve` with test-only plants registered (tests/support/test_serve_main.cpp).
+add_library(fulcrum_cli STATIC metrics_command.cpp output.cpp serve_command.cpp)
+target_include_directories(fulcrum_cli PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(fulcrum_cli PUBLIC fulcrum_requests fulcrum_server)
+target_compile_definitions(fulcrum_cli PRIVATE FULCRUM_WEB_DIR="${CMAKE_BINARY_DIR}/web")
+
+add_executable(fulcrum main.cpp)
+target_link_libraries(fulcrum PRIVATE fulcrum_cli)
 set_target_properties(fulcrum PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})

@@ -14,8 +14,9 @@
 #include "cli/metrics_command.hpp"
 #include "cli/output.hpp"
 #include "cli/serve_command.hpp"
-#include "spec/design.hpp"
-#include "spec/simulate.hpp"
+#include "core/log/logger.hpp"
+#include "requests/design.hpp"
+#include "requests/run_request.hpp"
 
 namespace {
 
@@ -37,7 +38,8 @@ commands:
   version            print the version
   help               this text
 
-SPEC.json may be "-" to read the spec from standard input. See docs/cli.md.
+Every command takes --log-level error|warn|info|debug|off (diagnostics on stderr; default
+warn, for serve info). SPEC.json may be "-" to read the spec from standard input. See docs/cli.md.
 )";
 
 struct InputError {
@@ -83,7 +85,7 @@ int guarded(F&& body) {
     } catch (const InputError& e) {
         return print_error(e.message, e.field, "input", 2);
     } catch (const fulcrum::core::Error& e) {
-        return print_error(e.what(), e.field(), fulcrum::spec::error_kind(e), 2);
+        return print_error(e.what(), e.field(), fulcrum::requests::error_kind(e), 2);
     } catch (const std::exception& e) {
         return print_error(std::string("internal error: ") + e.what(), "", "internal", 1);
     }
@@ -107,13 +109,13 @@ int simulate_command(int argc, char** argv) {
             csv.open(csv_path, std::ios::binary | std::ios::trunc);
             if (!csv) throw InputError{"cannot write CSV file \"" + csv_path + "\": " + std::strerror(errno), "--csv"};
         }
-        const auto sim = fulcrum::spec::simulate(spec);
+        const auto sim = fulcrum::requests::simulate(spec);
         nlohmann::json out = sim.result;
         if (!csv_path.empty()) {
-            fulcrum::spec::write_csv(sim, csv);
+            fulcrum::requests::write_csv(sim, csv);
             csv.close();
             if (!csv) throw InputError{"writing CSV file \"" + csv_path + "\" failed", "--csv"};
-            out["csv"] = {{"path", csv_path}, {"columns", sim.columns}, {"rows", sim.record.t.size()}};
+            out["csv"] = {{"path", csv_path}, {"columns", sim.run.layout.names()}, {"rows", sim.recording->rows()}};
         }
         std::cout << readable(out) << "\n";
         return 0;
@@ -132,12 +134,31 @@ int run_spec_command(int argc, char** argv, F command) {
     });
 }
 
+// Takes "--log-level LEVEL" (anywhere after the command) out of argv for the commands other
+// than serve, which reads its own (default info): 0, or the exit code of the CLI error.
+int take_log_level(int& argc, char** argv) {
+    fulcrum::log::set_level(fulcrum::log::Level::warn);
+    for (int i = 2; i < argc; ++i) {
+        if (std::string(argv[i]) != "--log-level") continue;
+        if (i + 1 >= argc)
+            return print_error("--log-level needs a value (error, warn, info, debug, off)", "--log-level", "usage", 2);
+        if (const int rc = fulcrum::cli::set_log_level(argv[i + 1])) return rc;
+        for (int j = i; j <= argc - 2; ++j) argv[j] = argv[j + 2];  // argv[argc] (nullptr) moves too
+        argc -= 2;
+        --i;
+    }
+    return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
     const std::string cmd = argc > 1 ? argv[1] : "";
-    if (cmd == "design") return run_spec_command(argc, argv, fulcrum::spec::design);
-    if (cmd == "c2d") return run_spec_command(argc, argv, fulcrum::spec::c2d);
+    if (cmd != "serve") {
+        if (const int rc = take_log_level(argc, argv)) return rc;
+    }
+    if (cmd == "design") return run_spec_command(argc, argv, fulcrum::requests::design);
+    if (cmd == "c2d") return run_spec_command(argc, argv, fulcrum::requests::c2d);
     if (cmd == "metrics") return fulcrum::cli::metrics_command(argc, argv);
     if (cmd == "simulate") return simulate_command(argc, argv);
     if (cmd == "serve") return fulcrum::cli::serve_command(argc, argv);

@@ -1,6 +1,6 @@
 // `fulcrum metrics --csv FILE --signal NAME [--band 0.05] [--window 10] [--limit-deg NAME=30 ...]`
-// The run metrics (spec/metrics_json.hpp) of a recorded run: any CSV with a `t` column in
-// seconds (spec/csv.hpp). Prints one JSON object: the metrics block plus "csv", "samples" and
+// The run metrics (requests/metrics_json.hpp) of a recorded run: any CSV with a `t` column in
+// seconds (requests/csv.hpp). Prints one JSON object: the metrics block plus "csv", "samples" and
 // "columns"; bad arguments or files print {"error", "field", "kind"} and exit 2.
 #include "cli/metrics_command.hpp"
 #include "cli/output.hpp"
@@ -12,10 +12,10 @@
 #include <optional>
 #include <string>
 
-#include "core/errors.hpp"
-#include "spec/csv.hpp"
-#include "spec/design.hpp"
-#include "spec/metrics_json.hpp"
+#include "core/control/errors.hpp"
+#include "requests/csv_reader.hpp"
+#include "requests/design.hpp"
+#include "requests/metrics_json.hpp"
 
 namespace fulcrum::cli {
 
@@ -98,7 +98,7 @@ std::string cli_field(const std::string& field) {
 int metrics_command(int argc, char** argv) {
     try {
         const Args args = parse_args(argc, argv);
-        const spec::CsvTable table = spec::read_csv(args.csv);
+        const requests::CsvTable table = requests::read_csv(args.csv);
         const int ti = table.find("t");
         if (ti < 0)
             throw ArgError{"\"" + args.csv + "\" has no 't' column (time in seconds); columns: " + table.names_list(),
@@ -124,12 +124,12 @@ int metrics_command(int argc, char** argv) {
             const auto& c = table.columns[j];
             signals[table.names[j]] = Eigen::Map<const Eigen::VectorXd>(c.data(), static_cast<Eigen::Index>(c.size()));
         }
-        spec::RunMetricsOptions options;
+        requests::RunMetricsOptions options;
         options.band = args.band;
         options.window_s = args.window_s;
         options.limits_deg = args.limits_deg;
 
-        nlohmann::json out = spec::run_metrics_json(t, signals, args.signal, options);
+        nlohmann::json out = requests::run_metrics_json(t, signals, args.signal, options);
         out["csv"] = args.csv;
         out["samples"] = table.rows();
         out["columns"] = table.names;
@@ -138,7 +138,7 @@ int metrics_command(int argc, char** argv) {
     } catch (const ArgError& e) {
         return print_error(e.message, e.field, e.kind, 2);
     } catch (const core::Error& e) {
-        return print_error(e.what(), cli_field(e.field()), spec::error_kind(e), 2);
+        return print_error(e.what(), cli_field(e.field()), requests::error_kind(e), 2);
     } catch (const std::exception& e) {
         return print_error(std::string("internal error: ") + e.what(), "", "internal", 1);
     }

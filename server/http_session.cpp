@@ -1,15 +1,19 @@
 #include "server/http_session.hpp"
 
 #include <array>
+#include <atomic>
 #include <boost/asio/dispatch.hpp>
 #include <boost/beast/core.hpp>
 #include <boost/beast/http.hpp>
 #include <boost/beast/websocket/rfc6455.hpp>
 #include <chrono>
+#include <cstdio>
 #include <functional>
 #include <optional>
 #include <string>
+#include <string_view>
 
+#include "core/log/logger.hpp"
 #include "server/websocket_session.hpp"
 
 namespace fulcrum::server {
@@ -19,10 +23,21 @@ namespace beast = boost::beast;
 namespace http = beast::http;
 namespace net = boost::asio;
 
-class session : public std::enable_shared_from_this<session> {
+// Request ids count the requests of this process from 1 (0 means "none" in log::Context).
+std::uint64_t next_request_id() {
+    static std::atomic<std::uint64_t> last{0};
+    return last.fetch_add(1, std::memory_order_relaxed) + 1;
+}
+
+class HttpSession : public std::enable_shared_from_this<HttpSession> {
 public:
-    session(net::ip::tcp::socket socket, std::shared_ptr<const ServerContext> ctx)
+    HttpSession(net::ip::tcp::socket socket, std::shared_ptr<const ServerContext> ctx)
         : stream_(std::move(socket)), ctx_(std::move(ctx)) {}
+
+    // A request still in flight when the server stops still gets its line: only then is a
+    // session destroyed with a handler pending (the io_context drops them unrun); the client
+    // has often read the whole answer by then.
+    ~HttpSession() { end_request(log::Level::info, "server stopped before the write completed"); }
 
     void run() {
         net::dispatch(stream_.get_executor(), [self = shared_from_this()] { self->do_read(); });
@@ -40,18 +55,31 @@ private:
     void on_read(beast::error_code ec) {
         if (ec == http::error::end_of_stream || ec == net::error::eof) return do_shutdown();
         if (ec == http::error::body_limit) {
+            begin_request();
             return send_error(413, "request body over the limit of " + std::to_string(ctx_->body_limit) + " bytes",
                               "body", "too_large");
         }
-        if (ec == beast::error::timeout || ec == net::error::operation_aborted || ec == net::error::connection_reset)
+        if (ec == beast::error::timeout || ec == net::error::operation_aborted || ec == net::error::connection_reset) {
+            // Between requests this is an idle keep-alive connection ending: normal. Within
+            // one, the client is gone with its request unanswered.
+            if (parser_->got_some()) {
+                begin_request();
+                end_request(log::Level::warn, "client went away before its request was read: " + ec.message());
+            }
             return;
-        if (ec) return send_error(400, std::string("malformed HTTP request: ") + ec.message(), "request", "http");
+        }
+        if (ec) {
+            begin_request();
+            return send_error(400, std::string("malformed HTTP request: ") + ec.message(), "request", "http");
+        }
 
+        begin_request();
         try {
             auto& msg = parser_->get();
             Request req;
             req.method = std::string(msg.method_string());
             req.target = std::string(msg.target());
+            req.id = current_.id;
             for (const auto& f : msg) {
                 std::string name(f.name_string());
                 for (auto& c : name) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
@@ -70,6 +98,7 @@ private:
                 stream_.expires_never();
                 run_websocket_session(stream_.release_socket(), req, std::move(d.route), ctx_->state,
                                       {ctx_->body_limit, ctx_->ws_queue_bytes});
+                current_.id = 0;  // the WebSocket session logs the rest under the same id
                 return;
             }
             req.body = std::move(msg.body());
@@ -78,11 +107,56 @@ private:
             if (res.stream) return start_stream(std::move(res), head);
             return write(res, head);
         } catch (const std::exception& e) {
+            // The router never throws: this is the session's own copying or the WebSocket
+            // hand-over failing (out of memory, too many open files, ...).
+            log::error("http", current_.method + " " + current_.path + ": internal error, answered 500: " + e.what(),
+                       {current_.id});
             keep_alive_ = false;
             return write(error_response(500, std::string("internal error: ") + e.what(), "", "internal"), false);
         } catch (...) {
+            log::error("http", current_.method + " " + current_.path + ": non-exception thrown, answered 500",
+                       {current_.id});
             keep_alive_ = false;
             return write(error_response(500, "internal error", "", "internal"), false);
+        }
+    }
+
+    // A new request id for what the parser has (method and path once its header is read,
+    // "-" before), and the clock for its duration.
+    void begin_request() {
+        current_ = {};
+        current_.id = next_request_id();
+        current_.start = std::chrono::steady_clock::now();
+        current_.method = "-";
+        current_.path = "-";
+        if (parser_ && parser_->is_header_done()) {
+            const auto& msg = parser_->get();
+            current_.method = std::string(msg.method_string());
+            const beast::string_view target = msg.target();
+            current_.path = std::string(target.substr(0, target.find('?')));  // a query may hold ?token=
+        }
+    }
+
+    // The one line a request ends with: "GET /api/runs 200 1234 bytes 3.2 ms", at info when
+    // it was answered, at `level` with the reason when it failed. Once per request.
+    void end_request(log::Level level = log::Level::info, std::string_view fault = {}) noexcept {
+        if (current_.id == 0) return;
+        const std::uint64_t id = current_.id;
+        current_.id = 0;
+        if (!log::enabled(level)) return;
+        try {
+            const double ms =
+                std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - current_.start).count();
+            char tail[64];
+            std::snprintf(tail, sizeof tail, " bytes %.1f ms", ms);
+            std::string line = current_.method + " " + current_.path + " " +
+                               (current_.status ? std::to_string(current_.status) : std::string("-")) + " " +
+                               std::to_string(current_.bytes) + tail;
+            if (!fault.empty()) line.append(": ").append(fault);
+            log::write(level, "http", line, {id});
+        } catch (const std::exception& e) {
+            // Out of memory: the line is lost, say so in a line that needs none.
+            log::error("http", e.what(), {id});
         }
     }
 
@@ -106,6 +180,8 @@ private:
     }
 
     void write(const Response& r, bool head) {
+        current_.status = r.status;
+        current_.bytes = head ? 0 : r.body.size();
         res_ = {};
         set_fields(res_, r);
         if (head) {
@@ -123,6 +199,8 @@ private:
     // of an empty body, then each piece as one HTTP chunk, then the last chunk. Only one piece
     // exists at a time: the next is asked for once the previous one is on the socket.
     void start_stream(Response r, bool head) {
+        current_.status = r.status;
+        current_.bytes = 0;
         stream_fn_ = std::move(r.stream);
         piece_.clear();
         more_ = false;
@@ -131,10 +209,16 @@ private:
             try {
                 more_ = next_piece();
             } catch (const std::exception& e) {
+                log::error("http", current_.method + " " + current_.path +
+                                       ": streamed body failed before its header, answered 500: " + e.what(),
+                           {current_.id});
                 stream_fn_ = nullptr;
                 keep_alive_ = false;
                 return write(error_response(500, std::string("internal error: ") + e.what(), "", "internal"), false);
             } catch (...) {
+                log::error("http", current_.method + " " + current_.path +
+                                       ": streamed body threw a non-exception before its header, answered 500",
+                           {current_.id});
                 stream_fn_ = nullptr;
                 keep_alive_ = false;
                 return write(error_response(500, "internal error", "", "internal"), false);
@@ -170,7 +254,7 @@ private:
     void on_stream_header(beast::error_code ec, bool head) {
         stream_sr_.reset();
         stream_res_.reset();
-        if (ec) return end_stream_early();
+        if (ec) return end_stream_early(log::Level::warn, "writing the header failed: " + ec.message());
         if (head) {
             stream_fn_ = nullptr;
             return on_write(ec);
@@ -189,14 +273,17 @@ private:
     }
 
     void on_piece(beast::error_code ec) {
-        if (ec) return end_stream_early();
+        if (ec) return end_stream_early(log::Level::warn, "write failed, body cut: " + ec.message());
+        current_.bytes += piece_.size();
         if (!more_) return write_last_chunk();
+        // The 200 and part of the body are out: all that is left is to not end the body
+        // properly, so the client cannot take the truncated data for the whole.
         try {
             more_ = next_piece();
+        } catch (const std::exception& e) {
+            return end_stream_early(log::Level::error, std::string("streamed body failed, body cut: ") + e.what());
         } catch (...) {
-            // The 200 and part of the body are out: all that is left is to not end the body
-            // properly, so the client cannot take the truncated data for the whole.
-            return end_stream_early();
+            return end_stream_early(log::Level::error, "streamed body threw a non-exception, body cut");
         }
         write_piece();
     }
@@ -211,7 +298,8 @@ private:
                          [self = shared_from_this()](beast::error_code ec, std::size_t) { self->on_write(ec); });
     }
 
-    void end_stream_early() {
+    void end_stream_early(log::Level level, std::string_view fault) {
+        end_request(level, fault);
         stream_fn_ = nullptr;
         piece_.clear();
         piece_.shrink_to_fit();
@@ -219,7 +307,8 @@ private:
     }
 
     void on_write(beast::error_code ec) {
-        if (ec) return;
+        if (ec) return end_request(log::Level::warn, "write failed: " + ec.message());
+        end_request();
         if (drain_) return do_drain();
         if (!keep_alive_) return do_shutdown();
         do_read();
@@ -272,12 +361,20 @@ private:
     unsigned version_ = 11;
     bool keep_alive_ = true;
     bool drain_ = false;
+    // The request being answered, for its log line (end_request).
+    struct Current {
+        std::uint64_t id = 0;  // 0: none in flight
+        std::string method, path;
+        int status = 0;         // of the answer, once chosen
+        std::size_t bytes = 0;  // of the body written
+        std::chrono::steady_clock::time_point start;
+    } current_;
 };
 
 }  // namespace
 
 void run_http_session(net::ip::tcp::socket socket, std::shared_ptr<const ServerContext> context) {
-    std::make_shared<session>(std::move(socket), std::move(context))->run();
+    std::make_shared<HttpSession>(std::move(socket), std::move(context))->run();
 }
 
 }  // namespace fulcrum::server

@@ -1,13 +1,16 @@
 #include "server/lab.hpp"
 
+#include <charconv>
 #include <chrono>
 #include <cmath>
 #include <thread>
 #include <sstream>
 
+#include "core/log/logger.hpp"
+#include "core/runtime/csv_writer.hpp"
 #include "server/shared_state.hpp"
-#include "spec/design.hpp"
-#include "spec/json_io.hpp"
+#include "requests/design.hpp"
+#include "requests/json_io.hpp"
 
 namespace fulcrum::server {
 
@@ -47,20 +50,20 @@ std::int64_t int_param(const std::map<std::string, std::string>& q, const std::s
                        std::int64_t lo, std::int64_t hi) {
     const auto it = q.find(key);
     if (it == q.end()) return fallback;
-    try {
-        std::size_t used = 0;
-        const long long v = std::stoll(it->second, &used);
-        if (used == it->second.size() && v >= lo && v <= hi) return v;
-    } catch (...) {
-    }
+    // from_chars: no exceptions, no locale, the whole text must be the number.
+    long long v = 0;
+    const char* first = it->second.data();
+    const char* last = first + it->second.size();
+    const auto [end, ec] = std::from_chars(first, last, v);
+    if (ec == std::errc() && end == last && v >= lo && v <= hi) return v;
     throw HttpError{400, key + " must be a whole number in " + std::to_string(lo) + ".." + std::to_string(hi), key,
                     "value"};
 }
 
-// One WebSocket "samples" message: t and each column as arrays.
-std::string samples_message(const std::vector<std::string>& columns, std::int64_t first, const double* rows,
-                            std::size_t n_rows, std::size_t cols) {
-    nlohmann::json m = {{"type", "samples"}, {"first_index", first}};
+// One WebSocket "samples" message: the column meta, then t and each column as arrays.
+std::string samples_message(const nlohmann::json& layout, const std::vector<std::string>& columns, std::int64_t first,
+                            const double* rows, std::size_t n_rows, std::size_t cols) {
+    nlohmann::json m = {{"type", "samples"}, {"first_index", first}, {"layout", layout}};
     for (std::size_t c = 0; c < cols && c < columns.size(); ++c) {
         std::vector<double> col(n_rows);
         for (std::size_t r = 0; r < n_rows; ++r) col[r] = rows[r * cols + c];
@@ -98,53 +101,47 @@ void Lab::recover_interrupted() {
         const auto row = store_->get(id);
         if (!row || row->sample_count == 0) continue;
         try {
-            // The spec rebuilds the scoring (plant, balanced signal, metric options); the
-            // samples are those written before the crash.
-            const spec::PreparedRun run = spec::prepare_run(row->spec);
-            const Eigen::Index n = run.plant->n(), m = run.plant->m();
-            core::RunRecord rec;
-            std::vector<double> xs, us;
-            store_->for_each_chunk(id, [&](std::int64_t, const double* d, std::size_t rows, std::size_t cols) {
-                for (std::size_t r = 0; r < rows; ++r) {
-                    const double* row_p = d + r * cols;
-                    rec.t.push_back(row_p[0]);
-                    for (Eigen::Index i = 0; i < n; ++i) xs.push_back(row_p[1 + i]);
-                    for (Eigen::Index i = 0; i < m; ++i) us.push_back(row_p[1 + n + i]);
-                    rec.mode.push_back(static_cast<int>(row_p[cols - 1]));
-                }
+            // The spec rebuilds the run's layout and scoring (plant, balanced signal, metric
+            // options); the samples are those written before the crash, read by the layout.
+            const requests::PreparedRun run = requests::prepare_run(row->spec);
+            if (!run.layout.matches(row->columns))
+                throw std::runtime_error("its stored columns are not the layout its spec gives today");
+            std::vector<double> rows;
+            store_->for_each_chunk(id, [&](std::int64_t, const double* d, std::int64_t n, int cols) {
+                rows.insert(rows.end(), d, d + n * cols);
             });
-            const auto N = static_cast<Eigen::Index>(rec.t.size());
-            using RowMajor = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
-            rec.x = Eigen::Map<RowMajor>(xs.data(), N, n);
-            rec.u = Eigen::Map<RowMajor>(us.data(), N, m);
-            const nlohmann::json result = spec::summarize(run, rec);
+            const auto rec = core::Recording::from_rows(run.layout, rows);
+            const nlohmann::json result = requests::summarize(run, *rec);
             store_->set_result(id, nullptr, nullptr, result["metrics"]);
-        } catch (const std::exception&) {
+            log::info("lab", "interrupted run recovered: metrics from its " + std::to_string(rec->rows()) +
+                                 " stored samples", {0, id});
+        } catch (const std::exception& e) {
             // The run stays interrupted, without metrics; its samples are kept.
+            log::warn("lab", std::string("interrupted run kept without metrics: ") + e.what(), {0, id});
         }
     }
 }
 
 void Lab::on_started(std::int64_t id) { store_->set_status(id, "running"); }
 
-void Lab::on_samples(std::int64_t id, std::int64_t first, const std::vector<double>& rows, std::size_t cols) {
-    const auto n = static_cast<std::int64_t>(rows.size() / cols);
+void Lab::on_samples(std::int64_t id, std::int64_t first, const double* rows, std::int64_t n, std::size_t cols) {
     // Stored before it is broadcast: a client replaying from the store then never misses a
     // frame it skipped while replaying (see WebSocketRoute).
-    store_->append_samples(id, first, rows.data(), n, static_cast<int>(cols));
-    std::vector<std::string> columns;
+    store_->append_samples(id, first, rows, n, static_cast<int>(cols));
+    std::shared_ptr<const LiveRun> live;
     {
-        std::lock_guard<std::mutex> lock(columns_mutex_);
-        const auto it = columns_.find(id);
-        if (it != columns_.end()) columns = it->second;
+        std::lock_guard<std::mutex> lock(live_mutex_);
+        const auto it = live_.find(id);
+        if (it != live_.end()) live = it->second;
     }
-    if (columns.empty()) return;
+    if (!live) return;
     if (server_.state().count(topic(id)) == 0) return;  // nobody watching: no JSON to build
     Frame f;
     f.kind = Frame::Kind::samples;
     f.first_index = first;
     f.end_index = first + n;
-    f.text = std::make_shared<const std::string>(samples_message(columns, first, rows.data(), rows.size() / cols, cols));
+    f.text = std::make_shared<const std::string>(
+        samples_message(live->layout, live->columns, first, rows, static_cast<std::size_t>(n), cols));
     server_.state().send(topic(id), std::move(f));
 }
 
@@ -154,9 +151,10 @@ void Lab::on_finished(std::int64_t id, const std::string& status, const nlohmann
                        result.value("metrics", nlohmann::json()));
     store_->set_status(id, status, error);
     {
-        std::lock_guard<std::mutex> lock(columns_mutex_);
-        columns_.erase(id);
+        std::lock_guard<std::mutex> lock(live_mutex_);
+        live_.erase(id);
     }
+    log::info("lab", "run " + status + (error.empty() ? "" : ": " + error), {0, id});
     server_.state().send(topic(id), done_frame(status, result.value("metrics", nlohmann::json()), error));
 }
 
@@ -164,7 +162,8 @@ nlohmann::json Lab::row_json(const db::RunRow& r) const {
     nlohmann::json j = {{"id", r.id},           {"created", r.created}, {"name", r.name},
                         {"status", r.status},   {"plant", r.plant},     {"samples", r.sample_count},
                         {"columns", r.columns}, {"K", r.K},             {"timing", r.timing},
-                        {"metrics", r.metrics}, {"spec", r.spec}};
+                        {"metrics", r.metrics}, {"spec", r.spec},
+                        {"layout", r.layout.is_null() ? requests::layout_json(core::SampleLayout::from_names(r.columns)) : r.layout}};
     if (!r.error.empty()) j["error"] = r.error;
     if (r.started) j["started"] = *r.started;
     if (r.finished) j["finished"] = *r.finished;
@@ -176,6 +175,8 @@ void Lab::add_routes() {
     router.add("POST", "/api/runs", [this](const Request& req, const Params&) {
         nlohmann::json body = parse_json_body(req.body);
         if (!body.is_object()) throw HttpError{400, "the run spec must be a JSON object", "body", "value"};
+        if (body.contains("realtime") && !body["realtime"].is_boolean())
+            throw HttpError{400, "realtime must be true or false", "realtime", "value"};
         const bool realtime = body.value("realtime", true);
         std::string name;
         if (body.contains("name")) {
@@ -183,15 +184,21 @@ void Lab::add_routes() {
             name = body["name"].get<std::string>();
         }
         nlohmann::json spec = body;
-        spec.erase("realtime");
-        spec::PreparedRun run = spec::prepare_run(spec);  // every bad field fails here, as a 400
-        const std::int64_t id = store_->create_run(name, run.plant->id(), spec, run.columns);
-        store_->set_result(id, spec::to_json(run.K), nullptr, nullptr);
+        spec["realtime"] = realtime;  // the API's default is a real-time run; the request layer's is not
+        requests::PreparedRun run = requests::prepare_run(spec);  // every bad field fails here, as a 400
+        const nlohmann::json layout = requests::layout_json(run.layout);
+        const std::int64_t id = store_->create_run(name, run.plant->id(), spec, layout);
+        store_->set_result(id, requests::to_json(run.K), nullptr, nullptr);
         {
-            std::lock_guard<std::mutex> lock(columns_mutex_);
-            columns_[id] = run.columns;
+            auto live = std::make_shared<LiveRun>();
+            live->layout = layout;
+            live->columns = run.layout.names();
+            std::lock_guard<std::mutex> lock(live_mutex_);
+            live_[id] = std::move(live);
         }
-        manager_->start(id, std::move(run), realtime);
+        log::info("lab", std::string(realtime ? "real-time" : "fast") + " run of the " + run.plant->id() + " started (" +
+                             std::to_string(run.samples()) + " samples)", {0, id});
+        manager_->start(id, std::move(run));
         return json_response(201, {{"id", id}, {"status", "running"}, {"realtime", realtime}});
     });
     router.add("GET", "/api/runs", [this](const Request& req, const Params&) {
@@ -253,26 +260,31 @@ void Lab::add_routes() {
         const auto row = store_->get(id);
         if (!row) throw HttpError{404, "no run " + p.at("id"), "id", "not_found"};
         // Streamed from the database piece by piece (a 20 s run is ~3 MB of CSV): the header,
-        // then rows from read_rows, formatted by the store's one CSV formatter. The cursor is
+        // then rows from read_rows, formatted by the one CSV writer (core/runtime/csv_writer). The cursor is
         // shared by the copies of the stream function; the store outlives the server's sessions.
         struct Cursor {
-            std::vector<std::string> columns;
+            core::SampleLayout layout;
             std::int64_t next = 0;
             bool header_sent = false;
         };
         auto cursor = std::make_shared<Cursor>();
-        cursor->columns = row->columns;
-        // About 64 KiB a piece (Response::stream's contract): a row is at most ~16 bytes a column
-        // (%.10g and its comma); 13 columns give ~315 rows a piece.
+        try {
+            cursor->layout = core::SampleLayout::from_names(row->columns);
+        } catch (const std::invalid_argument& e) {
+            throw HttpError{500, "run " + p.at("id") + " has stored columns this build cannot read: " + e.what(), "id",
+                            "internal"};
+        }
+        // At most 64 KiB a piece (Response::stream's contract): a cell is at most 24 characters
+        // and its comma; 13 columns give 201 rows a piece.
         const std::int64_t cols = std::max<std::int64_t>(1, static_cast<std::int64_t>(row->columns.size()));
-        const std::int64_t rows_per_piece = std::clamp<std::int64_t>((64 * 1024) / (16 * cols), 64, 2000);
+        const std::int64_t rows_per_piece = std::clamp<std::int64_t>((64 * 1024) / (25 * cols), 16, 2000);
         db::RunStore* store = store_.get();
         Response r;
         r.content_type = "text/csv";
         r.headers.push_back({"Content-Disposition", "attachment; filename=\"run-" + std::to_string(id) + ".csv\""});
         r.stream = [store, id, cursor, rows_per_piece](std::string& out) {
             if (!cursor->header_sent) {
-                out += db::csv_header(cursor->columns);
+                core::append_csv_header(out, cursor->layout);
                 cursor->header_sent = true;
             }
             // read_rows hands over whole stored chunks (a batch run stores large ones): take only
@@ -281,7 +293,10 @@ void Lab::add_routes() {
             const std::int64_t next = store->read_rows(
                 id, cursor->next, rows_per_piece, [&](std::int64_t, const double* d, std::int64_t rows, int c) {
                     const std::int64_t n = std::min(rows, rows_per_piece - taken);
-                    db::append_csv_rows(out, cursor->columns, d, n, c);
+                    if (static_cast<std::size_t>(c) != cursor->layout.width())
+                        throw std::runtime_error("run " + std::to_string(id) + " has a chunk of " + std::to_string(c) +
+                                                 " columns, its layout " + std::to_string(cursor->layout.width()));
+                    core::append_csv_rows(out, cursor->layout, d, n);
                     taken += n;
                 });
             // Deleted mid-download: fail, so the client gets a truncated body, not a short "complete" one.
@@ -329,7 +344,8 @@ void Lab::add_routes() {
                     f.first_index = first;
                     f.end_index = first + rows;
                     f.text = std::make_shared<const std::string>(
-                        samples_message(r->columns, first, buf.data(), static_cast<std::size_t>(rows), cols));
+                        samples_message(r->layout.is_null() ? requests::layout_json(core::SampleLayout::from_names(r->columns)) : r->layout, r->columns,
+                                        first, buf.data(), static_cast<std::size_t>(rows), cols));
                     piece.frames.push_back(std::move(f));
                 }
                 if (next >= 0) piece.next = next;

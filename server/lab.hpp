@@ -8,7 +8,8 @@
 //   DELETE /api/runs/{id}               stops it first when running
 //   GET    /api/runs/{id}/samples.csv   the CSV of fulcrum simulate --csv (attachment)
 //   WS     /ws/runs/{id}[?from=start|now]
-//          {"type": "samples", "first_index": k, "t": [...], "<column>": [...]} batches, then
+//          {"type": "samples", "first_index": k, "layout": [{name, unit, role}], "t": [...],
+//           "<column>": [...]} batches, then
 //          {"type": "done", "status": ..., "metrics": {...}}, then the server closes.
 //          from=start (default) replays the stored samples first (1000-row frames), then
 //          follows live; every row arrives once, in order. A slow client gets
@@ -37,7 +38,7 @@ public:
     db::RunStore& store() { return *store_; }
 
     void on_started(std::int64_t id) override;
-    void on_samples(std::int64_t id, std::int64_t first_index, const std::vector<double>& rows,
+    void on_samples(std::int64_t id, std::int64_t first_index, const double* rows, std::int64_t n_rows,
                     std::size_t cols) override;
     void on_finished(std::int64_t id, const std::string& status, const nlohmann::json& result,
                      const std::string& error) override;
@@ -50,8 +51,13 @@ private:
     Server& server_;
     std::unique_ptr<db::RunStore> store_;
     std::unique_ptr<RunManager> manager_;
-    std::mutex columns_mutex_;
-    std::map<std::int64_t, std::vector<std::string>> columns_;  // runs in the manager
+    // What the fan-out needs of a run while it is in the manager: its column meta.
+    struct LiveRun {
+        nlohmann::json layout;             // [{name, unit, role}], sent with every samples frame
+        std::vector<std::string> columns;  // the names, in layout order
+    };
+    std::mutex live_mutex_;
+    std::map<std::int64_t, std::shared_ptr<const LiveRun>> live_;
 };
 
 }  // namespace fulcrum::server

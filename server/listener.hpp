@@ -1,6 +1,6 @@
 #pragma once
 // Accepts TCP connections on one endpoint, each onto a strand of its own, and starts an
-// http_session for it. Binding happens in the constructor (so port 0's ephemeral port is
+// HttpSession for it. Binding happens in the constructor (so port 0's ephemeral port is
 // known before run()); a bind failure throws boost::system::system_error.
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/ip/tcp.hpp>
@@ -10,9 +10,9 @@
 
 namespace fulcrum::server {
 
-class listener : public std::enable_shared_from_this<listener> {
+class Listener : public std::enable_shared_from_this<Listener> {
 public:
-    listener(boost::asio::io_context& ioc, const boost::asio::ip::tcp::endpoint& endpoint);
+    Listener(boost::asio::io_context& ioc, const boost::asio::ip::tcp::endpoint& endpoint);
 
     unsigned short port() const { return port_; }
     void run(std::shared_ptr<const ServerContext> context);
@@ -26,6 +26,7 @@ private:
     boost::asio::ip::tcp::acceptor acceptor_;
     std::shared_ptr<const ServerContext> ctx_;
     unsigned short port_ = 0;
+    boost::system::error_code last_error_;  // of the last accept, on the acceptor's strand
 };
 
 }  // namespace fulcrum::server

@@ -6,12 +6,14 @@
 #include <fstream>
 #include <sstream>
 
-#include "core/analysis.hpp"
-#include "core/errors.hpp"
-#include "core/plant.hpp"
-#include "spec/design.hpp"
-#include "spec/json_io.hpp"
-#include "spec/simulate.hpp"
+#include "core/control/analysis.hpp"
+#include "core/control/errors.hpp"
+#include "core/log/logger.hpp"
+#include "core/plants/plant.hpp"
+#include "core/plants/plant_registry.hpp"
+#include "requests/design.hpp"
+#include "requests/json_io.hpp"
+#include "requests/plant_request.hpp"
 
 namespace fulcrum::server {
 namespace {
@@ -81,41 +83,10 @@ std::string query_param(const std::string& target, const std::string& name) {
     return "";
 }
 
-// ---- plants ---------------------------------------------------------------------------
-
-json plant_summary(const core::Plant& p) {
-    json params = json::array();
-    for (const auto& q : p.parameters())
-        params.push_back({{"name", q.name}, {"value", q.value}, {"unit", q.unit}, {"description", q.description}});
-    return {{"id", p.id()},
-            {"name", p.name()},
-            {"states", p.state_names()},
-            {"units", p.state_units()},
-            {"inputs", json::array({"V"})},
-            {"balanced_signal", p.balanced_signal()},
-            {"parameters", params},
-            {"limits", {{"saturation_v", p.default_saturation_v()}}},
-            {"operating_points", p.operating_points()}};
-}
-
-json plant_detail(const core::Plant& p) {
-    json out = plant_summary(p);
-    json lin = json::object();
-    for (const auto& op : p.operating_points()) {
-        const Eigen::VectorXd x0 = p.operating_point(op);
-        const Eigen::VectorXd u0 = Eigen::VectorXd::Zero(p.m());
-        const core::StateSpace ss = p.linearize(x0, u0);
-        std::vector<double> x0v(x0.data(), x0.data() + x0.size());
-        lin[op] = {{"x0", x0v},
-                   {"u0", std::vector<double>(static_cast<std::size_t>(p.m()), 0.0)},
-                   {"A", spec::to_json(ss.A)},
-                   {"B", spec::to_json(ss.B)},
-                   {"open_loop_poles", spec::poles_to_json(core::poles(ss.A))},
-                   {"controllable", core::is_controllable(ss.A, ss.B)},
-                   {"ctrb_rank", core::rank(core::ctrb(ss.A, ss.B))}};
-    }
-    out["linearization"] = lin;
-    return out;
+// A handler's own 5xx (503 store unavailable, ...): an answer, but a fault worth a line.
+void log_http_error(const Request& request, const HttpError& e) {
+    log::warn("router", request.method + " " + request.path() + ": answered " + std::to_string(e.status) + ": " +
+                            e.message, {request.id});
 }
 
 }  // namespace
@@ -126,6 +97,8 @@ std::string Request::header(const std::string& name) const {
     const auto it = headers.find(lower(name));
     return it == headers.end() ? std::string() : it->second;
 }
+
+std::string Request::path() const { return target.substr(0, target.find('?')); }
 
 std::string json_body(const nlohmann::json& j) { return j.dump(-1, ' ', false, json::error_handler_t::replace); }
 
@@ -196,7 +169,7 @@ Router::Router(Options options) : options_(std::move(options)) {
     });
     add("GET", "/api/plants", [](const Request&, const Params&) {
         json list = json::array();
-        for (const auto& id : core::plant_ids()) list.push_back(plant_summary(*core::make_plant(id)));
+        for (const auto& id : core::plant_ids()) list.push_back(requests::plant_json(*core::make_plant(id)));
         return json_response(200, list);
     });
     add("GET", "/api/plants/{id}", [](const Request&, const Params& p) {
@@ -204,7 +177,7 @@ Router::Router(Options options) : options_(std::move(options)) {
         const auto ids = core::plant_ids();
         if (std::find(ids.begin(), ids.end(), id) == ids.end())
             throw HttpError{404, "unknown plant \"" + id + "\"", "id", "not_found"};
-        return json_response(200, plant_detail(*core::make_plant(id)));
+        return json_response(200, requests::plant_detail_json(*core::make_plant(id)));
     });
     // The same model summary for edited parameters: {"params": {...}, "parameter_set": "..."}.
     add("POST", "/api/plants/{id}/model", [](const Request& r, const Params& p) {
@@ -218,10 +191,10 @@ Router::Router(Options options) : options_(std::move(options)) {
             if (key != "params" && key != "parameter_set")
                 throw HttpError{400, "unknown field \"" + key + "\" (params, parameter_set)", key, "unknown"};
         body["plant"] = id;
-        return json_response(200, plant_detail(*spec::plant_from_json(body)));
+        return json_response(200, requests::plant_detail_json(*requests::plant_from_json(body)));
     });
     add("POST", "/api/design", [](const Request& r, const Params&) {
-        return json_response(200, spec::design(parse_json_body(r.body)));
+        return json_response(200, requests::design(parse_json_body(r.body)));
     });
     add_websocket("/ws/echo", [](const Request&, const Params&) {
         WebSocketRoute route;
@@ -247,23 +220,30 @@ bool Router::authorized(const Request& request) const {
 }
 
 Response Router::handle(const Request& request) const {
+    // 4xx answers are the client's business (the access line has the status); a fault of the
+    // server's own is logged here, where what() is still known.
     try {
         return dispatch(request);
     } catch (const HttpError& e) {
+        if (e.status >= 500) log_http_error(request, e);
         return error_response(e.status, e.message, e.field, e.kind);
-    } catch (const spec::RequestError& e) {
+    } catch (const requests::RequestError& e) {
         return error_response(400, e.what(), e.field(), e.kind());
     } catch (const core::Error& e) {
-        return error_response(400, e.what(), e.field(), spec::error_kind(e));
+        return error_response(400, e.what(), e.field(), requests::error_kind(e));
     } catch (const std::exception& e) {
+        log::error("router", request.method + " " + request.path() + ": handler failed, answered 500: " + e.what(),
+                   {request.id});
         return error_response(500, std::string("internal error: ") + e.what(), "", "internal");
     } catch (...) {
+        log::error("router", request.method + " " + request.path() + ": handler threw a non-exception, answered 500",
+                   {request.id});
         return error_response(500, "internal error", "", "internal");
     }
 }
 
 Response Router::dispatch(const Request& request) const {
-    const std::string path = request.target.substr(0, request.target.find('?'));
+    const std::string path = request.path();
     const bool api = starts_with_segment(path, "/api") || starts_with_segment(path, "/ws");
     if (api && !authorized(request))
         return error_response(401, "missing or wrong bearer token (Authorization: Bearer ...)", "Authorization", "auth");
@@ -340,7 +320,7 @@ Response Router::serve_static(const Request&, const std::string& path) const {
 WebSocketDecision Router::websocket(const Request& request) const {
     WebSocketDecision d;
     try {
-        const std::string path = request.target.substr(0, request.target.find('?'));
+        const std::string path = request.path();
         // Browsers cannot set Authorization on a WebSocket: ?token= is accepted here too.
         if (!authorized(request) && !(!options_.token.empty() &&
                                       same_secret(query_param(request.target, "token"), options_.token))) {
@@ -364,10 +344,15 @@ WebSocketDecision Router::websocket(const Request& request) const {
         }
         d.reject = error_response(404, "no WebSocket route " + path, "target", "not_found");
     } catch (const HttpError& e) {
+        if (e.status >= 500) log_http_error(request, e);
         d.reject = error_response(e.status, e.message, e.field, e.kind);
     } catch (const std::exception& e) {
+        log::error("router", "WebSocket " + request.path() + ": handler failed, answered 500: " + e.what(),
+                   {request.id});
         d.reject = error_response(500, std::string("internal error: ") + e.what(), "", "internal");
     } catch (...) {
+        log::error("router", "WebSocket " + request.path() + ": handler threw a non-exception, answered 500",
+                   {request.id});
         d.reject = error_response(500, "internal error", "", "internal");
     }
     return d;

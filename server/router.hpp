@@ -10,8 +10,9 @@
 // Dispatch order: bearer token (every /api and /ws request, when a token is configured) ->
 // route table (404 unknown path, 405 + Allow for a known path with another method) ->
 // static files from the web root for any other GET. Handler exceptions become JSON errors:
-// spec::RequestError / core::Error -> 400 {"error", "field", "kind"}, HttpError -> its
-// status, anything else -> 500. The router never throws.
+// requests::RequestError / core::Error -> 400 {"error", "field", "kind"}, HttpError -> its
+// status, anything else -> 500 (logged as an error with the request id, the only line the
+// router writes; an HttpError of 500 or more is logged as a warning). The router never throws.
 //
 // Routes are added before the server starts; the table is read-only while it runs.
 #include <cstdint>
@@ -31,9 +32,13 @@ struct Request {
     std::string target;                          // "/api/plants/seesaw?x=1"
     std::map<std::string, std::string> headers;  // names in lower case
     std::string body;
+    std::uint64_t id = 0;                        // the request id of its log lines; 0: none (a test's)
 
     // Header value by (any case) name, "" when absent.
     std::string header(const std::string& name) const;
+    // The target without its query string: "/api/plants/seesaw". What log lines show (a
+    // WebSocket's ?token= rides in the query).
+    std::string path() const;
 };
 
 struct Response {

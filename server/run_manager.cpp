@@ -1,21 +1,13 @@
 #include "server/run_manager.hpp"
 
-#include <pthread.h>
-#include <sched.h>
-
 #include <algorithm>
 #include <chrono>
-#include <cmath>
 
-#include "core/errors.hpp"
+#include "core/log/logger.hpp"
+#include "core/runtime/control_loop.hpp"
+#include "core/runtime/runner.hpp"
 
 namespace fulcrum::server {
-
-nlohmann::json RunTiming::to_json() const {
-    return {{"realtime", realtime},           {"samples", samples},           {"sched_fifo", fifo},
-            {"overruns", overruns},           {"lateness_p50_us", lateness_p50_us},
-            {"lateness_p99_us", lateness_p99_us}, {"lateness_max_us", lateness_max_us}};
-}
 
 RunManager::RunManager(RunSink& sink, std::size_t batch_rows)
     : sink_(sink), batch_rows_(std::max<std::size_t>(1, batch_rows)), writer_([this] { writer(); }) {}
@@ -30,12 +22,11 @@ RunManager::~RunManager() {
     writer_.join();
 }
 
-void RunManager::start(std::int64_t id, spec::PreparedRun run, bool realtime) {
+void RunManager::start(std::int64_t id, requests::PreparedRun run) {
     auto state = std::make_shared<Run>();
     state->id = id;
-    state->realtime = realtime;
-    const auto rows = static_cast<std::size_t>(std::floor(run.duration_s / run.dt_s + 1e-9)) + 1;
-    state->ring = std::make_unique<SampleRing>(std::min<std::size_t>(rows, 16384), run.columns.size());
+    state->realtime = run.options.realtime;
+    state->recording = std::make_unique<core::Recording>(run.layout, run.samples());
     Run& ref = *state;
     {
         // The thread is assigned under the lock: the writer joins a run's thread as soon as
@@ -77,19 +68,20 @@ bool RunManager::drain(Run& r) {
         sink_.on_started(r.id);
         r.started_sent = true;
     }
-    // Read `done` before the ring: once the loop has ended, every row it wrote is visible.
+    // Read `done` before the row count: once the loop has ended, every row it wrote is visible.
     const bool ended = r.done.load(std::memory_order_acquire);
-    SampleRing& ring = *r.ring;
-    const std::size_t piece = r.realtime ? batch_rows_ : 50 * batch_rows_;
-    std::vector<double> rows;
-    for (;;) {
-        const auto waiting = static_cast<std::size_t>(ring.written() - ring.consumed());
+    const core::Recording& rec = *r.recording;
+    const std::int64_t piece = static_cast<std::int64_t>(r.realtime ? batch_rows_ : 50 * batch_rows_);
+    const std::int64_t batch = static_cast<std::int64_t>(batch_rows_);
+    const std::int64_t published = rec.rows();
+    while (r.delivered < published) {
+        const std::int64_t waiting = published - r.delivered;
         // A real-time run goes out in whole frames while it runs; the tail goes at the end.
-        if (waiting == 0 || (!ended && waiting < batch_rows_)) break;
-        const std::int64_t first = ring.consumed();
-        rows.clear();
-        ring.pop(rows, piece);
-        sink_.on_samples(r.id, first, rows, ring.cols());
+        if (!ended && waiting < batch) break;
+        std::int64_t n = std::min(waiting, piece);
+        if (!ended && n > batch) n -= n % batch;
+        sink_.on_samples(r.id, r.delivered, rec.row(r.delivered), n, rec.width());
+        r.delivered += n;
     }
     if (!ended) return false;
     sink_.on_finished(r.id, r.status, r.result, r.error);
@@ -113,9 +105,14 @@ void RunManager::writer() {
             bool over = false;
             try {
                 over = drain(*r);
-            } catch (...) {
+            } catch (const std::exception& e) {
                 // A failing sink must not take the writer, and every run's data, down with it.
+                // What this batch held is lost to the sink (the store, the clients); say so once.
+                log::error("runs", std::string("the sink failed; rows from ") + std::to_string(r->delivered) +
+                                       " of this run may be missing from the store: " + e.what(),
+                           {0, r->id});
                 over = r->done.load(std::memory_order_acquire);
+                if (!over) r->delivered = r->recording->rows();  // skip what failed, go on with the rest
             }
             if (over) {
                 r->thread.join();  // the loop has returned: this is immediate
@@ -130,105 +127,30 @@ void RunManager::writer() {
     }
 }
 
-void RunManager::loop(spec::PreparedRun run, Run& state) {
-    using clock = std::chrono::steady_clock;
-    const bool realtime = state.realtime;
-    core::SimulatedRig& rig = *run.rig;
-    const Eigen::Index n = run.plant->n(), m = run.plant->m();
-    const auto p = static_cast<Eigen::Index>(rig.measured_names().size());
-    const std::size_t cols = run.columns.size();
-    SampleRing& ring = *state.ring;
-    // Everything the run records is allocated and touched before the first sample: a vector
-    // that grows copies megabytes in the middle of a sample, and a first write to a fresh page
-    // is a page fault, which a real-time loop cannot afford either.
-    const auto N = static_cast<std::size_t>(std::floor(run.duration_s / run.dt_s + 1e-9)) + 1;
-    std::vector<double> t(N), xs(N * static_cast<std::size_t>(n)), us(N * static_cast<std::size_t>(m));
-    std::vector<int> modes(N);
-    std::vector<double> lateness_us(realtime ? N : 0);
-    std::vector<double> row(cols);
-    std::size_t k = 0, late = 0;
-    RunTiming timing;
-    timing.realtime = realtime;
-    std::string status = "completed", error;
-
-    core::LoopHooks hooks;
-    hooks.true_state = [&]() -> const Eigen::VectorXd& { return rig.state(); };
-    hooks.on_sample = [&](const core::SampleView& v) {
-        if (k >= N) return false;  // cannot happen with run_loop_streaming's count; never write past
-        t[k] = v.t;
-        for (Eigen::Index i = 0; i < n; ++i) xs[k * n + i] = (*v.x)(i);
-        for (Eigen::Index i = 0; i < m; ++i) us[k * m + i] = v.u(i);
-        modes[k] = v.mode;
-        ++k;
-        std::size_t c = 0;
-        row[c++] = v.t;
-        for (Eigen::Index i = 0; i < n; ++i) row[c++] = (*v.x)(i);
-        for (Eigen::Index i = 0; i < m; ++i) row[c++] = v.u(i);
-        for (Eigen::Index i = 0; i < n; ++i) row[c++] = v.x_hat(i);
-        for (Eigen::Index i = 0; i < p; ++i) row[c++] = v.y(i);
-        row[c++] = v.mode;
-        // A full ring means the writer is 16 s behind (real time) or outrun (fast): wait for it
-        // rather than lose the row.
-        while (!ring.push_row(row.data())) std::this_thread::sleep_for(std::chrono::microseconds(200));
-        return !state.stop.load(std::memory_order_relaxed);
-    };
-    const auto t0 = clock::now();
-    if (realtime) {
-        // A real-time run asks for SCHED_FIFO above the network and writer threads, so
-        // WebSocket clients and SQLite on the same cores do not make it late. Without the
-        // privilege (not root, no CAP_SYS_NICE) it runs at normal priority and says so.
-        sched_param sp{};
-        sp.sched_priority = 50;
-        timing.fifo = pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp) == 0;
-        hooks.pace = [&](double t_next) {
-            const auto deadline = t0 + std::chrono::duration_cast<clock::duration>(std::chrono::duration<double>(t_next));
-            if (clock::now() > deadline) ++timing.overruns;  // the work ran past the next deadline
-            std::this_thread::sleep_until(deadline);
-            if (late < lateness_us.size())
-                lateness_us[late++] = std::chrono::duration<double, std::micro>(clock::now() - deadline).count();
-        };
-    }
+void RunManager::loop(requests::PreparedRun run, Run& state) {
+    std::string status = "failed", error;
+    nlohmann::json result;
+    core::RunOutcome outcome;
     try {
-        run_loop_streaming(rig, *run.controller, run.duration_s, run.dt_s, m, hooks);
-        if (state.stop) {
-            status = "stopped";
-            // Safe stop: the input goes to zero (a simulated rig just records it).
-            rig.write(Eigen::VectorXd::Zero(m));
-        }
+        outcome = core::run_experiment(*run.rig, *run.controller, *state.recording, run.duration_s, run.dt_s,
+                                       run.options, &state.stop);
+        status = outcome.status();
+        error = outcome.error;
+        if (outcome.safe_stop != core::RigStatus::ok)
+            error += (error.empty() ? "" : "; ") + std::string("the safe stop reported ") + core::to_string(outcome.safe_stop);
     } catch (const std::exception& e) {
-        status = "failed";
+        // The rig could not be configured or activated: no sample was taken.
         error = e.what();
     }
-    if (realtime) {
-        // Back to normal priority for the scoring below, which is not real-time work.
-        sched_param sp{};
-        pthread_setschedparam(pthread_self(), SCHED_OTHER, &sp);
-    }
-
-    timing.samples = static_cast<std::int64_t>(k);
-    if (late > 0) {
-        std::sort(lateness_us.begin(), lateness_us.begin() + static_cast<std::ptrdiff_t>(late));
-        auto pct = [&](double q) { return lateness_us[static_cast<std::size_t>(q * static_cast<double>(late - 1))]; };
-        timing.lateness_p50_us = pct(0.5);
-        timing.lateness_p99_us = pct(0.99);
-        timing.lateness_max_us = lateness_us[late - 1];
-    }
-    nlohmann::json result;
-    if (k > 0) {
-        core::RunRecord rec;  // what summarize() scores
-        rec.t.assign(t.begin(), t.begin() + static_cast<std::ptrdiff_t>(k));
-        using RowMajor = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
-        rec.x = Eigen::Map<RowMajor>(xs.data(), static_cast<Eigen::Index>(k), n);
-        rec.u = Eigen::Map<RowMajor>(us.data(), static_cast<Eigen::Index>(k), m);
-        rec.mode.assign(modes.begin(), modes.begin() + static_cast<std::ptrdiff_t>(k));
+    if (state.recording->rows() > 0) {
         try {
-            result = spec::summarize(run, rec);
+            result = requests::summarize(run, *state.recording);
         } catch (const std::exception& e) {
             if (status == "completed") status = "failed";
             if (error.empty()) error = e.what();
         }
     }
-    result["timing"] = timing.to_json();
+    result["timing"] = requests::timing_json(outcome.timing);
     state.status = status;
     state.error = error;
     state.result = std::move(result);

@@ -1,20 +1,19 @@
 #pragma once
-// Runs experiments, each on its own control-loop thread (read, compute, write, then sleep to
-// an absolute deadline when real-time), and hands their samples to a sink (the SQLite store,
-// the WebSocket fan-out) from one writer thread, so a slow disk or client never delays a loop.
+// Runs experiments for the server, each on its own loop thread (core/runtime/runner: read,
+// compute, write, sleep to the absolute deadline when real-time), and hands their samples to a
+// sink (the SQLite store, the WebSocket fan-out) from one writer thread, so a slow disk or
+// client never delays a loop.
 //
-// Hand-over: each run has a SampleRing (lock-free SPSC, see sample_ring.hpp) of
-// ring_rows = min(run length, 16,384) rows, 16 s at 1 kHz. The loop thread takes no lock,
-// allocates nothing and makes no system call but its sleep: it copies each sample into the
-// ring and, at the end, publishes its result with a release store. The writer polls the rings
-// every 2 ms and hands the sink batches of `batch_rows` rows (20 = one 20 ms frame at 1 kHz)
-// for a real-time run, up to 50 x batch_rows for a fast one. A fast run whose ring is full
-// waits for the writer (nothing is lost, it is only slower); a real-time run would wait too,
-// which shows as overruns, but needs the writer to stall for 16 s first.
+// Hand-over: each run records every sample once, into its core::Recording (allocated and
+// touched before the first sample). The loop publishes each row with a release store; the
+// writer polls every 2 ms and passes the sink pointers straight into the recording, in batches
+// of `batch_rows` rows (20 = one 20 ms frame at 1 kHz) for a real-time run and up to
+// 50 x batch_rows for a fast one. Nothing is copied and nothing waits: a slow sink only makes
+// the writer lag behind the loop.
 //
-// Timing of a real-time run: lateness = wake-up time - deadline, per sample; an overrun is a
-// sample whose work ended after its next deadline. Reported as p50 / p99 / max in
-// microseconds with the overrun count.
+// Safe stop: the runner holds each rig in a RigSession, so the last command a rig gets is
+// zero on every way out: the run's end, stop(), stop_all() (server shutdown), the destructor,
+// a rig error, an exception, an overrun stop.
 #include <atomic>
 #include <condition_variable>
 #include <cstdint>
@@ -26,8 +25,8 @@
 #include <thread>
 #include <vector>
 
-#include "server/sample_ring.hpp"
-#include "spec/simulate.hpp"
+#include "core/runtime/recording.hpp"
+#include "requests/run_request.hpp"
 
 namespace fulcrum::server {
 
@@ -36,20 +35,12 @@ class RunSink {
 public:
     virtual ~RunSink() = default;
     virtual void on_started(std::int64_t id) = 0;
-    // rows x cols doubles, row-major, in the columns of PreparedRun::columns.
-    virtual void on_samples(std::int64_t id, std::int64_t first_index, const std::vector<double>& rows,
+    // rows x cols doubles, row-major, in the run's SampleLayout; valid during the call.
+    virtual void on_samples(std::int64_t id, std::int64_t first_index, const double* rows, std::int64_t n_rows,
                             std::size_t cols) = 0;
-    // status: "completed", "stopped" or "failed"; result: spec::summarize() plus "timing".
+    // status: "completed", "stopped" or "failed"; result: requests::summarize() plus "timing".
     virtual void on_finished(std::int64_t id, const std::string& status, const nlohmann::json& result,
                              const std::string& error) = 0;
-};
-
-struct RunTiming {
-    std::int64_t samples = 0, overruns = 0;
-    double lateness_p50_us = 0, lateness_p99_us = 0, lateness_max_us = 0;
-    bool realtime = false;
-    bool fifo = false;  // the loop thread got SCHED_FIFO
-    nlohmann::json to_json() const;
 };
 
 class RunManager {
@@ -59,8 +50,9 @@ public:
     RunManager(const RunManager&) = delete;
     RunManager& operator=(const RunManager&) = delete;
 
-    // Starts a validated run under `id`; the loop thread starts at once.
-    void start(std::int64_t id, spec::PreparedRun run, bool realtime);
+    // Starts a validated run under `id` (real-time when run.options.realtime); the loop thread
+    // starts at once.
+    void start(std::int64_t id, requests::PreparedRun run);
     // Asks a running run to stop; false when its loop has ended or the id is unknown.
     bool stop(std::int64_t id);
     // True until the run's end (status, result) has reached the sink.
@@ -74,14 +66,15 @@ private:
         std::int64_t id = 0;
         bool realtime = false;
         std::thread thread;
-        std::unique_ptr<SampleRing> ring;
+        std::unique_ptr<core::Recording> recording;
         std::atomic<bool> stop{false};
         std::atomic<bool> done{false};  // the loop has ended; status/error/result are set
         std::string status, error;
         nlohmann::json result;
         bool started_sent = false;      // writer thread only
+        std::int64_t delivered = 0;     // writer thread only: rows handed to the sink
     };
-    void loop(spec::PreparedRun run, Run& state);
+    void loop(requests::PreparedRun run, Run& state);
     void writer();
     // Hands what `r` has waiting to the sink; true once its end has been delivered.
     bool drain(Run& r);

@@ -13,6 +13,7 @@
 #include <thread>
 #include <vector>
 
+#include "core/log/logger.hpp"
 #include "server/listener.hpp"
 
 namespace fulcrum::server {
@@ -22,10 +23,10 @@ namespace net = boost::asio;
 struct Server::Impl {
     Config config;
     std::shared_ptr<Router> router;
-    std::shared_ptr<shared_state> state = std::make_shared<shared_state>();
+    std::shared_ptr<SharedState> state = std::make_shared<SharedState>();
     std::unique_ptr<net::io_context> ioc;
     std::unique_ptr<net::executor_work_guard<net::io_context::executor_type>> work;
-    std::shared_ptr<listener> acceptor;
+    std::shared_ptr<Listener> acceptor;
     std::vector<std::thread> threads;
     unsigned short port = 0;
     bool running = false;
@@ -61,7 +62,7 @@ void Server::start() {
 
     s.ioc = std::make_unique<net::io_context>(static_cast<int>(s.config.threads ? s.config.threads : 1));
     try {
-        s.acceptor = std::make_shared<listener>(*s.ioc, net::ip::tcp::endpoint(address, s.config.port));
+        s.acceptor = std::make_shared<Listener>(*s.ioc, net::ip::tcp::endpoint(address, s.config.port));
     } catch (const boost::system::system_error& e) {
         s.ioc.reset();
         throw std::runtime_error("fulcrum serve: cannot listen on " + s.config.host + ":" +
@@ -92,8 +93,11 @@ void Server::start() {
                 try {
                     ioc->run();
                     return;
-                } catch (...) {
+                } catch (const std::exception& e) {
                     // A handler that throws must not take the pool down; keep serving.
+                    log::error("server", std::string("a handler threw, the thread goes on serving: ") + e.what());
+                } catch (...) {
+                    log::error("server", "a handler threw a non-exception, the thread goes on serving");
                 }
             }
         });
@@ -117,7 +121,7 @@ void Server::stop() {
 unsigned short Server::port() const { return impl_->port; }
 const Config& Server::config() const { return impl_->config; }
 Router& Server::router() { return *impl_->router; }
-shared_state& Server::state() { return *impl_->state; }
-std::shared_ptr<shared_state> Server::state_ptr() { return impl_->state; }
+SharedState& Server::state() { return *impl_->state; }
+std::shared_ptr<SharedState> Server::state_ptr() { return impl_->state; }
 
 }  // namespace fulcrum::server

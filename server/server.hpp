@@ -1,6 +1,7 @@
 #pragma once
 // The lab server: one io_context run by a small thread pool, a listener on host:port,
-// HTTP sessions answering through a Router, WebSocket sessions joined to shared_state.
+// HTTP sessions answering through a Router, WebSocket sessions joined to a SharedState.
+// Logs through fulcrum::log (core/log): one line per request, warn/error for faults.
 //
 //   fulcrum::server::Server s({.host = "127.0.0.1", .port = 0});
 //   s.router().add("GET", "/api/runs", ...);   // before start()
@@ -46,8 +47,8 @@ public:
     unsigned short port() const;  // the bound port (after start())
     const Config& config() const;
     Router& router();              // add routes before start()
-    shared_state& state();         // live WebSocket sessions by topic
-    std::shared_ptr<shared_state> state_ptr();
+    SharedState& state();          // live WebSocket sessions by topic
+    std::shared_ptr<SharedState> state_ptr();
 
 private:
     struct Impl;

@@ -16,12 +16,12 @@
 
 namespace fulcrum::server {
 
-class websocket_session;
+class WebSocketSession;
 
-class shared_state {
+class SharedState {
 public:
-    void join(const std::string& topic, const std::shared_ptr<websocket_session>& session);
-    void leave(const std::string& topic, websocket_session* session);
+    void join(const std::string& topic, const std::shared_ptr<WebSocketSession>& session);
+    void leave(const std::string& topic, WebSocketSession* session);
 
     // Queues one text frame for every session on `topic`; returns how many it reached.
     std::size_t send(const std::string& topic, Frame frame);
@@ -35,10 +35,10 @@ public:
     void close_all();
 
 private:
-    std::vector<std::shared_ptr<websocket_session>> snapshot(const std::string* topic) const;
+    std::vector<std::shared_ptr<WebSocketSession>> snapshot(const std::string* topic) const;
 
     mutable std::mutex mutex_;
-    std::unordered_map<std::string, std::unordered_map<websocket_session*, std::weak_ptr<websocket_session>>> topics_;
+    std::unordered_map<std::string, std::unordered_map<WebSocketSession*, std::weak_ptr<WebSocketSession>>> topics_;
     std::unordered_map<std::string, std::uint64_t> dropped_;
 };
 

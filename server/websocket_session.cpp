@@ -5,10 +5,13 @@
 #include <boost/beast/core.hpp>
 #include <boost/beast/http.hpp>
 #include <boost/beast/websocket.hpp>
+#include <chrono>
+#include <cstdio>
 #include <deque>
 #include <nlohmann/json.hpp>
 #include <optional>
 
+#include "core/log/logger.hpp"
 #include "server/shared_state.hpp"
 
 namespace fulcrum::server {
@@ -19,14 +22,21 @@ namespace http = beast::http;
 namespace websocket = beast::websocket;
 namespace net = boost::asio;
 
-class session final : public websocket_session, public std::enable_shared_from_this<session> {
+class BeastWebSocketSession final : public WebSocketSession,
+                                    public std::enable_shared_from_this<BeastWebSocketSession> {
 public:
-    session(net::ip::tcp::socket socket, WebSocketRoute route, std::shared_ptr<shared_state> state,
-            std::size_t queue_bytes)
-        : ws_(std::move(socket)), route_(std::move(route)), state_(std::move(state)), queue_limit_(queue_bytes) {}
+    BeastWebSocketSession(net::ip::tcp::socket socket, const Request& upgrade, WebSocketRoute route,
+                          std::shared_ptr<SharedState> state, std::size_t queue_bytes)
+        : ws_(std::move(socket)),
+          route_(std::move(route)),
+          state_(std::move(state)),
+          queue_limit_(queue_bytes),
+          request_id_(upgrade.id),
+          path_(upgrade.path()) {}
 
-    ~session() override {
+    ~BeastWebSocketSession() override {
         if (joined_) state_->leave(route_.topic, this);
+        if (joined_) log_end();
     }
 
     void start(http::request<http::string_body> upgrade, std::size_t message_limit) {
@@ -54,9 +64,14 @@ public:
 
 private:
     void on_accept(beast::error_code ec) {
-        if (ec) return;
+        if (ec) {
+            log::warn("ws", path_ + ": handshake failed: " + ec.message(), {request_id_});
+            return;
+        }
         state_->join(route_.topic, shared_from_this());
         joined_ = true;
+        started_ = std::chrono::steady_clock::now();
+        log::info("ws", "GET " + path_ + " 101, joined topic " + route_.topic, {request_id_});
         replaying_ = static_cast<bool>(route_.replay);
         if (replaying_) next_row_ = 0;
         pump_replay();
@@ -68,11 +83,20 @@ private:
     void pump_replay() {
         while (replaying_ && !close_sent_ && queue_.size() < 4) {
             ReplayPiece piece;
+            // The store failed under us: go live from here; the client sees the gap by
+            // first_index.
             try {
                 piece = route_.replay(next_row_);
+            } catch (const std::exception& e) {
+                log::warn("ws", route_.topic + ": replay failed at row " + std::to_string(next_row_) +
+                                    ", going live from there (the client sees the gap): " + e.what(),
+                          {request_id_});
+                piece.caught_up = true;
+                piece.next = next_row_;
             } catch (...) {
-                // The store failed under us: go live from here; the client sees the gap by
-                // first_index.
+                log::warn("ws", route_.topic + ": replay threw a non-exception at row " + std::to_string(next_row_) +
+                                    ", going live from there (the client sees the gap)",
+                          {request_id_});
                 piece.caught_up = true;
                 piece.next = next_row_;
             }
@@ -111,6 +135,10 @@ private:
             // only rows past what this client has.
             if (replaying_ || done_sent_ || (next_row_ >= 0 && f.end_index <= next_row_)) return;
             if (queued_bytes_ > queue_limit_) {
+                if (dropped_total_ == 0)
+                    log::info("ws", route_.topic + ": slow client, samples frames dropped from row " +
+                                        std::to_string(f.first_index) + " (totals when it closes)",
+                              {request_id_});
                 ++dropped_frames_;
                 dropped_rows_ += f.end_index - f.first_index;
                 ++dropped_total_;
@@ -131,6 +159,7 @@ private:
         if (queue_.size() >= kMaxQueue) {
             // Too slow a reader even for frames that cannot be dropped: end it rather than
             // grow without bound.
+            set_end("too slow a reader: " + std::to_string(kMaxQueue) + " frames queued, connection closed", true);
             queue_.clear();
             queued_bytes_ = 0;
             beast::error_code ignored;
@@ -162,19 +191,26 @@ private:
     }
 
     void on_read(beast::error_code ec) {
-        if (ec) return;  // closed, timed out or a protocol error: the session ends here
+        // Closed, timed out or a protocol error: the session ends here.
+        if (ec == websocket::error::closed) return set_end("closed by the client", false);
+        if (ec) return set_end("read: " + ec.message(), true);
         const bool text = ws_.got_text();
         std::string message = beast::buffers_to_string(buffer_.data());
         buffer_.consume(buffer_.size());
         if (text && route_.on_text) {
+            // A handler fault ends nothing but this frame.
             try {
                 route_.on_text(message, [this](std::string reply) {
                     Frame f;  // already on the strand
                     f.text = std::make_shared<const std::string>(std::move(reply));
                     enqueue(std::move(f));
                 });
+            } catch (const std::exception& e) {
+                log::warn("ws", route_.topic + ": text frame handler failed, frame dropped: " + e.what(),
+                          {request_id_});
             } catch (...) {
-                // A handler fault ends nothing but this frame.
+                log::warn("ws", route_.topic + ": text frame handler threw a non-exception, frame dropped",
+                          {request_id_});
             }
         }
         do_read();
@@ -188,6 +224,7 @@ private:
 
     void on_write(beast::error_code ec) {
         if (ec) {
+            set_end("write failed: " + ec.message(), true);
             queue_.clear();
             queued_bytes_ = 0;
             replaying_ = false;
@@ -196,6 +233,7 @@ private:
         }
         queued_bytes_ -= queue_.front()->size();
         queue_.pop_front();
+        ++frames_sent_;
         if (!queue_.empty()) do_write();  // before refilling: a push into a non-empty queue starts no write
         if (replaying_ && queue_.size() < 2) pump_replay();
         if (queue_.empty() && closing_) do_close();
@@ -204,8 +242,35 @@ private:
     void do_close() {
         if (close_sent_ || !ws_.is_open()) return;
         close_sent_ = true;
+        set_end(done_sent_ ? "closed after the run's done" : "closed by the server", false);
         // Normal after a run's done; going away when the server shuts down.
         ws_.async_close(done_sent_ ? websocket::close_code::normal : websocket::close_code::going_away, [self = shared_from_this()](beast::error_code) {});
+    }
+
+    // The first reason the session ends is the one its last line gives.
+    void set_end(std::string reason, bool fault) {
+        if (!end_reason_.empty()) return;
+        end_reason_ = std::move(reason);
+        end_fault_ = fault;
+    }
+
+    // The session's last line (from the destructor: must not throw).
+    void log_end() noexcept {
+        const log::Level level = end_fault_ ? log::Level::warn : log::Level::info;
+        if (!log::enabled(level)) return;
+        try {
+            const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - started_).count();
+            char took[32];
+            std::snprintf(took, sizeof took, "%.1f s", s);
+            log::write(level, "ws",
+                       path_ + " (topic " + route_.topic + ") ended, " +
+                           (end_reason_.empty() ? std::string("server stopped") : end_reason_) + ": " +
+                           std::to_string(frames_sent_) + " frames sent, " + std::to_string(dropped_total_) +
+                           " samples frames dropped, " + took,
+                       {request_id_});
+        } catch (const std::exception& e) {
+            log::error("ws", e.what(), {request_id_});  // out of memory: the line is lost
+        }
     }
 
     websocket::stream<beast::tcp_stream> ws_;
@@ -213,8 +278,14 @@ private:
     std::deque<std::shared_ptr<const std::string>> queue_;
     std::size_t queued_bytes_ = 0;
     WebSocketRoute route_;
-    std::shared_ptr<shared_state> state_;
+    std::shared_ptr<SharedState> state_;
     std::size_t queue_limit_;
+    std::uint64_t request_id_;  // of the upgrade request, for the log lines
+    std::string path_;          // of the upgrade request, without its query (?token=)
+    std::chrono::steady_clock::time_point started_;
+    std::string end_reason_;
+    bool end_fault_ = false;
+    std::int64_t frames_sent_ = 0;
     bool joined_ = false;
     bool closing_ = false;
     bool close_sent_ = false;
@@ -228,7 +299,7 @@ private:
 }  // namespace
 
 void run_websocket_session(net::ip::tcp::socket socket, const Request& upgrade, WebSocketRoute route,
-                           std::shared_ptr<shared_state> state, WebSocketLimits limits) {
+                           std::shared_ptr<SharedState> state, WebSocketLimits limits) {
     http::request<http::string_body> req;
     req.method_string(upgrade.method);
     req.target(upgrade.target);
@@ -237,7 +308,8 @@ void run_websocket_session(net::ip::tcp::socket socket, const Request& upgrade, 
     // A bounded kernel buffer: beyond it the session's own queue, with its drop policy, decides.
     beast::error_code ignored;
     socket.set_option(net::socket_base::send_buffer_size(256 * 1024), ignored);
-    auto s = std::make_shared<session>(std::move(socket), std::move(route), std::move(state), limits.queue_bytes);
+    auto s = std::make_shared<BeastWebSocketSession>(std::move(socket), upgrade, std::move(route), std::move(state),
+                                                     limits.queue_bytes);
     // The socket's executor is the session's strand: start there.
     net::dispatch(s->executor(), [s, req = std::move(req), limit = limits.message_bytes]() mutable {
         s->start(std::move(req), limit);

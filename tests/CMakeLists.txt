@@ -5,55 +5,55 @@ include(Catch)
 add_library(fulcrum_test_main STATIC main.cpp)
 target_link_libraries(fulcrum_test_main PUBLIC Catch2::Catch2)
 
-# Tests mirror the tree: tests/core/lqr_test.cpp tests core/lqr.hpp.
-file(GLOB FULCRUM_CORE_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/core/*_test.cpp)
-add_executable(core_tests support/seed_values.cpp ${FULCRUM_CORE_TESTS})
-target_include_directories(core_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(core_tests PRIVATE fulcrum_test_main fulcrum_core Catch2::Catch2 nlohmann_json::nlohmann_json
-                      ${SLICOT_LIBRARY} ${LAPACK_LIBRARIES})
-target_compile_definitions(core_tests PRIVATE
+# Tests mirror the tree: tests/core/control/lqr_test.cpp tests core/control/lqr.hpp.
+set(FULCRUM_TEST_DEFS
   FULCRUM_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
   FULCRUM_SHARED_REFERENCE="${PROJECT_SOURCE_DIR}/../shared/reference/seed-values.json")
+
+file(GLOB FULCRUM_CORE_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/core/*/*_test.cpp)
+add_executable(core_tests support/seed_values.cpp ${FULCRUM_CORE_TESTS})
+target_include_directories(core_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(core_tests PRIVATE fulcrum_test_main fulcrum_metrics fulcrum_log Catch2::Catch2
+                      nlohmann_json::nlohmann_json ${SLICOT_LIBRARY} ${LAPACK_LIBRARIES})
+target_compile_definitions(core_tests PRIVATE ${FULCRUM_TEST_DEFS})
 catch_discover_tests(core_tests TEST_PREFIX "core: " EXTRA_ARGS --warn NoTests)
 
 file(GLOB FULCRUM_CLI_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*_test.cpp)
 add_executable(cli_tests support/seed_values.cpp support/run_cli.cpp ${FULCRUM_CLI_TESTS})
 target_include_directories(cli_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(cli_tests PRIVATE fulcrum_test_main fulcrum_core Catch2::Catch2 nlohmann_json::nlohmann_json)
-target_compile_definitions(cli_tests PRIVATE
-  FULCRUM_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
-  FULCRUM_SHARED_REFERENCE="${PROJECT_SOURCE_DIR}/../shared/reference/seed-values.json"
-  FULCRUM_CLI="$<TARGET_FILE:fulcrum>")
+target_link_libraries(cli_tests PRIVATE fulcrum_test_main fulcrum_metrics Catch2::Catch2 nlohmann_json::nlohmann_json)
+target_compile_definitions(cli_tests PRIVATE ${FULCRUM_TEST_DEFS} FULCRUM_CLI="$<TARGET_FILE:fulcrum>")
 add_dependencies(cli_tests fulcrum)
 catch_discover_tests(cli_tests TEST_PREFIX "cli: " EXTRA_ARGS --warn NoTests)
 
-file(GLOB FULCRUM_SPEC_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/spec/*_test.cpp)
-add_executable(spec_tests support/seed_values.cpp ${FULCRUM_SPEC_TESTS})
-target_include_directories(spec_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(spec_tests PRIVATE fulcrum_test_main fulcrum_spec Catch2::Catch2 nlohmann_json::nlohmann_json)
-target_compile_definitions(spec_tests PRIVATE
-  FULCRUM_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
-  FULCRUM_SHARED_REFERENCE="${PROJECT_SOURCE_DIR}/../shared/reference/seed-values.json")
-catch_discover_tests(spec_tests TEST_PREFIX "spec: " EXTRA_ARGS --warn NoTests)
+file(GLOB FULCRUM_REQUESTS_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/requests/*_test.cpp)
+add_executable(requests_tests support/seed_values.cpp support/test_plant.cpp ${FULCRUM_REQUESTS_TESTS})
+target_include_directories(requests_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(requests_tests PRIVATE fulcrum_test_main fulcrum_requests Catch2::Catch2 nlohmann_json::nlohmann_json)
+target_compile_definitions(requests_tests PRIVATE ${FULCRUM_TEST_DEFS})
+catch_discover_tests(requests_tests TEST_PREFIX "requests: " EXTRA_ARGS --warn NoTests)
 
-# db_tests also link fulcrum_spec (the CSV export is checked against spec::write_csv) and
+# db_tests also link fulcrum_requests (stored runs are checked against requests::simulate) and
 # SQLite itself (a raw second connection looks at the file from outside the store).
 find_package(SQLite3 REQUIRED)
-file(GLOB FULCRUM_DB_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/db/*_test.cpp)
+file(GLOB FULCRUM_DB_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/db/*_test.cpp ${CMAKE_CURRENT_SOURCE_DIR}/db/*/*_test.cpp)
 add_executable(db_tests ${FULCRUM_DB_TESTS})
 target_include_directories(db_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(db_tests PRIVATE fulcrum_test_main fulcrum_db fulcrum_spec SQLite::SQLite3 Catch2::Catch2
+target_link_libraries(db_tests PRIVATE fulcrum_test_main fulcrum_db fulcrum_requests SQLite::SQLite3 Catch2::Catch2
                       nlohmann_json::nlohmann_json)
 catch_discover_tests(db_tests TEST_PREFIX "db: " EXTRA_ARGS --warn NoTests)
 
 file(GLOB FULCRUM_SERVER_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/server/*_test.cpp)
-add_executable(server_tests support/seed_values.cpp ${FULCRUM_SERVER_TESTS})
+add_executable(server_tests support/seed_values.cpp support/test_plant.cpp ${FULCRUM_SERVER_TESTS})
 target_include_directories(server_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(server_tests PRIVATE fulcrum_test_main fulcrum_server Catch2::Catch2 nlohmann_json::nlohmann_json)
-target_compile_definitions(server_tests PRIVATE
-  FULCRUM_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
-  FULCRUM_SHARED_REFERENCE="${PROJECT_SOURCE_DIR}/../shared/reference/seed-values.json")
+target_compile_definitions(server_tests PRIVATE ${FULCRUM_TEST_DEFS})
 catch_discover_tests(server_tests TEST_PREFIX "server: " EXTRA_ARGS --warn NoTests)
+
+# `fulcrum serve` with the test-only plant registered: the dashboard's test_plant suite.
+add_executable(fulcrum_test_serve support/test_serve_main.cpp support/test_plant.cpp)
+target_include_directories(fulcrum_test_serve PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(fulcrum_test_serve PRIVATE fulcrum_cli)
 
 # catch_discover_tests splits a test name at ';' into two ctest entries that run nothing and
 # pass; this check fails the suite when a name has one.
@@ -64,9 +64,10 @@ add_test(NAME test_names_have_no_semicolons
 # (node_modules, from `npm ci`) against a real `fulcrum serve`. Screenshots of every step go
 # to build/web-artifacts/.
 find_program(NODE_EXECUTABLE node REQUIRED)
-foreach(suite dashboard realtime keyboard design_input run_input token)
+foreach(suite dashboard realtime keyboard design_input run_input token test_plant)
   add_test(NAME "web: ${suite}"
            COMMAND ${CMAKE_COMMAND} -E env "FULCRUM_CLI=$<TARGET_FILE:fulcrum>" "FULCRUM_WEB=${FULCRUM_WEB_ROOT}"
+                   "FULCRUM_TEST_SERVE=$<TARGET_FILE:fulcrum_test_serve>"
                    "FULCRUM_ARTIFACTS=${CMAKE_BINARY_DIR}/web-artifacts"
                    ${NODE_EXECUTABLE} --test --test-reporter=spec ${CMAKE_CURRENT_SOURCE_DIR}/web/${suite}_test.mjs)
   # One browser at a time: two Chromiums beside the C++ tests on 2 cores make the timing of

@@ -5,10 +5,13 @@
 #include <thread>
 
 #include "server/run_manager.hpp"
+#include "support/recording_rig.hpp"
 #include "support/seed_values.hpp"
 
 using fulcrum::server::RunManager;
 using fulcrum::server::RunSink;
+using fulcrum::test::RecordingRig;
+using fulcrum::test::RigJournal;
 using fulcrum::test::seed_values;
 using nlohmann::json;
 
@@ -20,12 +23,13 @@ public:
         std::lock_guard<std::mutex> lock(m_);
         runs_[id].started = true;
     }
-    void on_samples(std::int64_t id, std::int64_t first, const std::vector<double>& rows, std::size_t cols) override {
+    void on_samples(std::int64_t id, std::int64_t first, const double* rows, std::int64_t n,
+                    std::size_t cols) override {
         std::lock_guard<std::mutex> lock(m_);
         auto& r = runs_[id];
-        // Batches arrive in order and without gaps.
-        CHECK(first == static_cast<std::int64_t>(r.rows.size() / cols));
-        r.rows.insert(r.rows.end(), rows.begin(), rows.end());
+        // Batches arrive in order and without gaps (no Catch2 assertion off the main thread).
+        if (first != static_cast<std::int64_t>(r.rows.size() / cols)) r.gaps = true;
+        r.rows.insert(r.rows.end(), rows, rows + n * static_cast<std::int64_t>(cols));
         r.cols = cols;
     }
     void on_finished(std::int64_t id, const std::string& status, const json& result, const std::string& error) override {
@@ -36,7 +40,7 @@ public:
         r.error = error;
     }
     struct Run {
-        bool started = false;
+        bool started = false, gaps = false;
         std::vector<double> rows;
         std::size_t cols = 0;
         std::string status, error;
@@ -52,10 +56,28 @@ private:
     std::map<std::int64_t, Run> runs_;
 };
 
-json lqr1(double duration) {
+json lqr1(double duration, bool realtime = false) {
     const auto& s = seed_values()["seesaw"];
     return {{"plant", "seesaw"}, {"duration_s", duration}, {"x0", s["initial_state"]},
-            {"controller", {{"K", s["lqr"][0]["K"]}}}, {"actuator", {{"saturation_v", 6}}}};
+            {"controller", {{"K", s["lqr"][0]["K"]}}}, {"actuator", {{"saturation_v", 6}}}, {"realtime", realtime}};
+}
+
+// A prepared run whose rig keeps every command it gets (tests/support/recording_rig.hpp).
+fulcrum::requests::PreparedRun journaled(const json& spec, std::shared_ptr<RigJournal>& journal) {
+    auto run = fulcrum::requests::prepare_run(spec);
+    journal = std::make_shared<RigJournal>();
+    run.rig = std::make_unique<RecordingRig>(std::move(run.rig), journal);
+    return run;
+}
+
+// The rig got real commands, then a zero as its last, and was deactivated once.
+void check_safe_stop(const RigJournal& j) {
+    std::lock_guard<std::mutex> lock(j.mutex);
+    REQUIRE(j.commands.size() >= 2);
+    CHECK(j.commands.back().isZero(0.0));
+    CHECK(j.commands.front().cwiseAbs().maxCoeff() > 0.1);
+    CHECK_FALSE(j.active);
+    CHECK(j.deactivations == 1);
 }
 
 void wait_done(RunManager& rm, std::int64_t id, double timeout_s = 30) {
@@ -70,17 +92,18 @@ TEST_CASE("a run through the manager gives the same metrics as fulcrum simulate,
     MemorySink sink;
     {
         RunManager rm(sink);
-        rm.start(1, fulcrum::spec::prepare_run(lqr1(20)), false);
+        rm.start(1, fulcrum::requests::prepare_run(lqr1(20)));
         wait_done(rm, 1);
         rm.stop_all();
     }
     const auto r = sink.get(1);
     REQUIRE(r.status == "completed");
     CHECK(r.started);
+    CHECK_FALSE(r.gaps);
     REQUIRE(r.cols == 13);
     CHECK(r.rows.size() / r.cols == 20001);
     for (std::size_t k = 0; k < 20001; k += 1000) CHECK(r.rows[k * r.cols] == Approx(0.001 * k).margin(1e-12));
-    const auto direct = fulcrum::spec::simulate(lqr1(20));
+    const auto direct = fulcrum::requests::simulate(lqr1(20));
     CHECK(r.result["metrics"] == direct.result["metrics"]);
     CHECK(r.result["timing"]["realtime"] == false);
 }
@@ -89,7 +112,7 @@ TEST_CASE("a real-time run keeps wall-clock pace and reports its lateness, stop 
     MemorySink sink;
     RunManager rm(sink);
     const auto t0 = std::chrono::steady_clock::now();
-    rm.start(2, fulcrum::spec::prepare_run(lqr1(0.3)), true);
+    rm.start(2, fulcrum::requests::prepare_run(lqr1(0.3, true)));
     wait_done(rm, 2);
     const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     CHECK(wall >= 0.29);
@@ -104,7 +127,7 @@ TEST_CASE("a real-time run keeps wall-clock pace and reports its lateness, stop 
                                              << r.result["timing"]["lateness_max_us"] << " us, overruns "
                                              << r.result["timing"]["overruns"]);
 
-    rm.start(3, fulcrum::spec::prepare_run(lqr1(20)), true);
+    rm.start(3, fulcrum::requests::prepare_run(lqr1(20, true)));
     std::this_thread::sleep_for(std::chrono::milliseconds(200));
     CHECK(rm.stop(3));
     wait_done(rm, 3);
@@ -121,7 +144,7 @@ TEST_CASE("sixteen runs at once all complete", "[run_manager]") {
     MemorySink sink;
     {
         RunManager rm(sink);
-        for (int i = 0; i < 16; ++i) rm.start(100 + i, fulcrum::spec::prepare_run(lqr1(2)), false);
+        for (int i = 0; i < 16; ++i) rm.start(100 + i, fulcrum::requests::prepare_run(lqr1(2)));
         for (int i = 0; i < 16; ++i) wait_done(rm, 100 + i);
         CHECK(rm.active() == 0);
     }
@@ -138,7 +161,7 @@ TEST_CASE("two hundred very short runs started back to back all reach the sink",
     MemorySink sink;
     {
         RunManager rm(sink, 20);
-        for (std::int64_t id = 1; id <= 200; ++id) rm.start(id, fulcrum::spec::prepare_run(lqr1(0.01)), false);
+        for (std::int64_t id = 1; id <= 200; ++id) rm.start(id, fulcrum::requests::prepare_run(lqr1(0.01)));
         for (std::int64_t id = 1; id <= 200; ++id) wait_done(rm, id);
         CHECK(rm.active() == 0);
     }
@@ -147,4 +170,50 @@ TEST_CASE("two hundred very short runs started back to back all reach the sink",
         CHECK(r.status == "completed");
         CHECK(r.rows.size() == 11 * r.cols);
     }
+}
+
+TEST_CASE("server safe stop: the last command is zero at the end of a run, on stop, on shutdown", "[run_manager][safe_stop]") {
+    MemorySink sink;
+    std::shared_ptr<RigJournal> ended, stopped, shutdown, destroyed;
+    {
+        RunManager rm(sink);
+        rm.start(1, journaled(lqr1(0.5), ended));
+        wait_done(rm, 1);
+        rm.start(2, journaled(lqr1(20, true), stopped));
+        std::this_thread::sleep_for(std::chrono::milliseconds(100));
+        CHECK(rm.stop(2));
+        wait_done(rm, 2);
+        rm.start(3, journaled(lqr1(20, true), shutdown));
+        std::this_thread::sleep_for(std::chrono::milliseconds(100));
+        rm.stop_all();  // what the server does on SIGTERM
+        rm.start(4, journaled(lqr1(20, true), destroyed));
+        std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    }  // the manager's destructor, with run 4 still going
+    CHECK(sink.get(1).status == "completed");
+    CHECK(sink.get(2).status == "stopped");
+    CHECK(sink.get(3).status == "stopped");
+    CHECK(sink.get(4).status == "stopped");
+    for (const auto* j : {ended.get(), stopped.get(), shutdown.get(), destroyed.get()}) check_safe_stop(*j);
+}
+
+TEST_CASE("server safe stop when the rig fails mid-run: failed, with the rig's reason, last command zero",
+          "[run_manager][safe_stop]") {
+    MemorySink sink;
+    std::shared_ptr<RigJournal> journal;
+    {
+        RunManager rm(sink);
+        auto run = fulcrum::requests::prepare_run(lqr1(5));
+        journal = std::make_shared<RigJournal>();
+        auto rig = std::make_unique<RecordingRig>(std::move(run.rig), journal);
+        rig->fail_read_at(300, fulcrum::core::RigStatus::error);
+        run.rig = std::move(rig);
+        rm.start(9, std::move(run));
+        wait_done(rm, 9);
+    }
+    const auto r = sink.get(9);
+    CHECK(r.status == "failed");
+    CHECK_THAT(r.error, Catch::Contains("injected read failure"));
+    CHECK(r.rows.size() / r.cols == 300);  // the samples before the fault are kept
+    CHECK(r.result["metrics"].is_object());
+    check_safe_stop(*journal);
 }
