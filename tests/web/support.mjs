@@ -19,14 +19,16 @@ export const artifacts = env('FULCRUM_ARTIFACTS', path.join(repo, 'build', 'web-
 export const chromiumPath = env('FULCRUM_CHROMIUM', '/usr/bin/chromium');
 export const seeds = JSON.parse(readFileSync(path.join(repo, 'tests', 'data', 'seed-values.json'), 'utf8'));
 
-// Starts the server; resolves to {url, port, stop()} once it prints its address.
-export async function startServer() {
+// Starts the server (`binary serve ...`: FULCRUM_CLI's fulcrum unless another binary with
+// the same command line is given, e.g. FULCRUM_TEST_SERVE's); resolves to {url, port,
+// stop()} once it prints its address.
+export async function startServer({ binary = cli } = {}) {
   const dir = mkdtempSync(path.join(tmpdir(), 'fulcrum-web-test-'));
-  const child = spawn(cli, ['serve', '--host', '127.0.0.1', '--port', '0', '--db', path.join(dir, 'fulcrum.db'), '--web', webRoot],
+  const child = spawn(binary, ['serve', '--host', '127.0.0.1', '--port', '0', '--db', path.join(dir, 'fulcrum.db'), '--web', webRoot],
     { stdio: ['ignore', 'pipe', 'pipe'] });
   let out = '';
   const port = await new Promise((resolve, reject) => {
-    const timer = setTimeout(() => reject(new Error(`fulcrum serve did not start within 10 s:\n${out}`)), 10000);
+    const timer = setTimeout(() => reject(new Error(`${binary} serve did not start within 10 s:\n${out}`)), 10000);
     const onData = (chunk) => {
       out += chunk;
       const m = out.match(/listening on http:\/\/127\.0\.0\.1:(\d+)/);
@@ -39,7 +41,11 @@ export async function startServer() {
     child.stderr.on('data', (c) => { out += c; });
     child.on('exit', (code) => {
       clearTimeout(timer);
-      reject(new Error(`fulcrum serve exited with ${code}:\n${out}`));
+      reject(new Error(`${binary} serve exited with ${code}:\n${out}`));
+    });
+    child.on('error', (e) => {
+      clearTimeout(timer);
+      reject(new Error(`${binary} serve did not start: ${e.message}`));
     });
   });
   const url = `http://127.0.0.1:${port}`;
@@ -115,11 +121,12 @@ export function relClose(a, b, tol) {
 }
 
 // Registers before/after hooks for a test file: one server and one browser for all its
-// tests. Returns {server, browser}, filled in once the hooks have run.
-export function useLab() {
+// tests. Returns {server, browser}, filled in once the hooks have run. options: those of
+// startServer ({binary}).
+export function useLab(options = {}) {
   const lab = { server: null, browser: null };
   before(async () => {
-    lab.server = await startServer();
+    lab.server = await startServer(options);
     lab.browser = await launchBrowser();
   });
   after(async () => {

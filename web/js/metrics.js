@@ -1,14 +1,10 @@
-// The metrics panel of the run panel (web/js/run.js): t_b, I_p, the spreads, the seed's
-// pass/fail checks, the timing of the run and its CSV link. Undefined metrics show the
-// server's reason (metrics.reasons), never a number.
+// The metrics panel of the run panel (web/js/run/): t_b, I_p, the spreads, the pass/fail
+// checks, the timing of the run and its CSV link. Undefined metrics show the server's reason
+// (metrics.reasons), never a number. The verdicts are the server's (metrics.checks, each
+// with its threshold's source); none is computed here: a run stored without them says so.
 import { fmt } from './state.js';
 import { api } from './api.js';
 import { el } from './dom.js';
-
-const SEESAW_TB_MAX_S = 5;      // seed 000: balanced within 5 s
-const SEESAW_IP_MAX = 0.02;     // seed 000: I_p below 0.02 rad
-const ROTARY_LIMITS_DEG = { arm: 30, pendulum: 3 }; // seed 001, 6.2
-
 
 function unitOf(plant, name) {
   if (!plant) return '';
@@ -37,76 +33,28 @@ function reasonOf(metrics, key) {
   return r || '';
 }
 
-// The checks of the seeds for a plant: [{name, label, pass, detail}].
-export function runChecks(plant, metrics, data) {
-  const checks = [];
-  if (!metrics) return checks;
-  const plantId = plant ? plant.id : '';
-  const tb = metrics.balance_time_s;
-  const limits = metrics.limits && typeof metrics.limits === 'object' ? metrics.limits : null;
-  const rotary = plantId === 'qube' || plantId === 'furuta' || (plant && plant.balanced_signal === 'pendulum');
-  if (plantId === 'seesaw' || (!rotary && !limits)) {
-    checks.push({
-      name: 'balance_time',
-      label: `t_b < ${SEESAW_TB_MAX_S} s`,
-      pass: typeof tb === 'number' && tb < SEESAW_TB_MAX_S,
-      detail: typeof tb === 'number' ? `t_b = ${fmt(tb)} s` : `undefined: ${reasonOf(metrics, 'balance_time_s') || 'never balanced'}`,
-      source: 'seed 000 specification',
-    });
-    const ip = metrics.deviation_index;
-    checks.push({
-      name: 'deviation_index',
-      label: `I_p < ${SEESAW_IP_MAX}`,
-      pass: typeof ip === 'number' && ip < SEESAW_IP_MAX,
-      detail: typeof ip === 'number' ? `I_p = ${fmt(ip)}` : `undefined: ${reasonOf(metrics, 'deviation_index') || 'not computed'}`,
-      source: 'seed 000 specification',
-    });
-    return checks;
-  }
-  // Rotary plants: |arm| and |pendulum| after t_b within the seed's limits.
-  const names = limits ? Object.keys(limits) : Object.keys(ROTARY_LIMITS_DEG);
-  for (const name of names) {
-    const lim = limits ? limits[name] : null;
-    let limitDeg = lim && typeof lim.limit_deg === 'number' ? lim.limit_deg : ROTARY_LIMITS_DEG[name];
-    let maxDeg = lim && typeof lim.max_abs_deg === 'number' ? lim.max_abs_deg : null;
-    let pass = lim && typeof lim.pass === 'boolean' ? lim.pass : null;
-    let detail = '';
-    let source = 'metrics.limits (server)';
-    if (!lim) {
-      source = 'computed here from the samples after t_b';
-      const col = data ? data.column(name) : null;
-      const t = data ? data.column('t') : null;
-      if (typeof tb !== 'number') {
-        pass = false;
-        detail = `undefined: ${reasonOf(metrics, 'balance_time_s') || 'never balanced'}`;
-      } else if (!col || !t || !t.length) {
-        pass = false;
-        detail = 'undefined: no samples of this signal';
-      } else {
-        let m = 0;
-        for (let i = 0; i < t.length; i += 1) if (t[i] >= tb && Math.abs(col[i]) > m) m = Math.abs(col[i]);
-        maxDeg = (m * 180) / Math.PI;
-        pass = maxDeg < limitDeg;
-      }
-    }
-    if (!detail) {
-      detail = maxDeg === null ? `undefined: ${reasonOf(metrics, `limits.${name}`) || 'not computed'}` : `max |${name}| = ${fmt(maxDeg, 3)}°`;
-    }
-    if (limitDeg === undefined) limitDeg = NaN;
-    checks.push({ name: `limits.${name}`, label: `|${name}| < ${fmt(limitDeg, 3)}° after t_b`, pass: pass === true, detail, source });
-  }
-  return checks;
+// The server's verdicts on a run: metrics.checks ([{id, label, pass, value, unit, detail,
+// source}]), or null when the run was stored without them.
+export function storedChecks(metrics) {
+  return metrics && Array.isArray(metrics.checks) ? metrics.checks : null;
 }
 
 function checksList(checks) {
+  if (!checks) {
+    return el('p', { class: 'checks checks-none hint', 'data-checks': 'none',
+      text: 'Checks: no verdict stored (the run was stored before the server judged runs).' });
+  }
   const list = el('ul', { class: 'checks', 'aria-label': 'Pass/fail checks' });
   for (const c of checks) {
-    list.append(el('li', { class: c.pass ? 'check pass' : 'check fail', 'data-check': c.name, title: c.source },
-      el('span', { class: 'check-mark', 'aria-hidden': 'true', text: c.pass ? '✓' : '✗' }),
-      el('span', { class: 'check-label', text: c.label }),
-      el('span', { class: 'check-verdict', text: c.pass ? 'pass' : 'fail' }),
-      el('span', { class: 'check-detail', text: c.detail })));
+    const pass = c.pass === true;
+    list.append(el('li', { class: pass ? 'check pass' : 'check fail', 'data-check': String(c.id), title: c.source || null,
+      'data-value': typeof c.value === 'number' ? String(c.value) : null },
+    el('span', { class: 'check-mark', 'aria-hidden': 'true', text: pass ? '✓' : '✗' }),
+    el('span', { class: 'check-label', text: c.label || String(c.id) }),
+    el('span', { class: 'check-verdict', text: pass ? 'pass' : 'fail' }),
+    el('span', { class: 'check-detail', text: c.detail || '' })));
   }
+  if (!checks.length) list.append(el('li', { class: 'check none hint', text: 'no checks for this rig' }));
   return list;
 }
 
@@ -144,7 +92,7 @@ function timingBlock(run) {
 
 // The panel for one run. run: GET /api/runs/{id} (or a partial {id, name} while only the
 // "done" message is known); metrics: its metrics block.
-export function renderMetrics(panel, { run, metrics, plant, data, final = true }) {
+export function renderMetrics(panel, { run, metrics, plant, final = true }) {
   panel.replaceChildren();
   panel.classList.remove('empty');
   const head = el('div', { class: 'metrics-head' },
@@ -166,8 +114,7 @@ export function renderMetrics(panel, { run, metrics, plant, data, final = true }
       card('I_p deviation index', 'deviation_index', metrics.deviation_index, sUnit,
         `mean |${signal}| over ${metrics.window_s ?? 10} s from t_b`),
       card(`max |${signal}| after t_b`, 'max_abs_after_balance', metrics.max_abs_after_balance, sUnit, 'largest deviation from t_b to the end'));
-    const checks = runChecks(plant, metrics, data);
-    const top = el('div', { class: 'metrics-top' }, cards, checksList(checks));
+    const top = el('div', { class: 'metrics-top' }, cards, checksList(storedChecks(metrics)));
     panel.append(top);
   }
   const lower = el('div', { class: 'metrics-lower' });
@@ -251,7 +198,7 @@ function spreadTable(metrics, plant) {
 }
 
 // Several runs drawn together: a comparison table, no per-run detail.
-export function renderOverlaySummary(panel, entries, plantOf) {
+export function renderOverlaySummary(panel, entries) {
   panel.replaceChildren();
   panel.classList.remove('empty');
   panel.append(el('div', { class: 'metrics-head' }, el('h3', { text: 'Metrics of the overlaid runs' }),
@@ -262,17 +209,18 @@ export function renderOverlaySummary(panel, entries, plantOf) {
   const body = el('tbody');
   for (const e of entries) {
     const m = e.metrics;
-    const checks = m ? runChecks(plantOf(e.run), m, e.data) : [];
-    const passed = checks.filter((c) => c.pass).length;
+    const checks = m ? storedChecks(m) : [];
+    const passed = checks ? checks.filter((c) => c.pass === true).length : 0;
     body.append(el('tr', {},
       el('td', {}, el('span', { class: 'swatch', style: `background:${e.color}`, 'aria-hidden': 'true' }), document.createTextNode(` ${e.id}`)),
       el('td', { text: (e.run && e.run.name) || '' }),
       el('td', { text: e.status || (e.run && e.run.status) || '' }),
       el('td', { class: 'num', title: m ? reasonOf(m, 'balance_time_s') : '', text: m ? (typeof m.balance_time_s === 'number' ? fmt(m.balance_time_s) : 'undefined') : '…' }),
       el('td', { class: 'num', title: m ? reasonOf(m, 'deviation_index') : '', text: m ? (typeof m.deviation_index === 'number' ? fmt(m.deviation_index) : 'undefined') : '…' }),
-      el('td', { class: checks.length && passed === checks.length ? 'pass' : checks.length ? 'fail' : '',
-        title: checks.map((c) => `${c.label}: ${c.pass ? 'pass' : 'fail'} (${c.detail})`).join('\n'),
-        text: checks.length ? `${passed}/${checks.length} pass` : '—' })));
+      !checks ? el('td', { class: 'hint', text: 'no verdict stored' })
+        : el('td', { class: checks.length && passed === checks.length ? 'pass' : checks.length ? 'fail' : '',
+          title: checks.map((c) => `${c.label}: ${c.pass === true ? 'pass' : 'fail'} (${c.detail || ''})`).join('\n'),
+          text: checks.length ? `${passed}/${checks.length} pass` : '—' })));
   }
   table.append(body);
   panel.append(table);

@@ -1,13 +1,15 @@
 // Live plots of a run (web/js/run.js): the samples of one or more runs as they stream in,
-// one uPlot chart per signal group. RunData keeps every received row (and, past DRAW_CAP
-// rows, an incremental min/max decimation for display); RunPlots draws at most every
-// DRAW_MS in an animation frame, the balance band and the t_b markers included.
+// one uPlot chart per signal group. RunData (run/run_data.js) keeps every received row;
+// RunPlots draws at most every DRAW_MS in an animation frame, the balance band and the t_b
+// markers included.
+
+import { RunData, DRAW_CAP } from './run/run_data.js';
+
+export { RunData, DRAW_CAP };
 
 const uPlot = window.uPlot;
 
-export const DRAW_CAP = 20000;   // points per series handed to uPlot
 const DRAW_MS = 50;              // redraw at most this often
-const BUCKETS_MIN = DRAW_CAP / 4; // decimation keeps between DRAW_CAP/4 and DRAW_CAP/2 buckets
 
 // Colours with at least 4.5:1 on white: per signal for one run, per run for an overlay.
 export const PALETTE = ['#0b57d0', '#b3261e', '#116329', '#7b2cbf', '#a0522d', '#00707a', '#b0008a', '#4a5360'];
@@ -20,216 +22,40 @@ function el(tag, cls, text) {
   return e;
 }
 
-function grow(arr, need) {
-  let cap = arr.length || 1024;
-  while (cap < need) cap *= 2;
-  const out = new Float64Array(cap);
-  out.set(arr);
-  return out;
-}
-
-// Incremental min/max decimation: buckets of k rows; each bucket becomes two display points
-// (its first and last time, the extremes in the order they occurred), so spikes survive.
-class Decimator {
-  constructor(names) {
-    this.names = names;
-    this.k = 2;
-    this.nb = 0;           // closed buckets
-    this.cnt = 0;          // rows in the open bucket
-    this.cap = 0;
-    this.t0 = new Float64Array(0);
-    this.t1 = new Float64Array(0);
-    this.mn = names.map(() => new Float64Array(0));
-    this.mx = names.map(() => new Float64Array(0));
-    this.mnI = names.map(() => new Float64Array(0));
-    this.mxI = names.map(() => new Float64Array(0));
-  }
-
-  ensure(need) {
-    if (need <= this.cap) return;
-    this.cap = Math.max(need, this.cap * 2, 1024);
-    this.t0 = grow(this.t0, this.cap);
-    this.t1 = grow(this.t1, this.cap);
-    for (let c = 0; c < this.names.length; c += 1) {
-      this.mn[c] = grow(this.mn[c], this.cap);
-      this.mx[c] = grow(this.mx[c], this.cap);
-      this.mnI[c] = grow(this.mnI[c], this.cap);
-      this.mxI[c] = grow(this.mxI[c], this.cap);
-    }
-  }
-
-  add(t, cols, from, to) {
-    for (let i = from; i < to; i += 1) {
-      const b = this.nb;
-      if (this.cnt === 0) {
-        this.ensure(b + 1);
-        this.t0[b] = t[i];
-        for (let c = 0; c < cols.length; c += 1) {
-          const v = cols[c][i];
-          this.mn[c][b] = v; this.mx[c][b] = v; this.mnI[c][b] = i; this.mxI[c][b] = i;
-        }
-      } else {
-        for (let c = 0; c < cols.length; c += 1) {
-          const v = cols[c][i];
-          if (v < this.mn[c][b]) { this.mn[c][b] = v; this.mnI[c][b] = i; }
-          if (v > this.mx[c][b]) { this.mx[c][b] = v; this.mxI[c][b] = i; }
-        }
-      }
-      this.t1[b] = t[i];
-      this.cnt += 1;
-      if (this.cnt >= this.k) {
-        this.nb += 1;
-        this.cnt = 0;
-        if (this.nb >= 2 * BUCKETS_MIN) this.halve();
-      }
-    }
-  }
-
-  // Merges bucket pairs: twice the rows per bucket, half the buckets.
-  halve() {
-    const half = this.nb >> 1;
-    for (let j = 0; j < half; j += 1) {
-      const a = 2 * j;
-      const b = a + 1;
-      this.t0[j] = this.t0[a];
-      this.t1[j] = this.t1[b];
-      for (let c = 0; c < this.names.length; c += 1) {
-        const mn = this.mn[c]; const mx = this.mx[c]; const mnI = this.mnI[c]; const mxI = this.mxI[c];
-        if (mn[b] < mn[a]) { mn[j] = mn[b]; mnI[j] = mnI[b]; } else { mn[j] = mn[a]; mnI[j] = mnI[a]; }
-        if (mx[b] > mx[a]) { mx[j] = mx[b]; mxI[j] = mxI[b]; } else { mx[j] = mx[a]; mxI[j] = mxI[a]; }
-      }
-    }
-    // An odd bucket left over becomes the start of the open one.
-    if (this.nb % 2 === 1) {
-      const last = this.nb - 1;
-      this.t0[half] = this.t0[last];
-      this.t1[half] = this.t1[last];
-      for (let c = 0; c < this.names.length; c += 1) {
-        this.mn[c][half] = this.mn[c][last]; this.mnI[c][half] = this.mnI[c][last];
-        this.mx[c][half] = this.mx[c][last]; this.mxI[c][half] = this.mxI[c][last];
-      }
-      // It holds k rows, the open bucket (which is empty at this point) now holds 2k.
-      this.cnt = this.k;
-    }
-    this.nb = half;
-    this.k *= 2;
-  }
-
-  // [t, ...cols] display arrays.
-  arrays() {
-    const nb = this.nb + (this.cnt > 0 ? 1 : 0);
-    const x = new Float64Array(2 * nb);
-    const ys = this.names.map(() => new Float64Array(2 * nb));
-    for (let b = 0; b < nb; b += 1) {
-      x[2 * b] = this.t0[b];
-      x[2 * b + 1] = this.t1[b];
-      for (let c = 0; c < this.names.length; c += 1) {
-        const minFirst = this.mnI[c][b] <= this.mxI[c][b];
-        ys[c][2 * b] = minFirst ? this.mn[c][b] : this.mx[c][b];
-        ys[c][2 * b + 1] = minFirst ? this.mx[c][b] : this.mn[c][b];
-      }
-    }
-    return [x, ...ys];
-  }
-}
-
-// Every received row of the columns we plot.
-export class RunData {
-  constructor(names) {
-    this.names = names.filter((n) => n !== 't');
-    this.n = 0;
-    this.t = new Float64Array(4096);
-    this.cols = this.names.map(() => new Float64Array(4096));
-    this.index = new Map(this.names.map((n, i) => [n, i]));
-    this.dec = null;
-    this.version = 0;
-  }
-
-  // A "samples" frame of the stream; returns the rows added.
-  append(frame) {
-    const t = frame.t;
-    if (!Array.isArray(t) || t.length === 0) return 0;
-    const m = t.length;
-    const need = this.n + m;
-    if (need > this.t.length) {
-      this.t = grow(this.t, need);
-      this.cols = this.cols.map((c) => grow(c, need));
-    }
-    this.t.set(t, this.n);
-    this.names.forEach((name, c) => {
-      const src = frame[name];
-      if (Array.isArray(src) && src.length === m) this.cols[c].set(src, this.n);
-      else this.cols[c].fill(NaN, this.n, need);
-    });
-    const from = this.n;
-    this.n = need;
-    if (this.dec) {
-      this.dec.add(this.t, this.cols, from, this.n);
-    } else if (this.n > DRAW_CAP) {
-      this.dec = new Decimator(this.names);
-      this.dec.add(this.t, this.cols, 0, this.n);
-    }
-    this.version += 1;
-    return m;
-  }
-
-  lastT() {
-    return this.n ? this.t[this.n - 1] : 0;
-  }
-
-  column(name) {
-    if (name === 't') return this.t.subarray(0, this.n);
-    const c = this.index.get(name);
-    return c === undefined ? null : this.cols[c].subarray(0, this.n);
-  }
-
-  // {t, cols: {name: array}} to draw: every row, or the decimation past DRAW_CAP rows.
-  display() {
-    if (!this.dec) {
-      const cols = {};
-      this.names.forEach((n, c) => { cols[n] = this.cols[c].subarray(0, this.n); });
-      return { t: this.t.subarray(0, this.n), cols };
-    }
-    const [x, ...ys] = this.dec.arrays();
-    const cols = {};
-    this.names.forEach((n, c) => { cols[n] = ys[c]; });
-    return { t: x, cols };
-  }
-}
-
-// The plotted groups of a plant: the balanced signal alone, the other positions, the
-// velocities, the input. `data-signal` of a group is its first column.
-export function signalGroups(plant, columns) {
-  const states = plant && Array.isArray(plant.states) ? plant.states : [];
-  const units = plant && Array.isArray(plant.units) ? plant.units : [];
-  const has = (c) => !columns || columns.includes(c);
-  const unitOf = (c) => {
-    const i = states.indexOf(c);
-    if (i >= 0) return units[i] || '';
-    if (c === 'u') return (plant && plant.inputs && plant.inputs[0]) || 'V';
-    return '';
-  };
-  const balanced = (plant && plant.balanced_signal) || states[1] || states[0];
+// The plotted groups of a run: the balanced signal alone, the other positions, the
+// velocities, the inputs. roles: run/layout.js rolesOf() (columns by role, with units).
+// With `estimates`, each state's estimate (role "estimate", named "<state>_hat") is drawn
+// dashed beside it. `data-signal` of a group is its first column.
+export function signalGroups(plant, roles, { estimates = false } = {}) {
+  const states = roles.states.map((c) => c.name);
+  const unitOf = new Map([...roles.states, ...roles.inputs, ...roles.estimates].map((c) => [c.name, c.unit]));
+  const balanced = plant && states.includes(plant.balanced_signal) ? plant.balanced_signal : states[0];
   const groups = [];
   // One colour per coordinate (a position and its velocity share it): the balanced one blue,
-  // the others red, green, ...; u purple.
+  // the others red, green, ...; the inputs purple.
   const others = states.filter((s) => !s.endsWith('_dot') && s !== balanced);
+  const inputs = roles.inputs.map((c) => c.name);
   const colorOf = (c) => {
-    if (c === 'u') return '#7b2cbf';
+    const k = inputs.indexOf(c);
+    if (k >= 0) return k === 0 ? '#7b2cbf' : PALETTE[(PALETTE.length - 1 - k) % PALETTE.length];
     const base = c.replace(/_dot$/, '');
     if (base === balanced) return PALETTE[0];
-    const k = others.indexOf(base);
-    return PALETTE[1 + (k >= 0 ? k : 0) % (PALETTE.length - 1)];
+    const j = others.indexOf(base);
+    return PALETTE[1 + (j >= 0 ? j : 0) % (PALETTE.length - 1)];
   };
-  const col = (name) => ({ name, unit: unitOf(name), color: colorOf(name) });
-  if (balanced && has(balanced)) {
-    groups.push({ signal: balanced, title: `${balanced} — balanced signal`, cols: [col(balanced)], balanced: true });
-  }
-  const positions = states.filter((s) => !s.endsWith('_dot') && s !== balanced && has(s));
-  if (positions.length) groups.push({ signal: positions[0], title: positions.length > 1 ? 'Positions' : positions[0], axisName: 'position', cols: positions.map(col) });
-  const velocities = states.filter((s) => s.endsWith('_dot') && has(s));
-  if (velocities.length) groups.push({ signal: velocities[0], title: 'Velocities', axisName: 'velocity', cols: velocities.map(col) });
-  if (has('u')) groups.push({ signal: 'u', title: 'Input u', cols: [col('u')] });
+  const estimateOf = new Map(estimates ? roles.estimates.filter((c) => states.includes(c.name.replace(/_hat$/, '')))
+    .map((c) => [c.name.replace(/_hat$/, ''), c.name]) : []);
+  const col = (name) => ({ name, unit: unitOf.get(name) || '', color: colorOf(name) });
+  // A state's column, then its estimate's (dashed, same colour and axis).
+  const withEstimate = (name) => (estimateOf.has(name)
+    ? [col(name), { name: estimateOf.get(name), unit: unitOf.get(name) || '', color: colorOf(name), estimate: true }]
+    : [col(name)]);
+  if (balanced) groups.push({ signal: balanced, title: `${balanced} — balanced signal`, cols: withEstimate(balanced), balanced: true });
+  const positions = states.filter((s) => !s.endsWith('_dot') && s !== balanced);
+  if (positions.length) groups.push({ signal: positions[0], title: positions.length > 1 ? 'Positions' : positions[0], axisName: 'position', cols: positions.flatMap(withEstimate) });
+  const velocities = states.filter((s) => s.endsWith('_dot'));
+  if (velocities.length) groups.push({ signal: velocities[0], title: 'Velocities', axisName: 'velocity', cols: velocities.flatMap(withEstimate) });
+  if (inputs.length) groups.push({ signal: inputs[0], title: inputs.length > 1 ? 'Inputs' : `Input ${inputs[0]}`, axisName: 'input', cols: inputs.map(col) });
   return groups;
 }
 
@@ -319,8 +145,8 @@ export class RunPlots {
             label: overlay ? `${run.label}${group.cols.length > 1 ? ` ${c.name}` : ''}` : c.name,
             scale: c.unit || '_',
             stroke: color,
-            width: 1.25,
-            dash: overlay ? DASHES[ci % DASHES.length] : DASHES[0],
+            width: c.estimate ? 1 : 1.25,
+            dash: overlay ? DASHES[ci % DASHES.length] : DASHES[c.estimate ? 1 : 0],
             spanGaps: overlay,
             points: { show: false },
             value: (u, v) => (v == null ? '—' : fmtTick(v)),
@@ -336,7 +162,7 @@ export class RunPlots {
           auto: true,
           range: (u, min, max) => this.yRange(min, max, group.balanced && k === 0),
         };
-        const names = group.cols.filter((c) => c.unit === unit).map((c) => c.name);
+        const names = group.cols.filter((c) => c.unit === unit && !c.estimate).map((c) => c.name);
         axes.push({
           ...AXIS,
           scale: key,

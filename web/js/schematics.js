@@ -1,5 +1,7 @@
-// Line drawings of the rigs for the design panel: one inline SVG per plant, with a <title>
-// and <desc> for screen readers. Pure markup; nothing here depends on the model's numbers.
+// Line drawings of the rigs for the design panel: one inline SVG per schematic key (the
+// plant's "schematic" in GET /api/plants), a generic one for any other plant, each with a
+// <title> and <desc> for screen readers. Pure markup; nothing here depends on the model's
+// numbers. The only file of web/js that knows the rigs by name.
 
 const SVG_NS = 'http://www.w3.org/2000/svg';
 
@@ -104,9 +106,35 @@ function rotary(arrow, style) {
 
 let counter = 0;
 
-// An <svg id="plant-schematic"> for the plant id ('seesaw', 'qube', 'furuta'; others get a
-// labelled placeholder box).
-export function schematicSVG(plantId, plantName = '') {
+// The drawings by schematic key (GET /api/plants: "schematic"). A plant without one, or with
+// a key this file does not know, gets the generic drawing.
+const DRAWINGS = {
+  seesaw: (arrow) => seesaw(arrow),
+  qube: (arrow) => rotary(arrow, 'qube'),
+  furuta: (arrow) => rotary(arrow, 'furuta'),
+};
+
+// A labelled box standing for a rig this file has no drawing of: its name, its states and
+// its inputs, so the page still says what is being controlled.
+function generic(plantName, states, inputs) {
+  const esc = (t) => String(t).replace(/[&<>"]/g, (c) => ({ '&': '&amp;', '<': '&lt;', '>': '&gt;', '"': '&quot;' })[c]);
+  const name = esc(plantName || 'plant');
+  const st = states && states.length ? `states: ${esc(states.join(', '))}` : '';
+  const inp = inputs && inputs.length ? `input${inputs.length > 1 ? 's' : ''}: ${esc(inputs.join(', '))}` : '';
+  return `<title>${name} (generic schematic)</title>
+      <desc>No drawing of this rig: a box standing for the plant, its input on the left, its states on the right.</desc>
+      <rect x="120" y="40" width="160" height="70" rx="6" fill="${FIXED}" stroke="${MUTED}" stroke-width="1.5"/>
+      ${label(200, 72, name, 'middle')}
+      ${label(200, 90, 'no schematic', 'middle', 'schem-note')}
+      <line x1="40" y1="75" x2="118" y2="75" stroke="${MUTED}" stroke-width="1.2" marker-end="url(#ARROW)"/>
+      <line x1="282" y1="75" x2="360" y2="75" stroke="${MUTED}" stroke-width="1.2" marker-end="url(#ARROW)"/>
+      ${label(40, 132, inp, 'start', 'schem-note')}
+      ${label(360, 132, st, 'end', 'schem-note')}`;
+}
+
+// An <svg id="plant-schematic"> for a schematic key (data-schematic says which drawing it
+// is: the key, or "generic").
+export function schematicSVG(key, plantName = '', { states = [], inputs = [] } = {}) {
   const svg = document.createElementNS(SVG_NS, 'svg');
   svg.setAttribute('id', 'plant-schematic');
   svg.setAttribute('viewBox', '0 0 400 156');
@@ -114,14 +142,9 @@ export function schematicSVG(plantId, plantName = '') {
   svg.setAttribute('aria-labelledby', 'plant-schematic-title');
   svg.classList.add('schematic');
   const arrow = `schem-arrow-${++counter}`;
-  let body;
-  if (plantId === 'seesaw') body = seesaw(arrow);
-  else if (plantId === 'qube' || plantId === 'furuta') body = rotary(arrow, plantId);
-  else {
-    body = `<title>${plantName || plantId} (no schematic)</title>
-      <rect x="100" y="40" width="200" height="70" rx="6" fill="${FIXED}" stroke="${MUTED}"/>
-      ${label(200, 80, plantName || plantId, 'middle')}`;
-  }
+  const draw = key && Object.prototype.hasOwnProperty.call(DRAWINGS, key) ? DRAWINGS[key] : null;
+  svg.dataset.schematic = draw ? key : 'generic';
+  const body = draw ? draw(arrow) : generic(plantName, states, inputs).replaceAll('#ARROW', `#${arrow}`);
   svg.innerHTML = arrowDefs(arrow) + body;
   const title = svg.querySelector('title');
   if (title) {

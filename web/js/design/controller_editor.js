@@ -1,0 +1,180 @@
+// The design panel's gain editor: the method (LQR weights Q, R; pole placement; K entered
+// directly) and the domain (continuous, or discrete LQR at the Run panel's dt), with one
+// editor per method (gain_editors.js) built for the plant, starting from its default_design
+// (GET /api/plants/{id}). readGainSpec() is the "controller" request fields of the gain;
+// errors name the API field (Q_diag[1], poles[2].re, K[0][3]).
+import { el as h } from '../dom.js';
+import { FieldError, parseNumber, decimal, guard } from './fields.js';
+import { buildLqr, buildPlace, buildK, readLqr, readPoles } from './gain_editors.js';
+
+const DEFAULT_DT = 0.001;
+
+// The run's control period from the Run panel (the design panel does not own #dt-input).
+// Text the browser cannot parse reads as '' with validity.badInput, so an empty value is
+// taken as the default only when there is no dt input at all.
+export function readDt() {
+  const input = document.getElementById('dt-input');
+  if (!input || typeof input.value !== 'string') return DEFAULT_DT;
+  const s = input.value.trim();
+  if (input.validity?.badInput || s === '')
+    throw new FieldError('dt_s', 'the discrete design uses the Run panel\'s dt, which is empty or not a number: enter it in seconds', [input]);
+  const v = decimal(s);
+  if (!(v > 0))
+    throw new FieldError('dt_s', `the discrete design uses the Run panel's dt, which is not a positive number ("${s}")`, [input]);
+  return v;
+}
+
+// readDt(), or the default with dtBad when the Run panel's dt is not valid.
+export function dtOrDefault() {
+  try {
+    return { Ts: readDt(), dtBad: false };
+  } catch {
+    return { Ts: DEFAULT_DT, dtBad: true };
+  }
+}
+
+// deps: edited(reason) (an input the design depends on changed), redrawPoles(),
+// lastK() (the latest designed K, or null), report(e) (an unexpected exception).
+export function createControllerEditor({ edited, redrawPoles, lastK, report }) {
+  const method = h('select', { id: 'method-select' },
+    h('option', { value: 'lqr', text: 'LQR (weights Q, R)' }),
+    h('option', { value: 'place', text: 'Pole placement' }),
+    h('option', { value: 'K', text: 'Gain K entered directly' }));
+  const domainDiscrete = h('option', { value: 'discrete', text: 'Discrete (lqrd at dt)' });
+  const domain = h('select', { id: 'domain-select' },
+    h('option', { value: 'continuous', text: 'Continuous' }), domainDiscrete);
+  const domainHint = h('p', { class: 'hint', id: 'domain-hint' });
+  const editor = h('div', { id: 'method-editor' });
+  const el = [
+    h('div', { class: 'row two' },
+      h('div', { class: 'field' }, h('label', { for: 'method-select', text: 'Method' }), method),
+      h('div', { class: 'field' }, h('label', { for: 'domain-select', text: 'Domain' }), domain)),
+    domainHint,
+    editor,
+  ];
+
+  let editors = {};  // {lqr, place, K} of the current plant
+  let plant = null;
+
+  const isDiscrete = () => method.value === 'lqr' && domain.value === 'discrete';
+
+  function copyLast(k) {
+    const K = lastK();
+    if (!K) return;
+    K.forEach((row, i) => row.forEach((v, j) => { if (k[i]?.[j]) k[i][j].value = String(v); }));
+    edited();
+  }
+
+  function build(p) {
+    plant = p;
+    editors = { lqr: buildLqr(p, p.default_design), place: buildPlace(p, p.default_design), K: buildK(p, copyLast) };
+    showMethod();
+  }
+
+  function showMethod() {
+    const ed = editors[method.value];
+    editor.replaceChildren(ed ? ed.el : '');
+    if (editors.K) editors.K.copy.disabled = !lastK();
+    syncDomain();
+  }
+
+  function syncDomain() {
+    const lqr = method.value === 'lqr';
+    domainDiscrete.disabled = !lqr;
+    if (!lqr && domain.value === 'discrete') domain.value = 'continuous';
+    if (lqr && domain.value === 'discrete') {
+      let dt;
+      try {
+        dt = `${readDt()} s`;
+      } catch {
+        dt = 'invalid';
+      }
+      domainHint.textContent = `Discrete LQR (method lqrd): the gain for a zero-order hold at the run’s dt, Ts = ${dt} (Run panel). Poles in the z-plane.`;
+    } else if (lqr) domainHint.textContent = 'Continuous LQR on the upright linearization (the gain is then applied every dt).';
+    else if (method.value === 'place')
+      domainHint.textContent = 'Pole placement uses the continuous model: s-plane poles. Discrete is for LQR only.';
+    else domainHint.textContent = 'A gain entered directly; no design call. Discrete is for LQR only.';
+    redrawPoles();
+  }
+
+  // The "controller" request fields of the gain (no estimator / swing-up). A blank K entry
+  // is 0, as its placeholder shows.
+  function readGainSpec() {
+    const m = method.value;
+    if (m === 'lqr') {
+      const w = readLqr(editors.lqr, plant.states);
+      return isDiscrete() ? { method: 'lqrd', Ts: readDt(), ...w } : { method: 'lqr', ...w };
+    }
+    if (m === 'place') return { method: 'place', poles: readPoles(editors.place) };
+    return {
+      K: editors.K.k.map((row, i) => row.map((input, j) =>
+        parseNumber(input, `K[${i}][${j}] (${plant.states[j]})`, { allowEmpty: true }) ?? 0)),
+    };
+  }
+
+  // The inputs an API error's field (without "controller.") names; the message helps when
+  // the field has no index. null: not a field of this editor.
+  function inputsFor(f, message = '') {
+    const idxIn = (name) => {
+      const m = new RegExp(`${name}\\[(\\d+)\\]`).exec(message);
+      return m ? Number(m[1]) : undefined;
+    };
+    const { lqr, place, K } = editors;
+    let m;
+    if (f === 'method') return [method];
+    if (lqr && (m = /^Q_diag(?:\[(\d+)\])?$/.exec(f))) {
+      const i = m[1] !== undefined ? Number(m[1]) : idxIn('Q_diag');
+      return i !== undefined && lqr.q[i] ? [lqr.q[i][i]] : lqr.q.map((row, k) => row[k]);
+    }
+    if (lqr && (m = /^Q(?:\[(\d+)\](?:\[(\d+)\])?)?$/.exec(f))) {
+      if (m[1] !== undefined && m[2] !== undefined) return [lqr.q[Number(m[1])]?.[Number(m[2])]].filter(Boolean);
+      if (m[1] !== undefined) return lqr.q[Number(m[1])] || [];
+      return lqr.q.flat().filter((i) => !i.disabled);
+    }
+    if (lqr && /^R(\[|$)/.test(f)) return [lqr.r];
+    if (place && (m = /^poles(?:\[(\d+)\])?/.exec(f))) {
+      const k = m[1] !== undefined ? Number(m[1]) : idxIn('poles');
+      return k !== undefined && place.re[k] ? [place.re[k], place.im[k]] : [...place.re, ...place.im];
+    }
+    if (K && /^K(\[|$)/.test(f)) return K.k.flat();
+    return null;
+  }
+
+  // Method and domain changes outdate the design; the editor's own inputs too (the K
+  // editor's copy button calls edited() itself).
+  method.addEventListener('change', guard(report, () => {
+    showMethod();
+    edited();
+  }));
+  domain.addEventListener('change', guard(report, () => {
+    syncDomain();
+    edited();
+  }));
+  editor.addEventListener('input', guard(report, (e) => {
+    e.target.removeAttribute?.('aria-invalid');
+    edited();
+  }));
+  editor.addEventListener('change', guard(report, (e) => {
+    if (e.target.type === 'checkbox') edited();
+  }));
+  // A discrete design depends on the Run panel's dt.
+  const onDt = (e) => {
+    if (e.target?.id !== 'dt-input' || !isDiscrete()) return;
+    syncDomain();
+    edited('The run’s dt changed since this discrete design: K is stale. Press Design to update it.');
+  };
+  document.addEventListener('input', guard(report, onDt));
+  document.addEventListener('change', guard(report, onDt));
+
+  return {
+    el,
+    build,
+    syncDomain,
+    readGainSpec,
+    inputsFor,
+    isDiscrete,
+    ready: () => Boolean(editors.lqr),
+    // The K editor's "Use the last designed K" button.
+    enableCopy: () => { if (editors.K) editors.K.copy.disabled = false; },
+  };
+}

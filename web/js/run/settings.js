@@ -1,0 +1,189 @@
+// The run panel's settings form: duration, dt, x0 (one input per state of the chosen plant,
+// with its presets), saturation, sensor noise, a disturbance, realtime and a name; and the
+// run spec they make (POST /api/runs, docs/cli.md), each number parsed strictly, an error
+// naming the spec field.
+import { state } from '../state.js';
+import { el } from '../dom.js';
+import { DECIMAL } from '../numbers.js';
+import { createX0Presets } from './x0_presets.js';
+
+let uid = 0;
+
+export class FieldError extends Error {
+  constructor(field, message) {
+    super(message);
+    this.field = field;
+  }
+}
+
+// A labelled input: <div class="field"><label>text</label><input ...></div>
+export function field(text, input, extraClass = '') {
+  const id = input.id || `run-f${(uid += 1)}`;
+  input.id = id;
+  return el('div', { class: `field ${extraClass}` }, el('label', { for: id, text }), input);
+}
+
+// A number field: text with the decimal keypad, parsed strictly by num() (a type="number"
+// input silently drops what it cannot parse: Chromium turns "5,5" into 55, "-0,1" into -1).
+function decimalInput(attrs) {
+  return el('input', { type: 'text', inputmode: 'decimal', autocomplete: 'off', ...attrs });
+}
+
+function num(input, name, { optional = false, min = null, max = null, positive = false } = {}) {
+  const raw = input.value.trim();
+  if (raw === '') {
+    if (optional) return null;
+    throw new FieldError(name, `${name}: enter a number`);
+  }
+  if (raw.includes(',')) throw new FieldError(name, `${name}: "${raw}": use "." as the decimal point`);
+  if (!DECIMAL.test(raw)) throw new FieldError(name, `${name}: "${raw}" is not a number`);
+  const v = Number(raw);
+  if (!Number.isFinite(v)) throw new FieldError(name, `${name}: "${raw}" is out of range`);
+  if (positive && !(v > 0)) throw new FieldError(name, `${name} must be positive`);
+  if (min !== null && v < min) throw new FieldError(name, `${name} must be at least ${min}`);
+  if (max !== null && v > max) throw new FieldError(name, `${name} must be at most ${max}`);
+  return v;
+}
+
+// Measured states: the positions (the velocities are named *_dot).
+const measuredOf = (plant) => (plant.states || []).filter((s) => !s.endsWith('_dot'));
+
+// actions: the row of Run / Stop / progress, put at the end of the form.
+export function createSettings({ actions }) {
+  const duration = decimalInput({ id: 'duration-input', value: '20', title: 'Run length, s (at most 3600)' });
+  const dt = decimalInput({ id: 'dt-input', value: '0.001', title: 'Control period, s (at most 0.1)' });
+  const x0Box = el('div', { class: 'x0-inputs' });
+  const sat = decimalInput({ id: 'saturation-input', placeholder: 'none', title: 'Console input limit, V; blank = no limit' });
+  const noise = decimalInput({ id: 'noise-input', placeholder: 'none', title: 'Gaussian sensor noise, standard deviation in each measured state\'s unit; blank = none' });
+  const distType = el('select', { id: 'disturbance-type' },
+    el('option', { value: 'none', text: 'none' }),
+    el('option', { value: 'input_step', text: 'input step' }),
+    el('option', { value: 'input_impulse', text: 'input impulse' }));
+  const distTime = decimalInput({ id: 'disturbance-time', value: '5', title: 'When the disturbance starts, s' });
+  const distMag = decimalInput({ id: 'disturbance-magnitude', value: '1', title: 'Added to the input voltage, V (impulse: for one control period)' });
+  const realtime = el('input', { type: 'checkbox', id: 'realtime-checkbox', checked: true,
+    title: 'Checked: paced at wall clock (1 kHz in real time); unchecked: as fast as possible' });
+  const name = el('input', { type: 'text', id: 'run-name', maxlength: '200', placeholder: 'optional', autocomplete: 'off' });
+
+  let x0Inputs = [];
+  const applyX0 = (x0) => x0Inputs.forEach((input, i) => {
+    input.value = String(x0[i] ?? 0);
+    input.removeAttribute('aria-invalid');
+  });
+  const presets = createX0Presets({ apply: applyX0 });
+
+  const form = el('form', { class: 'run-settings', novalidate: true, 'aria-label': 'Run settings' },
+    el('div', { class: 'settings-row' },
+      field('Duration (s)', duration, 'narrow'),
+      field('dt (s)', dt, 'narrow'),
+      el('fieldset', { class: 'x0-group' }, el('legend', { text: 'Initial state x0' }), x0Box, presets.group)),
+    el('div', { class: 'settings-row' },
+      field('Saturation (V)', sat, 'narrow'),
+      field('Sensor noise std', noise, 'narrow'),
+      el('fieldset', { class: 'dist-group' }, el('legend', { text: 'Disturbance' }),
+        field('Type', distType),
+        field('at t (s)', distTime, 'narrow'),
+        field('Magnitude (V)', distMag, 'narrow')),
+      el('div', { class: 'field check-field' },
+        el('span', { class: 'field-spacer', 'aria-hidden': 'true', text: ' ' }),
+        el('label', { class: 'check', for: 'realtime-checkbox' }, realtime, document.createTextNode(' Realtime'))),
+      field('Name', name, 'grow')),
+    actions);
+
+  const syncDisturbance = () => {
+    const on = distType.value !== 'none';
+    distTime.disabled = !on;
+    distMag.disabled = !on;
+  };
+  distType.addEventListener('change', syncDisturbance);
+  syncDisturbance();
+  form.addEventListener('input', (e) => {
+    if (e.target && e.target.removeAttribute) e.target.removeAttribute('aria-invalid');
+  });
+
+  let builtFor = null;  // id and states the x0 inputs were built for
+
+  // The inputs of a plant (from the design panel): x0 per state, its presets, its saturation.
+  function build(plant) {
+    const key = plant ? `${plant.id}:${(plant.states || []).join(',')}` : '';
+    if (key === builtFor) return;
+    builtFor = key;
+    x0Box.replaceChildren();
+    x0Inputs = [];
+    if (!plant || !Array.isArray(plant.states)) {
+      x0Box.append(el('span', { class: 'hint', text: 'Choose a plant in the design panel.' }));
+      presets.build(null);
+      return;
+    }
+    plant.states.forEach((s, i) => {
+      const unit = plant.units && plant.units[i] ? plant.units[i] : '';
+      const input = decimalInput({ 'data-x0': String(i), id: `x0-input-${i}` });
+      x0Inputs.push(input);
+      x0Box.append(field(unit ? `${s} (${unit})` : s, input, 'narrow x0-field'));
+    });
+    const start = presets.build(plant);
+    applyX0(start ? start.x0 : plant.states.map(() => 0));
+    const limit = plant.limits && typeof plant.limits.saturation_v === 'number' ? plant.limits.saturation_v : null;
+    sat.value = limit === null ? '' : String(limit);
+    noise.title = `Gaussian sensor noise std, applied to every measured state (${measuredOf(plant).join(', ')}) in its unit; blank = none`;
+  }
+
+  // The run spec for `plant`; params: the design panel's checked parameter overrides
+  // (state.paramsReady()). Throws FieldError naming the field.
+  function spec(plant, params) {
+    if (!plant) throw new FieldError('plant', 'plant: choose a plant in the design panel first');
+    if (!plant.states || x0Inputs.length !== plant.states.length) build(plant);
+    const s = { plant: plant.id };
+    if (params && Object.keys(params).length) s.params = { ...params };
+    // The limits of docs/cli.md, checked here to point at the input before a round trip.
+    s.duration_s = num(duration, 'duration_s', { positive: true, max: 3600 });
+    s.dt_s = num(dt, 'dt_s', { positive: true, max: 0.1 });
+    if (s.dt_s > s.duration_s) throw new FieldError('dt_s', `dt_s (${s.dt_s} s) must not exceed duration_s (${s.duration_s} s)`);
+    s.x0 = x0Inputs.map((input, i) => num(input, `x0[${i}]`));
+    try {
+      s.controller = state.controllerSpec();
+    } catch (e) {
+      const f = e && e.field ? e.field : 'controller';
+      const err = new FieldError(f.startsWith('controller') ? f : `controller.${f}`, e && e.message ? e.message : String(e));
+      err.controller = true;
+      throw err;
+    }
+    s.actuator = { saturation_v: num(sat, 'actuator.saturation_v', { optional: true, min: 0 }) };
+    const std = num(noise, 'sensors.noise_std', { optional: true, min: 0 });
+    if (std !== null) s.sensors = { noise_std: measuredOf(plant).map(() => std) };
+    if (distType.value !== 'none') {
+      s.disturbances = [{
+        type: distType.value,
+        t_s: num(distTime, 'disturbances[0].t_s', { min: 0 }),
+        magnitude: num(distMag, 'disturbances[0].magnitude'),
+      }];
+    }
+    s.realtime = realtime.checked;
+    const n = name.value.trim();
+    if (n) s.name = n;
+    return s;
+  }
+
+  // The run inputs a spec field names, if any.
+  function inputFor(f) {
+    if (!f) return [];
+    let m = f.match(/^x0\[(\d+)\]/);
+    if (m) return x0Inputs[Number(m[1])] ? [x0Inputs[Number(m[1])]] : x0Inputs;
+    if (/^x0\b/.test(f)) return x0Inputs;
+    if (/^duration_s/.test(f)) return [duration];
+    if (/^dt_s/.test(f)) return [dt];
+    if (/^actuator/.test(f)) return [sat];
+    if (/^sensors/.test(f)) return [noise];
+    m = f.match(/^disturbances(\[\d+\])?\.?(\w+)?/);
+    if (m) {
+      if (m[2] === 't_s') return [distTime];
+      if (m[2] === 'magnitude') return [distMag];
+      return [distType];
+    }
+    if (/^realtime/.test(f)) return [realtime];
+    if (/^name/.test(f)) return [name];
+    return [];
+  }
+
+  return { form, build, spec, inputFor };
+}
