@@ -121,20 +121,16 @@ private:
         }
     }
 
-    // A new request id for what the parser has (method and path once its header is read,
-    // "-" before), and the clock for its duration.
+    // A new request id for what the parser has (method and path once the request line is
+    // read, even when a later part failed, "-" before), and the clock for its duration.
     void begin_request() {
         current_ = {};
         current_.id = next_request_id();
         current_.start = std::chrono::steady_clock::now();
-        current_.method = "-";
-        current_.path = "-";
-        if (parser_ && parser_->is_header_done()) {
-            const auto& msg = parser_->get();
-            current_.method = std::string(msg.method_string());
-            const beast::string_view target = msg.target();
-            current_.path = std::string(target.substr(0, target.find('?')));  // a query may hold ?token=
-        }
+        const auto& msg = parser_->get();
+        const beast::string_view target = msg.target();
+        current_.method = msg.method_string().empty() ? "-" : std::string(msg.method_string());
+        current_.path = target.empty() ? "-" : std::string(target.substr(0, target.find('?')));  // ?token= stays out
     }
 
     // The one line a request ends with: "GET /api/runs 200 1234 bytes 3.2 ms", at info when
