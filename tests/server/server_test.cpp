@@ -12,15 +12,17 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <mutex>
 #include <string>
 #include <thread>
 #include <vector>
 
+#include "core/log/logger.hpp"
+#include "requests/design.hpp"
 #include "server/router.hpp"
 #include "server/server.hpp"
-#include "requests/design.hpp"
-#include "support/seed_values.hpp"
 #include "support/http_client.hpp"
+#include "support/seed_values.hpp"
 
 namespace {
 
@@ -309,7 +311,7 @@ TEST_CASE("static files are served from the web root and never from outside it",
     CHECK(call(f.port, http::verb::post, "/index.html", "{}").status == 405);
 }
 
-TEST_CASE("/ws/echo round trips with several concurrent clients, shared_state reaches them by topic", "[server]") {
+TEST_CASE("/ws/echo round trips with several concurrent clients, SharedState reaches them by topic", "[server]") {
     Fixture f;
     constexpr int kClients = 6, kMessages = 50;
     std::vector<std::unique_ptr<WsClient>> clients;
@@ -378,4 +380,32 @@ TEST_CASE("curl, an independent client, gets /api/health", "[server]") {
     while (std::fgets(buf, sizeof buf, p)) out += buf;
     CHECK(::pclose(p) == 0);
     CHECK(json::parse(out) == json({{"status", "ok"}, {"version", "0.1.0"}}));
+}
+
+TEST_CASE("each request is logged once at its end, without its query string or headers", "[server][log]") {
+    namespace flog = fulcrum::log;
+    std::vector<std::string> lines;
+    std::mutex m;
+    const flog::Level before = flog::level();
+    flog::set_level(flog::Level::info);
+    flog::set_sink([&](std::string_view l) {
+        std::lock_guard<std::mutex> lock(m);
+        lines.emplace_back(l);
+    });
+    {
+        Fixture f;
+        CHECK(get(f.port, "/api/health?token=sekrit-123", {{"Authorization", "Bearer sekrit-456"}}).status == 200);
+        CHECK(call(f.port, http::verb::post, "/api/design", "{not json").status == 400);
+    }
+    flog::set_sink(nullptr);
+    flog::set_level(before);
+    std::lock_guard<std::mutex> lock(m);
+    const auto count = [&](const std::string& needle) {
+        return std::count_if(lines.begin(), lines.end(), [&](const std::string& l) { return l.find(needle) != std::string::npos; });
+    };
+    CHECK(count("http: GET /api/health 200") == 1);
+    CHECK(count("http: POST /api/design 400") == 1);
+    CHECK(count("sekrit") == 0);
+    CHECK(count("[req ") >= 2);
+    for (const auto& l : lines) CHECK(std::count(l.begin(), l.end(), '\n') == 1);  // one line each
 }
