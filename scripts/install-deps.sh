@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Installs the Debian 12 packages Fulcrum builds and tests with, only those missing.
+# Installs the Debian 12 packages Fulcrum builds and tests with, only those missing, and the
+# dashboard's npm packages exactly as package-lock.json has them.
 # Idempotent: a second run installs nothing and does not touch the package lists.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -18,9 +19,17 @@ packages=(
   clang libclang-rt-14-dev  # libFuzzer and the sanitizers for fuzz/
   chromium               # the dashboard's end-to-end tests (driven by playwright-core)
 )
-# Node.js and npm: the machine's own when it has them (a newer Node than Debian's is fine),
-# else Debian's packages.
-command -v node >/dev/null 2>&1 || packages+=(nodejs)
+
+# Node.js 18 or newer (Debian 12's is 18.20; playwright-core is pinned to a release that runs on
+# it) and npm: the machine's own when new enough, else Debian's.
+min_node_major=18
+node_major() { node -p 'process.versions.node.split(".")[0]' 2>/dev/null || echo 0; }
+old_node=""
+if ! command -v node >/dev/null 2>&1; then
+  packages+=(nodejs)
+elif [ "$(node_major)" -lt "$min_node_major" ]; then
+  old_node="$(node --version 2>/dev/null || echo unknown)"
+fi
 command -v npm >/dev/null 2>&1 || packages+=(npm)
 
 missing=()
@@ -30,27 +39,65 @@ for p in "${packages[@]}"; do
   fi
 done
 
-# The dashboard's JavaScript packages, exactly as package-lock.json has them, when
-# node_modules is missing or older than the lockfile.
-npm_ci() {
-  if [ ! -f node_modules/.package-lock.json ] || [ package-lock.json -nt node_modules/.package-lock.json ]; then
-    echo "install-deps: npm ci"
-    npm ci --no-audit --no-fund
+need_root() {
+  if [ "$(id -u)" -ne 0 ]; then
+    echo "install-deps: need root to install $1 (run as root or with sudo)" >&2
+    exit 1
   fi
 }
 
-if [ ${#missing[@]} -eq 0 ]; then
+if [ ${#missing[@]} -eq 0 ] && [ -z "$old_node" ]; then
   echo "install-deps: all ${#packages[@]} packages present"
-  npm_ci
-  exit 0
+else
+  export DEBIAN_FRONTEND=noninteractive
+  if [ ${#missing[@]} -gt 0 ]; then
+    echo "install-deps: installing ${missing[*]}"
+    need_root "${missing[*]}"
+  else
+    need_root "Debian's nodejs"
+  fi
+  apt-get update -q
+  [ ${#missing[@]} -eq 0 ] || apt-get install -y -q --no-install-recommends "${missing[@]}"
+  if [ -n "$old_node" ]; then
+    # Debian's own build by its exact version ("+dfsg"): a third-party repository pinned
+    # above Debian's may offer its old Node as the candidate.
+    debian_node="$(apt-cache madison nodejs | awk -F'|' '$2 ~ /dfsg/ { gsub(/ /, "", $2); print $2; exit }')"
+    if [ -z "$debian_node" ]; then
+      echo "install-deps: node $old_node is older than $min_node_major and apt knows no Debian nodejs" >&2
+      exit 1
+    fi
+    echo "install-deps: node $old_node is older than $min_node_major: installing Debian's nodejs $debian_node"
+    apt-get install -y -q --no-install-recommends --allow-downgrades "nodejs=$debian_node"
+    # A third-party nodejs that bundled npm takes it along when replaced.
+    command -v npm >/dev/null 2>&1 || apt-get install -y -q --no-install-recommends npm
+    hash -r
+  fi
 fi
 
-echo "install-deps: installing ${missing[*]}"
-if [ "$(id -u)" -ne 0 ]; then
-  echo "install-deps: need root to install packages (run as root or with sudo)" >&2
+if [ "$(node_major)" -lt "$min_node_major" ]; then
+  echo "install-deps: $(command -v node) is $(node --version 2>/dev/null), older than $min_node_major;" \
+       "put Debian's /usr/bin/node first in PATH" >&2
   exit 1
 fi
-export DEBIAN_FRONTEND=noninteractive
-apt-get update -q
-apt-get install -y -q --no-install-recommends "${missing[@]}"
-npm_ci
+
+# The dashboard's JavaScript packages, exactly as package-lock.json has them, when
+# node_modules is missing, older than the lockfile, or holds another version of a package
+# (a checkout of an older lockfile keeps a new mtime but changes versions).
+node_modules_current() {
+  [ -f node_modules/.package-lock.json ] || return 1
+  [ ! package-lock.json -nt node_modules/.package-lock.json ] || return 1
+  node -e '
+    const fs = require("fs");
+    const lock = JSON.parse(fs.readFileSync("package-lock.json", "utf8"));
+    for (const [dir, entry] of Object.entries(lock.packages || {})) {
+      if (!dir || entry.link) continue;
+      let installed = null;
+      try { installed = JSON.parse(fs.readFileSync(dir + "/package.json", "utf8")).version; }
+      catch (e) { console.log(`install-deps: ${dir}: ${e.code || e.message}`); }
+      if (installed !== entry.version) process.exit(1);
+    }'
+}
+if ! node_modules_current; then
+  echo "install-deps: npm ci"
+  npm ci --no-audit --no-fund
+fi
