@@ -19,9 +19,28 @@ option(FULCRUM_FUZZ "Build the libFuzzer targets (clang)" OFF)
 # Every dependency is a Debian 12 package, found on the system; nothing is downloaded.
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(nlohmann_json 3.11 REQUIRED)
-find_package(LAPACK REQUIRED)
-# libslicot-dev ships neither a CMake config nor headers: find the library by name.
-find_library(SLICOT_LIBRARY NAMES slicot REQUIRED)
+# BLAS, LAPACK and SLICOT: the reference BLAS and LAPACK, linked statically from the files
+# that libblas-dev and liblapack-dev install under blas/ and lapack/, and SLICOT's static
+# library (libslicot.so would load libblas.so.3 itself). Not find_package(LAPACK) or -lblas:
+# those resolve to libblas.so.3 / liblapack.so.3, which Debian's alternatives point at
+# OpenBLAS as soon as libopenblas0 is installed (numpy, R and others pull it in). OpenBLAS
+# starts a thread per core when it is loaded and lets them spin after each call; our
+# matrices are 4 x 4 to 10 x 10, so those threads only cost (kernel time in every fast run),
+# and its CPU-specific kernels could move the last bits of results the tests pin. Static
+# archives make every binary the same whatever the alternatives select on the machine that
+# runs it; tests/core/runtime/blas_threads_test.cpp fails if a threaded BLAS gets loaded.
+# (The normal variables below shadow any cached SLICOT_LIBRARY of an older build directory.)
+set(FULCRUM_LIBDIR /usr/lib/${CMAKE_LIBRARY_ARCHITECTURE})
+find_file(FULCRUM_REFERENCE_LAPACK liblapack.a PATHS ${FULCRUM_LIBDIR}/lapack NO_DEFAULT_PATH)
+find_file(FULCRUM_REFERENCE_BLAS libblas.a PATHS ${FULCRUM_LIBDIR}/blas NO_DEFAULT_PATH)
+find_file(FULCRUM_SLICOT_STATIC libslicot.a PATHS ${FULCRUM_LIBDIR} NO_DEFAULT_PATH)
+if(NOT FULCRUM_REFERENCE_LAPACK OR NOT FULCRUM_REFERENCE_BLAS OR NOT FULCRUM_SLICOT_STATIC)
+  message(FATAL_ERROR "the static reference BLAS/LAPACK or SLICOT is missing: "
+                      "apt-get install libblas-dev liblapack-dev libslicot-dev gfortran (scripts/install-deps.sh)")
+endif()
+set(SLICOT_LIBRARY ${FULCRUM_SLICOT_STATIC})
+# gfortran's runtime (found by the compiler driver in GCC's own directory) and libm after them.
+set(LAPACK_LIBRARIES ${FULCRUM_REFERENCE_LAPACK} ${FULCRUM_REFERENCE_BLAS} gfortran m)
 
 add_compile_options(-Wall -Wextra -Wpedantic)
 if(FULCRUM_FUZZ)

@@ -3,7 +3,9 @@ file(GLOB FULCRUM_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_
 list(REMOVE_ITEM FULCRUM_BENCH_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/server_bench.cpp)
 if(FULCRUM_BENCH_SOURCES)
   add_executable(core_bench ${FULCRUM_BENCH_SOURCES})
-  target_link_libraries(core_bench PRIVATE fulcrum_core benchmark::benchmark benchmark::benchmark_main)
+  # runtime_bench runs whole requests (prepare_run, summarize) on the tree's examples/.
+  target_link_libraries(core_bench PRIVATE fulcrum_requests benchmark::benchmark benchmark::benchmark_main)
+  target_compile_definitions(core_bench PRIVATE FULCRUM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 endif()
 
 # The server under load: its own program, it takes about a minute.

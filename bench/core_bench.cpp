@@ -4,10 +4,10 @@
 
 #include <random>
 
-#include "core/discretize.hpp"
-#include "core/lqr.hpp"
-#include "core/place.hpp"
-#include "core/riccati.hpp"
+#include "core/control/discretize.hpp"
+#include "core/control/lqr.hpp"
+#include "core/control/place.hpp"
+#include "core/control/riccati.hpp"
 
 namespace {
 

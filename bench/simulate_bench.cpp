@@ -4,8 +4,10 @@
 
 #include <cmath>
 
-#include "core/estimator.hpp"
-#include "core/simulator.hpp"
+#include "core/runtime/estimator.hpp"
+#include "core/plants/plant_registry.hpp"
+#include "core/runtime/runner.hpp"
+#include "core/runtime/simulated_rig.hpp"
 
 namespace {
 
@@ -27,8 +29,10 @@ void BM_simulate_seesaw_20s_rk4_1khz(benchmark::State& state) {
     for (auto _ : state) {
         SimulatedRig rig(*plant, rc, x0, dt);
         auto ctl = make_state_feedback(c, make_high_pass(4, {0, 1}, {2, 3}, dt, 50.0), dt);
-        auto r = run_loop(rig, *ctl, 20.0, dt, 4, 1, 2, [&]() -> const Eigen::VectorXd& { return rig.state(); });
-        benchmark::DoNotOptimize(r.x.data());
+        Recording rec(rig.layout(), sample_count(20.0, dt));
+        const RunOutcome r = run_experiment(rig, *ctl, rec, 20.0, dt, RunOptions{});
+        benchmark::DoNotOptimize(rec.data());
+        if (r.status() != "completed") state.SkipWithError(r.error.c_str());
     }
     state.counters["samples"] = 20001;
 }

@@ -64,9 +64,47 @@ double crossing(double ta, double ya, double tb, double yb, double L) {
     return ta + (L - ya) / (yb - ya) * (tb - ta);
 }
 
+// On a validated (strictly increasing) t the samples of a window t_from <= t <= t_to are one
+// index range: its ends by bisection instead of a test at every sample. first_at(t, x) is
+// the first i with t(i) >= x, first_after(t, x) the first with t(i) > x (n when none).
+Eigen::Index first_at(const SignalRef& t, double x) {
+    Eigen::Index lo = 0, hi = t.size();
+    while (lo < hi) {
+        const Eigen::Index mid = lo + (hi - lo) / 2;
+        if (t(mid) >= x) hi = mid;
+        else lo = mid + 1;
+    }
+    return lo;
+}
+
+Eigen::Index first_after(const SignalRef& t, double x) {
+    Eigen::Index lo = 0, hi = t.size();
+    while (lo < hi) {
+        const Eigen::Index mid = lo + (hi - lo) / 2;
+        if (t(mid) > x) hi = mid;
+        else lo = mid + 1;
+    }
+    return lo;
+}
+
+// The checks of validate_signal as one branch-free pass (no early exit, so the compiler can
+// keep it in registers and vectorize it): a run's metrics validate the same 600,001-sample
+// time column a dozen times. x - x == 0 exactly when x is finite; t strictly increasing
+// between a finite first and last sample is finite throughout (a NaN fails the comparison).
+bool plainly_valid(const SignalRef& t, const SignalRef& y) {
+    const Eigen::Index n = t.size();
+    if (n == 0 || y.size() != n) return false;
+    unsigned ok = (t(0) - t(0) == 0.0) & (t(n - 1) - t(n - 1) == 0.0);
+    for (Eigen::Index i = 1; i < n; ++i) ok &= static_cast<unsigned>(t(i) > t(i - 1));
+    for (Eigen::Index i = 0; i < n; ++i) ok &= static_cast<unsigned>(y(i) - y(i) == 0.0);
+    return ok != 0;
+}
+
 }  // namespace
 
 void validate_signal(const SignalRef& t, const SignalRef& y, const std::string& t_field, const std::string& y_field) {
+    if (plainly_valid(t, y)) return;
+    // Something is wrong: find the first violation, in the order the errors are documented.
     require_same_length(t, y, t_field, y_field);
     require_finite_vector(t_field, t);
     require_finite_vector(y_field, y);
@@ -86,10 +124,10 @@ Metric balance_time(const SignalRef& t, const SignalRef& y, double band) {
                              num(t(t.size() - 1)) + " s)");
 }
 
-Metric deviation_index(const SignalRef& t, const SignalRef& y, double t_b, double window_s) {
-    validate_signal(t, y);
-    require_finite_scalar("t_b", t_b);
-    require_positive_scalar("window_s", window_s);
+namespace {
+
+// deviation_index on signals and arguments already checked.
+Metric deviation_index_checked(const SignalRef& t, const SignalRef& y, double t_b, double window_s) {
     const Eigen::Index n = t.size();
     const double t_first = t(0), t_last = t(n - 1);
     if (t_b < t_first || t_b > t_last)
@@ -116,11 +154,21 @@ Metric deviation_index(const SignalRef& t, const SignalRef& y, double t_b, doubl
     return Metric::of(integral / window_s);
 }
 
+}  // namespace
+
+Metric deviation_index(const SignalRef& t, const SignalRef& y, double t_b, double window_s) {
+    validate_signal(t, y);
+    require_finite_scalar("t_b", t_b);
+    require_positive_scalar("window_s", window_s);
+    return deviation_index_checked(t, y, t_b, window_s);
+}
+
 Metric deviation_index(const SignalRef& t, const SignalRef& y, const Metric& t_b, double window_s) {
     validate_signal(t, y);
     require_positive_scalar("window_s", window_s);
     if (!t_b.defined()) return Metric::undefined("no balance time: " + t_b.reason);
-    return deviation_index(t, y, *t_b.value, window_s);
+    require_finite_scalar("t_b", *t_b.value);
+    return deviation_index_checked(t, y, *t_b.value, window_s);
 }
 
 Spreads spreads(const SignalRef& t, const SignalRef& y, double t_from, double t_to) {
@@ -128,12 +176,11 @@ Spreads spreads(const SignalRef& t, const SignalRef& y, double t_from, double t_
     if (std::isnan(t_from)) throw NonFiniteError("t_from", "t_from is NaN");
     if (std::isnan(t_to)) throw NonFiniteError("t_to", "t_to is NaN");
     Spreads s;
+    // The window's samples in index order, as a test of every sample would visit them.
+    const Eigen::Index lo = first_at(t, t_from), hi = std::max(lo, first_after(t, t_to));
     double sum = 0.0;
-    for (Eigen::Index i = 0; i < t.size(); ++i)
-        if (t(i) >= t_from && t(i) <= t_to) {
-            sum += y(i);
-            ++s.samples;
-        }
+    for (Eigen::Index i = lo; i < hi; ++i) sum += y(i);
+    s.samples = hi - lo;
     auto undefined = [&s](const std::string& why) {
         s.mean = s.rms4 = s.rms6 = Metric::undefined(why);
         return s;
@@ -144,22 +191,25 @@ Spreads spreads(const SignalRef& t, const SignalRef& y, double t_from, double t_
                          " sample(s); at least 2 are needed");
     const double centre = sum / static_cast<double>(s.samples);
     double a1 = 0, a4 = 0, a6 = 0, b1 = 0, b4 = 0, b6 = 0;
-    for (Eigen::Index i = 0; i < t.size(); ++i) {
-        if (!(t(i) >= t_from && t(i) <= t_to)) continue;
+    Eigen::Index above = 0, below = 0;
+    // Without branches (the sign of a centred noisy signal is a coin toss for the branch
+    // predictor): a sample on the other side adds +0.0, which leaves these sums of
+    // non-negative terms exactly as they were.
+    for (Eigen::Index i = lo; i < hi; ++i) {
         const double x = y(i) - centre;
         const double x2 = x * x, x4 = x2 * x2, x6 = x4 * x2;
-        if (x > 0) {
-            ++s.above;
-            a1 += x;
-            a4 += x4;
-            a6 += x6;
-        } else if (x < 0) {
-            ++s.below;
-            b1 += -x;
-            b4 += x4;
-            b6 += x6;
-        }
+        const bool up = x > 0, down = x < 0;
+        above += up;
+        below += down;
+        a1 += up ? x : 0.0;
+        a4 += up ? x4 : 0.0;
+        a6 += up ? x6 : 0.0;
+        b1 += down ? -x : 0.0;
+        b4 += down ? x4 : 0.0;
+        b6 += down ? x6 : 0.0;
     }
+    s.above = above;
+    s.below = below;
     if (s.above == 0 || s.below == 0)
         return undefined("the centred signal has no samples " + std::string(s.above == 0 ? "above" : "below") +
                          " zero in the window (" + window + ")");
@@ -173,12 +223,11 @@ Spreads spreads(const SignalRef& t, const SignalRef& y, double t_from, double t_
 Metric max_abs(const SignalRef& t, const SignalRef& y, double t_from) {
     validate_signal(t, y);
     if (std::isnan(t_from)) throw NonFiniteError("t_from", "t_from is NaN");
-    std::optional<double> m;
-    for (Eigen::Index i = 0; i < t.size(); ++i)
-        if (t(i) >= t_from) m = std::max(m.value_or(0.0), std::abs(y(i)));
-    if (!m) return Metric::undefined("no samples at or after t = " + num(t_from) + " s (the run ends at t = " +
-                                     num(t(t.size() - 1)) + " s)");
-    return Metric::of(*m);
+    const Eigen::Index lo = first_at(t, t_from), n = t.size();
+    if (lo == n) return Metric::undefined("no samples at or after t = " + num(t_from) + " s (the run ends at t = " +
+                                          num(t(n - 1)) + " s)");
+    // A maximum is exact in any order: Eigen's vectorized reduction gives the same value.
+    return Metric::of(y.segment(lo, n - lo).cwiseAbs().maxCoeff());
 }
 
 LimitCheck within_limit(const SignalRef& t, const SignalRef& y, double limit, double t_from) {

@@ -53,6 +53,7 @@ Eigen::Matrix<S, 4, 1> free_derivatives(const SeesawParams& p, const Eigen::Matr
 
 double sign_of(double v) { return v > 0.0 ? 1.0 : -1.0; }
 
+
 // ---- parameter table
 using plant_support::Domain;
 using Field = plant_support::Field<SeesawParams>;
@@ -86,6 +87,43 @@ double SeesawParams::beta() const { return eta_m * eta_g * K_t * K_m * K_g * K_g
 
 Seesaw::Seesaw(SeesawParams params) : p_(params) {
     plant_support::check_all(kFields, p_);
+    k_ = coefficients(p_);
+}
+
+// Each product is the leading part of free_model's expression, evaluated in the same order
+// (C++ groups a * b * c as (a * b) * c and a + b + c as (a + b) + c), so the rates below are
+// the free model's to the last bit (a run's samples are unchanged by this cache).
+Seesaw::Coefficients Seesaw::coefficients(const SeesawParams& p) {
+    const double Jd = p.J_sw + p.m_d * (p.D_t * p.D_t + p.x_d * p.x_d);
+    const double H = p.m_c * p.D_t + p.m_sw * p.D_c + p.m_d * p.D_t;
+    Coefficients k;
+    k.alpha_u = p.alpha_u();
+    k.beta = p.beta();
+    k.M12 = -p.m_c * p.D_t;
+    k.M12_sq = k.M12 * k.M12;
+    k.M22_0 = Jd + p.m_c * p.D_t * p.D_t;
+    k.m_c_g = p.m_c * p.g;
+    k.two_m_c = 2.0 * p.m_c;
+    k.m_d_x_d = p.m_d * p.x_d;
+    k.g_H = p.g * H;
+    k.neg_B_sw = -p.B_sw;
+    return k;
+}
+
+// free_derivatives<double>(p_, x, u) with the constant products taken from k_.
+Eigen::Vector4d Seesaw::free_rates(const Eigen::Vector4d& x, double u) const {
+    const SeesawParams& p = p_;
+    const Coefficients& k = k_;
+    const double xc = x(0), xd = x(2), thd = x(3);
+    const double s = std::sin(x(1)), c = std::cos(x(1));
+    const double F_c = k.alpha_u * u - k.beta * xd;
+    const double M22 = k.M22_0 + p.m_c * xc * xc;
+    const double tau1 = F_c - p.B_c * xd + p.m_c * xc * thd * thd - k.m_c_g * s;
+    const double tau2 = k.neg_B_sw * thd - k.two_m_c * xc * xd * thd - p.g * c * (p.m_c * xc + k.m_d_x_d) + k.g_H * s;
+    const double det = p.m_c * M22 - k.M12_sq;
+    Eigen::Vector4d dx;
+    dx << x(2), x(3), (M22 * tau1 - k.M12 * tau2) / det, (p.m_c * tau2 - k.M12 * tau1) / det;
+    return dx;
 }
 
 std::vector<std::string> Seesaw::state_names() const { return {"x_c", "theta", "x_c_dot", "theta_dot"}; }
@@ -105,7 +143,7 @@ void Seesaw::derivatives_into(const Eigen::VectorXd& x, const Eigen::VectorXd& u
 
 Eigen::Vector4d Seesaw::rates(const Eigen::VectorXd& x, const Eigen::VectorXd& u) const {
     const Eigen::Vector4d xs = x;
-    Eigen::Vector4d dx = free_derivatives<double>(p_, xs, u(0));
+    Eigen::Vector4d dx = free_rates(xs, u(0));
     // A contact holds while the state is on it, not moving away, and the free acceleration
     // points into it; that is the sign condition on the constraint force (lambda =
     // -(det/m_c) theta_ddot_free for the ground, -(det/M22) x_c_ddot_free for a stop).
@@ -187,6 +225,7 @@ std::vector<PlantParameter> Seesaw::parameters() const { return plant_support::l
 
 void Seesaw::set_parameter(const std::string& name, double value) {
     plant_support::set(kFields, p_, name, value, "seesaw");
+    k_ = coefficients(p_);
 }
 
 Eigen::VectorXd Seesaw::quantization_steps() const {

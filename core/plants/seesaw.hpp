@@ -97,7 +97,17 @@ public:
 private:
     // derivatives() without a heap allocation (the integrators call it 4 times a step).
     Eigen::Vector4d rates(const Eigen::VectorXd& x, const Eigen::VectorXd& u) const;
+    // The parameter products of the free model that do not depend on the state, computed
+    // once per parameter set (constructor, set_parameter) instead of in every rates() call;
+    // seesaw.cpp evaluates each exactly as the generic free model does (same values).
+    struct Coefficients {
+        double alpha_u, beta, M12, M12_sq, M22_0, m_c_g, two_m_c, m_d_x_d, g_H, neg_B_sw;
+    };
+    static Coefficients coefficients(const SeesawParams& p);
+    // The free model's rates on k_ (rates() adds the contacts).
+    Eigen::Vector4d free_rates(const Eigen::Vector4d& x, double u) const;
     SeesawParams p_;
+    Coefficients k_;
 };
 
 }  // namespace fulcrum::core

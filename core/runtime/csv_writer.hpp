@@ -2,7 +2,8 @@
 // The one CSV format of a run's samples, written by `fulcrum simulate --csv`, the server's
 // samples.csv stream and anything else that exports a run:
 //   header   the layout's column names joined by ',' and a '\n'
-//   rows     one line a sample, '\n'-terminated: the time column with 6 decimals (1 us),
+//   rows     one line a sample, '\n'-terminated: the time column with 6 decimals (1 us;
+//            shortest form from 1e15 s on, where 6 decimals no longer fit a cell),
 //            "mode" as an integer, every other column as the shortest decimal that reads back
 //            to the same double (std::to_chars), "nan" for an unknown value (a real rig's
 //            true state).

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cstdint>
+#include <new>
 #include <stdexcept>
 #include <string>
 
@@ -11,32 +12,44 @@ namespace fulcrum::core {
 
 namespace {
 
-// Transparent huge pages for a recording's buffer: a 600 s run at 1 kHz is 62 MB, 15,000
-// 4 KiB pages whose first-touch faults cost more than the whole simulation (about 0.3 s of
-// kernel time on the 2-core VM, 22,500 faults a run); as 2 MiB pages it is ~30 faults. Asked
-// for with madvise (Debian's kernels default to THP "madvise" or "always"; with "never" this
-// is a no-op and the buffer is simply 4 KiB pages). Only whole 2 MiB-aligned parts of the
-// allocation can be huge pages, so small recordings are left alone.
-void advise_huge_pages(const void* p, std::size_t bytes) {
+#ifndef MADV_POPULATE_WRITE
+#define MADV_POPULATE_WRITE 23  // Linux 5.14; older kernels refuse it and the pages are touched
+#endif
+
+// The buffer of a recording: an anonymous mapping, zeroed by the kernel, every page of it
+// populated before the loop runs (a first-touch fault in the loop would cost a real-time
+// sample its deadline). A 600 s run at 1 kHz is 62 MB: as 4 KiB pages that was 15,000 faults
+// and a memset over them, about 0.3 s on the 2-core VM (more than the run itself); as
+// transparent huge pages, asked for with madvise (Debian's kernels have THP "madvise" or
+// "always"; "never" makes it 4 KiB pages again, nothing else changes), populated in one call,
+// it is ~30 faults and no second pass. Small recordings stay ordinary pages.
+double* map_zeroed(std::size_t bytes) {
+    if (bytes == 0) return nullptr;
+    void* p = mmap(nullptr, bytes, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+    if (p == MAP_FAILED) throw std::bad_alloc();
     constexpr std::uintptr_t kHuge = std::uintptr_t{2} << 20;
-    if (bytes < 2 * kHuge) return;
     const auto begin = (reinterpret_cast<std::uintptr_t>(p) + kHuge - 1) & ~(kHuge - 1);
     const auto end = (reinterpret_cast<std::uintptr_t>(p) + bytes) & ~(kHuge - 1);
-    // Advice only: if the kernel refuses it the recording is the same, just slower to touch.
+    // Advice only: refused, the recording is the same, just slower to populate.
     if (end > begin) (void)madvise(reinterpret_cast<void*>(begin), end - begin, MADV_HUGEPAGE);
+    if (madvise(p, bytes, MADV_POPULATE_WRITE) != 0) {
+        auto* c = static_cast<volatile char*>(p);
+        for (std::size_t k = 0; k < bytes; k += 4096) c[k] = 0;
+    }
+    return static_cast<double*>(p);
 }
 
 }  // namespace
 
-Recording::Recording(SampleLayout layout, std::int64_t capacity_rows)
-    : layout_(std::move(layout)), capacity_(std::max<std::int64_t>(capacity_rows, 0)) {
-    const std::size_t n = static_cast<std::size_t>(capacity_) * layout_.width();
-    // Allocated first (not yet touched: a large block is a fresh mapping), advised, and only
-    // then value-initialized: every page is written here, before the loop runs.
-    data_.reserve(n);
-    advise_huge_pages(data_.data(), n * sizeof(double));
-    data_.assign(n, 0.0);
+void Recording::Unmap::operator()(double* p) const {
+    if (p) munmap(p, bytes);
 }
+
+Recording::Recording(SampleLayout layout, std::int64_t capacity_rows)
+    : layout_(std::move(layout)),
+      capacity_(std::max<std::int64_t>(capacity_rows, 0)),
+      data_(map_zeroed(static_cast<std::size_t>(capacity_) * layout_.width() * sizeof(double)),
+            Unmap{static_cast<std::size_t>(capacity_) * layout_.width() * sizeof(double)}) {}
 
 bool Recording::append(const double* row) {
     double* slot = next_slot();
@@ -48,7 +61,7 @@ bool Recording::append(const double* row) {
 
 double* Recording::next_slot() {
     if (local_rows_ >= capacity_) return nullptr;
-    return data_.data() + static_cast<std::size_t>(local_rows_) * width();
+    return data_.get() + static_cast<std::size_t>(local_rows_) * width();
 }
 
 void Recording::publish() {
@@ -60,7 +73,7 @@ Recording::ColumnView Recording::column(std::size_t j, std::int64_t count) const
     if (j >= width()) throw std::out_of_range("column " + std::to_string(j) + " of a " + std::to_string(width()) +
                                               "-column recording");
     const std::int64_t n = count >= 0 ? std::min(count, rows()) : rows();
-    return ColumnView(data_.data() + j, static_cast<Eigen::Index>(n),
+    return ColumnView(data_.get() + j, static_cast<Eigen::Index>(n),
                       Eigen::InnerStride<>(static_cast<Eigen::Index>(width())));
 }
 

@@ -39,8 +39,8 @@ public:
     double* next_slot();
     void publish();
 
-    const double* row(std::int64_t k) const { return data_.data() + static_cast<std::size_t>(k) * width(); }
-    const double* data() const { return data_.data(); }
+    const double* row(std::int64_t k) const { return data_.get() + static_cast<std::size_t>(k) * width(); }
+    const double* data() const { return data_.get(); }
     // Column j over the published rows (or the first `count` rows when count >= 0).
     ColumnView column(std::size_t j, std::int64_t count = -1) const;
     ColumnView time() const { return column(SampleLayout::time_col()); }
@@ -56,7 +56,13 @@ public:
 private:
     SampleLayout layout_;
     std::int64_t capacity_;
-    std::vector<double> data_;
+    // An anonymous mapping, not a std::vector: the kernel hands it over zeroed, so it is
+    // populated (recording.cpp) without a second pass that writes the zeros again.
+    struct Unmap {
+        std::size_t bytes;
+        void operator()(double* p) const;
+    };
+    std::unique_ptr<double[], Unmap> data_;
     std::int64_t local_rows_ = 0;  // the loop's own count
     alignas(64) std::atomic<std::int64_t> rows_{0};
 };

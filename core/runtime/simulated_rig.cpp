@@ -116,6 +116,22 @@ RigStatus SimulatedRig::write(double /*t*/, double /*period*/, const Eigen::Vect
 
 void SimulatedRig::rk4_step(double h) {
     const Eigen::VectorXd& u = u_applied_;
+    if (x_.size() == 4) {
+        // Every plant so far has 4 states: the same sums on fixed-size views compile to
+        // straight-line code (the same operations in the same order, so the same values).
+        using V4 = Eigen::Map<Eigen::Vector4d>;
+        V4 x(x_.data()), xt(xt_.data()), k1(k1_.data()), k2(k2_.data()), k3(k3_.data()), k4(k4_.data());
+        plant_->derivatives_into(x_, u, k1_);
+        xt = x + 0.5 * h * k1;
+        plant_->derivatives_into(xt_, u, k2_);
+        xt = x + 0.5 * h * k2;
+        plant_->derivatives_into(xt_, u, k3_);
+        xt = x + h * k3;
+        plant_->derivatives_into(xt_, u, k4_);
+        x += (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
+        plant_->enforce_limits(x_);
+        return;
+    }
     plant_->derivatives_into(x_, u, k1_);
     xt_ = x_ + 0.5 * h * k1_;
     plant_->derivatives_into(xt_, u, k2_);
