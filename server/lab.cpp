@@ -1,5 +1,6 @@
 #include "server/lab.hpp"
 
+#include <algorithm>
 #include <charconv>
 #include <chrono>
 #include <cmath>
@@ -136,13 +137,19 @@ void Lab::on_samples(std::int64_t id, std::int64_t first, const double* rows, st
     }
     if (!live) return;
     if (server_.state().count(topic(id)) == 0) return;  // nobody watching: no JSON to build
-    Frame f;
-    f.kind = Frame::Kind::samples;
-    f.first_index = first;
-    f.end_index = first + n;
-    f.text = std::make_shared<const std::string>(
-        samples_message(live->layout, live->columns, first, rows, static_cast<std::size_t>(n), cols));
-    server_.state().send(topic(id), std::move(f));
+    // A fast run's batches are large (10,000 rows, for SQLite's sake); clients get them in
+    // frames of at most kReplayRows, as a replay would.
+    for (std::int64_t k = 0; k < n; k += kReplayRows) {
+        const std::int64_t piece = std::min(kReplayRows, n - k);
+        Frame f;
+        f.kind = Frame::Kind::samples;
+        f.first_index = first + k;
+        f.end_index = first + k + piece;
+        f.text = std::make_shared<const std::string>(samples_message(
+            live->layout, live->columns, first + k, rows + k * static_cast<std::int64_t>(cols),
+            static_cast<std::size_t>(piece), cols));
+        server_.state().send(topic(id), std::move(f));
+    }
 }
 
 void Lab::on_finished(std::int64_t id, const std::string& status, const nlohmann::json& result,
@@ -266,6 +273,8 @@ void Lab::add_routes() {
             core::SampleLayout layout;
             std::int64_t next = 0;
             bool header_sent = false;
+            std::vector<double> chunk;  // the stored chunk holding `next`, decoded once
+            std::int64_t chunk_first = 0, chunk_rows = 0;
         };
         auto cursor = std::make_shared<Cursor>();
         try {
@@ -287,22 +296,27 @@ void Lab::add_routes() {
                 core::append_csv_header(out, cursor->layout);
                 cursor->header_sent = true;
             }
-            // read_rows hands over whole stored chunks (a batch run stores large ones): take only
-            // rows_per_piece rows, the next call starts in the middle of the chunk.
-            std::int64_t taken = 0;
-            const std::int64_t next = store->read_rows(
-                id, cursor->next, rows_per_piece, [&](std::int64_t, const double* d, std::int64_t rows, int c) {
-                    const std::int64_t n = std::min(rows, rows_per_piece - taken);
-                    if (static_cast<std::size_t>(c) != cursor->layout.width())
-                        throw std::runtime_error("run " + std::to_string(id) + " has a chunk of " + std::to_string(c) +
-                                                 " columns, its layout " + std::to_string(cursor->layout.width()));
-                    core::append_csv_rows(out, cursor->layout, d, n);
-                    taken += n;
+            Cursor& c = *cursor;
+            const std::size_t w = c.layout.width();
+            if (c.next >= c.chunk_first + c.chunk_rows) {
+                c.chunk_rows = 0;
+                const std::int64_t end = store->read_rows(id, c.next, 1, [&](std::int64_t first, const double* d, std::int64_t rows, int cols) {
+                    if (c.chunk_rows) return;
+                    if (static_cast<std::size_t>(cols) != w)
+                        throw std::runtime_error("run " + std::to_string(id) + " has a chunk of " + std::to_string(cols) +
+                                                 " columns, its layout " + std::to_string(w));
+                    c.chunk.assign(d, d + rows * cols);
+                    c.chunk_first = first;
+                    c.chunk_rows = rows;
                 });
-            // Deleted mid-download: fail, so the client gets a truncated body, not a short "complete" one.
-            if (next < 0) throw std::runtime_error("run " + std::to_string(id) + " was deleted during the export");
-            cursor->next += taken;
-            return taken > 0;  // a still-running run: rows up to where the read catches up
+                if (end < 0) throw std::runtime_error("run " + std::to_string(id) + " was deleted during the export");
+            }
+            const std::int64_t avail = c.chunk_first + c.chunk_rows - c.next;
+            if (avail <= 0) return false;
+            const std::int64_t n = std::min(avail, rows_per_piece);
+            core::append_csv_rows(out, c.layout, c.chunk.data() + static_cast<std::size_t>(c.next - c.chunk_first) * w, n);
+            c.next += n;
+            return true;
         };
         return r;
     });

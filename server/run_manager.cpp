@@ -71,7 +71,7 @@ bool RunManager::drain(Run& r) {
     // Read `done` before the row count: once the loop has ended, every row it wrote is visible.
     const bool ended = r.done.load(std::memory_order_acquire);
     const core::Recording& rec = *r.recording;
-    const std::int64_t piece = static_cast<std::int64_t>(r.realtime ? batch_rows_ : 50 * batch_rows_);
+    const std::int64_t piece = static_cast<std::int64_t>(r.realtime ? batch_rows_ : 500 * batch_rows_);
     const std::int64_t batch = static_cast<std::int64_t>(batch_rows_);
     const std::int64_t published = rec.rows();
     while (r.delivered < published) {

@@ -8,8 +8,9 @@
 // touched before the first sample). The loop publishes each row with a release store; the
 // writer polls every 2 ms and passes the sink pointers straight into the recording, in batches
 // of `batch_rows` rows (20 = one 20 ms frame at 1 kHz) for a real-time run and up to
-// 50 x batch_rows for a fast one. Nothing is copied and nothing waits: a slow sink only makes
-// the writer lag behind the loop.
+// 500 x batch_rows for a fast one (10,000-row SQLite transactions: a 600 s fast run is stored
+// in half the time of 1,000-row ones). Nothing is copied and nothing waits: a slow sink only
+// makes the writer lag behind the loop.
 //
 // Safe stop: the runner holds each rig in a RigSession, so the last command a rig gets is
 // zero on every way out: the run's end, stop(), stop_all() (server shutdown), the destructor,

@@ -30,6 +30,7 @@ Database::Database(const std::string& path, int open_flags, const DatabaseSettin
     sqlite3_extended_result_codes(raw, 1);
     const int busy = sqlite3_busy_timeout(raw, settings.busy_timeout_ms);
     if (busy != SQLITE_OK) throw_sqlite_error(raw, "set busy timeout", busy);
+    exec("PRAGMA page_size=65536", "set page_size");
     if (settings.wal) {
         Statement st(*this, "PRAGMA journal_mode=WAL", "set journal_mode");
         const std::string mode = st.step() ? st.text(0) : std::string();
