@@ -6,16 +6,6 @@
 
 namespace fulcrum::core {
 
-const char* to_string(RigStatus status) {
-    switch (status) {
-        case RigStatus::ok: return "ok";
-        case RigStatus::error: return "error";
-        case RigStatus::timeout: return "timeout";
-        case RigStatus::not_active: return "not_active";
-    }
-    return "unknown";
-}
-
 const char* to_string(StopReason reason) {
     switch (reason) {
         case StopReason::completed: return "completed";
