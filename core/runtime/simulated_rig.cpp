@@ -114,36 +114,32 @@ RigStatus SimulatedRig::write(double /*t*/, double /*period*/, const Eigen::Vect
     return RigStatus::ok;
 }
 
-namespace {
-
-// One classical RK4 step on views V of the rig's vectors: the same sums whether V is a
-// fixed-size map (4-state plants: straight-line code) or the dynamic vectors themselves,
-// in the same order, so the same values.
-template <class V, class Rates>
-void rk4_on(V x, V xt, V k1, V k2, V k3, V k4, double h, Rates&& rates) {
-    rates(0, 1);  // k1 = f(x)
-    xt = x + 0.5 * h * k1;
-    rates(1, 2);  // k2 = f(xt)
-    xt = x + 0.5 * h * k2;
-    rates(1, 3);
-    xt = x + h * k3;
-    rates(1, 4);
-    x += (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
-}
-
-}  // namespace
-
 void SimulatedRig::rk4_step(double h) {
-    Eigen::VectorXd* k[] = {nullptr, &k1_, &k2_, &k3_, &k4_};
-    // rates(from, to): k_to = f(from == 0 ? x : xt, u)
-    const auto rates = [&](int from, int to) { plant_->derivatives_into(from == 0 ? x_ : xt_, u_applied_, *k[to]); };
+    const Eigen::VectorXd& u = u_applied_;
     if (x_.size() == 4) {
+        // Every plant so far has 4 states: the same sums on fixed-size views compile to
+        // straight-line code (the same operations in the same order, so the same values).
         using V4 = Eigen::Map<Eigen::Vector4d>;
-        rk4_on(V4(x_.data()), V4(xt_.data()), V4(k1_.data()), V4(k2_.data()), V4(k3_.data()), V4(k4_.data()), h, rates);
-    } else {
-        using VX = Eigen::Ref<Eigen::VectorXd>;
-        rk4_on(VX(x_), VX(xt_), VX(k1_), VX(k2_), VX(k3_), VX(k4_), h, rates);
+        V4 x(x_.data()), xt(xt_.data()), k1(k1_.data()), k2(k2_.data()), k3(k3_.data()), k4(k4_.data());
+        plant_->derivatives_into(x_, u, k1_);
+        xt = x + 0.5 * h * k1;
+        plant_->derivatives_into(xt_, u, k2_);
+        xt = x + 0.5 * h * k2;
+        plant_->derivatives_into(xt_, u, k3_);
+        xt = x + h * k3;
+        plant_->derivatives_into(xt_, u, k4_);
+        x += (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
+        plant_->enforce_limits(x_);
+        return;
     }
+    plant_->derivatives_into(x_, u, k1_);
+    xt_ = x_ + 0.5 * h * k1_;
+    plant_->derivatives_into(xt_, u, k2_);
+    xt_ = x_ + 0.5 * h * k2_;
+    plant_->derivatives_into(xt_, u, k3_);
+    xt_ = x_ + h * k3_;
+    plant_->derivatives_into(xt_, u, k4_);
+    x_ += (h / 6.0) * (k1_ + 2.0 * k2_ + 2.0 * k3_ + k4_);
     plant_->enforce_limits(x_);
 }
 
