@@ -1,6 +1,8 @@
 #include "requests/controller_request.hpp"
 
+#include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "core/control/errors.hpp"
 #include "core/control/lqr.hpp"
@@ -16,6 +18,15 @@ namespace fulcrum::requests {
 namespace {
 
 constexpr double kDegree = M_PI / 180.0;
+constexpr double kInf = std::numeric_limits<double>::infinity();
+const NumberRange kCutoffRange{0, kInf, true, false, false, " rad/s"};
+const NumberRange kVarianceRange{0, kInf, false, false, false, ""};
+const NumberRange kPositiveVarianceRange{0, kInf, true, false, false, ""};
+const NumberRange kStartRange{0, kInf, false, false, false, " s"};
+const NumberRange kPeriodRange{0, kInf, true, false, false, " s"};
+const NumberRange kCatchRange{0, 180, false, false, false, " deg"};
+const NumberRange kGainRange{-kMaxEntry, kMaxEntry, false, false, false, ""};
+const NumberRange kLoopPeriodRange{0, 0.1, true, false, false, " s"};  // as dt_s
 
 // Re-labels an error raised while handling a sub-object ("Q_diag" -> "controller.Q_diag").
 template <class F>
@@ -35,8 +46,9 @@ std::unique_ptr<core::StateEstimator> estimator_from(const nlohmann::json& c, co
     std::vector<Eigen::Index> measured = plant.measured_states(), velocity_of;
     // The rigs measure positions; each position's velocity is the state n/2 further on.
     for (auto i : measured) velocity_of.push_back(i + n / 2 < n ? i + n / 2 : -1);
-    const nlohmann::json e = c.value("estimator", nlohmann::json::object());
-    const std::string type = ideal ? "ideal" : e.value("type", "high_pass");
+    const nlohmann::json e = object_in(c, "estimator", "controller.estimator", " {\"type\", ...}");
+    const std::string given = string_in(e, "type", "high_pass", "controller.estimator.type");
+    const std::string type = ideal ? "ideal" : given;
     if (ideal || type == "ideal") {
         if (!ideal)
             throw RequestError("controller.estimator.type", "the ideal estimator needs \"sensors\": {\"ideal\": true}",
@@ -52,7 +64,8 @@ std::unique_ptr<core::StateEstimator> estimator_from(const nlohmann::json& c, co
     if (type == "finite_difference") return core::make_finite_difference(n, measured, velocity_of, dt);
     if (type == "high_pass")
         return core::make_high_pass(n, measured, velocity_of, dt,
-                                    number_in(e, "cutoff_rad_s", 50.0, "controller.estimator.cutoff_rad_s"));
+                                    number_in(e, "cutoff_rad_s", 50.0, "controller.estimator.cutoff_rad_s",
+                                              kCutoffRange));
     if (type == "luenberger") {
         if (!e.contains("poles"))
             throw RequestError("controller.estimator.poles", "a Luenberger observer needs \"poles\" (s-plane, n of them)",
@@ -71,11 +84,21 @@ std::unique_ptr<core::StateEstimator> estimator_from(const nlohmann::json& c, co
             const double q = plant.quantization_steps()(i);
             rn(i) = q > 0 ? q * q / 12.0 : 1e-8;  // quantization noise variance
         }
-        if (e.contains("Qn_diag")) qn = under("controller", [&] { return vector_from_json(e["Qn_diag"], "estimator.Qn_diag"); });
-        if (e.contains("Rn_diag")) rn = under("controller", [&] { return vector_from_json(e["Rn_diag"], "estimator.Rn_diag"); });
-        if (qn.size() != n || rn.size() != p)
-            throw RequestError("controller.estimator", "Qn_diag needs " + std::to_string(n) + " entries and Rn_diag " +
-                                                           std::to_string(p), "dimension");
+        if (e.contains("Qn_diag")) qn = vector_from_json(e["Qn_diag"], "controller.estimator.Qn_diag");
+        if (e.contains("Rn_diag")) rn = vector_from_json(e["Rn_diag"], "controller.estimator.Rn_diag");
+        if (qn.size() != n)
+            throw RequestError("controller.estimator.Qn_diag", "Qn_diag needs " + std::to_string(n) + " entries, got " +
+                                                                   std::to_string(qn.size()),
+                               "dimension");
+        if (rn.size() != p)
+            throw RequestError("controller.estimator.Rn_diag", "Rn_diag needs " + std::to_string(p) + " entries, got " +
+                                                                   std::to_string(rn.size()),
+                               "dimension");
+        for (Eigen::Index i = 0; i < n; ++i)
+            check_range(qn(i), index_field("controller.estimator.Qn_diag", static_cast<std::size_t>(i)), kVarianceRange);
+        for (Eigen::Index i = 0; i < p; ++i)
+            check_range(rn(i), index_field("controller.estimator.Rn_diag", static_cast<std::size_t>(i)),
+                        kPositiveVarianceRange);
         const Eigen::MatrixXd Qn = qn.asDiagonal(), Rn = rn.asDiagonal();
         return under("controller", [&] { return core::make_kalman(lin, x_op, u_op, dt, Qn, Rn); });
     }
@@ -87,26 +110,26 @@ std::unique_ptr<core::StateEstimator> estimator_from(const nlohmann::json& c, co
 // Integral action on one state (seed 003 section 5.3.4): [K_x, K_i] by lqi on the model
 // augmented with z' = r - x_i.
 void design_lqi(const nlohmann::json& c, const core::StateSpace& lin, Eigen::Index n, Eigen::Index integral_state,
-                ControllerPlan& plan, Eigen::MatrixXd& K_i) {
+                ControllerPlan& plan, Eigen::MatrixXd& K_i, const Limits& limits) {
+    const std::size_t max = std::max(limits.max_states, static_cast<std::size_t>(n + 1));
     if (integral_state < 0)
         throw RequestError("controller.integral_state", "lqi needs \"integral_state\": the state to integrate", "missing");
     Eigen::MatrixXd C = Eigen::MatrixXd::Zero(1, n);
     C(0, integral_state) = 1.0;
     const Eigen::MatrixXd Q = [&]() -> Eigen::MatrixXd {
         if (c.contains("Q_diag")) {
-            const Eigen::VectorXd d = under("controller", [&] { return vector_from_json(c["Q_diag"], "Q_diag"); });
+            const Eigen::VectorXd d = under("controller", [&] { return vector_from_json(c["Q_diag"], "Q_diag", max); });
             if (d.size() != n + 1)
                 throw RequestError("controller.Q_diag", "lqi's Q_diag needs n + 1 = " + std::to_string(n + 1) +
                                                             " entries: the states, then the integrator",
                                    "dimension");
             return d.asDiagonal();
         }
-        return under("controller", [&] { return matrix_from_json(c.value("Q", nlohmann::json()), "Q"); });
+        if (!c.contains("Q")) throw RequestError("controller.Q_diag", "lqi needs Q_diag (n + 1 entries) or Q", "missing");
+        return under("controller", [&] { return matrix_from_json(c["Q"], "Q", false, max); });
     }();
     if (!c.contains("R")) throw RequestError("controller.R", "lqi needs R", "missing");
-    const Eigen::MatrixXd R = c["R"].is_number()
-                                  ? Eigen::MatrixXd::Constant(1, 1, number_from_json(c["R"], "controller.R"))
-                                  : under("controller", [&] { return matrix_from_json(c["R"], "R"); });
+    const Eigen::MatrixXd R = under("controller", [&] { return matrix_from_json(c["R"], "R", true, max); });
     const core::LqrResult lq = under("controller", [&] {
         try {
             return core::lqi(lin.A, lin.B, C, Eigen::MatrixXd(), Q, R);
@@ -122,7 +145,7 @@ void design_lqi(const nlohmann::json& c, const core::StateSpace& lin, Eigen::Ind
 
 // The gain: given ("K"), or designed by `design` on the linearization.
 void choose_gain(const nlohmann::json& c, const core::StateSpace& lin, Eigen::Index n, Eigen::Index m,
-                 ControllerPlan& plan) {
+                 ControllerPlan& plan, const Limits& limits) {
     if (c.contains("K")) {
         if (c.contains("method"))
             throw RequestError("controller.method", "give either K or a design method, not both", "value");
@@ -134,12 +157,18 @@ void choose_gain(const nlohmann::json& c, const core::StateSpace& lin, Eigen::In
         if (!plan.K.allFinite()) throw RequestError("controller.K", "K must be finite", "non_finite");
         return;
     }
+    // lqrd's Ts is the loop's period: a sample time beyond dt_s's range makes no gain to run.
+    if (c.contains("Ts") && !c["Ts"].is_null())
+        check_range(number_from_json(c["Ts"], "controller.Ts"), "controller.Ts", kLoopPeriodRange);
     nlohmann::json d = {{"model", model_to_json(lin)}};
     for (const char* k : {"method", "Q", "Q_diag", "R", "N", "poles", "Ts"})
         if (c.contains(k)) d[k] = c[k];
     if (!c.contains("method") && !c.contains("poles") && !c.contains("Q") && !c.contains("Q_diag"))
         throw RequestError("controller", "controller needs \"K\", or \"method\" with Q_diag/R or poles", "missing");
-    const nlohmann::json designed = under("controller", [&] { return design(d); });
+    // The limits are on what the user gives (Q, R, poles), not on the plant's own model.
+    Limits inner = limits;
+    inner.max_states = std::max(limits.max_states, static_cast<std::size_t>(n));
+    const nlohmann::json designed = under("controller", [&] { return design(d, inner); });
     plan.K = matrix_from_json(designed["K"], "K");
     plan.design = {{"closed_loop_poles", designed["closed_loop_poles"]}, {"method", designed["method"]}};
 }
@@ -147,24 +176,28 @@ void choose_gain(const nlohmann::json& c, const core::StateSpace& lin, Eigen::In
 std::vector<core::Reference> references_from(const nlohmann::json& c, const core::Plant& plant) {
     std::vector<core::Reference> out;
     if (!c.contains("references")) return out;
-    if (!c["references"].is_array()) throw RequestError("controller.references", "references must be a list", "value");
+    if (!c["references"].is_array())
+        throw RequestError("controller.references", "references must be a list, got " + json_type(c["references"]),
+                           "value");
+    if (c["references"].size() > 100)
+        throw RequestError("controller.references", "at most 100 references are accepted", "too_large");
     for (std::size_t i = 0; i < c["references"].size(); ++i) {
         const auto& rj = c["references"][i];
         const std::string f = "controller.references[" + std::to_string(i) + "]";
         if (!rj.is_object()) throw RequestError(f, f + " must be an object", "value");
         reject_unknown_keys(rj, {"state", "shape", "amplitude", "offset", "t_start_s", "period_s"}, f);
         core::Reference r;
-        r.state = state_index(plant, rj.value("state", nlohmann::json()), f + ".state");
-        const std::string shape = rj.value("shape", "step");
+        if (!rj.contains("state")) throw RequestError(f + ".state", "a reference names its state", "missing");
+        r.state = state_index(plant, rj["state"], f + ".state");
+        const std::string shape = string_in(rj, "shape", "step", f + ".shape");
         r.shape = shape == "square" ? core::Reference::Shape::square
                   : shape == "sine" ? core::Reference::Shape::sine
                   : shape == "step" ? core::Reference::Shape::step
                                     : throw RequestError(f + ".shape", "shape must be step, square or sine", "value");
         r.amplitude = number_in(rj, "amplitude", 0, f + ".amplitude");
         r.offset = number_in(rj, "offset", 0, f + ".offset");
-        r.t_start_s = number_in(rj, "t_start_s", 0, f + ".t_start_s");
-        r.period_s = number_in(rj, "period_s", 1, f + ".period_s");
-        if (!(r.period_s > 0)) throw RequestError(f + ".period_s", "period_s must be > 0", "value");
+        r.t_start_s = number_in(rj, "t_start_s", 0, f + ".t_start_s", kStartRange);
+        r.period_s = number_in(rj, "period_s", 1, f + ".period_s", kPeriodRange);
         out.push_back(r);
     }
     return out;
@@ -173,7 +206,7 @@ std::vector<core::Reference> references_from(const nlohmann::json& c, const core
 }  // namespace
 
 Eigen::VectorXd operating_point_from_json(const nlohmann::json& c, const core::Plant& plant) {
-    const std::string op = c.value("operating_point", "upright");
+    const std::string op = string_in(c, "operating_point", "upright", "controller.operating_point");
     try {
         return plant.operating_point(op);
     } catch (const core::Error& e) {
@@ -181,8 +214,8 @@ Eigen::VectorXd operating_point_from_json(const nlohmann::json& c, const core::P
     }
 }
 
-ControllerPlan controller_from_json(const nlohmann::json& c, const core::Plant& plant, double dt, bool ideal) {
-    if (!c.is_object()) throw RequestError("controller", "controller must be an object", "value");
+ControllerPlan controller_from_json(const nlohmann::json& c, const core::Plant& plant, double dt, bool ideal,
+                                    const Limits& limits) {
     reject_unknown_keys(c, {"K", "method", "Q", "Q_diag", "R", "N", "poles", "Ts", "operating_point", "estimator",
                             "catch_deg", "swing_up", "references", "integral_state", "K_i"},
                         "controller");
@@ -196,8 +229,8 @@ ControllerPlan controller_from_json(const nlohmann::json& c, const core::Plant& 
     Eigen::Index integral_state = -1;
     Eigen::MatrixXd K_i;
     if (c.contains("integral_state")) integral_state = state_index(plant, c["integral_state"], "controller.integral_state");
-    if (c.value("method", "") == "lqi") design_lqi(c, lin, n, integral_state, plan, K_i);
-    else choose_gain(c, lin, n, m, plan);
+    if (string_in(c, "method", "", "controller.method") == "lqi") design_lqi(c, lin, n, integral_state, plan, K_i, limits);
+    else choose_gain(c, lin, n, m, plan, limits);
 
     core::StateFeedbackConfig fb;
     fb.K = plan.K;
@@ -205,10 +238,10 @@ ControllerPlan controller_from_json(const nlohmann::json& c, const core::Plant& 
     fb.u_op = plan.u_op;
     fb.balanced_state = state_index(plant, nlohmann::json(plant.balanced_signal()), "signal");
     fb.wrapped_states = facts.wrapped_states;
-    fb.catch_rad = number_in(c, "catch_deg", 0.0, "controller.catch_deg") * kDegree;
+    fb.catch_rad = number_in(c, "catch_deg", 0.0, "controller.catch_deg", kCatchRange) * kDegree;
     if (c.contains("K_i")) {
         if (integral_state < 0) throw RequestError("controller.integral_state", "K_i needs \"integral_state\"", "missing");
-        K_i = Eigen::MatrixXd::Constant(m, 1, number_in(c, "K_i", 0.0, "controller.K_i"));
+        K_i = Eigen::MatrixXd::Constant(m, 1, number_in(c, "K_i", 0.0, "controller.K_i", kGainRange));
     }
     if (integral_state >= 0) {
         if (K_i.size() == 0)

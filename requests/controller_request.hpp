@@ -12,6 +12,7 @@
 
 #include "core/plants/plant.hpp"
 #include "core/runtime/controller.hpp"
+#include "requests/limits.hpp"
 
 namespace fulcrum::requests {
 
@@ -27,7 +28,9 @@ struct ControllerPlan {
 Eigen::VectorXd operating_point_from_json(const nlohmann::json& controller, const core::Plant& plant);
 
 // ideal_sensors: the rig measures every state exactly (only the "ideal" estimator then).
+// Ranges checked: catch_deg in [0, 180], estimator.cutoff_rad_s > 0, Qn_diag >= 0,
+// Rn_diag > 0, references' t_start_s >= 0 and period_s > 0 (docs/cli.md).
 ControllerPlan controller_from_json(const nlohmann::json& controller, const core::Plant& plant, double dt_s,
-                                    bool ideal_sensors);
+                                    bool ideal_sensors, const Limits& limits = {});
 
 }  // namespace fulcrum::requests

@@ -1,5 +1,6 @@
 #include "requests/design.hpp"
 
+#include <limits>
 #include <map>
 #include <sstream>
 
@@ -46,13 +47,35 @@ std::string method_of(const nlohmann::json& req, const core::StateSpace& model) 
     return model.is_discrete() ? "dlqr" : "lqr";
 }
 
+// A sample time in seconds: a finite number > 0.
+double sample_time(const nlohmann::json& j, const std::string& field) {
+    const double Ts = number_from_json(j, field);
+    check_range(Ts, field, {0.0, std::numeric_limits<double>::infinity(), true, false, false, " s"});
+    return Ts;
+}
+
+// A list of labels (model.states, ...): strings, at most max of them.
+void check_labels(const nlohmann::json& j, const std::string& field, std::size_t max) {
+    if (!j.is_array()) throw RequestError(field, field + " must be a list of names, got " + json_type(j), "value");
+    if (j.size() > max)
+        throw RequestError(field, field + " has " + std::to_string(j.size()) + " names; at most " +
+                                      std::to_string(max) + " are accepted (limit max_states)",
+                           "too_large");
+    for (std::size_t i = 0; i < j.size(); ++i)
+        if (!j[i].is_string())
+            throw RequestError(index_field(field, i), index_field(field, i) + " must be a name (a string), got " +
+                                                          json_type(j[i]),
+                               "value");
+}
+
 struct Weights {
     Eigen::MatrixXd Q, R, N;
     std::string q_field;
 };
 
-Weights weights_from(const nlohmann::json& req, Eigen::Index n, Eigen::Index m) {
+Weights weights_from(const nlohmann::json& req, Eigen::Index n, Eigen::Index m, const Limits& limits) {
     Weights w;
+    const std::size_t max = limits.max_states;
     const bool has_q = req.contains("Q"), has_diag = req.contains("Q_diag");
     if (has_q && has_diag) throw RequestError("Q", "give either Q or Q_diag, not both", "value");
     if (!has_q && !has_diag)
@@ -61,7 +84,7 @@ Weights weights_from(const nlohmann::json& req, Eigen::Index n, Eigen::Index m) 
                            "missing");
     if (has_diag) {
         w.q_field = "Q_diag";
-        const Eigen::VectorXd d = relabel({}, [&] { return vector_from_json(req["Q_diag"], "Q_diag"); });
+        const Eigen::VectorXd d = vector_from_json(req["Q_diag"], "Q_diag", max);
         if (d.size() != n)
             throw RequestError("Q_diag", "Q_diag has " + std::to_string(d.size()) + " entries but the model has n = " +
                                              std::to_string(n) + " states",
@@ -69,15 +92,15 @@ Weights weights_from(const nlohmann::json& req, Eigen::Index n, Eigen::Index m) 
         w.Q = d.asDiagonal();
     } else {
         w.q_field = "Q";
-        w.Q = relabel({}, [&] { return matrix_from_json(req["Q"], "Q"); });
+        w.Q = matrix_from_json(req["Q"], "Q", false, max);
     }
     const auto& rj = required(req, "R", "the input weight, a number (times the identity) or an m x m matrix");
     if (rj.is_number()) {
-        w.R = number_from_json(rj, "R") * Eigen::MatrixXd::Identity(m, m);
+        w.R = matrix_from_json(rj, "R", true)(0, 0) * Eigen::MatrixXd::Identity(m, m);
     } else {
-        w.R = relabel({}, [&] { return matrix_from_json(rj, "R"); });
+        w.R = matrix_from_json(rj, "R", false, max);
     }
-    if (req.contains("N") && !req["N"].is_null()) w.N = relabel({}, [&] { return matrix_from_json(req["N"], "N"); });
+    if (req.contains("N") && !req["N"].is_null()) w.N = matrix_from_json(req["N"], "N", false, max);
     return w;
 }
 
@@ -105,26 +128,35 @@ std::string error_kind(const core::Error& e) {
     return "value";
 }
 
-core::StateSpace model_from_json(const nlohmann::json& j, const std::string& field) {
-    if (!j.is_object())
-        throw RequestError(field, field + " must be an object {\"A\": [[...]], \"B\": [[...]], \"C\", \"D\", \"Ts\"}",
-                           "value");
+core::StateSpace model_from_json(const nlohmann::json& j, const std::string& field, const Limits& limits) {
+    require_object(j, field, " {\"A\": [[...]], \"B\": [[...]], \"C\", \"D\", \"Ts\"}");
     reject_unknown_keys(j, {"A", "B", "C", "D", "Ts", "states", "inputs", "outputs"}, field);
+    const std::size_t max = limits.max_states;
+    // The size first, on the JSON: a model too large for the numerics costs nothing more.
+    const std::string a_field = field + ".A";
+    if (j.contains("A") && j["A"].is_array() && j["A"].size() > max)
+        throw RequestError(a_field, a_field + " has " + std::to_string(j["A"].size()) + " states; at most " +
+                                        std::to_string(max) + " are accepted (limit max_states)",
+                           "too_large");
+    for (const char* key : {"states", "inputs", "outputs"})
+        if (j.contains(key)) check_labels(j[key], field + "." + key, max);
     const FieldMap fields = {{"A", field + ".A"}, {"B", field + ".B"}, {"C", field + ".C"},
                              {"D", field + ".D"}, {"Ts", field + ".Ts"}};
-    return relabel(fields, [&] {
-        auto get = [&](const char* key, bool need) {
-            if (!j.contains(key) || j[key].is_null()) {
-                if (need)
-                    throw RequestError(field + "." + key, field + "." + key + " is required (a list of rows)",
-                                       "missing");
-                return Eigen::MatrixXd();
-            }
-            return matrix_from_json(j[key], key);
-        };
-        const double Ts = j.contains("Ts") && !j["Ts"].is_null() ? number_from_json(j["Ts"], "Ts") : 0.0;
-        return core::StateSpace(get("A", true), get("B", true), get("C", false), get("D", false), Ts);
-    });
+    auto get = [&](const char* key, bool need) {
+        const std::string f = field + "." + key;
+        if (!j.contains(key) || j[key].is_null()) {
+            if (need) throw RequestError(f, f + " is required (a list of rows)", "missing");
+            return Eigen::MatrixXd();
+        }
+        return matrix_from_json(j[key], f, false, max);
+    };
+    Eigen::MatrixXd A = get("A", true), B = get("B", true), C = get("C", false), D = get("D", false);
+    double Ts = 0.0;
+    if (j.contains("Ts") && !j["Ts"].is_null()) {
+        Ts = number_from_json(j["Ts"], field + ".Ts");
+        check_range(Ts, field + ".Ts", {0.0, std::numeric_limits<double>::infinity(), false, false, false, " s"});
+    }
+    return relabel(fields, [&] { return core::StateSpace(std::move(A), std::move(B), std::move(C), std::move(D), Ts); });
 }
 
 nlohmann::json model_to_json(const core::StateSpace& model) {
@@ -132,21 +164,25 @@ nlohmann::json model_to_json(const core::StateSpace& model) {
             {"D", to_json(model.D)}, {"Ts", model.Ts}};
 }
 
-nlohmann::json design(const nlohmann::json& req) {
-    if (!req.is_object()) throw RequestError("", "the design spec must be a JSON object", "value");
+namespace {
+
+nlohmann::json design_checked(const nlohmann::json& req, const Limits& limits) {
+    require_object(req, "", " (the design spec)");
     reject_unknown_keys(req, {"model", "plant", "params", "parameter_set", "operating_point", "method", "Q", "Q_diag", "R", "N", "Ts",
                               "poles", "name", "description"},
                         "");
+    check_text(req, "name", "name");
+    check_text(req, "description", "description");
     if (req.contains("model") && req.contains("plant"))
         throw RequestError("plant", "give either \"model\" (matrices) or \"plant\" (a rig by name), not both", "value");
     nlohmann::json linearization;
     const core::StateSpace model = [&] {
         if (!req.contains("plant"))
             return model_from_json(required(req, "model", "{\"A\": [[...]], \"B\": [[...]]} or \"plant\": a rig id from GET /api/plants"),
-                                   "model");
+                                   "model", limits);
         // A rig by name: design on its linearization at the operating point.
         const auto plant = plant_from_json(req);
-        const std::string op = req.value("operating_point", "upright");
+        const std::string op = string_in(req, "operating_point", "upright", "operating_point");
         Eigen::VectorXd x_op;
         try {
             x_op = plant->operating_point(op);
@@ -154,6 +190,11 @@ nlohmann::json design(const nlohmann::json& req) {
             throw RequestError("operating_point", e.what(), "value");
         }
         const core::StateSpace lin = plant->linearize(x_op, Eigen::VectorXd::Zero(plant->m()));
+        if (!lin.A.allFinite() || !lin.B.allFinite())
+            throw RequestError(req.contains("params") ? "params" : "plant",
+                               "the " + plant->id() + "'s linearization at \"" + op +
+                                   "\" is not finite with these parameters",
+                               "non_finite");
         linearization = {{"plant", plant->id()}, {"operating_point", op}, {"states", plant->state_names()},
                          {"A", to_json(lin.A)}, {"B", to_json(lin.B)}};
         return lin;
@@ -180,12 +221,12 @@ nlohmann::json design(const nlohmann::json& req) {
                                              std::to_string(model.Ts) + " s; use \"dlqr\"",
                                "value");
         if (req.contains("poles")) throw RequestError("poles", "poles are for method \"place\", not " + method, "value");
-        const Weights w = weights_from(req, n, m);
+        const Weights w = weights_from(req, n, m, limits);
         const FieldMap fields = {{"A", "model.A"}, {"B", "model.B"}, {"Q", w.q_field}, {"R", "R"}, {"N", "N"},
                                  {"Ts", "Ts"}};
         core::LqrResult r;
         if (method == "lqrd") {
-            const double Ts = number_from_json(required(req, "Ts", "the sample time in seconds, e.g. 0.001"), "Ts");
+            const double Ts = sample_time(required(req, "Ts", "the sample time in seconds, e.g. 0.001"), "Ts");
             const auto d = relabel(fields, [&] { return core::lqrd(model.A, model.B, w.Q, w.R, w.N, Ts); });
             out["discrete_model"] = {{"A", to_json(d.Ad)}, {"B", to_json(d.Bd)}, {"Ts", Ts}};
             out["discrete_weights"] = {{"Q", to_json(d.Qd)}, {"R", to_json(d.Rd)}, {"N", to_json(d.Nd)}};
@@ -206,9 +247,8 @@ nlohmann::json design(const nlohmann::json& req) {
         for (const char* k : {"Q", "Q_diag", "R", "N", "Ts"})
             if (req.contains(k))
                 throw RequestError(k, std::string(k) + " is for the LQR methods, not \"place\"", "value");
-        const auto wanted = relabel({}, [&] {
-            return poles_from_json(required(req, "poles", "a list of n poles, each a number or [re, im]"), "poles");
-        });
+        const auto wanted = poles_from_json(required(req, "poles", "a list of n poles, each a number or [re, im]"),
+                                            "poles", limits.max_states);
         const auto r = relabel({{"A", "model.A"}, {"B", "model.B"}, {"poles", "poles"}},
                                [&] { return core::place(model.A, model.B, wanted); });
         out["K"] = to_json(r.K);
@@ -217,7 +257,8 @@ nlohmann::json design(const nlohmann::json& req) {
         out["max_pole_error_rel"] = r.max_rel_error;
         out["place_method"] = r.method;
     } else {
-        throw RequestError("method", "unknown method \"" + method + "\"; use \"lqr\", \"dlqr\", \"lqrd\" or \"place\"",
+        throw RequestError("method", "unknown method \"" + method.substr(0, 40) +
+                                         "\"; use \"lqr\", \"dlqr\", \"lqrd\" or \"place\"",
                            "value");
     }
     add_structure(out, model);
@@ -225,26 +266,35 @@ nlohmann::json design(const nlohmann::json& req) {
     return out;
 }
 
-nlohmann::json c2d(const nlohmann::json& req) {
-    if (!req.is_object()) throw RequestError("", "the c2d spec must be a JSON object", "value");
+nlohmann::json c2d_checked(const nlohmann::json& req, const Limits& limits) {
+    require_object(req, "", " (the c2d spec)");
     reject_unknown_keys(req, {"model", "Ts", "method", "prewarp_rad_s", "name", "description"}, "");
+    check_text(req, "name", "name");
+    check_text(req, "description", "description");
     const core::StateSpace model =
-        model_from_json(required(req, "model", "{\"A\": [[...]], \"B\": [[...]]}"), "model");
-    const double Ts = number_from_json(required(req, "Ts", "the sample time in seconds, e.g. 0.001"), "Ts");
-    std::string method = "zoh";
-    if (req.contains("method")) {
-        if (!req["method"].is_string())
-            throw RequestError("method", "method must be a string: \"zoh\", \"foh\" or \"tustin\"", "value");
-        method = req["method"].get<std::string>();
-    }
-    const double prewarp = req.contains("prewarp_rad_s") ? number_from_json(req["prewarp_rad_s"], "prewarp_rad_s") : 0.0;
+        model_from_json(required(req, "model", "{\"A\": [[...]], \"B\": [[...]]}"), "model", limits);
+    const double Ts = sample_time(required(req, "Ts", "the sample time in seconds, e.g. 0.001"), "Ts");
+    const std::string method = string_in(req, "method", "zoh", "method");
+    const double prewarp = number_in(req, "prewarp_rad_s", 0.0, "prewarp_rad_s",
+                                     {0.0, std::numeric_limits<double>::infinity(), false, false, false, " rad/s"});
     const FieldMap fields = {{"A", "model.A"}, {"B", "model.B"}, {"C", "model.C"}, {"D", "model.D"},
                              {"model.Ts", "model.Ts"}, {"Ts", "Ts"}, {"method", "method"},
                              {"prewarp_rad_s", "prewarp_rad_s"}};
-    const auto d = relabel(fields, [&] { return core::c2d(model, Ts, core::parse_c2d_method(method), prewarp); });
+    const auto kind = relabel(fields, [&] { return core::parse_c2d_method(method); });
+    const auto d = relabel(fields, [&] { return core::c2d(model, Ts, kind, prewarp); });
     nlohmann::json out = model_to_json(d);
-    out["method"] = core::to_string(core::parse_c2d_method(method));
+    out["method"] = core::to_string(kind);
     return out;
+}
+
+}  // namespace
+
+nlohmann::json design(const nlohmann::json& req, const Limits& limits) {
+    return as_request_error([&] { return design_checked(req, limits); });
+}
+
+nlohmann::json c2d(const nlohmann::json& req, const Limits& limits) {
+    return as_request_error([&] { return c2d_checked(req, limits); });
 }
 
 }  // namespace fulcrum::requests

@@ -10,11 +10,14 @@
 // design response: K (m x n, u = -K x), closed_loop_poles and open_loop_poles as [re, im]
 //   pairs, controllable, ctrb_rank, method, and S / riccati_residual (LQR methods),
 //   discrete_model (lqrd), requested_poles / max_pole_error_rel (place).
+#include <exception>
+#include <new>
 #include <nlohmann/json.hpp>
 #include <string>
 
 #include "core/control/errors.hpp"
 #include "core/control/state_space.hpp"
+#include "requests/limits.hpp"
 
 namespace fulcrum::requests {
 
@@ -35,12 +38,35 @@ private:
 // "not_detectable", "riccati", "poles" for the core's error types.
 std::string error_kind(const core::Error& e);
 
-// {"A", "B", "C", "D", "Ts"} -> StateSpace; errors name "<field>.A" etc.
-core::StateSpace model_from_json(const nlohmann::json& j, const std::string& field = "model");
+// Runs f, the reading of a request, and lets only RequestError out: a core::Error becomes one
+// with its field and kind; anything else (a nlohmann::json exception, a std::exception) is a
+// fault of the request layer, not of the request, and becomes RequestError("", "internal
+// error while reading the request: ...", "internal") so no caller ever sees a raw library
+// exception (the fuzz target treats kind "internal" as a finding). std::bad_alloc passes.
+template <class F>
+auto as_request_error(F&& f) -> decltype(f()) {
+    try {
+        return f();
+    } catch (const RequestError&) {
+        throw;
+    } catch (const core::Error& e) {
+        throw RequestError(e.field(), e.what(), error_kind(e));
+    } catch (const std::bad_alloc&) {
+        throw;
+    } catch (const std::exception& e) {
+        throw RequestError("", std::string("internal error while reading the request (please report it): ") + e.what(),
+                           "internal");
+    }
+}
+
+// {"A", "B", "C", "D", "Ts"} -> StateSpace; errors name "<field>.A" etc. A model with more
+// than limits.max_states states is refused (kind "too_large") before any matrix is read.
+core::StateSpace model_from_json(const nlohmann::json& j, const std::string& field = "model",
+                                 const Limits& limits = {});
 nlohmann::json model_to_json(const core::StateSpace& model);
 
-// Throw RequestError for every bad input; never print.
-nlohmann::json design(const nlohmann::json& request);
-nlohmann::json c2d(const nlohmann::json& request);
+// Throw RequestError for every bad input, and only RequestError; never print.
+nlohmann::json design(const nlohmann::json& request, const Limits& limits = {});
+nlohmann::json c2d(const nlohmann::json& request, const Limits& limits = {});
 
 }  // namespace fulcrum::requests

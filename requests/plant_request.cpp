@@ -1,5 +1,7 @@
 #include "requests/plant_request.hpp"
 
+#include <cmath>
+
 #include "core/control/analysis.hpp"
 #include "core/plants/plant_registry.hpp"
 #include "requests/design.hpp"
@@ -26,34 +28,38 @@ std::string known_plants() {
 }  // namespace
 
 std::unique_ptr<core::Plant> plant_from_json(const nlohmann::json& req) {
-    if (!req.contains("plant") || !req["plant"].is_string())
-        throw RequestError("plant", "plant must be one of: " + known_plants(), "missing");
-    std::string set;
-    if (req.contains("parameter_set")) {
-        if (!req["parameter_set"].is_string())
-            throw RequestError("parameter_set", "parameter_set must be a name, e.g. \"quanser\"", "value");
-        set = req["parameter_set"].get<std::string>();
-    }
-    std::unique_ptr<core::Plant> plant;
-    try {
-        plant = core::make_plant(req["plant"].get<std::string>(), set);
-    } catch (const core::Error& e) {
-        throw RequestError(e.field(), e.what(), error_kind(e));
-    }
-    if (req.contains("params") && !req["params"].is_null()) {
-        if (!req["params"].is_object())
-            throw RequestError("params", "params must be an object of parameter overrides, e.g. {\"m_c\": 0.8}", "value");
-        for (const auto& item : req["params"].items()) {
-            const std::string field = "params." + item.key();
-            const double v = number_from_json(item.value(), field);
-            try {
-                plant->set_parameter(item.key(), v);
-            } catch (const core::Error& e) {
-                throw RequestError(field, e.what(), error_kind(e));
+    return as_request_error([&] {
+        if (!req.is_object() || !req.contains("plant"))
+            throw RequestError("plant", "plant is required: one of " + known_plants(), "missing");
+        if (!req["plant"].is_string())
+            throw RequestError("plant", "plant must be a string, one of " + known_plants() + "; got " +
+                                            json_type(req["plant"]),
+                               "value");
+        const std::string set = string_in(req, "parameter_set", "", "parameter_set");
+        std::unique_ptr<core::Plant> plant;
+        try {
+            plant = core::make_plant(req["plant"].get<std::string>(), set);
+        } catch (const core::Error& e) {
+            throw RequestError(e.field(), e.what(), error_kind(e));
+        }
+        if (req.contains("params") && !req["params"].is_null()) {
+            if (!req["params"].is_object())
+                throw RequestError("params", "params must be an object of parameter overrides, e.g. {\"m_c\": 0.8}; got " +
+                                                 json_type(req["params"]),
+                                   "value");
+            for (const auto& item : req["params"].items()) {
+                const std::string field = "params." + item.key();
+                const double v = number_from_json(item.value(), field);
+                if (!std::isfinite(v)) throw RequestError(field, field + " must be finite", "non_finite");
+                try {
+                    plant->set_parameter(item.key(), v);
+                } catch (const core::Error& e) {
+                    throw RequestError(field, e.what(), error_kind(e));
+                }
             }
         }
-    }
-    return plant;
+        return plant;
+    });
 }
 
 std::map<std::string, double> check_limits_deg(const core::Plant& plant) {

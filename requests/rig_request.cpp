@@ -1,24 +1,29 @@
 #include "requests/rig_request.hpp"
 
 #include <cmath>
+#include <limits>
 
 #include "requests/design.hpp"
 #include "requests/json_io.hpp"
 
 namespace fulcrum::requests {
 
-double number_in(const nlohmann::json& j, const std::string& key, double fallback, const std::string& field) {
-    if (!j.contains(key) || j[key].is_null()) return fallback;
-    const double v = number_from_json(j[key], field);
-    if (!std::isfinite(v)) throw RequestError(field, field + " must be finite", "non_finite");
-    return v;
-}
+namespace {
+constexpr double kInf = std::numeric_limits<double>::infinity();
+}  // namespace
+
+const NumberRange kSubstepsRange{1, 1000, false, false, true, ""};
+const NumberRange kRtolRange{1e-12, 1, false, true, false, ""};
+const NumberRange kSeedRange{0, 4294967295.0, false, false, true, ""};
+const NumberRange kSaturationRange{0, kInf, true, false, false, " V"};
+const NumberRange kNoiseRange{0, kInf, false, false, false, ""};
+const NumberRange kDisturbanceTimeRange{0, kInf, false, false, false, " s"};
 
 Eigen::Index state_index(const core::Plant& plant, const nlohmann::json& j, const std::string& field) {
     const auto names = plant.state_names();
     if (j.is_string()) {
         for (std::size_t i = 0; i < names.size(); ++i)
-            if (names[i] == j.get<std::string>()) return static_cast<Eigen::Index>(i);
+            if (names[i] == j.get_ref<const std::string&>()) return static_cast<Eigen::Index>(i);
     }
     std::string list;
     for (const auto& n : names) list += (list.empty() ? "" : ", ") + n;
@@ -28,19 +33,21 @@ Eigen::Index state_index(const core::Plant& plant, const nlohmann::json& j, cons
 namespace {
 
 core::Disturbance disturbance_from_json(const nlohmann::json& dj, const core::Plant& plant, const std::string& f) {
-    if (!dj.is_object()) throw RequestError(f, f + " must be an object", "value");
     reject_unknown_keys(dj, {"type", "t_s", "magnitude", "state"}, f);
     core::Disturbance d;
-    const std::string type = dj.value("type", "input_step");
+    const std::string type = string_in(dj, "type", "input_step", f + ".type");
     if (type == "input_step") d.kind = core::Disturbance::Kind::input_step;
     else if (type == "input_impulse") d.kind = core::Disturbance::Kind::input_impulse;
     else if (type == "state_kick") d.kind = core::Disturbance::Kind::state_kick;
     else throw RequestError(f + ".type", "type must be input_step, input_impulse or state_kick", "value");
-    d.t_s = number_in(dj, "t_s", 0, f + ".t_s");
+    d.t_s = number_in(dj, "t_s", 0, f + ".t_s", kDisturbanceTimeRange);
     d.magnitude = number_in(dj, "magnitude", 0, f + ".magnitude");
     if (d.kind == core::Disturbance::Kind::state_kick) {
         if (!dj.contains("state")) throw RequestError(f + ".state", "a state_kick names its state", "missing");
         d.state = state_index(plant, dj["state"], f + ".state");
+    } else if (dj.contains("state")) {
+        throw RequestError(f + ".state", "only a state_kick names a state; an input disturbance adds to the input",
+                           "value");
     }
     return d;
 }
@@ -50,45 +57,48 @@ core::Disturbance disturbance_from_json(const nlohmann::json& dj, const core::Pl
 core::SimulatedRigConfig rig_config_from_json(const nlohmann::json& req, const core::Plant& plant,
                                               const Eigen::VectorXd& x_op, const Eigen::VectorXd& u_op) {
     core::SimulatedRigConfig rc;
-    const std::string model = req.value("model", "nonlinear");
+    const std::string model = string_in(req, "model", "nonlinear", "model");
+    const std::string integ = string_in(req, "integrator", "rk4", "integrator");
     if (model == "linear") {
         rc.integrator = core::Integrator::linear;
     } else if (model == "nonlinear") {
-        const std::string integ =
-            req.contains("integrator") && req["integrator"].is_string() ? req["integrator"].get<std::string>() : "rk4";
-        if (req.contains("integrator") && !req["integrator"].is_string())
-            throw RequestError("integrator", "integrator must be \"rk4\" or \"dopri5\"", "value");
         if (integ == "rk4") rc.integrator = core::Integrator::rk4;
         else if (integ == "dopri5") rc.integrator = core::Integrator::dopri5;
         else throw RequestError("integrator", "integrator must be \"rk4\" or \"dopri5\"", "value");
     } else {
-        throw RequestError("model", "model must be \"nonlinear\" or \"linear\", got \"" + model + "\"", "value");
+        throw RequestError("model", "model must be \"nonlinear\" or \"linear\", got \"" + model.substr(0, 40) + "\"",
+                           "value");
     }
-    rc.substeps = static_cast<int>(number_in(req, "substeps", 1, "substeps"));
-    rc.rtol = number_in(req, "rtol", 1e-9, "rtol");
+    rc.substeps = static_cast<int>(number_in(req, "substeps", 1, "substeps", kSubstepsRange));
+    rc.rtol = number_in(req, "rtol", 1e-9, "rtol", kRtolRange);
     rc.x_op = x_op;
     rc.u_op = u_op;
 
-    const nlohmann::json s = req.value("sensors", nlohmann::json::object());
+    const nlohmann::json s = object_in(req, "sensors", "sensors", " {\"quantize\", \"ideal\", \"noise_std\"}");
     reject_unknown_keys(s, {"quantize", "ideal", "noise_std"}, "sensors");
-    rc.ideal_sensors = s.value("ideal", false);
-    rc.quantize = s.value("quantize", true) && !rc.ideal_sensors;
-    if (s.contains("noise_std")) rc.noise_std = vector_from_json(s["noise_std"], "sensors.noise_std");
-    const nlohmann::json a = req.value("actuator", nlohmann::json::object());
+    rc.ideal_sensors = bool_in(s, "ideal", false, "sensors.ideal");
+    rc.quantize = bool_in(s, "quantize", true, "sensors.quantize") && !rc.ideal_sensors;
+    if (s.contains("noise_std") && !s["noise_std"].is_null()) {
+        rc.noise_std = vector_from_json(s["noise_std"], "sensors.noise_std", static_cast<std::size_t>(plant.n()));
+        for (Eigen::Index i = 0; i < rc.noise_std.size(); ++i)
+            check_range(rc.noise_std(i), index_field("sensors.noise_std", static_cast<std::size_t>(i)), kNoiseRange);
+    }
+    const nlohmann::json a = object_in(req, "actuator", "actuator", " {\"saturation_v\"}");
     reject_unknown_keys(a, {"saturation_v"}, "actuator");
     if (!a.contains("saturation_v")) {
         rc.saturation_v = plant.default_saturation_v();
     } else if (!a["saturation_v"].is_null()) {
-        const double sat = number_in(a, "saturation_v", 0, "actuator.saturation_v");
-        if (!(sat > 0)) throw RequestError("actuator.saturation_v", "saturation_v must be > 0 V (or null: none)", "value");
-        rc.saturation_v = sat;
+        rc.saturation_v = number_in(a, "saturation_v", 0, "actuator.saturation_v", kSaturationRange);
     }
-    rc.seed = static_cast<unsigned>(number_in(req, "seed", 1, "seed"));
-    if (req.contains("disturbances")) {
-        if (!req["disturbances"].is_array()) throw RequestError("disturbances", "disturbances must be a list", "value");
-        for (std::size_t i = 0; i < req["disturbances"].size(); ++i)
-            rc.disturbances.push_back(
-                disturbance_from_json(req["disturbances"][i], plant, "disturbances[" + std::to_string(i) + "]"));
+    rc.seed = static_cast<unsigned>(number_in(req, "seed", 1, "seed", kSeedRange));
+    if (req.contains("disturbances") && !req["disturbances"].is_null()) {
+        const nlohmann::json& list = req["disturbances"];
+        if (!list.is_array())
+            throw RequestError("disturbances", "disturbances must be a list, got " + json_type(list), "value");
+        if (list.size() > 1000)
+            throw RequestError("disturbances", "at most 1000 disturbances are accepted", "too_large");
+        for (std::size_t i = 0; i < list.size(); ++i)
+            rc.disturbances.push_back(disturbance_from_json(list[i], plant, index_field("disturbances", i)));
     }
     return rc;
 }
@@ -103,6 +113,10 @@ Eigen::VectorXd x0_from_json(const nlohmann::json& req, const core::Plant& plant
                                      std::to_string(plant.n()) + " states: " + names,
                            "dimension");
     }
+    for (Eigen::Index i = 0; i < x0.size(); ++i)
+        if (!std::isfinite(x0(i)))
+            throw RequestError("x0", index_field("x0", static_cast<std::size_t>(i)) + " is infinite or NaN: x0 must be finite",
+                               "non_finite");
     return x0;
 }
 

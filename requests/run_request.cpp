@@ -1,6 +1,8 @@
 #include "requests/run_request.hpp"
 
+#include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "core/control/errors.hpp"
 #include "core/runtime/control_loop.hpp"
@@ -17,68 +19,78 @@ namespace fulcrum::requests {
 
 namespace {
 
-// Metrics settings, checked before the run so a bad field fails first. The limit checks
-// default to the plant's own (its "limits.<state>" success checks).
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+// Metrics settings, parsed and checked before the run so a bad field fails first, not after
+// an hour of running. The limit checks default to the plant's own (its "limits.<state>"
+// success checks). The signals a run records: its states and "u".
 void metrics_from_json(const nlohmann::json& req, const core::Plant& plant, PreparedRun& run) {
-    const nlohmann::json mj = req.value("metrics", nlohmann::json::object());
-    if (!mj.is_object()) throw RequestError("metrics", "metrics must be an object", "value");
+    const nlohmann::json mj =
+        object_in(req, "metrics", "metrics", " {\"signal\", \"band\", \"window_s\", \"limits_deg\"}");
     reject_unknown_keys(mj, {"signal", "band", "window_s", "limits_deg"}, "metrics");
-    run.metrics.band = number_in(mj, "band", 0.05, "metrics.band");
-    run.metrics.window_s = number_in(mj, "window_s", 10.0, "metrics.window_s");
-    if (mj.contains("limits_deg")) {
-        if (!mj["limits_deg"].is_object())
-            throw RequestError("metrics.limits_deg", "limits_deg must be an object like {\"arm\": 30}", "value");
-        for (const auto& item : mj["limits_deg"].items())
-            run.metrics.limits_deg[item.key()] = number_from_json(item.value(), "metrics.limits_deg." + item.key());
+    std::vector<std::string> signals = plant.state_names();
+    signals.push_back("u");
+    std::string names;
+    for (const auto& s : signals) names += (names.empty() ? "" : ", ") + s;
+    const auto known = [&](const std::string& name) {
+        return std::find(signals.begin(), signals.end(), name) != signals.end();
+    };
+    run.metrics.band = number_in(mj, "band", 0.05, "metrics.band", kBandRange);
+    run.metrics.window_s = number_in(mj, "window_s", 10.0, "metrics.window_s", kWindowRange);
+    run.metrics.limits.clear();
+    run.metrics.limits_deg.clear();
+    if (mj.contains("limits_deg") && !mj["limits_deg"].is_null()) {
+        const nlohmann::json& lj = mj["limits_deg"];
+        require_object(lj, "metrics.limits_deg", " like {\"arm\": 30}");
+        for (const auto& item : lj.items()) {
+            const std::string field = "metrics.limits_deg." + item.key();
+            if (!known(item.key()))
+                throw RequestError(field, "limit on unknown signal \"" + item.key().substr(0, 40) + "\"; signals: " + names,
+                                   "value");
+            const double deg = number_from_json(item.value(), field);
+            check_range(deg, field, kLimitDegRange);
+            run.metrics.limits_deg[item.key()] = deg;
+        }
     } else {
         run.metrics.limits_deg = check_limits_deg(plant);
     }
-    if (mj.contains("signal") && !mj["signal"].is_string())
-        throw RequestError("metrics.signal", "metrics.signal must be a signal name", "value");
-    run.signal = mj.contains("signal") ? mj["signal"].get<std::string>() : plant.balanced_signal();
+    run.signal = string_in(mj, "signal", plant.balanced_signal(), "metrics.signal");
+    if (!known(run.signal))
+        throw RequestError("metrics.signal",
+                           "metrics.signal must name a signal of the run: " + names + "; got \"" +
+                               run.signal.substr(0, 40) + "\"",
+                           "value");
     run.checks = plant.facts().checks;
 }
 
 void timing_from_json(const nlohmann::json& req, PreparedRun& run) {
-    if (req.contains("realtime") && !req["realtime"].is_boolean())
-        throw RequestError("realtime", "realtime must be true or false", "value");
-    run.options.realtime = req.value("realtime", false);
-    const double stop = number_in(req, "overrun_stop", 0, "overrun_stop");
-    if (!(stop >= 0 && stop <= 1e9 && stop == std::floor(stop)))
-        throw RequestError("overrun_stop", "overrun_stop must be a whole number of samples >= 0 (0: never stop)",
-                           "value");
-    run.options.overrun_stop = static_cast<int>(stop);
+    run.options.realtime = bool_in(req, "realtime", false, "realtime");
+    run.options.overrun_stop = static_cast<int>(number_in(req, "overrun_stop", 0, "overrun_stop", kOverrunStopRange));
 }
 
-}  // namespace
-
-std::int64_t PreparedRun::samples() const { return core::sample_count(duration_s, dt_s); }
-
-PreparedRun prepare_run(const nlohmann::json& req) {
-    if (!req.is_object()) throw RequestError("", "the run spec must be a JSON object", "value");
+PreparedRun prepare_checked(const nlohmann::json& req, const Limits& limits) {
+    require_object(req, "", " (the run spec)");
     reject_unknown_keys(req,
                         {"plant", "params", "parameter_set", "model", "integrator", "substeps", "rtol", "duration_s",
                          "dt_s", "x0", "controller", "actuator", "sensors", "seed", "disturbances", "metrics", "name",
                          "description", "realtime", "overrun_stop"},
                         "");
+    check_text(req, "name", "name");
+    check_text(req, "description", "description");
     PreparedRun run;
     run.plant = plant_from_json(req);
     const core::Plant& plant = *run.plant;
 
-    run.duration_s = number_in(req, "duration_s", 20.0, "duration_s");
-    if (!(run.duration_s > 0 && run.duration_s <= 3600))
-        throw RequestError("duration_s", "duration_s must be > 0 and <= 3600 s, got " + std::to_string(run.duration_s),
-                           "value");
-    run.dt_s = number_in(req, "dt_s", 0.001, "dt_s");
-    if (!(run.dt_s > 0 && run.dt_s <= 0.1))
-        throw RequestError("dt_s", "dt_s must be > 0 and <= 0.1 s, got " + std::to_string(run.dt_s), "value");
-    if (run.duration_s / run.dt_s > 2e7) throw RequestError("dt_s", "duration_s / dt_s is over 2e7 samples", "value");
+    run.duration_s = number_in(req, "duration_s", 20.0, "duration_s", kDurationRange);
+    run.dt_s = number_in(req, "dt_s", 0.001, "dt_s", kDtRange);
+    if (run.duration_s / run.dt_s > kMaxSamples)
+        throw RequestError("dt_s", "duration_s / dt_s is over 2e7 samples", "value");
     timing_from_json(req, run);
 
-    const nlohmann::json c = req.value("controller", nlohmann::json::object());
+    const nlohmann::json c = req.contains("controller") ? req["controller"] : nlohmann::json::object();
     const Eigen::VectorXd x_op = operating_point_from_json(c.is_object() ? c : nlohmann::json::object(), plant);
     core::SimulatedRigConfig rc = rig_config_from_json(req, plant, x_op, Eigen::VectorXd::Zero(plant.m()));
-    ControllerPlan plan = controller_from_json(c, plant, run.dt_s, rc.ideal_sensors);
+    ControllerPlan plan = controller_from_json(c, plant, run.dt_s, rc.ideal_sensors, limits);
     run.K = plan.K;
     run.design = plan.design;
     run.has_catch = plan.has_catch;
@@ -93,6 +105,21 @@ PreparedRun prepare_run(const nlohmann::json& req) {
     }
     metrics_from_json(req, plant, run);
     return run;
+}
+
+}  // namespace
+
+const NumberRange kDurationRange{0, 3600, true, false, false, " s"};
+const NumberRange kDtRange{0, 0.1, true, false, false, " s"};
+const NumberRange kOverrunStopRange{0, 1e9, false, false, true, " samples (0: never stop)"};
+const NumberRange kBandRange{0, kInf, true, false, false, ""};
+const NumberRange kWindowRange{0, kInf, true, false, false, " s"};
+const NumberRange kLimitDegRange{0, kInf, true, false, false, " deg"};
+
+std::int64_t PreparedRun::samples() const { return core::sample_count(duration_s, dt_s); }
+
+PreparedRun prepare_run(const nlohmann::json& req, const Limits& limits) {
+    return as_request_error([&] { return prepare_checked(req, limits); });
 }
 
 nlohmann::json timing_json(const core::RunTiming& t) {

@@ -20,6 +20,8 @@
 #include "core/runtime/rig.hpp"
 #include "core/runtime/runner.hpp"
 #include "core/runtime/sample_layout.hpp"
+#include "requests/json_io.hpp"
+#include "requests/limits.hpp"
 #include "requests/metrics_json.hpp"
 
 namespace fulcrum::requests {
@@ -35,14 +37,23 @@ struct PreparedRun {
     core::RunOptions options;          // realtime, overrun_stop
     Eigen::MatrixXd K;
     nlohmann::json design;             // poles etc. when the gain was designed
-    RunMetricsOptions metrics;
-    std::string signal;                // the balanced signal
+    RunMetricsOptions metrics;         // parsed and checked by prepare_run; what summarize scores with
+    std::string signal;                // the balanced signal (metrics.signal: a state or "u")
     bool has_catch = false;
     std::vector<core::SuccessCheck> checks;  // the plant's, evaluated on the metrics
 
     std::int64_t samples() const;      // floor(duration_s / dt_s) + 1
 };
-PreparedRun prepare_run(const nlohmann::json& request);
+// Throws RequestError (and only that) for a bad request, before anything runs: every field's
+// type, every number's range (below, and in rig_request.hpp / controller_request.hpp), the
+// metrics options. limits: the size of user-given matrices in a designed controller.
+PreparedRun prepare_run(const nlohmann::json& request, const Limits& limits = {});
+
+// The ranges prepare_run checks (docs/cli.md): duration_s in (0, 3600] s, dt_s in (0, 0.1] s
+// with at most kMaxSamples samples, overrun_stop a whole number in [0, 1e9], metrics.band > 0,
+// metrics.window_s > 0 s, metrics.limits_deg.<signal> > 0 deg.
+inline constexpr double kMaxSamples = 2e7;
+extern const NumberRange kDurationRange, kDtRange, kOverrunStopRange, kBandRange, kWindowRange, kLimitDegRange;
 
 // The result block of a (possibly partial) run: metrics with the plant's check verdicts,
 // samples, K, final state, largest input, when balance engaged.

@@ -7,17 +7,8 @@
 
 namespace fulcrum::requests {
 
-namespace {
-double number_in(const nlohmann::json& j, const std::string& key, double fallback, const std::string& field) {
-    if (!j.contains(key) || j[key].is_null()) return fallback;
-    const double v = number_from_json(j[key], field);
-    if (!std::isfinite(v)) throw RequestError(field, field + " must be finite", "non_finite");
-    return v;
-}
-}  // namespace
 
 core::SwingUpConfig swing_up_from_json(const nlohmann::json& sj, const core::Plant& plant) {
-    if (!sj.is_object()) throw RequestError("controller.swing_up", "swing_up must be an object", "value");
     reject_unknown_keys(sj,
                         {"k_e", "a_max", "energy_ratio", "k_arm", "k_arm_dot", "release_deg", "max_catch_speed",
                          "voltage", "volts_per_accel", "backemf_v_per_rad_s"},
@@ -46,7 +37,7 @@ core::SwingUpConfig swing_up_from_json(const nlohmann::json& sj, const core::Pla
         throw RequestError("controller.swing_up.max_catch_speed", "max_catch_speed must be >= 0 rad/s", "value");
     if (sj.contains("voltage") && !sj["voltage"].is_string())
         throw RequestError("controller.swing_up.voltage", "voltage must be \"model\" or \"linear\"", "value");
-    const std::string voltage = sj.value("voltage", "model");
+    const std::string voltage = string_in(sj, "voltage", "model", "controller.swing_up.voltage");
     if (voltage == "model") su.voltage = core::SwingUpConfig::Voltage::model;
     else if (voltage == "linear") su.voltage = core::SwingUpConfig::Voltage::linear;
     else throw RequestError("controller.swing_up.voltage", "voltage must be \"model\" or \"linear\"", "value");

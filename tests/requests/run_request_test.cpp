@@ -205,3 +205,104 @@ TEST_CASE("rotary plants are scored against seed 001's limits by default, parame
         CHECK(e.field() == "parameter_set");
     }
 }
+
+namespace {
+// The RequestError prepare_run throws for spec (FAIL when it throws none, or another type).
+RequestError prepare_refusal(const json& spec) {
+    try {
+        (void)fulcrum::requests::prepare_run(spec);
+    } catch (const RequestError& e) {
+        return e;
+    } catch (const std::exception& e) {
+        FAIL("not a RequestError: " << e.what());
+    }
+    FAIL("no error for " << spec.dump());
+    return RequestError("", "", "");
+}
+
+json lqr1_run() {
+    return {{"plant", "seesaw"}, {"controller", {{"method", "lqr"}, {"Q_diag", {2000, 6000, 0, 0}}, {"R", 10}}}};
+}
+
+void expect_refused(const json& patch, const std::string& field, const std::string& phrase) {
+    json spec = lqr1_run();
+    spec.merge_patch(patch);
+    INFO(patch.dump());
+    const RequestError e = prepare_refusal(spec);
+    CHECK(e.field() == field);
+    CHECK_THAT(e.what(), Contains(phrase));
+}
+}  // namespace
+
+TEST_CASE("numeric options are range-checked before anything runs, naming the range", "[simulate][errors]") {
+    REQUIRE_NOTHROW(fulcrum::requests::prepare_run(lqr1_run()));
+    // dopri5 at rtol 0 used to be accepted: a NaN step, each sample burning its step guard.
+    expect_refused({{"integrator", "dopri5"}, {"rtol", 0}}, "rtol", ">= 1e-12 and < 1");
+    expect_refused({{"integrator", "dopri5"}, {"rtol", 1}}, "rtol", "< 1");
+    expect_refused({{"integrator", "dopri5"}, {"rtol", -1e-9}}, "rtol", ">= 1e-12");
+    expect_refused({{"substeps", 0}}, "substeps", "a whole number >= 1 and <= 1000");
+    expect_refused({{"substeps", 1.5}}, "substeps", "whole number");
+    expect_refused({{"substeps", 1e308}}, "substeps", "<= 1000");
+    expect_refused({{"seed", -1}}, "seed", "a whole number >= 0 and <= 4294967295");
+    expect_refused({{"seed", 0.5}}, "seed", "whole number");
+    expect_refused({{"seed", 5e9}}, "seed", "<= 4294967295");
+    expect_refused({{"duration_s", 0}}, "duration_s", "> 0 and <= 3600 s");
+    expect_refused({{"duration_s", 1e308}}, "duration_s", "<= 3600");
+    expect_refused({{"dt_s", -1e308}}, "dt_s", "> 0 and <= 0.1 s");
+    expect_refused({{"duration_s", 3600}, {"dt_s", 1e-5}}, "dt_s", "2e7 samples");
+    expect_refused({{"overrun_stop", -1}}, "overrun_stop", "a whole number >= 0 and <= 1000000000");
+    expect_refused({{"overrun_stop", 2.5}}, "overrun_stop", "whole number");
+    expect_refused({{"actuator", {{"saturation_v", 0}}}}, "actuator.saturation_v", "> 0 V");
+    expect_refused({{"actuator", {{"saturation_v", -6}}}}, "actuator.saturation_v", "> 0 V");
+    expect_refused({{"sensors", {{"noise_std", {1e-4, -1e-4}}}}}, "sensors.noise_std[1]", ">= 0");
+    expect_refused({{"sensors", {{"noise_std", {1e-4, 1e-4, 1e-4, 1e-4, 1e-4}}}}}, "sensors.noise_std", "5");
+    expect_refused({{"disturbances", {{{"t_s", -1}}}}}, "disturbances[0].t_s", ">= 0 s");
+    expect_refused({{"disturbances", {{{"type", "input_step"}, {"state", "theta"}}}}}, "disturbances[0].state",
+                   "only a state_kick");
+    expect_refused({{"controller", {{"catch_deg", -5}}}}, "controller.catch_deg", ">= 0 and <= 180 deg");
+    expect_refused({{"controller", {{"catch_deg", 720}}}}, "controller.catch_deg", "<= 180");
+    expect_refused({{"controller", {{"estimator", {{"cutoff_rad_s", 0}}}}}}, "controller.estimator.cutoff_rad_s",
+                   "> 0 rad/s");
+    expect_refused({{"controller", {{"estimator", {{"type", "kalman"}, {"Qn_diag", {1, -1, 1, 1}}}}}}},
+                   "controller.estimator.Qn_diag[1]", ">= 0");
+    expect_refused({{"controller", {{"references", {{{"state", "x_c"}, {"period_s", 0}}}}}}},
+                   "controller.references[0].period_s", "> 0 s");
+    expect_refused({{"controller", {{"references", {{{"state", "x_c"}, {"t_start_s", -1}}}}}}},
+                   "controller.references[0].t_start_s", ">= 0 s");
+    expect_refused({{"x0", {0, 0, 0, std::numeric_limits<double>::quiet_NaN()}}}, "x0", "x0[3]");
+}
+
+TEST_CASE("metrics options are checked by prepare_run, not when the run ends", "[simulate][errors][metrics]") {
+    expect_refused({{"metrics", {{"band", 0}}}}, "metrics.band", "> 0");
+    expect_refused({{"metrics", {{"band", -0.05}}}}, "metrics.band", "> 0");
+    expect_refused({{"metrics", {{"window_s", 0}}}}, "metrics.window_s", "> 0 s");
+    expect_refused({{"metrics", {{"limits_deg", {{"theta", 0}}}}}}, "metrics.limits_deg.theta", "> 0 deg");
+    expect_refused({{"metrics", {{"limits_deg", {{"theta", "3"}}}}}}, "metrics.limits_deg.theta", "number");
+    expect_refused({{"metrics", {{"limits_deg", {{"tetha", 3}}}}}}, "metrics.limits_deg.tetha",
+                   "x_c, theta, x_c_dot, theta_dot, u");
+    expect_refused({{"metrics", {{"limits_deg", 3}}}}, "metrics.limits_deg", "object");
+    expect_refused({{"metrics", {{"signal", "tetha"}}}}, "metrics.signal", "x_c, theta, x_c_dot, theta_dot, u");
+    expect_refused({{"metrics", {{"signal", 1}}}}, "metrics.signal", "string");
+    expect_refused({{"metrics", 5}}, "metrics", "object");
+
+    // What prepare_run parsed is what summarize scores with.
+    json spec = lqr1_run();
+    spec["duration_s"] = 3;
+    spec["x0"] = seed_values()["seesaw"]["initial_state"];
+    spec["actuator"] = {{"saturation_v", 6}};
+    spec["metrics"] = {{"signal", "x_c"}, {"band", 0.2}, {"window_s", 1}, {"limits_deg", {{"theta", 45}}}};
+    const auto prepared = fulcrum::requests::prepare_run(spec);
+    CHECK(prepared.signal == "x_c");
+    CHECK(prepared.metrics.band == 0.2);
+    CHECK(prepared.metrics.window_s == 1.0);
+    CHECK(prepared.metrics.limits_deg == std::map<std::string, double>{{"theta", 45.0}});
+    const auto sim = simulate(spec);
+    const json& m = sim.result["metrics"];
+    CHECK(m["signal"] == "x_c");
+    CHECK(m["band"] == 0.2);
+    CHECK(m["window_s"] == 1.0);
+    CHECK(m["limits"]["theta"]["limit_deg"] == 45.0);
+    // x_c starts at -0.374 m, outside the 0.2 m band: t_b is when the cart first gets inside.
+    REQUIRE(m["balance_time_s"].is_number());
+    CHECK(m["balance_time_s"].get<double>() > 0.0);
+}
