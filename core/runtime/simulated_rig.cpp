@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <limits>
 
 #include "core/control/checks.hpp"
 #include "core/control/discretize.hpp"
@@ -19,6 +21,8 @@ SimulatedRig::SimulatedRig(const Plant& plant, SimulatedRigConfig config, const 
     require_finite("x0", x0);
     if (c_.substeps < 1 || c_.substeps > 1000)
         throw ValueError("integrator.substeps", "substeps must be between 1 and 1000");
+    if (c_.integrator == Integrator::dopri5 && !(c_.rtol > 0 && std::isfinite(c_.rtol)))
+        throw ValueError("integrator.rtol", "rtol must be a finite number > 0");
     if (c_.ideal_sensors) {
         for (Eigen::Index i = 0; i < n; ++i) measured_.push_back(i);
         q_ = Eigen::VectorXd::Zero(n);
@@ -80,7 +84,14 @@ RigStatus SimulatedRig::read(double t, double /*period*/) {
         error_ = "read before activate()";
         return RigStatus::not_active;
     }
-    if (t > t_ + 1e-12) advance_to(t);
+    // A plant may throw for a state it cannot take (a non-finite one): read() never throws.
+    try {
+        if (t > t_ + 1e-12 && !advance_to(t)) return RigStatus::error;  // error_ says why
+    } catch (const std::exception& e) {
+        error_ = "the plant model failed between t = " + std::to_string(t_) + " s and " + std::to_string(t) +
+                 " s: " + e.what();
+        return RigStatus::error;
+    }
     for (std::size_t i = 0; i < measured_.size(); ++i) {
         const Eigen::Index k = static_cast<Eigen::Index>(i);
         double v = x_(measured_[i]);
@@ -89,7 +100,11 @@ RigStatus SimulatedRig::read(double t, double /*period*/) {
         if (c_.quantize && q_(k) > 0) v = q_(k) * std::round(v / q_(k));
         y_(k) = v;
     }
-    return x_.allFinite() ? RigStatus::ok : (error_ = "the simulated state is not finite at t = " + std::to_string(t_) + " s", RigStatus::error);
+    if (!x_.allFinite()) {
+        error_ = "the simulated state is not finite at t = " + std::to_string(t_) + " s";
+        return RigStatus::error;
+    }
+    return RigStatus::ok;
 }
 
 RigStatus SimulatedRig::write(double /*t*/, double /*period*/, const Eigen::VectorXd& u) {
@@ -144,8 +159,12 @@ void SimulatedRig::rk4_step(double h) {
 }
 
 // Dormand & Prince (1980) 5(4) pair with the usual step-size control (Hairer, Norsett &
-// Wanner, "Solving ODEs I", II.4); the error is measured relative to max(|x|, 1e-3).
-void SimulatedRig::dopri5_to(double t_end) {
+// Wanner, "Solving ODEs I", II.4); the error is measured relative to max(|x|, 1e-3). A step
+// below 1e-12 s is taken whatever its error (a contact's kink), but only with a finite error
+// estimate. Fails (false, error_ set) when the steps cannot reach t_end: more than
+// kDopri5MaxSteps of them, or an error estimate that stays non-finite (the derivative is NaN
+// or infinite) down to the smallest step.
+bool SimulatedRig::dopri5_to(double t_end) {
     static constexpr double c2 = 1.0 / 5, c3 = 3.0 / 10, c4 = 4.0 / 5, c5 = 8.0 / 9;
     static constexpr double a21 = 1.0 / 5, a31 = 3.0 / 40, a32 = 9.0 / 40, a41 = 44.0 / 45, a42 = -56.0 / 15,
                             a43 = 32.0 / 9, a51 = 19372.0 / 6561, a52 = -25360.0 / 2187, a53 = 64448.0 / 6561,
@@ -157,25 +176,64 @@ void SimulatedRig::dopri5_to(double t_end) {
     (void)c2, (void)c3, (void)c4, (void)c5;
     const Eigen::VectorXd& u = u_applied_;
     double t = t_, h = std::min(dt_, t_end - t_);
-    int guard = 0;
-    while (t < t_end - 1e-15 && guard++ < 100000) {
+    int steps = 0;
+    while (t < t_end - 1e-15) {
+        if (++steps > kDopri5MaxSteps) {
+            char buf[160];
+            std::snprintf(buf, sizeof buf, "%d steps did not reach t = %.6g s (at t = %.9g s, step %.3g s, rtol %.3g)",
+                          kDopri5MaxSteps, t_end, t, h, c_.rtol);
+            error_ = std::string("dopri5 cannot integrate to the next sample: ") + buf;
+            return false;
+        }
         h = std::min(h, t_end - t);
-        plant_->derivatives_into(x_, u, k1_);
-        xt_ = x_ + h * a21 * k1_;
-        plant_->derivatives_into(xt_, u, k2_);
-        xt_ = x_ + h * (a31 * k1_ + a32 * k2_);
-        plant_->derivatives_into(xt_, u, k3_);
-        xt_ = x_ + h * (a41 * k1_ + a42 * k2_ + a43 * k3_);
-        plant_->derivatives_into(xt_, u, k4_);
-        xt_ = x_ + h * (a51 * k1_ + a52 * k2_ + a53 * k3_ + a54 * k4_);
-        plant_->derivatives_into(xt_, u, k5_);
-        xt_ = x_ + h * (a61 * k1_ + a62 * k2_ + a63 * k3_ + a64 * k4_ + a65 * k5_);
-        plant_->derivatives_into(xt_, u, k6_);
-        x5_ = x_ + h * (b1 * k1_ + b3 * k3_ + b4 * k4_ + b5 * k5_ + b6 * k6_);
-        plant_->derivatives_into(x5_, u, k7_);
-        const Eigen::VectorXd err = h * (e1 * k1_ + e3 * k3_ + e4 * k4_ + e5 * k5_ + e6 * k6_ + e7 * k7_);
+        // Each stage's derivative must be finite before the next stage evaluates the plant at
+        // a point built from it (a plant may refuse a non-finite state).
+        const auto stage = [&](const Eigen::VectorXd& x, Eigen::VectorXd& k) {
+            plant_->derivatives_into(x, u, k);
+            return k.allFinite();
+        };
+        bool finite = stage(x_, k1_);
+        if (finite) {
+            xt_ = x_ + h * a21 * k1_;
+            finite = stage(xt_, k2_);
+        }
+        if (finite) {
+            xt_ = x_ + h * (a31 * k1_ + a32 * k2_);
+            finite = stage(xt_, k3_);
+        }
+        if (finite) {
+            xt_ = x_ + h * (a41 * k1_ + a42 * k2_ + a43 * k3_);
+            finite = stage(xt_, k4_);
+        }
+        if (finite) {
+            xt_ = x_ + h * (a51 * k1_ + a52 * k2_ + a53 * k3_ + a54 * k4_);
+            finite = stage(xt_, k5_);
+        }
+        if (finite) {
+            xt_ = x_ + h * (a61 * k1_ + a62 * k2_ + a63 * k3_ + a64 * k4_ + a65 * k5_);
+            finite = stage(xt_, k6_);
+        }
+        if (finite) {
+            x5_ = x_ + h * (b1 * k1_ + b3 * k3_ + b4 * k4_ + b5 * k5_ + b6 * k6_);
+            finite = x5_.allFinite() && stage(x5_, k7_);
+        }
+        const Eigen::VectorXd err =
+            finite ? Eigen::VectorXd(h * (e1 * k1_ + e3 * k3_ + e4 * k4_ + e5 * k5_ + e6 * k6_ + e7 * k7_))
+                   : Eigen::VectorXd();
+        if (!finite || !err.allFinite()) {
+            // NaN or infinite: no step size makes it acceptable if even the smallest fails.
+            if (h < 1e-12) {
+                char buf[120];
+                std::snprintf(buf, sizeof buf, "the state or its derivative is not finite at t = %.9g s", t);
+                error_ = std::string("dopri5 cannot integrate to the next sample: ") + buf;
+                return false;
+            }
+            h *= 0.2;
+            continue;
+        }
         const Eigen::VectorXd scale = (x_.cwiseAbs().cwiseMax(x5_.cwiseAbs()).array() + 1e-3).matrix() * c_.rtol;
-        const double ratio = (err.array() / scale.array()).abs().maxCoeff();
+        double ratio = (err.array() / scale.array()).abs().maxCoeff();
+        if (!(ratio >= 0)) ratio = std::numeric_limits<double>::infinity();  // a tolerance too small to measure
         if (ratio <= 1.0 || h < 1e-12) {
             t += h;
             x_ = x5_;
@@ -183,14 +241,15 @@ void SimulatedRig::dopri5_to(double t_end) {
         }
         h *= std::clamp(0.9 * std::pow(std::max(ratio, 1e-10), -0.2), 0.2, 5.0);
     }
+    return true;
 }
 
-void SimulatedRig::advance_to(double t_next) {
+bool SimulatedRig::advance_to(double t_next) {
     const double h = t_next - t_;
     if (c_.integrator == Integrator::linear) {
         x_ = c_.x_op + linear_.A * (x_ - c_.x_op) + linear_.B * (u_applied_ - c_.u_op);
     } else if (c_.integrator == Integrator::dopri5) {
-        dopri5_to(t_next);
+        if (!dopri5_to(t_next)) return false;
     } else {
         for (int s = 0; s < c_.substeps; ++s) rk4_step(h / c_.substeps);
     }
@@ -201,6 +260,7 @@ void SimulatedRig::advance_to(double t_next) {
         x_(d.state) += d.magnitude;
         kicked_[i] = true;
     }
+    return true;
 }
 
 }  // namespace fulcrum::core

@@ -33,10 +33,13 @@ struct Disturbance {
     Eigen::Index state = -1; // state_kick: which state
 };
 
+// Steps dopri5 may take between two samples before read() fails.
+inline constexpr int kDopri5MaxSteps = 100000;
+
 struct SimulatedRigConfig {
     Integrator integrator = Integrator::rk4;
     int substeps = 1;
-    double rtol = 1e-9;                    // dopri5
+    double rtol = 1e-9;                    // dopri5 (a run request takes it in [1e-12, 1))
     std::optional<double> saturation_v;    // console's input limit; nullopt: none
     bool quantize = true;                  // encoder quantization
     bool ideal_sensors = false;            // measure every state exactly (tests, linear checks)
@@ -57,7 +60,9 @@ public:
     RigStatus configure() override;
     RigStatus activate() override;
     // Integrates the plant from its time to t with the last applied input held (ZOH), then
-    // measures (quantized, noisy). t must not go back.
+    // measures (quantized, noisy). t must not go back. RigStatus::error, with last_error()
+    // saying why, when the integration fails: the state is not finite, or dopri5 cannot reach
+    // t (its step guard trips, or its error estimate is NaN down to the smallest step).
     RigStatus read(double t, double period) override;
     // Console saturation, disturbances on the input, then the rig's own input path.
     RigStatus write(double t, double period, const Eigen::VectorXd& u) override;
@@ -74,9 +79,10 @@ public:
     SampleLayout layout() const;
 
 private:
-    void advance_to(double t_next);
+    // false (error_ set) when the integration cannot reach t_next.
+    bool advance_to(double t_next);
     void rk4_step(double h);
-    void dopri5_to(double t_end);
+    bool dopri5_to(double t_end);
     std::unique_ptr<Plant> plant_;
     SimulatedRigConfig c_;
     double dt_, t_ = 0.0;

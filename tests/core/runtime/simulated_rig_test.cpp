@@ -1,6 +1,7 @@
 #include <catch2/catch.hpp>
 
 #include <cmath>
+#include <limits>
 
 #include "core/control/discretize.hpp"
 #include "core/control/errors.hpp"
@@ -9,6 +10,7 @@
 #include "core/control/response.hpp"
 #include "core/plants/plant_registry.hpp"
 #include "core/runtime/control_loop.hpp"
+#include "core/runtime/runner.hpp"
 #include "core/runtime/simulated_rig.hpp"
 #include "support/seed_values.hpp"
 
@@ -186,4 +188,142 @@ TEST_CASE("simulated rig errors name the field", "[simulator][errors]") {
         CHECK(e.field() == "x0");
     }
     CHECK_THROWS_AS(SimulatedRig(*plant, SimulatedRigConfig{}, Eigen::VectorXd::Zero(4), 0.0), ValueError);
+}
+
+namespace {
+// The seesaw, except that its derivative turns NaN once the cart is past x_c = 0.05 m (an
+// overflowing model, a division by zero in a user's plant).
+class NanPastPlant final : public Plant {
+public:
+    NanPastPlant() : inner_(make_plant("seesaw")) {}
+    NanPastPlant(const NanPastPlant& o) : Plant(), inner_(o.inner_->clone()) {}
+    std::string id() const override { return "nan_past"; }
+    std::string name() const override { return "seesaw with a NaN derivative past 5 cm"; }
+    Eigen::Index n() const override { return inner_->n(); }
+    std::vector<std::string> state_names() const override { return inner_->state_names(); }
+    std::vector<std::string> state_units() const override { return inner_->state_units(); }
+    std::string balanced_signal() const override { return inner_->balanced_signal(); }
+    Eigen::VectorXd derivatives(const Eigen::VectorXd& x, const Eigen::VectorXd& u) const override {
+        Eigen::VectorXd dx = inner_->derivatives(x, u);
+        if (x(0) > 0.05) dx(2) = std::numeric_limits<double>::quiet_NaN();
+        return dx;
+    }
+    void derivatives_into(const Eigen::VectorXd& x, const Eigen::VectorXd& u, Eigen::VectorXd& dx) const override {
+        dx = derivatives(x, u);
+    }
+    StateSpace linearize(const Eigen::VectorXd& x0, const Eigen::VectorXd& u0) const override {
+        return inner_->linearize(x0, u0);
+    }
+    double energy(const Eigen::VectorXd& x) const override { return inner_->energy(x); }
+    void enforce_limits(Eigen::VectorXd& x) const override { inner_->enforce_limits(x); }
+    std::vector<std::string> operating_points() const override { return inner_->operating_points(); }
+    Eigen::VectorXd operating_point(const std::string& name) const override { return inner_->operating_point(name); }
+    std::vector<PlantParameter> parameters() const override { return inner_->parameters(); }
+    void set_parameter(const std::string& name, double value) override { inner_->set_parameter(name, value); }
+    std::vector<Eigen::Index> measured_states() const override { return inner_->measured_states(); }
+    Eigen::VectorXd quantization_steps() const override { return inner_->quantization_steps(); }
+    double default_saturation_v() const override { return inner_->default_saturation_v(); }
+    PlantFacts facts() const override { return inner_->facts(); }
+    std::unique_ptr<Plant> clone() const override { return std::make_unique<NanPastPlant>(*this); }
+
+private:
+    std::unique_ptr<Plant> inner_;
+};
+
+// A 1 s open-loop run (K = 0) of the rig from x0 through core::run_experiment, as a run request
+// goes: its outcome and how many samples it recorded.
+struct OpenLoopRun {
+    RunOutcome outcome;
+    std::int64_t samples = 0;
+};
+OpenLoopRun open_loop(const Plant& plant, const SimulatedRigConfig& rc, const Eigen::VectorXd& x0) {
+    const double dt = 1e-3, T = 1.0;
+    SimulatedRig rig(plant, rc, x0, dt);
+    auto ctl = ideal_feedback(plant, Eigen::MatrixXd::Zero(1, plant.n()), dt);
+    Recording rec(rig.layout(), sample_count(T, dt));
+    OpenLoopRun r;
+    r.outcome = run_experiment(rig, *ctl, rec, T, dt, RunOptions{});
+    r.samples = rec.rows();
+    return r;
+}
+}  // namespace
+
+TEST_CASE("dopri5: a NaN derivative fails the read and the run, instead of a frozen state", "[simulator][errors]") {
+    // The cart runs from x_c = 0.0499 m into the NaN region within the first sample. Before,
+    // each sample burned its step guard and left the state where it was (finite), and the run
+    // reported completed.
+    const NanPastPlant plant;
+    Eigen::VectorXd x0(4);
+    x0 << 0.0499, 0, 0.5, 0;  // cart moving right at 0.5 m/s: past 0.05 m within 0.2 ms
+    SimulatedRigConfig rc;
+    rc.ideal_sensors = true;
+    rc.integrator = Integrator::dopri5;
+    SimulatedRig rig(plant, rc, x0, 1e-3);
+    REQUIRE(rig.configure() == RigStatus::ok);
+    REQUIRE(rig.activate() == RigStatus::ok);
+    REQUIRE(rig.read(0.0, 1e-3) == RigStatus::ok);
+    RigStatus s = RigStatus::ok;
+    double t = 0.0;
+    for (int k = 1; k <= 10 && s == RigStatus::ok; ++k) s = rig.read(t = k * 1e-3, 1e-3);
+    CHECK(s == RigStatus::error);
+    CHECK(t <= 0.002);
+    CHECK_THAT(rig.last_error(), Catch::Contains("dopri5") && Catch::Contains("not finite"));
+
+    const OpenLoopRun r = open_loop(plant, rc, x0);
+    CHECK(r.outcome.reason == StopReason::rig_error);
+    CHECK(r.outcome.status() == "failed");
+    CHECK_THAT(r.outcome.error, Catch::Contains("not finite"));
+    CHECK(r.samples <= 2);
+}
+
+TEST_CASE("rk4: a NaN derivative fails the run too", "[simulator][errors]") {
+    const NanPastPlant plant;
+    Eigen::VectorXd x0(4);
+    x0 << 0.0499, 0, 0.5, 0;
+    SimulatedRigConfig rc;
+    rc.ideal_sensors = true;
+    const OpenLoopRun r = open_loop(plant, rc, x0);
+    CHECK(r.outcome.status() == "failed");
+    CHECK(r.outcome.reason == StopReason::rig_error);  // read() reports it: it never throws
+    CHECK_THAT(r.outcome.error, Catch::Contains("not finite") || Catch::Contains("NaN"));
+    CHECK(r.samples <= 2);
+}
+
+TEST_CASE("dopri5: a tolerance it cannot meet trips the step guard and fails the run", "[simulator][errors]") {
+    // rtol = 1e-300: every step is refused down to 1e-12 s, where steps are forced; 100,000 of
+    // them cover 1e-7 s of the 1 ms to the next sample. Before, the guard ended the sample
+    // silently with the state where the steps had left it, and the run completed.
+    const auto plant = make_plant("seesaw");
+    Eigen::VectorXd x0(4);
+    x0 << -0.1, 0.05, 0, 0;
+    SimulatedRigConfig rc;
+    rc.ideal_sensors = true;
+    rc.integrator = Integrator::dopri5;
+    rc.rtol = 1e-300;
+    SimulatedRig rig(*plant, rc, x0, 1e-3);
+    REQUIRE(rig.configure() == RigStatus::ok);
+    REQUIRE(rig.activate() == RigStatus::ok);
+    REQUIRE(rig.read(0.0, 1e-3) == RigStatus::ok);
+    CHECK(rig.read(1e-3, 1e-3) == RigStatus::error);
+    CHECK_THAT(rig.last_error(), Catch::Contains("100000 steps did not reach t = 0.001 s") && Catch::Contains("rtol"));
+
+    const OpenLoopRun r = open_loop(*plant, rc, x0);
+    CHECK(r.outcome.status() == "failed");
+    CHECK_THAT(r.outcome.error, Catch::Contains("dopri5 cannot integrate"));
+    CHECK(r.samples == 1);
+}
+
+TEST_CASE("dopri5: a tolerance of zero, negative or NaN is refused when the rig is built", "[simulator][errors]") {
+    const auto plant = make_plant("seesaw");
+    SimulatedRigConfig rc;
+    rc.integrator = Integrator::dopri5;
+    for (double rtol : {0.0, -1e-9, std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::infinity()}) {
+        rc.rtol = rtol;
+        try {
+            SimulatedRig rig(*plant, rc, Eigen::VectorXd::Zero(4), 1e-3);
+            FAIL("no error for rtol = " << rtol);
+        } catch (const ValueError& e) {
+            CHECK(e.field() == "integrator.rtol");
+        }
+    }
 }
