@@ -57,6 +57,17 @@ std::unique_ptr<core::Plant> plant_from_json(const nlohmann::json& req) {
                     throw RequestError(field, e.what(), error_kind(e));
                 }
             }
+            // Each value may be in its domain and the set still overflow the model (a 1e-300
+            // inertia divides): every linearization the plant offers must be finite.
+            for (const auto& op : plant->operating_points()) {
+                const core::StateSpace lin =
+                    plant->linearize(plant->operating_point(op), Eigen::VectorXd::Zero(plant->m()));
+                if (!lin.A.allFinite() || !lin.B.allFinite())
+                    throw RequestError("params", "with these params the " + plant->id() +
+                                                     "'s model is not finite (its linearization at \"" + op +
+                                                     "\"); check the magnitudes",
+                                       "non_finite");
+            }
         }
         return plant;
     });
@@ -115,7 +126,9 @@ nlohmann::json plant_json(const core::Plant& p) {
     return out;
 }
 
-nlohmann::json plant_detail_json(const core::Plant& p) {
+namespace {
+
+nlohmann::json plant_detail_checked(const core::Plant& p) {
     nlohmann::json out = plant_json(p);
     nlohmann::json lin = nlohmann::json::object();
     for (const auto& op : p.operating_points()) {
@@ -132,6 +145,12 @@ nlohmann::json plant_detail_json(const core::Plant& p) {
     }
     out["linearization"] = lin;
     return out;
+}
+
+}  // namespace
+
+nlohmann::json plant_detail_json(const core::Plant& p) {
+    return as_request_error([&] { return plant_detail_checked(p); });
 }
 
 }  // namespace fulcrum::requests

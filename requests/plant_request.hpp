@@ -11,14 +11,15 @@
 
 namespace fulcrum::requests {
 
-// "plant" (+ "params", "parameter_set") -> the plant with its overrides; errors name
-// "plant", "parameter_set" or "params.<name>".
+// "plant" (+ "params", "parameter_set") -> the plant with its overrides; errors (RequestError
+// only) name "plant", "parameter_set", "params.<name>", or "params" when the overrides make
+// the model's linearization at one of its operating points non-finite.
 std::unique_ptr<core::Plant> plant_from_json(const nlohmann::json& request);
 
 // {id, name, states, units, inputs, balanced_signal, parameters, limits, operating_points,
 //  wrapped_states, catch, swing_up, default_design, presets, checks, schematic, default}
 nlohmann::json plant_json(const core::Plant& plant);
-// plant_json plus "linearization": {<operating point>: {x0, u0, A, B, open_loop_poles,
+// plant_json plus "linearization" (RequestError only): {<operating point>: {x0, u0, A, B, open_loop_poles,
 // controllable, ctrb_rank}}.
 nlohmann::json plant_detail_json(const core::Plant& plant);
 
