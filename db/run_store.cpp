@@ -1,8 +1,10 @@
 #include "db/run_store.hpp"
 
 #include <algorithm>
+#include <cstdio>
 #include <filesystem>
 #include <stdexcept>
+#include <cstdint>
 
 #include "db/sample_blob.hpp"
 #include "db/sqlite/migrate.hpp"
@@ -47,6 +49,11 @@ CREATE TABLE samples(
     // names are in `columns`, their units were never stored.
     R"sql(
 ALTER TABLE runs ADD COLUMN layout TEXT;
+)sql",
+    // 2 -> 3: a deleted run is hidden at once (deleting = 1) and its samples are removed in
+    // bounded steps afterwards (purge_step), so a delete never holds the file for long.
+    R"sql(
+ALTER TABLE runs ADD COLUMN deleting INTEGER NOT NULL DEFAULT 0;
 )sql",
 };
 constexpr int kMigrationCount = static_cast<int>(sizeof kMigrations / sizeof kMigrations[0]);
@@ -145,9 +152,142 @@ bool is_final_status(const std::string& status) {
 
 // Member initializers in order (see the header): lock, then connection. If migrating or
 // marking throws, both are unwound by their own destructors.
-RunStore::RunStore(const std::string& path) : path_(path), lock_(lock_for(path)), db_(path) {
+// A short busy timeout: the store's mutex is held while SQLite waits for another process's
+// lock, so a long wait would hold up every reader of the store. A writer told "busy" is
+// retried by its caller (the run manager keeps the rows; the API answers 503).
+DatabaseSettings store_settings() {
+    DatabaseSettings s;
+    s.busy_timeout_ms = RunStore::kBusyTimeoutMs;
+    return s;
+}
+
+RunStore::RunStore(const std::string& path)
+    : path_(path), lock_(lock_for(path)), db_(path, Database::default_open_flags(), store_settings()) {
+    // Freed pages go back to the file system in steps (reclaim()): auto_vacuum=INCREMENTAL,
+    // which a file takes only before its first table, or through one VACUUM (an older file,
+    // once).
+    auto pragma_int = [this](const char* sql) {
+        Statement st(db_, sql, "read pragma");
+        return st.step() ? st.int64(0) : 0;
+    };
+    if (user_version(db_) == 0 && pragma_int("PRAGMA page_count") <= 1)
+        db_.exec("PRAGMA auto_vacuum=INCREMENTAL", "set auto_vacuum");
     migrate(db_, kMigrations, kMigrationCount);
+    if (pragma_int("PRAGMA auto_vacuum") != 2 && !db_.in_memory()) {
+        db_.exec("PRAGMA auto_vacuum=INCREMENTAL", "set auto_vacuum");
+        db_.exec("VACUUM", "vacuum " + path + " to turn on incremental vacuum");
+    }
     mark_interrupted();
+}
+
+void RunStore::set_max_bytes(std::uint64_t bytes) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    Statement ps(db_, "PRAGMA page_size", "read page_size");
+    const std::int64_t page = ps.step() ? ps.int64(0) : 65536;
+    // 0 asks for SQLite's own maximum; the pragma cannot go below the file's current size.
+    const std::int64_t pages = bytes ? std::max<std::int64_t>(1, static_cast<std::int64_t>(bytes / page)) : 4294967294LL;
+    db_.exec(("PRAGMA max_page_count=" + std::to_string(pages)).c_str(), "set max_page_count");
+}
+
+std::uint64_t RunStore::used_bytes() {
+    std::lock_guard<std::mutex> lock(mutex_);
+    auto value = [this](const char* sql) {
+        Statement st(db_, sql, "read file size");
+        return st.step() ? st.int64(0) : 0;
+    };
+    const std::int64_t page = value("PRAGMA page_size");
+    return static_cast<std::uint64_t>(std::max<std::int64_t>(0, value("PRAGMA page_count") - value("PRAGMA freelist_count")) * page);
+}
+
+std::uint64_t RunStore::max_bytes() {
+    std::lock_guard<std::mutex> lock(mutex_);
+    Statement a(db_, "PRAGMA page_size", "read page_size");
+    const std::int64_t page = a.step() ? a.int64(0) : 0;
+    Statement b(db_, "PRAGMA max_page_count", "read max_page_count");
+    const std::int64_t pages = b.step() ? b.int64(0) : 0;
+    return static_cast<std::uint64_t>(page) * static_cast<std::uint64_t>(pages);
+}
+
+std::uint64_t RunStore::disk_available_bytes() const {
+    if (path_.empty() || path_ == ":memory:" || path_.rfind("file:", 0) == 0) return UINT64_MAX;
+    std::error_code ec;
+    auto dir = std::filesystem::path(path_).parent_path();
+    if (dir.empty()) dir = ".";
+    const auto info = std::filesystem::space(dir, ec);
+    return ec ? UINT64_MAX : static_cast<std::uint64_t>(info.available);
+}
+
+std::vector<std::int64_t> RunStore::unscored_interrupted() {
+    std::lock_guard<std::mutex> lock(mutex_);
+    Statement st(db_,
+                 "SELECT id FROM runs WHERE status='interrupted' AND metrics IS NULL AND deleting=0 ORDER BY id",
+                 "list interrupted runs");
+    std::vector<std::int64_t> ids;
+    while (st.step()) ids.push_back(st.int64(0));
+    return ids;
+}
+
+bool RunStore::mark_deleting(std::int64_t id) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    Statement st(db_, "UPDATE runs SET deleting=1 WHERE id=?1 AND deleting=0", "delete run");
+    st.bind(1, id);
+    st.run();
+    return db_.changes() > 0;
+}
+
+std::vector<std::int64_t> RunStore::deleting_runs() {
+    std::lock_guard<std::mutex> lock(mutex_);
+    Statement st(db_, "SELECT id FROM runs WHERE deleting=1 ORDER BY id", "list deleted runs");
+    std::vector<std::int64_t> ids;
+    while (st.step()) ids.push_back(st.int64(0));
+    return ids;
+}
+
+std::int64_t RunStore::purge_step(std::int64_t id, std::int64_t max_chunks) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    Transaction tx(db_, "purge run");
+    Statement st(db_,
+                 "DELETE FROM samples WHERE run_id=?1 AND first_index IN "
+                 "(SELECT first_index FROM samples WHERE run_id=?1 ORDER BY first_index LIMIT ?2)",
+                 "purge run");
+    st.bind(1, id).bind(2, std::max<std::int64_t>(1, max_chunks));
+    st.run();
+    const std::int64_t removed = db_.changes();
+    if (removed == 0) {
+        // No samples left: the run itself goes (only a run marked deleting).
+        Statement row(db_, "DELETE FROM runs WHERE id=?1 AND deleting=1", "purge run");
+        row.bind(1, id);
+        row.run();
+    }
+    tx.commit();
+    return removed;
+}
+
+std::int64_t RunStore::reclaim(std::int64_t max_pages) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    db_.exec(("PRAGMA incremental_vacuum(" + std::to_string(std::max<std::int64_t>(1, max_pages)) + ")").c_str(),
+             "reclaim free pages");
+    Statement st(db_, "PRAGMA freelist_count", "reclaim free pages");
+    return st.step() ? st.int64(0) : 0;
+}
+
+void RunStore::checkpoint() {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (db_.in_memory()) return;
+    db_.exec("PRAGMA wal_checkpoint(TRUNCATE)", "checkpoint the WAL");
+}
+
+bool RunStore::set_finished_after_start(std::int64_t id, double seconds) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    Statement st(db_,
+                 "UPDATE runs SET finished=strftime('%Y-%m-%dT%H:%M:%fZ', started, ?2) "
+                 "WHERE id=?1 AND started IS NOT NULL",
+                 "set finished");
+    char modifier[48];
+    std::snprintf(modifier, sizeof modifier, "%+.3f seconds", seconds);  // SQLite's date modifier
+    st.bind(1, id).bind(2, std::string(modifier));
+    st.run();
+    return db_.changes() > 0;
 }
 
 int RunStore::schema_version() {
@@ -273,7 +413,7 @@ bool RunStore::append_samples(std::int64_t id, std::int64_t first_index, const d
 }
 
 std::optional<RunRow> RunStore::get(std::int64_t id) {
-    static const std::string sql = std::string("SELECT ") + kRunColumns + " FROM runs WHERE id=?1";
+    static const std::string sql = std::string("SELECT ") + kRunColumns + " FROM runs WHERE id=?1 AND deleting=0";
     std::lock_guard<std::mutex> lock(mutex_);
     Statement st(db_, sql.c_str(), "get run");
     st.bind(1, id);
@@ -284,7 +424,7 @@ std::optional<RunRow> RunStore::get(std::int64_t id) {
 std::vector<RunRow> RunStore::list(std::int64_t limit, std::int64_t offset, const std::string& plant,
                                    const std::string& status) {
     static const std::string sql = std::string("SELECT ") + kRunColumns +
-                                   " FROM runs WHERE (?1='' OR plant=?1) AND (?2='' OR status=?2) "
+                                   " FROM runs WHERE deleting=0 AND (?1='' OR plant=?1) AND (?2='' OR status=?2) "
                                    "ORDER BY id DESC LIMIT ?3 OFFSET ?4";
     std::lock_guard<std::mutex> lock(mutex_);
     Statement st(db_, sql.c_str(), "list runs");
@@ -297,22 +437,22 @@ std::vector<RunRow> RunStore::list(std::int64_t limit, std::int64_t offset, cons
 
 std::int64_t RunStore::count(const std::string& plant, const std::string& status) {
     std::lock_guard<std::mutex> lock(mutex_);
-    Statement st(db_, "SELECT COUNT(*) FROM runs WHERE (?1='' OR plant=?1) AND (?2='' OR status=?2)", "count runs");
+    Statement st(db_, "SELECT COUNT(*) FROM runs WHERE deleting=0 AND (?1='' OR plant=?1) AND (?2='' OR status=?2)",
+                 "count runs");
     st.bind(1, plant).bind(2, status);
     return st.step() ? st.int64(0) : 0;
 }
 
 bool RunStore::remove(std::int64_t id) {
-    std::lock_guard<std::mutex> lock(mutex_);
-    Statement st(db_, "DELETE FROM runs WHERE id=?1", "remove run");
-    st.bind(1, id);
-    st.run();
-    return db_.changes() > 0;
+    if (!mark_deleting(id)) return false;
+    while (purge_step(id, 256) > 0) {
+    }
+    return true;
 }
 
 bool RunStore::run_exists(std::int64_t id, const char* operation) {
     std::lock_guard<std::mutex> lock(mutex_);
-    Statement st(db_, "SELECT 1 FROM runs WHERE id=?1", operation);
+    Statement st(db_, "SELECT 1 FROM runs WHERE id=?1 AND deleting=0", operation);
     st.bind(1, id);
     return st.step();
 }

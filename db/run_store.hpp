@@ -8,10 +8,11 @@
 // the gain K it used, its timing figures and metrics, and its samples. The schema is versioned
 // with PRAGMA user_version and brought up to date by the migrations in run_store.cpp when the
 // file is opened. The connection runs with journal_mode=WAL, foreign_keys=ON,
-// synchronous=NORMAL and a 5 s busy timeout. Every statement is prepared once and bound; no
+// synchronous=NORMAL and a 200 ms busy timeout (kBusyTimeoutMs). Every statement is prepared once and bound; no
 // SQL is built from values.
 //
-// Schema (version 2 = version 1 + runs.layout):
+// Schema (version 3 = version 1 + runs.layout (v2) + runs.deleting (v3)); the file runs with
+// auto_vacuum=INCREMENTAL (an older file is vacuumed once, on open, to get it):
 //
 //   CREATE TABLE runs(
 //     id           INTEGER PRIMARY KEY AUTOINCREMENT,
@@ -29,8 +30,9 @@
 //     sample_count INTEGER NOT NULL DEFAULT 0, -- rows stored in samples
 //     started      TEXT,                       -- set when the status first becomes running
 //     finished     TEXT,                       -- set on completed/stopped/failed/interrupted
-//     layout       TEXT);                      -- v2: JSON array of {"name", "unit", "role"},
+//     layout       TEXT,                       -- v2: JSON array of {"name", "unit", "role"},
 //                                              --     one per column; NULL for v1 runs
+//     deleting     INTEGER NOT NULL DEFAULT 0);-- v3: 1 = deleted, samples being purged
 //   CREATE INDEX runs_by_plant  ON runs(plant, id);
 //   CREATE INDEX runs_by_status ON runs(status, id);
 //   CREATE TABLE samples(
@@ -106,7 +108,10 @@ struct RunRow {
 
 class RunStore {
 public:
-    static constexpr int kSchemaVersion = 2;
+    static constexpr int kSchemaVersion = 3;
+    // How long a write waits for another connection's lock before failing with a transient
+    // Error (SQLITE_BUSY): short, since the store's mutex is held meanwhile.
+    static constexpr int kBusyTimeoutMs = 200;
 
     // Opens or creates the file (and its parent folders), migrates it to kSchemaVersion,
     // then marks the runs left `running` or `queued` as `interrupted`. ":memory:" works too
@@ -121,6 +126,9 @@ public:
     int schema_version();
     // Runs found `running`/`queued` at open and marked `interrupted`, in id order.
     const std::vector<std::int64_t>& interrupted_on_open() const { return interrupted_; }
+    // Interrupted runs with samples and no metrics yet, in id order: those of this open and
+    // any whose scoring an earlier process did not finish (it died while recovering).
+    std::vector<std::int64_t> unscored_interrupted();
 
     // A new run, status queued; returns its id. `layout` is the JSON array of the sample
     // columns, one object each: {"name": string, "unit": string, "role": string} ("unit" and
@@ -149,8 +157,37 @@ public:
     std::vector<RunRow> list(std::int64_t limit = 50, std::int64_t offset = 0,
                              const std::string& plant = "", const std::string& status = "");
     std::int64_t count(const std::string& plant = "", const std::string& status = "");
-    // Deletes the run and (by cascade) its samples; false when it did not exist.
+    // Deletes the run and its samples now, in steps of purge_step(); false when it did not
+    // exist. A server deletes with mark_deleting() and purges in the background instead.
     bool remove(std::int64_t id);
+
+    // ---- deleting in bounded steps, giving the disk back ------------------------------
+    // Hides the run from get/list/count/reads at once (a quick update); false when there is
+    // no such visible run. Its rows stay until purged; appends to it still work.
+    bool mark_deleting(std::int64_t id);
+    // Runs marked deleting and not yet purged (a restart resumes them).
+    std::vector<std::int64_t> deleting_runs();
+    // One transaction deleting at most max_chunks of the run's sample chunks; when none are
+    // left, the run's row goes too. Returns the chunks deleted (0: the run is gone).
+    std::int64_t purge_step(std::int64_t id, std::int64_t max_chunks);
+    // Gives up to max_pages free pages back to the file system (incremental vacuum); returns
+    // the free pages left in the file.
+    std::int64_t reclaim(std::int64_t max_pages);
+    // Copies the WAL into the file and truncates it (after a purge, so the disk shrinks).
+    void checkpoint();
+
+    // ---- space ---------------------------------------------------------------------------
+    // Caps the file at `bytes` (PRAGMA max_page_count; 0: no cap). Past it, writes fail with
+    // SQLITE_FULL (Error::full()) like a full disk.
+    void set_max_bytes(std::uint64_t bytes);
+    std::uint64_t max_bytes();         // the cap in bytes (SQLite's own maximum when none)
+    std::uint64_t used_bytes();        // pages in use (not free) x page size
+    // Free bytes on the file system of the file (for unprivileged users); UINT64_MAX in memory.
+    std::uint64_t disk_available_bytes() const;
+
+    // An interrupted run's end, from what its samples say: started + `seconds` (the time of
+    // its last stored sample). False when it has no start time.
+    bool set_finished_after_start(std::int64_t id, double seconds);
 
     // Calls fn for each stored chunk in row order; `data` is row-major rows x cols and valid
     // only during the call. False when the run does not exist.

@@ -12,6 +12,13 @@ Error::Error(const std::string& operation, const std::string& message, int code)
 Error::Error(const std::string& operation, const std::string& message)
     : std::runtime_error(operation + ": " + message), operation_(operation) {}
 
+bool Error::transient() const noexcept {
+    const int primary = code_ & 0xff;
+    return primary == SQLITE_BUSY || primary == SQLITE_LOCKED;
+}
+
+bool Error::full() const noexcept { return (code_ & 0xff) == SQLITE_FULL; }
+
 void throw_sqlite_error(sqlite3* db, const std::string& operation, int rc) {
     // sqlite3_errmsg describes the connection's most recent failure, which is `rc` when the
     // caller throws right after the call that returned it (every caller here does).

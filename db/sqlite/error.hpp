@@ -26,6 +26,12 @@ public:
     const std::string& operation() const noexcept { return operation_; }
     // The SQLite extended result code, 0 when the error is not SQLite's.
     int code() const noexcept { return code_; }
+    // SQLITE_BUSY or SQLITE_LOCKED (any extended form): another connection holds the file;
+    // the same call may succeed later. Everything else (SQLITE_FULL, I/O errors, ...) is not
+    // expected to pass by itself.
+    bool transient() const noexcept;
+    // SQLITE_FULL: the disk, or the cap set by PRAGMA max_page_count, is full.
+    bool full() const noexcept;
 
 private:
     std::string operation_;

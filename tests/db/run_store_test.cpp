@@ -17,6 +17,7 @@
 #include <mutex>
 #include <sstream>
 #include <thread>
+#include <filesystem>
 
 #include "core/runtime/csv_writer.hpp"
 #include "core/runtime/sample_layout.hpp"
@@ -147,8 +148,8 @@ TEST_CASE("run store: a fresh file is migrated, in WAL mode, and keeps its data 
     std::int64_t id = 0;
     {
         RunStore store(path);
-        CHECK(RunStore::kSchemaVersion == 2);
-        CHECK(store.schema_version() == 2);
+        CHECK(RunStore::kSchemaVersion == 3);
+        CHECK(store.schema_version() == 3);
         CHECK(store.interrupted_on_open().empty());
         id = store.create_run("first", "seesaw", json{{"plant", "seesaw"}, {"dt_s", 0.001}}, layout);
         const double rows[] = {0, 1.5, 0, 0.001, 2.5, 1};
@@ -156,13 +157,13 @@ TEST_CASE("run store: a fresh file is migrated, in WAL mode, and keeps its data 
     }
     {
         Raw raw(path);
-        CHECK(raw.integer("PRAGMA user_version") == 2);
+        CHECK(raw.integer("PRAGMA user_version") == 3);
         CHECK(raw.text("PRAGMA journal_mode") == "wal");
         CHECK(raw.text("SELECT columns FROM runs") == R"(["t","x","mode"])");
         CHECK(json::parse(raw.text("SELECT layout FROM runs")) == layout);
     }
     RunStore again(path);
-    CHECK(again.schema_version() == 2);
+    CHECK(again.schema_version() == 3);
     const auto r = again.get(id);
     REQUIRE(r);
     CHECK(r->name == "first");
@@ -197,7 +198,7 @@ TEST_CASE("run store: an empty SQLite file is migrated, a newer schema is refuse
         RunStore store(path);
         FAIL("opened a file of schema version 99");
     } catch (const Error& e) {
-        CHECK(std::string(e.what()) == "migrate " + path + ": schema version 99 is newer than this build's 2");
+        CHECK(std::string(e.what()) == "migrate " + path + ": schema version 99 is newer than this build's 3");
     }
     // The refused open released its lock and left the file alone.
     Raw raw(path);
@@ -210,7 +211,7 @@ TEST_CASE("run store: an empty SQLite file is migrated, a newer schema is refuse
     }
 }
 
-TEST_CASE("run store: a version 1 file is migrated to 2, its runs kept with a null layout", "[db][migration]") {
+TEST_CASE("run store: a version 1 file is migrated to 3, its runs kept with a null layout", "[db][migration]") {
     TempDir dir;
     const auto path = dir.file();
     {
@@ -257,7 +258,7 @@ INSERT INTO samples VALUES(1, 0, 2, 3,
         CHECK(raw.integer("PRAGMA user_version") == 1);
     }
     RunStore store(path);
-    CHECK(store.schema_version() == 2);
+    CHECK(store.schema_version() == 3);
     CHECK(store.interrupted_on_open() == std::vector<std::int64_t>{2});  // v1's running run, as always
     const auto old = store.get(1);
     REQUIRE(old);
@@ -283,7 +284,7 @@ INSERT INTO samples VALUES(1, 0, 2, 3,
     CHECK(store.count() == 3);
 
     Raw raw(path);
-    CHECK(raw.integer("PRAGMA user_version") == 2);
+    CHECK(raw.integer("PRAGMA user_version") == 3);
     CHECK(raw.text("SELECT name FROM pragma_table_info('runs') WHERE cid=14") == "layout");
     CHECK(raw.text("SELECT typeof(layout) FROM runs WHERE id=1") == "null");
 }
@@ -872,7 +873,7 @@ TEST_CASE("run store: the lock goes with the store, reopening finds nothing new 
 TEST_CASE("run store: an in-memory store works without a lock or WAL", "[db]") {
     RunStore a(":memory:");
     RunStore b(":memory:");  // each its own database: no lock to conflict on
-    CHECK(a.schema_version() == 2);
+    CHECK(a.schema_version() == 3);
     const auto id = a.create_run("", "seesaw", json::object(), layout_of({"t", "x", "mode"}));
     append_all(a, id, 25, 10, 3);
     CHECK(check_samples(a, id) == 25);
@@ -973,4 +974,116 @@ TEST_CASE("run store: a run left queued by a dead process is interrupted on open
     CHECK(r->error == "the process ended before the run started");
     CHECK(r->finished);
     CHECK(again.get(done)->status == "completed");
+}
+
+// ---- issue 10: deleting in steps, giving the disk back, the file's cap, interrupted runs --
+
+TEST_CASE("run store: a deleted run is hidden at once, purged in bounded steps, and the disk is given back",
+          "[db][delete]") {
+    TempDir dir;
+    const auto path = (dir.path / "fulcrum.db").string();
+    RunStore store(path);
+    {
+        Raw raw(path);
+        CHECK(raw.integer("PRAGMA auto_vacuum") == 2);  // incremental, from the first table on
+    }
+    const auto keep = store.create_run("keep", "seesaw", json::object(), layout_of({"t", "x", "mode"}));
+    const auto big = store.create_run("big", "seesaw", json::object(), layout_of({"t", "x", "mode"}));
+    // 200 chunks of 10,000 rows x 3 columns: 48 MB of samples.
+    std::vector<double> rows(30000);
+    for (std::size_t i = 0; i < rows.size(); ++i) rows[i] = static_cast<double>(i);
+    for (int c = 0; c < 200; ++c) REQUIRE(store.append_samples(big, c * 10000, rows.data(), 10000, 3));
+    REQUIRE(store.append_samples(keep, 0, rows.data(), 2, 3));
+    store.checkpoint();
+    const auto size_with = std::filesystem::file_size(path);
+    CHECK(size_with > 48'000'000u);
+
+    CHECK(store.mark_deleting(big));
+    CHECK_FALSE(store.mark_deleting(big));  // once
+    CHECK_FALSE(store.get(big));
+    CHECK(store.count() == 1);
+    CHECK(store.list().size() == 1);
+    CHECK(store.read_rows(big, 0, 10, [](std::int64_t, const double*, std::int64_t, int) {}) == -1);
+    CHECK(store.deleting_runs() == std::vector<std::int64_t>{big});
+    // 32 chunks a step: 7 steps take the 200 chunks, the 8th the run's row.
+    std::vector<std::int64_t> steps;
+    while (const std::int64_t n = store.purge_step(big, 32)) steps.push_back(n);
+    CHECK(steps == std::vector<std::int64_t>{32, 32, 32, 32, 32, 32, 8});
+    CHECK(store.deleting_runs().empty());
+    Raw raw(path);
+    CHECK(raw.integer(("SELECT COUNT(*) FROM samples WHERE run_id = " + std::to_string(big)).c_str()) == 0);
+    CHECK(raw.integer("SELECT COUNT(*) FROM runs") == 1);
+    std::int64_t free_pages = 0, rounds = 0;
+    while ((free_pages = store.reclaim(64)) > 0) ++rounds;
+    CHECK(rounds > 5);  // bounded steps, not one long vacuum
+    store.checkpoint();
+    const auto size_after = std::filesystem::file_size(path);
+    INFO("file " << size_with << " -> " << size_after << " bytes");
+    CHECK(size_after < size_with / 10);
+    CHECK(stored(store, keep) == std::vector<double>(rows.begin(), rows.begin() + 6));  // the other run is whole
+}
+
+TEST_CASE("run store: a capped file refuses growth with SQLITE_FULL, a busy one says so transiently",
+          "[db][faults]") {
+    TempDir dir;
+    const auto path = (dir.path / "fulcrum.db").string();
+    RunStore store(path);
+    store.set_max_bytes(4u << 20);  // 4 MiB: 64 pages of 64 KiB
+    CHECK(store.max_bytes() == 4u << 20);
+    const auto id = store.create_run("r", "seesaw", json::object(), layout_of({"t", "x", "mode"}));
+    std::vector<double> rows(3 * 10000, 1.0);  // 240 KB a chunk
+    int stored_chunks = 0;
+    try {
+        for (; stored_chunks < 100; ++stored_chunks)
+            store.append_samples(id, stored_chunks * 10000, rows.data(), 10000, 3);
+        FAIL("a 24 MB run fit in a 4 MiB file");
+    } catch (const Error& e) {
+        CHECK(e.full());
+        CHECK_FALSE(e.transient());
+    }
+    CHECK(stored_chunks > 5);
+    CHECK(store.get(id)->sample_count == stored_chunks * 10000);  // the failed chunk left nothing behind
+    CHECK(store.used_bytes() <= (4u << 20));
+
+    // Another connection holding the write lock: busy, which a retry gets past.
+    Raw other(path);
+    other.exec("BEGIN EXCLUSIVE");
+    fulcrum::db::Database quick(path, fulcrum::db::Database::default_open_flags(), {/*busy_timeout_ms=*/50});
+    try {
+        quick.exec("CREATE TABLE t(x)", "create t");
+        FAIL("wrote through an exclusive lock");
+    } catch (const Error& e) {
+        CHECK(e.transient());
+        CHECK_FALSE(e.full());
+    }
+    other.exec("COMMIT");
+    quick.exec("CREATE TABLE t(x)", "create t");
+}
+
+TEST_CASE("run store: an interrupted run's end is its last sample, and unscored ones are found again",
+          "[db][recovery]") {
+    TempDir dir;
+    const auto path = (dir.path / "fulcrum.db").string();
+    std::int64_t id = 0;
+    {
+        RunStore store(path);
+        id = store.create_run("r", "seesaw", json::object(), layout_of({"t", "x", "mode"}));
+        store.set_status(id, "running");
+    }
+    {
+        RunStore store(path);  // the first process died: interrupted, no metrics
+        CHECK(store.interrupted_on_open() == std::vector<std::int64_t>{id});
+        CHECK(store.unscored_interrupted() == std::vector<std::int64_t>{id});
+    }
+    RunStore store(path);  // and so did the one that should have scored it
+    CHECK(store.interrupted_on_open().empty());
+    CHECK(store.unscored_interrupted() == std::vector<std::int64_t>{id});
+    CHECK(store.set_finished_after_start(id, 12.345));
+    const auto r = store.get(id);
+    Raw raw(path);
+    const double span = std::stod(raw.text(("SELECT (julianday(finished) - julianday(started)) * 86400 FROM runs WHERE id = " +
+                                            std::to_string(id)).c_str()));
+    CHECK(span == Approx(12.345).margin(0.002));
+    store.set_result(id, nullptr, nullptr, json{{"t_b", 1}});
+    CHECK(store.unscored_interrupted().empty());
 }
