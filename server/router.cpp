@@ -13,6 +13,8 @@
 #include "core/plants/plant_registry.hpp"
 #include "requests/design.hpp"
 #include "requests/json_io.hpp"
+#include "requests/json_parse.hpp"
+#include "requests/limits.hpp"
 #include "requests/plant_request.hpp"
 
 namespace fulcrum::server {
@@ -113,14 +115,9 @@ Response error_response(int status, const std::string& message, const std::strin
     return json_response(status, {{"error", message}, {"field", field}, {"kind", kind}});
 }
 
-nlohmann::json parse_json_body(const std::string& body) {
-    try {
-        return json::parse(body);
-    } catch (const json::out_of_range& e) {
-        throw HttpError{400, std::string("request body has a number that is not finite: ") + e.what(), "body", "json"};
-    } catch (const json::exception& e) {
-        throw HttpError{400, std::string("request body is not valid JSON: ") + e.what(), "body", "json"};
-    }
+nlohmann::json parse_json_body(const std::string& body, std::size_t max_depth) {
+    // Depth first: a 100,000-deep array is refused before anything recursive walks it.
+    return requests::parse_request_json(body, max_depth);
 }
 
 bool percent_decode(const std::string& in, std::string& out) {
@@ -180,22 +177,24 @@ Router::Router(Options options) : options_(std::move(options)) {
         return json_response(200, requests::plant_detail_json(*core::make_plant(id)));
     });
     // The same model summary for edited parameters: {"params": {...}, "parameter_set": "..."}.
-    add("POST", "/api/plants/{id}/model", [](const Request& r, const Params& p) {
+    add("POST", "/api/plants/{id}/model", [this](const Request& r, const Params& p) {
         const std::string& id = p.at("id");
         const auto ids = core::plant_ids();
         if (std::find(ids.begin(), ids.end(), id) == ids.end())
             throw HttpError{404, "unknown plant \"" + id + "\"", "id", "not_found"};
-        json body = r.body.empty() ? json::object() : parse_json_body(r.body);
+        json body = r.body.empty() ? json::object() : parse_json_body(r.body, options_.max_json_depth);
         if (!body.is_object()) throw HttpError{400, "expected a JSON object with params", "body", "value"};
         for (const auto& [key, value] : body.items())
             if (key != "params" && key != "parameter_set")
                 throw HttpError{400, "unknown field \"" + key + "\" (params, parameter_set)", key, "unknown"};
         body["plant"] = id;
         return json_response(200, requests::plant_detail_json(*requests::plant_from_json(body)));
-    });
-    add("POST", "/api/design", [](const Request& r, const Params&) {
-        return json_response(200, requests::design(parse_json_body(r.body)));
-    });
+    }, true);
+    add("POST", "/api/design", [this](const Request& r, const Params&) {
+        requests::Limits limits;
+        limits.max_states = options_.max_states;
+        return json_response(200, requests::design(parse_json_body(r.body, options_.max_json_depth), limits));
+    }, true);
     add_websocket("/ws/echo", [](const Request&, const Params&) {
         WebSocketRoute route;
         route.topic = "echo";
@@ -204,8 +203,67 @@ Router::Router(Options options) : options_(std::move(options)) {
     });
 }
 
-void Router::add(const std::string& method, const std::string& pattern, Handler handler) {
-    routes_.push_back({method, split_path(pattern), std::move(handler)});
+void Router::add(const std::string& method, const std::string& pattern, Handler handler, bool heavy) {
+    routes_.push_back({method, split_path(pattern), std::move(handler), heavy});
+}
+
+bool Router::is_heavy(const Request& request) const {
+    const auto segments = split_path(request.path());
+    for (const auto& route : routes_) {
+        Params params;
+        if (route.heavy && route.method == request.method && match(route.pattern, segments, params)) return true;
+    }
+    return false;
+}
+
+std::optional<Response> Router::refuse_host(const Request& request) const {
+    // With a token the token decides; without one the server answers only to the names it
+    // has on loopback: a rebinding page's requests carry its own name as Host.
+    if (!options_.token.empty() || options_.allowed_hosts.empty()) return std::nullopt;
+    const std::string host = lower(request.header("host"));
+    if (std::find(options_.allowed_hosts.begin(), options_.allowed_hosts.end(), host) != options_.allowed_hosts.end())
+        return std::nullopt;
+    std::string accepted;
+    for (const auto& h : options_.allowed_hosts) accepted += (accepted.empty() ? "" : ", ") + h;
+    return error_response(403,
+                          "Host \"" + host + "\" is not this server; without a token only its loopback names are "
+                          "answered (" + accepted + "), so a page that rebinds its name to 127.0.0.1 cannot reach it",
+                          "Host", "host");
+}
+
+bool Router::origin_allowed(const Request& request, const std::string& origin) const {
+    if (std::find(options_.allowed_origins.begin(), options_.allowed_origins.end(), origin) !=
+        options_.allowed_origins.end())
+        return true;
+    // With a token, a page served by this server under a name it does not know (a lab PC's
+    // host name) is same-origin with the request: its Origin is the Host it was sent to.
+    return !options_.token.empty() && !request.header("host").empty() &&
+           lower(origin) == "http://" + lower(request.header("host"));
+}
+
+std::optional<Response> Router::refuse_cross_site(const Request& request) const {
+    const std::string& m = request.method;
+    if (m == "GET" || m == "HEAD" || m == "OPTIONS") return std::nullopt;
+    // A browser sends Origin with every POST, PUT, PATCH and DELETE, no-cors ones included;
+    // command-line clients send none.
+    const std::string origin = request.header("origin");
+    if (!origin.empty() && !origin_allowed(request, origin))
+        return error_response(403, "cross-site request refused: Origin \"" + origin +
+                                       "\" is not this server's; only its own pages may start, stop or delete runs",
+                              "Origin", "cross_site");
+    if (lower(request.header("sec-fetch-site")) == "cross-site")
+        return error_response(403, "cross-site request refused (Sec-Fetch-Site: cross-site)", "Sec-Fetch-Site",
+                              "cross_site");
+    if (!request.body.empty()) {
+        std::string type = lower(request.header("content-type"));
+        type = type.substr(0, type.find(';'));
+        while (!type.empty() && type.back() == ' ') type.pop_back();
+        if (type != "application/json")
+            return error_response(415, "a request body must be sent as Content-Type: application/json" +
+                                           (type.empty() ? std::string(" (none given)") : " (got " + type + ")"),
+                                  "Content-Type", "content_type");
+    }
+    return std::nullopt;
 }
 
 void Router::add_websocket(const std::string& pattern, WebSocketHandler handler) {
@@ -244,9 +302,12 @@ Response Router::handle(const Request& request) const {
 
 Response Router::dispatch(const Request& request) const {
     const std::string path = request.path();
+    if (auto refused = refuse_host(request)) return *refused;
     const bool api = starts_with_segment(path, "/api") || starts_with_segment(path, "/ws");
     if (api && !authorized(request))
         return error_response(401, "missing or wrong bearer token (Authorization: Bearer ...)", "Authorization", "auth");
+    if (api)
+        if (auto refused = refuse_cross_site(request)) return *refused;
 
     const std::string method = request.method == "HEAD" ? "GET" : request.method;
     const auto segments = split_path(path);
@@ -321,6 +382,10 @@ WebSocketDecision Router::websocket(const Request& request) const {
     WebSocketDecision d;
     try {
         const std::string path = request.path();
+        if (auto refused = refuse_host(request)) {
+            d.reject = std::move(refused);
+            return d;
+        }
         // Browsers cannot set Authorization on a WebSocket: ?token= is accepted here too.
         if (!authorized(request) && !(!options_.token.empty() &&
                                       same_secret(query_param(request.target, "token"), options_.token))) {
@@ -328,9 +393,7 @@ WebSocketDecision Router::websocket(const Request& request) const {
             return d;
         }
         const std::string origin = request.header("origin");
-        if (!origin.empty() &&
-            std::find(options_.allowed_origins.begin(), options_.allowed_origins.end(), origin) ==
-                options_.allowed_origins.end()) {
+        if (!origin.empty() && !origin_allowed(request, origin)) {
             d.reject = error_response(403, "WebSocket origin \"" + origin + "\" not allowed", "Origin", "origin");
             return d;
         }

@@ -7,8 +7,12 @@
 // Routes are a table of (method, path pattern, handler); a pattern segment "{name}" matches
 // one non-empty path segment, percent-decoded, handed to the handler as params.at("name"):
 //   router.add("GET", "/api/runs/{id}", [](const Request&, const Params& p) { ... });
-// Dispatch order: bearer token (every /api and /ws request, when a token is configured) ->
-// route table (404 unknown path, 405 + Allow for a known path with another method) ->
+// Dispatch order: Host header (without a token: only this server's loopback names, so a page
+// that rebinds its DNS name to 127.0.0.1 is refused) -> bearer token (every /api and /ws
+// request, when a token is configured) -> cross-site checks on state-changing requests (POST,
+// PUT, PATCH, DELETE: an Origin that is not this server's, or Sec-Fetch-Site: cross-site, is a
+// 403; a body that is not Content-Type: application/json is a 415, which a form or a no-cors
+// fetch cannot send) -> route table (404 unknown path, 405 + Allow for a known path with another method) ->
 // static files from the web root for any other GET. Handler exceptions become JSON errors:
 // requests::RequestError / core::Error -> 400 {"error", "field", "kind"}, HttpError -> its
 // status, anything else -> 500 (logged as an error with the request id, the only line the
@@ -126,8 +130,9 @@ std::string json_body(const nlohmann::json& j);  // invalid UTF-8 replaced, neve
 Response json_response(int status, const nlohmann::json& j);
 Response error_response(int status, const std::string& message, const std::string& field,
                         const std::string& kind);
-// Parses a request body; HttpError 400 (field "body") when it is not JSON.
-nlohmann::json parse_json_body(const std::string& body);
+// Parses a request body: RequestError 400 (field "body") when it is not JSON or is nested
+// deeper than max_depth (checked before anything walks it).
+nlohmann::json parse_json_body(const std::string& body, std::size_t max_depth = 64);
 // "%2e%2E" -> ".."; false for a malformed escape.
 bool percent_decode(const std::string& in, std::string& out);
 // Content type by file extension (html, js, css, json, png, svg, ...).
@@ -138,17 +143,28 @@ public:
     struct Options {
         std::string token;                         // "" = no authentication
         std::string web_root;                      // "" = no static files
-        std::vector<std::string> allowed_origins;  // WebSocket Origin values accepted
+        // Origins whose pages may upgrade to a WebSocket or change state ("http://127.0.0.1:8080").
+        // With a token, an Origin equal to the request's own Host is accepted too (a lab PC
+        // reached by its name); without one, Host must be in allowed_hosts.
+        std::vector<std::string> allowed_origins;
+        std::vector<std::string> allowed_hosts;    // lower-case Host values; empty: any
         std::string version = "0.1.0";
+        std::size_t max_json_depth = 64;  // request bodies nested deeper are a 400
+        std::size_t max_states = 50;      // states of a model given as matrices to /api/design
     };
 
     // With the built-in routes: /api/health, /api/plants, /api/plants/{id}, /api/design,
     // and the WebSocket /ws/echo.
     explicit Router(Options options);
 
-    void add(const std::string& method, const std::string& pattern, Handler handler);
+    // `heavy`: the handler may take long (design, preparing a run): the session runs it on the
+    // server's worker pool, never on a network thread.
+    void add(const std::string& method, const std::string& pattern, Handler handler, bool heavy = false);
     void add_websocket(const std::string& pattern, WebSocketHandler handler);
     void set_allowed_origins(std::vector<std::string> origins) { options_.allowed_origins = std::move(origins); }
+    void set_allowed_hosts(std::vector<std::string> hosts) { options_.allowed_hosts = std::move(hosts); }
+    // Whether the route `request` goes to was added heavy (answered off the network threads).
+    bool is_heavy(const Request& request) const;
     const Options& options() const { return options_; }
 
     // Never throws.
@@ -161,6 +177,7 @@ private:
         std::string method;
         std::vector<std::string> pattern;  // segments
         Handler handler;
+        bool heavy = false;
     };
     struct WsRoute {
         std::vector<std::string> pattern;
@@ -170,6 +187,10 @@ private:
     Response dispatch(const Request& request) const;
     Response serve_static(const Request& request, const std::string& path) const;
     bool authorized(const Request& request) const;
+    // The Host / Origin / Content-Type checks of the header comment; an error answer or none.
+    std::optional<Response> refuse_host(const Request& request) const;
+    std::optional<Response> refuse_cross_site(const Request& request) const;
+    bool origin_allowed(const Request& request, const std::string& origin) const;
 
     Options options_;
     std::vector<Route> routes_;

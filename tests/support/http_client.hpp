@@ -41,13 +41,15 @@ inline Reply call(unsigned short port, http::verb method, const std::string& tar
     stream.connect(net::ip::tcp::endpoint(net::ip::make_address("127.0.0.1"), port));
     stream.expires_after(std::chrono::seconds(20));
     http::request<http::string_body> req{method, target, 11};
-    req.set(http::field::host, "127.0.0.1");
-    for (const auto& [k, v] : headers) req.set(k, v);
+    // The Host a browser sends to this server; `headers` may replace it (DNS rebinding tests)
+    // and the Content-Type (cross-site tests).
+    req.set(http::field::host, "127.0.0.1:" + std::to_string(port));
     if (!body.empty() || method == http::verb::post) {
         req.set(http::field::content_type, "application/json");
         req.body() = body;
         req.prepare_payload();
     }
+    for (const auto& [k, v] : headers) req.set(k, v);
     http::write(stream, req);
     beast::flat_buffer buffer;
     http::response_parser<http::string_body> parser;
