@@ -31,8 +31,9 @@ std::uint64_t next_request_id() {
 
 class HttpSession : public std::enable_shared_from_this<HttpSession> {
 public:
-    HttpSession(net::ip::tcp::socket socket, std::shared_ptr<const ServerContext> ctx)
-        : stream_(std::move(socket)), ctx_(std::move(ctx)) {}
+    HttpSession(net::ip::tcp::socket socket, std::shared_ptr<const ServerContext> ctx,
+                std::shared_ptr<ConnectionSlot> slot)
+        : stream_(std::move(socket)), ctx_(std::move(ctx)), slot_(std::move(slot)) {}
 
     // A request still in flight when the server stops still gets its line: only then is a
     // session destroyed with a handler pending (the io_context drops them unrun); the client
@@ -97,12 +98,13 @@ private:
                 }
                 stream_.expires_never();
                 run_websocket_session(stream_.release_socket(), req, std::move(d.route), ctx_->state,
-                                      {ctx_->body_limit, ctx_->ws_queue_bytes});
+                                      {ctx_->body_limit, ctx_->ws_queue_bytes}, std::move(slot_));
                 current_.id = 0;  // the WebSocket session logs the rest under the same id
                 return;
             }
             req.body = std::move(msg.body());
             const bool head = req.method == "HEAD";
+            if (ctx_->workers && ctx_->router->is_heavy(req)) return run_heavy(std::move(req), head);
             Response res = ctx_->router->handle(req);
             if (res.stream) return start_stream(std::move(res), head);
             return write(res, head);
@@ -119,6 +121,27 @@ private:
             keep_alive_ = false;
             return write(error_response(500, "internal error", "", "internal"), false);
         }
+    }
+
+    // A heavy request (design, a new run) is answered on the worker pool, so the network
+    // threads go on serving; a full queue is a 503 at once.
+    void run_heavy(Request req, bool head) {
+        if (ctx_->heavy_pending->fetch_add(1) >= ctx_->max_queued_heavy) {
+            --*ctx_->heavy_pending;
+            return write(error_response(503, "the server is busy: " + std::to_string(ctx_->max_queued_heavy) +
+                                                 " requests are waiting for design or run preparation "
+                                                 "(limit max_queued_heavy); try again shortly",
+                                        "", "busy"),
+                         head);
+        }
+        net::post(*ctx_->workers, [self = shared_from_this(), req = std::move(req), head]() mutable {
+            Response res = self->ctx_->router->handle(req);  // never throws
+            --*self->ctx_->heavy_pending;
+            net::post(self->stream_.get_executor(), [self, res = std::move(res), head]() mutable {
+                if (res.stream) return self->start_stream(std::move(res), head);
+                self->write(res, head);
+            });
+        });
     }
 
     // A new request id for what the parser has (method and path once the request line is
@@ -342,6 +365,7 @@ private:
     beast::tcp_stream stream_;
     beast::flat_buffer buffer_;
     std::shared_ptr<const ServerContext> ctx_;
+    std::shared_ptr<ConnectionSlot> slot_;
     std::optional<http::request_parser<http::string_body>> parser_;
     http::response<http::string_body> res_;
     // A streamed answer (start_stream): header message and its serializer, while the header
@@ -369,8 +393,9 @@ private:
 
 }  // namespace
 
-void run_http_session(net::ip::tcp::socket socket, std::shared_ptr<const ServerContext> context) {
-    std::make_shared<HttpSession>(std::move(socket), std::move(context))->run();
+void run_http_session(net::ip::tcp::socket socket, std::shared_ptr<const ServerContext> context,
+                      std::shared_ptr<ConnectionSlot> slot) {
+    std::make_shared<HttpSession>(std::move(socket), std::move(context), std::move(slot))->run();
 }
 
 }  // namespace fulcrum::server

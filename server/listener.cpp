@@ -2,6 +2,7 @@
 
 #include <boost/asio/post.hpp>
 #include <boost/asio/strand.hpp>
+#include <algorithm>
 
 #include "core/log/logger.hpp"
 
@@ -9,7 +10,8 @@ namespace fulcrum::server {
 
 namespace net = boost::asio;
 
-Listener::Listener(net::io_context& ioc, const net::ip::tcp::endpoint& endpoint) : ioc_(ioc), acceptor_(net::make_strand(ioc)) {
+Listener::Listener(net::io_context& ioc, const net::ip::tcp::endpoint& endpoint)
+    : ioc_(ioc), acceptor_(net::make_strand(ioc)), backoff_(acceptor_.get_executor()) {
     acceptor_.open(endpoint.protocol());
     acceptor_.set_option(net::socket_base::reuse_address(true));
     acceptor_.bind(endpoint);
@@ -32,19 +34,58 @@ void Listener::stop() {
 void Listener::do_accept() {
     acceptor_.async_accept(net::make_strand(ioc_), [self = shared_from_this()](boost::system::error_code ec,
                                                                                net::ip::tcp::socket socket) {
-        if (ec == net::error::operation_aborted || !self->acceptor_.is_open()) return;
-        if (!ec) {
-            self->last_error_ = {};
-            run_http_session(std::move(socket), self->ctx_);
-        } else if (ec != self->last_error_) {
-            // Other errors (too many open files, ...) skip this connection, never the
-            // listener. They tend to repeat at once: one line until an accept succeeds.
-            self->last_error_ = ec;
-            log::warn("http", "accept failed, connection skipped: " + ec.message() +
-                                  " (the same error again is not logged until an accept succeeds)");
-        }
-        self->do_accept();
+        self->on_accept(ec, std::move(socket));
     });
+}
+
+void Listener::on_accept(boost::system::error_code ec, net::ip::tcp::socket socket) {
+    if (ec == net::error::operation_aborted || !acceptor_.is_open()) return;
+    if (ec) {
+        // Out of file descriptors (EMFILE, ENFILE), out of buffers, ...: the pending
+        // connection stays in the backlog, so accepting again at once fails again at once.
+        // Wait, doubling the pause, and say so once until an accept succeeds.
+        if (ec != last_error_)
+            log::warn("http", "accept failed: " + ec.message() + "; retrying after a pause (up to 1 s), the same error "
+                              "is not logged again until an accept succeeds");
+        last_error_ = ec;
+        pause_ = std::min<std::chrono::milliseconds>(std::chrono::milliseconds(1000),
+                                                     pause_.count() ? pause_ * 2 : std::chrono::milliseconds(10));
+        backoff_.expires_after(pause_);
+        backoff_.async_wait([self = shared_from_this()](boost::system::error_code wait_ec) {
+            if (!wait_ec) self->do_accept();
+        });
+        return;
+    }
+    last_error_ = {};
+    pause_ = std::chrono::milliseconds(0);
+    if (ctx_->connections->load() >= ctx_->max_connections) {
+        refuse(socket);
+    } else {
+        if (refused_ > 0) {
+            log::warn("http", std::to_string(refused_) + " connections were refused over the limit of " +
+                                  std::to_string(ctx_->max_connections) + " (max_connections)");
+            refused_ = 0;
+        }
+        run_http_session(std::move(socket), ctx_, std::make_shared<ConnectionSlot>(ctx_->connections));
+    }
+    do_accept();
+}
+
+void Listener::refuse(net::ip::tcp::socket& socket) {
+    // A fixed answer written without waiting (it fits any socket buffer), then closed: the
+    // client learns why, and the server holds nothing for it.
+    if (refused_++ == 0)
+        log::warn("http", "connection refused: " + std::to_string(ctx_->max_connections) +
+                              " connections are open (max_connections); further refusals are counted");
+    static const char kBusy[] =
+        "HTTP/1.1 503 Service Unavailable\r\nContent-Type: application/json\r\nConnection: close\r\n"
+        "Retry-After: 1\r\nContent-Length: 86\r\n\r\n"
+        "{\"error\":\"too many open connections (limit max_connections)\",\"field\":\"\",\"kind\":\"busy\"}";
+    boost::system::error_code ignored;
+    socket.non_blocking(true, ignored);
+    socket.write_some(net::buffer(kBusy, sizeof kBusy - 1), ignored);
+    socket.shutdown(net::ip::tcp::socket::shutdown_both, ignored);
+    socket.close(ignored);
 }
 
 }  // namespace fulcrum::server

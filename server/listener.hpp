@@ -1,9 +1,13 @@
 #pragma once
 // Accepts TCP connections on one endpoint, each onto a strand of its own, and starts an
-// HttpSession for it. Binding happens in the constructor (so port 0's ephemeral port is
+// HttpSession for it. Past ServerContext::max_connections open connections, a new one gets a
+// short 503 and is closed. An accept that fails (out of file descriptors, ...) is retried
+// after a pause that doubles from 10 ms to 1 s, so the loop never spins on EMFILE. Binding happens in the constructor (so port 0's ephemeral port is
 // known before run()); a bind failure throws boost::system::system_error.
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/ip/tcp.hpp>
+#include <boost/asio/steady_timer.hpp>
+#include <chrono>
 #include <memory>
 
 #include "server/http_session.hpp"
@@ -21,11 +25,16 @@ public:
 
 private:
     void do_accept();
+    void on_accept(boost::system::error_code ec, boost::asio::ip::tcp::socket socket);
+    void refuse(boost::asio::ip::tcp::socket& socket);
 
     boost::asio::io_context& ioc_;
     boost::asio::ip::tcp::acceptor acceptor_;
     std::shared_ptr<const ServerContext> ctx_;
     unsigned short port_ = 0;
+    boost::asio::steady_timer backoff_;
+    std::chrono::milliseconds pause_{0};
+    std::size_t refused_ = 0;  // connections refused over the cap since the last line about it
     boost::system::error_code last_error_;  // of the last accept, on the acceptor's strand
 };
 

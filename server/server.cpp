@@ -9,6 +9,7 @@
 #include <boost/asio/executor_work_guard.hpp>
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/ip/address.hpp>
+#include <boost/asio/thread_pool.hpp>
 #include <stdexcept>
 #include <thread>
 #include <vector>
@@ -27,6 +28,7 @@ struct Server::Impl {
     std::unique_ptr<net::io_context> ioc;
     std::unique_ptr<net::executor_work_guard<net::io_context::executor_type>> work;
     std::shared_ptr<Listener> acceptor;
+    std::unique_ptr<net::thread_pool> workers;  // heavy requests (Router::is_heavy)
     std::vector<std::thread> threads;
     unsigned short port = 0;
     bool running = false;
@@ -37,6 +39,8 @@ Server::Server(Config config) : impl_(std::make_unique<Impl>()) {
     Router::Options options;
     options.token = impl_->config.token;
     options.web_root = impl_->config.web_root;
+    options.max_json_depth = impl_->config.max_json_depth;
+    options.max_states = impl_->config.max_states;
 #ifdef FULCRUM_VERSION
     options.version = FULCRUM_VERSION;
 #endif
@@ -78,12 +82,25 @@ void Server::start() {
             origins.push_back(std::string("http://") + alias + ":" + std::to_string(s.port));
     }
     s.router->set_allowed_origins(std::move(origins));
+    // Without a token, the Host header must name this server on loopback (DNS rebinding).
+    if (address.is_loopback() && s.config.token.empty()) {
+        std::vector<std::string> hosts;
+        for (const char* alias : {"localhost", "127.0.0.1", "[::1]"}) {
+            hosts.push_back(std::string(alias) + ":" + std::to_string(s.port));
+            if (s.port == 80) hosts.push_back(alias);
+        }
+        s.router->set_allowed_hosts(std::move(hosts));
+    }
 
     auto ctx = std::make_shared<ServerContext>();
     ctx->router = s.router;
     ctx->state = s.state;
     ctx->body_limit = s.config.body_limit;
     ctx->ws_queue_bytes = s.config.ws_queue_bytes;
+    ctx->max_connections = s.config.max_connections;
+    ctx->max_queued_heavy = s.config.max_queued_heavy;
+    s.workers = std::make_unique<net::thread_pool>(s.config.worker_threads ? s.config.worker_threads : 1);
+    ctx->workers = s.workers.get();
     s.acceptor->run(ctx);
 
     s.work = std::make_unique<net::executor_work_guard<net::io_context::executor_type>>(s.ioc->get_executor());
@@ -109,6 +126,10 @@ void Server::stop() {
     if (!s.running) return;
     s.running = false;
     s.work.reset();
+    // Heavy handlers first: none starts any more, a running one finishes and posts its answer
+    // to the io_context, which still exists (and drops it below).
+    s.workers->stop();
+    s.workers->join();
     s.ioc->stop();
     for (auto& t : s.threads) t.join();
     s.threads.clear();
@@ -116,6 +137,7 @@ void Server::stop() {
     // their sockets: every connection is closed when stop() returns.
     s.acceptor.reset();
     s.ioc.reset();
+    s.workers.reset();
 }
 
 unsigned short Server::port() const { return impl_->port; }

@@ -9,6 +9,7 @@
 //
 // Beast-free header: only server.cpp and the session files include Boost.Beast.
 #include <cstddef>
+#include <cstdint>
 #include <memory>
 #include <string>
 
@@ -28,6 +29,28 @@ struct Config {
     // Bytes of samples frames that may wait for one WebSocket client before newer ones are
     // dropped for it: 1 MiB is about 4 s of a 1 kHz run, so a slow client stays near live.
     std::size_t ws_queue_bytes = 1u << 20;
+
+    // ---- limits (docs/api.md lists each with its default) -------------------------------
+    std::size_t max_json_depth = 64;      // request bodies nested deeper: 400 before parsing on
+    std::size_t max_states = 50;          // states of a model given as matrices (/api/design)
+    std::size_t max_connections = 512;    // open HTTP + WebSocket connections; past it: 503, closed
+    std::size_t worker_threads = 2;       // the pool that answers heavy requests (design, new runs)
+    std::size_t max_queued_heavy = 64;    // heavy requests waiting for it; past it: 503
+    std::size_t max_name_bytes = 200;     // a run's name (POST and PATCH)
+    // Runs at once (all kinds) and real-time runs at once: a real-time loop needs a core of its
+    // own, and one core is left to the server and the writer. 0: the number of cores less one
+    // (at least 1).
+    std::size_t max_runs = 8;
+    std::size_t max_realtime_runs = 0;
+    double min_realtime_dt_s = 1e-4;      // 10 kHz: a real-time run's shortest sample period
+    std::int64_t max_samples_per_run = 4'000'000;  // rows a run may record (4,000 s at 1 kHz)
+    // Memory for the recordings of the runs in progress (each holds its run's rows until it
+    // is stored and scored); a run that would pass it is a 503.
+    std::size_t max_recording_bytes = std::size_t{1} << 30;
+    // Free disk the database's file system must keep after a new run's samples: a run whose
+    // samples would not fit is a 507. max_db_bytes caps the file itself (0: no cap).
+    std::uint64_t disk_reserve_bytes = 64ull << 20;
+    std::uint64_t max_db_bytes = 0;
 };
 
 class Server {

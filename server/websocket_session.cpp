@@ -26,8 +26,10 @@ class BeastWebSocketSession final : public WebSocketSession,
                                     public std::enable_shared_from_this<BeastWebSocketSession> {
 public:
     BeastWebSocketSession(net::ip::tcp::socket socket, const Request& upgrade, WebSocketRoute route,
-                          std::shared_ptr<SharedState> state, std::size_t queue_bytes)
-        : ws_(std::move(socket)),
+                          std::shared_ptr<SharedState> state, std::size_t queue_bytes,
+                          std::shared_ptr<ConnectionSlot> slot)
+        : slot_(std::move(slot)),
+          ws_(std::move(socket)),
           route_(std::move(route)),
           state_(std::move(state)),
           queue_limit_(queue_bytes),
@@ -63,6 +65,8 @@ public:
     }
 
 private:
+    std::shared_ptr<ConnectionSlot> slot_;  // released last: the connection counts until it closes
+
     void on_accept(beast::error_code ec) {
         if (ec) {
             log::warn("ws", path_ + ": handshake failed: " + ec.message(), {request_id_});
@@ -83,22 +87,15 @@ private:
     void pump_replay() {
         while (replaying_ && !close_sent_ && queue_.size() < 4) {
             ReplayPiece piece;
-            // The store failed under us: go live from here; the client sees the gap by
-            // first_index.
+            // The store failed under us (a damaged chunk, ...): the client is told with an
+            // error frame and the stream ends with close 1011, rather than waiting forever for
+            // rows that will not come.
             try {
                 piece = route_.replay(next_row_);
             } catch (const std::exception& e) {
-                log::warn("ws", route_.topic + ": replay failed at row " + std::to_string(next_row_) +
-                                    ", going live from there (the client sees the gap): " + e.what(),
-                          {request_id_});
-                piece.caught_up = true;
-                piece.next = next_row_;
+                return fail_replay(e.what());
             } catch (...) {
-                log::warn("ws", route_.topic + ": replay threw a non-exception at row " + std::to_string(next_row_) +
-                                    ", going live from there (the client sees the gap)",
-                          {request_id_});
-                piece.caught_up = true;
-                piece.next = next_row_;
+                return fail_replay("a non-exception was thrown");
             }
             next_row_ = piece.next;
             for (auto& f : piece.frames) {
@@ -116,9 +113,26 @@ private:
         if (closing_ && queue_.empty()) do_close();
     }
 
+    void fail_replay(const std::string& why) {
+        log::warn("ws", route_.topic + ": replay failed at row " + std::to_string(next_row_) +
+                            ", stream ended with an error frame: " + why,
+                  {request_id_});
+        replaying_ = false;
+        failed_ = true;
+        closing_ = true;
+        Frame f;
+        f.text = std::make_shared<const std::string>(
+            nlohmann::json{{"type", "error"}, {"row", next_row_},
+                           {"error", "the stored samples could not be read from row " + std::to_string(next_row_) +
+                                         ": " + why}}
+                .dump(-1, ' ', false, nlohmann::json::error_handler_t::replace));
+        enqueue(std::move(f));
+        if (queue_.empty()) do_close();
+    }
+
     // A frame broadcast on the topic (on the strand).
     void on_live(Frame f) {
-        if (close_sent_) return;
+        if (close_sent_ || failed_) return;
         switch (f.kind) {
         case Frame::Kind::done:
             if (done_sent_) return;
@@ -242,9 +256,14 @@ private:
     void do_close() {
         if (close_sent_ || !ws_.is_open()) return;
         close_sent_ = true;
-        set_end(done_sent_ ? "closed after the run's done" : "closed by the server", false);
-        // Normal after a run's done; going away when the server shuts down.
-        ws_.async_close(done_sent_ ? websocket::close_code::normal : websocket::close_code::going_away, [self = shared_from_this()](beast::error_code) {});
+        set_end(failed_ ? "closed after a replay error" : done_sent_ ? "closed after the run's done" : "closed by the server",
+                failed_);
+        // Normal after a run's done; internal error after a failed replay; going away when the
+        // server shuts down.
+        const auto code = failed_ ? websocket::close_code::internal_error
+                          : done_sent_ ? websocket::close_code::normal
+                                       : websocket::close_code::going_away;
+        ws_.async_close(code, [self = shared_from_this()](beast::error_code) {});
     }
 
     // The first reason the session ends is the one its last line gives.
@@ -280,6 +299,7 @@ private:
     WebSocketRoute route_;
     std::shared_ptr<SharedState> state_;
     std::size_t queue_limit_;
+    bool failed_ = false;       // the replay failed: an error frame, then close 1011
     std::uint64_t request_id_;  // of the upgrade request, for the log lines
     std::string path_;          // of the upgrade request, without its query (?token=)
     std::chrono::steady_clock::time_point started_;
@@ -299,7 +319,8 @@ private:
 }  // namespace
 
 void run_websocket_session(net::ip::tcp::socket socket, const Request& upgrade, WebSocketRoute route,
-                           std::shared_ptr<SharedState> state, WebSocketLimits limits) {
+                           std::shared_ptr<SharedState> state, WebSocketLimits limits,
+                           std::shared_ptr<ConnectionSlot> slot) {
     http::request<http::string_body> req;
     req.method_string(upgrade.method);
     req.target(upgrade.target);
@@ -309,7 +330,7 @@ void run_websocket_session(net::ip::tcp::socket socket, const Request& upgrade, 
     beast::error_code ignored;
     socket.set_option(net::socket_base::send_buffer_size(256 * 1024), ignored);
     auto s = std::make_shared<BeastWebSocketSession>(std::move(socket), upgrade, std::move(route), std::move(state),
-                                                     limits.queue_bytes);
+                                                     limits.queue_bytes, std::move(slot));
     // The socket's executor is the session's strand: start there.
     net::dispatch(s->executor(), [s, req = std::move(req), limit = limits.message_bytes]() mutable {
         s->start(std::move(req), limit);

@@ -45,7 +45,10 @@ struct WebSocketLimits {
     std::size_t message_bytes = 1u << 20;  // largest frame read from the client
     std::size_t queue_bytes = 1u << 20;    // samples frames waiting before new ones are dropped
 };
+// `slot` counts the connection while the session lives (server/http_session.hpp).
+class ConnectionSlot;
 void run_websocket_session(boost::asio::ip::tcp::socket socket, const Request& upgrade, WebSocketRoute route,
-                           std::shared_ptr<SharedState> state, WebSocketLimits limits);
+                           std::shared_ptr<SharedState> state, WebSocketLimits limits,
+                           std::shared_ptr<ConnectionSlot> slot = nullptr);
 
 }  // namespace fulcrum::server
