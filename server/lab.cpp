@@ -9,9 +9,12 @@
 
 #include "core/log/logger.hpp"
 #include "core/runtime/csv_writer.hpp"
+#include "db/sqlite/error.hpp"
 #include "server/shared_state.hpp"
 #include "requests/design.hpp"
 #include "requests/json_io.hpp"
+#include "requests/limits.hpp"
+#include "server/store_janitor.hpp"
 
 namespace fulcrum::server {
 
@@ -82,53 +85,126 @@ Frame done_frame(const std::string& status, const nlohmann::json& metrics, const
     return f;
 }
 
+// The store's own faults as answers: busy (another process holds the file) is a 503 to
+// retry, full a 507; anything else stays a 500 (the router logs it).
+Handler guarded(Handler h) {
+    return [h = std::move(h)](const Request& req, const Params& p) -> Response {
+        try {
+            return h(req, p);
+        } catch (const db::Error& e) {
+            if (e.transient())
+                throw HttpError{503, std::string("the run store is busy (another process holds the database); try again: ") +
+                                         e.what(), "", "busy"};
+            if (e.full())
+                throw HttpError{507, std::string("the run store is full (disk or max_db_bytes): ") + e.what(), "",
+                                "storage"};
+            throw;
+        }
+    };
+}
+
+std::string mib(double bytes) {
+    char b[32];
+    std::snprintf(b, sizeof b, "%.1f MiB", bytes / (1024.0 * 1024.0));
+    return b;
+}
+
 }  // namespace
+
+void Lab::admit(const requests::PreparedRun& run, const std::string& name) {
+    const Config& c = server_.config();
+    if (name.size() > c.max_name_bytes)
+        throw HttpError{400, "name is " + std::to_string(name.size()) + " bytes; at most " +
+                                 std::to_string(c.max_name_bytes) + " (limit max_name_bytes)", "name", "too_large"};
+    const std::int64_t samples = run.samples();
+    if (samples > c.max_samples_per_run)
+        throw HttpError{400, "duration_s / dt_s would record " + std::to_string(samples) + " samples; at most " +
+                                 std::to_string(c.max_samples_per_run) +
+                                 " are kept per run (limit max_samples_per_run): shorten the run or lengthen dt_s",
+                        "duration_s", "too_large"};
+    if (run.options.realtime && run.dt_s < c.min_realtime_dt_s)
+        throw HttpError{400, "dt_s = " + std::to_string(run.dt_s) + " s is too short for a real-time run: at least " +
+                                 std::to_string(c.min_realtime_dt_s) + " s (limit min_realtime_dt_s); a fast "
+                                 "(\"realtime\": false) run may use any dt_s",
+                        "dt_s", "value"};
+    const RunManager::Load load = manager_->load();
+    if (load.runs >= c.max_runs)
+        throw HttpError{429, std::to_string(load.runs) + " runs are in progress, the most at once (limit max_runs); "
+                                 "wait for one to end or stop one", "", "busy"};
+    if (run.options.realtime) {
+        const std::size_t cores = std::max(1u, std::thread::hardware_concurrency());
+        const std::size_t rt_cap = c.max_realtime_runs ? c.max_realtime_runs : std::max<std::size_t>(1, cores - 1);
+        if (load.realtime_runs >= rt_cap)
+            throw HttpError{429, std::to_string(load.realtime_runs) + " real-time runs are in progress, the most this " +
+                                     std::to_string(cores) + "-core machine holds (limit max_realtime_runs = " +
+                                     std::to_string(rt_cap) + "); a fast run (\"realtime\": false) may start",
+                            "realtime", "busy"};
+    }
+    const std::size_t bytes = RunManager::recording_bytes(run);
+    if (load.recording_bytes + bytes > c.max_recording_bytes)
+        throw HttpError{503, "this run's recording needs " + mib(static_cast<double>(bytes)) + " and the runs in progress hold " +
+                                 mib(static_cast<double>(load.recording_bytes)) + " of the " +
+                                 mib(static_cast<double>(c.max_recording_bytes)) +
+                                 " allowed (limit max_recording_bytes); wait for a run to end or shorten this one",
+                        "", "memory"};
+    // Stored as 8-byte doubles in 64 KiB pages, about a tenth more with the chunk records.
+    const double stored = static_cast<double>(bytes) * 1.1 + (1 << 20);
+    const std::uint64_t free_disk = store_->disk_available_bytes();
+    if (free_disk != UINT64_MAX && static_cast<double>(free_disk) < stored + static_cast<double>(c.disk_reserve_bytes))
+        throw HttpError{507, "the disk holding the database has " + mib(static_cast<double>(free_disk)) +
+                                 " free; this run's samples need about " + mib(stored) + " and " +
+                                 mib(static_cast<double>(c.disk_reserve_bytes)) + " are kept free (limit disk_reserve_bytes)",
+                        "", "storage"};
+    if (c.max_db_bytes) {
+        const std::uint64_t used = store_->used_bytes();
+        if (static_cast<double>(used) + stored > static_cast<double>(c.max_db_bytes))
+            throw HttpError{507, "the database holds " + mib(static_cast<double>(used)) + " of its " +
+                                     mib(static_cast<double>(c.max_db_bytes)) + " (limit max_db_bytes); this run's samples "
+                                     "need about " + mib(stored) + ": delete old runs first",
+                            "", "storage"};
+    }
+}
 
 Lab::Lab(Server& server, const std::string& db_path)
     : server_(server), store_(std::make_unique<db::RunStore>(db_path)) {
-    recover_interrupted();
+    if (server_.config().max_db_bytes) store_->set_max_bytes(server_.config().max_db_bytes);
     manager_ = std::make_unique<RunManager>(*this, 20);  // 20 samples = 20 ms at 1 kHz per frame
+    // Recovery and purges run in the background: the server listens at once.
+    janitor_ = std::make_unique<StoreJanitor>(
+        *store_, [this](std::int64_t id) { return manager_->running(id); }, server_.config().max_samples_per_run);
     add_routes();
 }
 
-Lab::~Lab() { stop_all(); }
+Lab::~Lab() {
+    stop_all();
+    janitor_.reset();
+}
+
+bool Lab::maintenance_idle(double timeout_s) { return janitor_->idle(timeout_s); }
 
 void Lab::stop_all() {
     if (manager_) manager_->stop_all();
 }
 
-void Lab::recover_interrupted() {
-    for (const std::int64_t id : store_->interrupted_on_open()) {
-        const auto row = store_->get(id);
-        if (!row || row->sample_count == 0) continue;
-        try {
-            // The spec rebuilds the run's layout and scoring (plant, balanced signal, metric
-            // options); the samples are those written before the crash, read by the layout.
-            const requests::PreparedRun run = requests::prepare_run(row->spec);
-            if (!run.layout.matches(row->columns))
-                throw std::runtime_error("its stored columns are not the layout its spec gives today");
-            std::vector<double> rows;
-            store_->for_each_chunk(id, [&](std::int64_t, const double* d, std::int64_t n, int cols) {
-                rows.insert(rows.end(), d, d + n * cols);
-            });
-            const auto rec = core::Recording::from_rows(run.layout, rows);
-            const nlohmann::json result = requests::summarize(run, *rec);
-            store_->set_result(id, nullptr, nullptr, result["metrics"]);
-            log::info("lab", "interrupted run recovered: metrics from its " + std::to_string(rec->rows()) +
-                                 " stored samples", {0, id});
-        } catch (const std::exception& e) {
-            // The run stays interrupted, without metrics; its samples are kept.
-            log::warn("lab", std::string("interrupted run kept without metrics: ") + e.what(), {0, id});
-        }
+void Lab::on_started(std::int64_t id) {
+    try {
+        store_->set_status(id, "running");
+    } catch (const db::Error& e) {
+        if (e.transient()) throw SinkBusy(e.what());
+        throw;
     }
 }
 
-void Lab::on_started(std::int64_t id) { store_->set_status(id, "running"); }
-
 void Lab::on_samples(std::int64_t id, std::int64_t first, const double* rows, std::int64_t n, std::size_t cols) {
     // Stored before it is broadcast: a client replaying from the store then never misses a
-    // frame it skipped while replaying (see WebSocketRoute).
-    store_->append_samples(id, first, rows, n, static_cast<int>(cols));
+    // frame it skipped while replaying (see WebSocketRoute). A busy store is the manager's to
+    // retry (SinkBusy): these rows come again.
+    try {
+        store_->append_samples(id, first, rows, n, static_cast<int>(cols));
+    } catch (const db::Error& e) {
+        if (e.transient()) throw SinkBusy(e.what());
+        throw;
+    }
     std::shared_ptr<const LiveRun> live;
     {
         std::lock_guard<std::mutex> lock(live_mutex_);
@@ -154,9 +230,23 @@ void Lab::on_samples(std::int64_t id, std::int64_t first, const double* rows, st
 
 void Lab::on_finished(std::int64_t id, const std::string& status, const nlohmann::json& result,
                       const std::string& error) {
-    store_->set_result(id, result.value("K", nlohmann::json()), result.value("timing", nlohmann::json()),
-                       result.value("metrics", nlohmann::json()));
-    store_->set_status(id, status, error);
+    // The status matters most: when the result cannot be stored (the file is full), the
+    // status still is, with the reason.
+    std::string stored_error = error;
+    try {
+        store_->set_result(id, result.value("K", nlohmann::json()), result.value("timing", nlohmann::json()),
+                           result.value("metrics", nlohmann::json()));
+    } catch (const db::Error& e) {
+        if (e.transient()) throw SinkBusy(e.what());
+        log::error("lab", std::string("the run's metrics could not be stored: ") + e.what(), {0, id});
+        stored_error += (stored_error.empty() ? "" : "; ") + std::string("its metrics could not be stored: ") + e.what();
+    }
+    try {
+        store_->set_status(id, status, stored_error);
+    } catch (const db::Error& e) {
+        if (e.transient()) throw SinkBusy(e.what());
+        throw;
+    }
     {
         std::lock_guard<std::mutex> lock(live_mutex_);
         live_.erase(id);
@@ -179,8 +269,8 @@ nlohmann::json Lab::row_json(const db::RunRow& r) const {
 
 void Lab::add_routes() {
     Router& router = server_.router();
-    router.add("POST", "/api/runs", [this](const Request& req, const Params&) {
-        nlohmann::json body = parse_json_body(req.body);
+    router.add("POST", "/api/runs", guarded([this](const Request& req, const Params&) {
+        nlohmann::json body = parse_json_body(req.body, server_.config().max_json_depth);
         if (!body.is_object()) throw HttpError{400, "the run spec must be a JSON object", "body", "value"};
         if (body.contains("realtime") && !body["realtime"].is_boolean())
             throw HttpError{400, "realtime must be true or false", "realtime", "value"};
@@ -189,11 +279,20 @@ void Lab::add_routes() {
         if (body.contains("name")) {
             if (!body["name"].is_string()) throw HttpError{400, "name must be a string", "name", "value"};
             name = body["name"].get<std::string>();
+            if (name.size() > server_.config().max_name_bytes)  // before the spec is walked
+                throw HttpError{400, "name is " + std::to_string(name.size()) + " bytes; at most " +
+                                         std::to_string(server_.config().max_name_bytes) + " (limit max_name_bytes)",
+                                "name", "too_large"};
         }
         nlohmann::json spec = body;
         spec["realtime"] = realtime;  // the API's default is a real-time run; the request layer's is not
-        requests::PreparedRun run = requests::prepare_run(spec);  // every bad field fails here, as a 400
+        requests::Limits limits;
+        limits.max_states = server_.config().max_states;
+        requests::PreparedRun run = requests::prepare_run(spec, limits);  // every bad field fails here, as a 400
         const nlohmann::json layout = requests::layout_json(run.layout);
+        // Checked and started as one step: two POSTs at once cannot both take the last slot.
+        std::lock_guard<std::mutex> admission(admit_mutex_);
+        admit(run, name);
         const std::int64_t id = store_->create_run(name, run.plant->id(), spec, layout);
         store_->set_result(id, requests::to_json(run.K), nullptr, nullptr);
         {
@@ -203,12 +302,25 @@ void Lab::add_routes() {
             std::lock_guard<std::mutex> lock(live_mutex_);
             live_[id] = std::move(live);
         }
-        log::info("lab", std::string(realtime ? "real-time" : "fast") + " run of the " + run.plant->id() + " started (" +
-                             std::to_string(run.samples()) + " samples)", {0, id});
-        manager_->start(id, std::move(run));
+        const std::string what = std::string(realtime ? "real-time" : "fast") + " run of the " + run.plant->id() +
+                                 " (" + std::to_string(run.samples()) + " samples)";
+        try {
+            manager_->start(id, std::move(run));
+        } catch (const std::exception& e) {
+            // Out of memory or threads: the run never started; say so in the store too.
+            {
+                std::lock_guard<std::mutex> lock(live_mutex_);
+                live_.erase(id);
+            }
+            store_->set_status(id, "failed", std::string("the run could not be started: ") + e.what());
+            log::error("lab", what + " could not be started: " + e.what(), {0, id});
+            throw HttpError{503, std::string("the run could not be started (") + e.what() + "); try a shorter run",
+                            "", "memory"};
+        }
+        log::info("lab", what + " started", {0, id});
         return json_response(201, {{"id", id}, {"status", "running"}, {"realtime", realtime}});
-    });
-    router.add("GET", "/api/runs", [this](const Request& req, const Params&) {
+    }), true);
+    router.add("GET", "/api/runs", guarded([this](const Request& req, const Params&) {
         const auto q = query_of(req.target);
         const auto limit = int_param(q, "limit", 50, 1, 1000), offset = int_param(q, "offset", 0, 0, 1LL << 40);
         const std::string plant = q.count("plant") ? q.at("plant") : "", status = q.count("status") ? q.at("status") : "";
@@ -222,8 +334,8 @@ void Lab::add_routes() {
         }
         return json_response(200, {{"runs", runs}, {"total", store_->count(plant, status)}, {"limit", limit},
                                    {"offset", offset}});
-    });
-    router.add("GET", "/api/runs/{id}", [this](const Request&, const Params& p) {
+    }));
+    router.add("GET", "/api/runs/{id}", guarded([this](const Request&, const Params& p) {
         const auto row = store_->get(run_id(p));
         if (!row) throw HttpError{404, "no run " + p.at("id"), "id", "not_found"};
         nlohmann::json j = row_json(*row);
@@ -231,37 +343,47 @@ void Lab::add_routes() {
         j["stream"] = {{"clients", server_.state().count(topic(row->id))},
                        {"frames_dropped", server_.state().dropped(topic(row->id))}};
         return json_response(200, j);
-    });
-    router.add("PATCH", "/api/runs/{id}", [this](const Request& req, const Params& p) {
+    }));
+    router.add("PATCH", "/api/runs/{id}", guarded([this](const Request& req, const Params& p) {
         const std::int64_t id = run_id(p);
-        const nlohmann::json body = parse_json_body(req.body);
+        const nlohmann::json body = parse_json_body(req.body, server_.config().max_json_depth);
         if (!body.is_object()) throw HttpError{400, "expected a JSON object like {\"name\": \"...\"}", "body", "value"};
         for (const auto& [key, value] : body.items())
             if (key != "name") throw HttpError{400, "unknown field \"" + key + "\" (only name can change)", key, "unknown"};
         if (!body.contains("name") || !body["name"].is_string())
             throw HttpError{400, "name must be a string", "name", "value"};
         const std::string name = body["name"].get<std::string>();
-        if (name.size() > 200) throw HttpError{400, "name is longer than 200 bytes", "name", "value"};
+        if (name.size() > server_.config().max_name_bytes)
+            throw HttpError{400, "name is " + std::to_string(name.size()) + " bytes; at most " +
+                                     std::to_string(server_.config().max_name_bytes) + " (limit max_name_bytes)",
+                            "name", "too_large"};
         if (!store_->rename(id, name)) throw HttpError{404, "no run " + p.at("id"), "id", "not_found"};
         return json_response(200, row_json(*store_->get(id)));
-    });
-    router.add("POST", "/api/runs/{id}/stop", [this](const Request&, const Params& p) {
+    }));
+    router.add("POST", "/api/runs/{id}/stop", guarded([this](const Request&, const Params& p) {
         const std::int64_t id = run_id(p);
         const auto row = store_->get(id);
         if (!row) throw HttpError{404, "no run " + p.at("id"), "id", "not_found"};
-        if (!manager_->stop(id))
+        if (!manager_->stop(id)) {
+            if (manager_->running(id))
+                throw HttpError{409, "run " + p.at("id") + " has ended; its end waits to be stored (the database is "
+                                     "busy or full) and is stored as soon as it can be", "id", "conflict"};
             throw HttpError{409, "run " + p.at("id") + " is not running (status " + row->status + ")", "id", "conflict"};
+        }
         return json_response(202, {{"id", id}, {"status", "stopping"}});
-    });
-    router.add("DELETE", "/api/runs/{id}", [this](const Request&, const Params& p) {
+    }));
+    router.add("DELETE", "/api/runs/{id}", guarded([this](const Request&, const Params& p) {
         const std::int64_t id = run_id(p);
-        if (!store_->get(id)) throw HttpError{404, "no run " + p.at("id"), "id", "not_found"};
-        if (manager_->stop(id))
-            while (manager_->running(id)) std::this_thread::sleep_for(std::chrono::milliseconds(2));
-        store_->remove(id);
+        // Hidden at once; stopped (input to zero) when running; its samples go in the
+        // background, in bounded steps, and the disk is given back (StoreJanitor).
+        if (!store_->mark_deleting(id)) throw HttpError{404, "no run " + p.at("id"), "id", "not_found"};
+        const bool was_running = manager_->stop(id);
+        janitor_->purge(id);
+        log::info("lab", std::string("run deleted") + (was_running ? " (it was running: stopped)" : "") +
+                             "; its samples are purged in the background", {0, id});
         return json_response(200, {{"id", id}, {"deleted", true}});
-    });
-    router.add("GET", "/api/runs/{id}/samples.csv", [this](const Request&, const Params& p) {
+    }));
+    router.add("GET", "/api/runs/{id}/samples.csv", guarded([this](const Request&, const Params& p) {
         const std::int64_t id = run_id(p);
         // Checked here, before the streaming answer exists, so an unknown run is a plain JSON 404.
         const auto row = store_->get(id);
@@ -319,7 +441,7 @@ void Lab::add_routes() {
             return true;
         };
         return r;
-    });
+    }));
     router.add_websocket("/ws/runs/{id}", [this](const Request& req, const Params& p) {
         const std::int64_t id = run_id(p);
         const auto row = store_->get(id);

@@ -5,7 +5,8 @@
 //   GET    /api/runs/{id}               spec, status, K, timing, metrics, samples, stream
 //   PATCH  /api/runs/{id}               {"name": "..."}: renames the run
 //   POST   /api/runs/{id}/stop          409 when the run is not running
-//   DELETE /api/runs/{id}               stops it first when running
+//   DELETE /api/runs/{id}               hides it at once (stopping it when running); its
+//                                        samples are purged in the background (StoreJanitor)
 //   GET    /api/runs/{id}/samples.csv   the CSV of fulcrum simulate --csv (attachment)
 //   WS     /ws/runs/{id}[?from=start|now]
 //          {"type": "samples", "first_index": k, "layout": [{name, unit, role}], "t": [...],
@@ -15,7 +16,18 @@
 //          follows live; every row arrives once, in order. A slow client gets
 //          {"type": "dropped", ...} notices instead of the frames it could not take.
 // On start, runs the store found `running` (the process died) become `interrupted`, and
-// their metrics are computed from the samples that were written.
+// their metrics are computed in the background from the samples that were written.
+//
+// Admission (POST /api/runs), limits from server::Config (docs/api.md): a name past
+// max_name_bytes, a real-time dt_s under min_realtime_dt_s or more than max_samples_per_run
+// samples is a 400 naming the field; max_runs or max_realtime_runs running is a 429; a
+// recording past max_recording_bytes (with the runs in progress) is a 503; samples the disk
+// (less disk_reserve_bytes) or max_db_bytes cannot hold are a 507. A store that is busy
+// (another process holds it) is a 503, full a 507.
+//
+// Faults while a run is stored (RunSink): a busy store is retried without losing rows; a
+// permanent failure (disk full) ends the run `failed` with the reason, its stored samples kept
+// and scored, the input zeroed.
 #include <map>
 #include <memory>
 #include <mutex>
@@ -36,6 +48,8 @@ public:
     // Stops every run (input to zero; status stopped) and waits until it is stored.
     void stop_all();
     db::RunStore& store() { return *store_; }
+    // Waits until crash recovery and queued deletes are done; false on timeout (tests).
+    bool maintenance_idle(double timeout_s);
 
     void on_started(std::int64_t id) override;
     void on_samples(std::int64_t id, std::int64_t first_index, const double* rows, std::int64_t n_rows,
@@ -45,12 +59,15 @@ public:
 
 private:
     void add_routes();
-    void recover_interrupted();
+    // Answers 400/429/503/507 for a run the limits refuse (see the header comment).
+    void admit(const requests::PreparedRun& run, const std::string& name);
     nlohmann::json row_json(const db::RunRow& row) const;
 
     Server& server_;
     std::unique_ptr<db::RunStore> store_;
     std::unique_ptr<RunManager> manager_;
+    std::unique_ptr<class StoreJanitor> janitor_;
+    std::mutex admit_mutex_;  // admission and start, as one step
     // What the fan-out needs of a run while it is in the manager: its column meta.
     struct LiveRun {
         nlohmann::json layout;             // [{name, unit, role}], sent with every samples frame

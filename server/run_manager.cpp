@@ -22,19 +22,36 @@ RunManager::~RunManager() {
     writer_.join();
 }
 
+std::size_t RunManager::recording_bytes(const requests::PreparedRun& run) {
+    return static_cast<std::size_t>(run.samples()) * run.layout.width() * sizeof(double);
+}
+
+RunManager::Load RunManager::load() const {
+    std::lock_guard<std::mutex> lock(mutex_);
+    Load l;
+    for (const auto& [id, r] : runs_) {
+        ++l.runs;
+        if (r->realtime) ++l.realtime_runs;
+        l.recording_bytes += r->bytes;
+    }
+    return l;
+}
+
 void RunManager::start(std::int64_t id, requests::PreparedRun run) {
     auto state = std::make_shared<Run>();
     state->id = id;
     state->realtime = run.options.realtime;
-    state->recording = std::make_unique<core::Recording>(run.layout, run.samples());
+    state->bytes = recording_bytes(run);
+    state->recording = std::make_unique<core::Recording>(run.layout, run.samples());  // may throw: nothing started
+    state->prepared = std::move(run);
     Run& ref = *state;
     {
         // The thread is assigned under the lock: the writer joins a run's thread as soon as
         // it has delivered its end, which for a short fast run can come before start()
         // would otherwise have stored the std::thread.
         std::lock_guard<std::mutex> lock(mutex_);
+        ref.thread = std::thread([this, &ref] { loop(ref); });  // may throw: nothing started
         runs_[id] = state;
-        ref.thread = std::thread([this, &ref, r = std::move(run)]() mutable { loop(std::move(r), ref); });
     }
     cv_.notify_all();
 }
@@ -65,8 +82,15 @@ void RunManager::stop_all() {
 
 bool RunManager::drain(Run& r) {
     if (!r.started_sent) {
-        sink_.on_started(r.id);
+        // Offered again only when the sink was busy: a permanent failure here ends the run
+        // like one of on_samples (sink_failed), and its end is still delivered.
         r.started_sent = true;
+        try {
+            sink_.on_started(r.id);
+        } catch (const SinkBusy&) {
+            r.started_sent = false;
+            throw;
+        }
     }
     // Read `done` before the row count: once the loop has ended, every row it wrote is visible.
     const bool ended = r.done.load(std::memory_order_acquire);
@@ -74,18 +98,76 @@ bool RunManager::drain(Run& r) {
     const std::int64_t piece = static_cast<std::int64_t>(r.realtime ? batch_rows_ : 500 * batch_rows_);
     const std::int64_t batch = static_cast<std::int64_t>(batch_rows_);
     const std::int64_t published = rec.rows();
-    while (r.delivered < published) {
+    while (!r.sink_failed && r.delivered < published) {
         const std::int64_t waiting = published - r.delivered;
         // A real-time run goes out in whole frames while it runs; the tail goes at the end.
         if (!ended && waiting < batch) break;
         std::int64_t n = std::min(waiting, piece);
         if (!ended && n > batch) n -= n % batch;
+        // `delivered` moves only once the sink has taken the rows: a call that throws is
+        // offered the same rows again.
         sink_.on_samples(r.id, r.delivered, rec.row(r.delivered), n, rec.width());
         r.delivered += n;
     }
     if (!ended) return false;
+    if (!r.final_ready) {
+        r.final_ready = true;
+        if (r.sink_failed) {
+            // The run is what the store holds: its first `delivered` rows, scored as such.
+            const std::string why = "storing the samples failed at row " + std::to_string(r.delivered) + " (" +
+                                    r.sink_error + "); the run was stopped with the input at zero and its " +
+                                    std::to_string(r.delivered) + " stored samples kept";
+            r.error = r.error.empty() ? why : why + "; " + r.error;
+            r.status = "failed";
+            const nlohmann::json timing = r.result.value("timing", nlohmann::json());
+            r.result = nlohmann::json::object();
+            if (r.delivered > 0) {
+                try {
+                    const std::size_t w = rec.width();
+                    const std::vector<double> rows(rec.data(), rec.data() + static_cast<std::size_t>(r.delivered) * w);
+                    r.result = requests::summarize(r.prepared, *core::Recording::from_rows(rec.layout(), rows));
+                } catch (const std::exception& e) {
+                    log::warn("runs", std::string("the stored samples could not be scored: ") + e.what(), {0, r.id});
+                }
+            }
+            r.result["timing"] = timing;
+        }
+    }
     sink_.on_finished(r.id, r.status, r.result, r.error);
     return true;
+}
+
+void RunManager::sink_failed(Run& r, const std::exception* e, bool busy) {
+    const auto now = std::chrono::steady_clock::now();
+    const std::string what = e ? e->what() : "a non-exception was thrown";
+    if (busy) {
+        // Nothing is lost: the rows stay in the recording and are offered again.
+        if (!r.busy)
+            log::warn("runs", "the store is busy (" + what + "); rows from " + std::to_string(r.delivered) +
+                                  " wait in memory and are offered again",
+                      {0, r.id});
+        if (!r.busy) r.busy_since = now;
+        r.busy = true;
+        r.next_try = now + std::chrono::milliseconds(100);
+        return;
+    }
+    r.next_try = now + std::chrono::seconds(1);
+    if (!r.done.load(std::memory_order_acquire) || !r.final_ready) {
+        if (!r.sink_failed) {
+            r.sink_failed = true;
+            r.sink_error = what;
+            r.stop = true;  // the safe stop zeroes the input; the loop ends within a sample
+            log::error("runs", "storing the run failed at row " + std::to_string(r.delivered) + ": " + what +
+                                   "; the run is stopped (input to zero), its stored samples are kept and scored",
+                       {0, r.id});
+            r.next_try = now;  // deliver the end as soon as the loop has stopped
+        }
+        return;
+    }
+    // on_finished itself failed: the run is over, its end waits here and is offered again.
+    if (!r.end_failed)
+        log::error("runs", "the run's end could not be stored (" + what + "); retrying every second", {0, r.id});
+    r.end_failed = true;
 }
 
 void RunManager::writer() {
@@ -101,18 +183,27 @@ void RunManager::writer() {
         lock.unlock();
         // The sink may be slow (disk, clients): no lock is held while it works.
         std::vector<std::int64_t> delivered;
+        const auto now = std::chrono::steady_clock::now();
         for (const auto& r : active) {
+            if (now < r->next_try) continue;
             bool over = false;
             try {
                 over = drain(*r);
+                if (r->busy) {
+                    log::info("runs", "the store took rows again after " +
+                                          std::to_string(std::chrono::duration_cast<std::chrono::milliseconds>(
+                                                             std::chrono::steady_clock::now() - r->busy_since)
+                                                             .count()) +
+                                          " ms; nothing was lost",
+                              {0, r->id});
+                    r->busy = false;
+                }
+            } catch (const SinkBusy& e) {
+                sink_failed(*r, &e, true);
             } catch (const std::exception& e) {
-                // A failing sink must not take the writer, and every run's data, down with it.
-                // What this batch held is lost to the sink (the store, the clients); say so once.
-                log::error("runs", std::string("the sink failed; rows from ") + std::to_string(r->delivered) +
-                                       " of this run may be missing from the store: " + e.what(),
-                           {0, r->id});
-                over = r->done.load(std::memory_order_acquire);
-                if (!over) r->delivered = r->recording->rows();  // skip what failed, go on with the rest
+                sink_failed(*r, &e, false);
+            } catch (...) {
+                sink_failed(*r, nullptr, false);
             }
             if (over) {
                 r->thread.join();  // the loop has returned: this is immediate
@@ -127,7 +218,8 @@ void RunManager::writer() {
     }
 }
 
-void RunManager::loop(requests::PreparedRun run, Run& state) {
+void RunManager::loop(Run& state) {
+    requests::PreparedRun& run = state.prepared;
     std::string status = "failed", error;
     nlohmann::json result;
     core::RunOutcome outcome;

@@ -16,11 +16,13 @@
 // zero on every way out: the run's end, stop(), stop_all() (server shutdown), the destructor,
 // a rig error, an exception, an overrun stop.
 #include <atomic>
+#include <chrono>
 #include <condition_variable>
 #include <cstdint>
 #include <map>
 #include <memory>
 #include <mutex>
+#include <stdexcept>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <thread>
@@ -31,7 +33,19 @@
 
 namespace fulcrum::server {
 
+// What a sink throws when it cannot take the data now but may soon (the database is busy or
+// locked by another process): the manager keeps the rows (they are in the run's recording)
+// and offers them again. Any other exception from a sink is permanent (disk full, I/O error):
+// the manager stops the run (input to zero) and ends it `failed` with the reason, its stored
+// rows kept and scored.
+class SinkBusy : public std::runtime_error {
+public:
+    using std::runtime_error::runtime_error;
+};
+
 // Where a run's data goes. Called from the manager's writer thread only, in order per run.
+// A call that throws is made again, with the same arguments, until it returns (on_samples
+// after a permanent failure is not: the run ends there).
 class RunSink {
 public:
     virtual ~RunSink() = default;
@@ -39,7 +53,8 @@ public:
     // rows x cols doubles, row-major, in the run's SampleLayout; valid during the call.
     virtual void on_samples(std::int64_t id, std::int64_t first_index, const double* rows, std::int64_t n_rows,
                             std::size_t cols) = 0;
-    // status: "completed", "stopped" or "failed"; result: requests::summarize() plus "timing".
+    // status: "completed", "stopped" or "failed"; result: requests::summarize() plus "timing"
+    // (summarized over the rows the sink took, when a permanent failure ended the run).
     virtual void on_finished(std::int64_t id, const std::string& status, const nlohmann::json& result,
                              const std::string& error) = 0;
 };
@@ -52,8 +67,17 @@ public:
     RunManager& operator=(const RunManager&) = delete;
 
     // Starts a validated run under `id` (real-time when run.options.realtime); the loop thread
-    // starts at once.
+    // starts at once. Throws (std::bad_alloc, std::system_error) when its recording or thread
+    // cannot be had; nothing is started then.
     void start(std::int64_t id, requests::PreparedRun run);
+    // What admission control needs: runs in the manager, real-time ones, bytes of recordings.
+    struct Load {
+        std::size_t runs = 0, realtime_runs = 0;
+        std::size_t recording_bytes = 0;
+    };
+    Load load() const;
+    // The bytes a run's recording takes (Recording's rows x width doubles).
+    static std::size_t recording_bytes(const requests::PreparedRun& run);
     // Asks a running run to stop; false when its loop has ended or the id is unknown.
     bool stop(std::int64_t id);
     // True until the run's end (status, result) has reached the sink.
@@ -66,19 +90,31 @@ private:
     struct Run {
         std::int64_t id = 0;
         bool realtime = false;
+        std::size_t bytes = 0;          // of its recording
+        requests::PreparedRun prepared; // the loop thread's until done, then the writer's
         std::thread thread;
         std::unique_ptr<core::Recording> recording;
         std::atomic<bool> stop{false};
         std::atomic<bool> done{false};  // the loop has ended; status/error/result are set
         std::string status, error;
         nlohmann::json result;
-        bool started_sent = false;      // writer thread only
-        std::int64_t delivered = 0;     // writer thread only: rows handed to the sink
+        // Writer thread only:
+        bool started_sent = false;
+        std::int64_t delivered = 0;     // rows the sink took
+        bool sink_failed = false;       // a permanent failure: no more rows are offered
+        std::string sink_error;
+        bool final_ready = false;       // status/result adjusted for a sink failure
+        bool busy = false;              // the sink said busy and has not taken a call since
+        bool end_failed = false;        // on_finished failed (logged once)
+        std::chrono::steady_clock::time_point busy_since, next_try;
     };
-    void loop(requests::PreparedRun run, Run& state);
+    void loop(Run& state);
     void writer();
-    // Hands what `r` has waiting to the sink; true once its end has been delivered.
+    // Hands what `r` has waiting to the sink; true once its end has been delivered. Throws
+    // what the sink throws.
     bool drain(Run& r);
+    // After a call to the sink for `r` threw: retry later, or end the run.
+    void sink_failed(Run& r, const std::exception* e, bool busy);
 
     RunSink& sink_;
     std::size_t batch_rows_;
