@@ -17,6 +17,7 @@
 #include "core/log/logger.hpp"
 #include "requests/design.hpp"
 #include "requests/run_request.hpp"
+#include "requests/json_parse.hpp"
 
 namespace {
 
@@ -61,7 +62,10 @@ std::string read_spec(const std::string& path) {
 
 nlohmann::json parse_spec(const std::string& text, const std::string& path) {
     try {
-        return nlohmann::json::parse(text);
+        // The nesting limit first: a spec nested 100,000 deep is refused, not a stack overflow.
+        return fulcrum::requests::parse_request_json(text);
+    } catch (const fulcrum::requests::RequestError& e) {
+        throw InputError{"spec \"" + path + "\": " + e.what(), "SPEC"};
     } catch (const nlohmann::json::out_of_range& e) {
         // 1e999 and the like: the parser refuses numbers that overflow a double.
         throw InputError{"spec \"" + path + "\" has a number that is not finite (" + e.what() +
@@ -157,8 +161,10 @@ int main(int argc, char** argv) {
     if (cmd != "serve") {
         if (const int rc = take_log_level(argc, argv)) return rc;
     }
-    if (cmd == "design") return run_spec_command(argc, argv, fulcrum::requests::design);
-    if (cmd == "c2d") return run_spec_command(argc, argv, fulcrum::requests::c2d);
+    if (cmd == "design")
+        return run_spec_command(argc, argv, [](const nlohmann::json& s) { return fulcrum::requests::design(s); });
+    if (cmd == "c2d")
+        return run_spec_command(argc, argv, [](const nlohmann::json& s) { return fulcrum::requests::c2d(s); });
     if (cmd == "metrics") return fulcrum::cli::metrics_command(argc, argv);
     if (cmd == "simulate") return simulate_command(argc, argv);
     if (cmd == "serve") return fulcrum::cli::serve_command(argc, argv);

@@ -2,7 +2,13 @@
 
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/signal_set.hpp>
+#include <cerrno>
+#include <cmath>
 #include <csignal>
+#include <cstdlib>
+#include <cstring>
+#include <fstream>
+#include <type_traits>
 #include <exception>
 #include <iostream>
 #include <stdexcept>
@@ -17,8 +23,73 @@ namespace fulcrum::cli {
 namespace {
 
 const char* const kServeUsage =
-    "usage: fulcrum serve [--host 127.0.0.1] [--port 8080] [--db ./data/fulcrum.db] [--web DIR] [--token SECRET] "
-    "[--log-level info]";
+    "usage: fulcrum serve [--host 127.0.0.1] [--port 8080] [--db ./data/fulcrum.db] [--web DIR] "
+    "[--token-file FILE | --token SECRET] [--limit NAME=VALUE]... [--log-level info]\n"
+    "  the token may also come from the environment: FULCRUM_TOKEN (--token is visible to every user in ps)\n"
+    "  limits (docs/api.md): max_json_depth, max_states, max_connections, worker_threads, max_queued_heavy,\n"
+    "  max_name_bytes, max_runs, max_realtime_runs, min_realtime_dt_s, max_samples_per_run,\n"
+    "  max_recording_bytes, disk_reserve_bytes, max_db_bytes, body_limit, ws_queue_bytes";
+
+// --limit NAME=VALUE onto the config; false (with `why`) for an unknown name or a bad value.
+bool set_limit(server::Config& c, const std::string& arg, std::string& why) {
+    const auto eq = arg.find('=');
+    if (eq == std::string::npos || eq == 0) {
+        why = "--limit needs NAME=VALUE, got \"" + arg + "\"";
+        return false;
+    }
+    const std::string name = arg.substr(0, eq), text = arg.substr(eq + 1);
+    char* end = nullptr;
+    errno = 0;
+    const double v = std::strtod(text.c_str(), &end);
+    if (text.empty() || *end != '\0' || errno == ERANGE || !(v >= 0)) {
+        why = "--limit " + name + ": \"" + text + "\" is not a number >= 0";
+        return false;
+    }
+    auto whole = [&](auto& field, double lo) {
+        using T = std::decay_t<decltype(field)>;
+        if (v != std::floor(v) || v < lo || v > 1e15) {
+            why = "--limit " + name + " must be a whole number >= " + std::to_string(static_cast<long long>(lo));
+            return false;
+        }
+        field = static_cast<T>(v);
+        return true;
+    };
+    if (name == "max_json_depth") return whole(c.max_json_depth, 1);
+    if (name == "max_states") return whole(c.max_states, 1);
+    if (name == "max_connections") return whole(c.max_connections, 1);
+    if (name == "worker_threads") return whole(c.worker_threads, 1);
+    if (name == "max_queued_heavy") return whole(c.max_queued_heavy, 1);
+    if (name == "max_name_bytes") return whole(c.max_name_bytes, 0);
+    if (name == "max_runs") return whole(c.max_runs, 1);
+    if (name == "max_realtime_runs") return whole(c.max_realtime_runs, 0);
+    if (name == "max_samples_per_run") return whole(c.max_samples_per_run, 1);
+    if (name == "max_recording_bytes") return whole(c.max_recording_bytes, 0);
+    if (name == "disk_reserve_bytes") return whole(c.disk_reserve_bytes, 0);
+    if (name == "max_db_bytes") return whole(c.max_db_bytes, 0);
+    if (name == "body_limit") return whole(c.body_limit, 1);
+    if (name == "ws_queue_bytes") return whole(c.ws_queue_bytes, 1);
+    if (name == "min_realtime_dt_s") {
+        if (!(v > 0 && v < 1)) {
+            why = "--limit min_realtime_dt_s must be in (0, 1) s";
+            return false;
+        }
+        c.min_realtime_dt_s = v;
+        return true;
+    }
+    why = "--limit: unknown limit \"" + name + "\"";
+    return false;
+}
+
+// The token file's first line, without its line end; throws with the reason.
+std::string read_token_file(const std::string& path) {
+    std::ifstream in(path);
+    if (!in) throw std::runtime_error("--token-file \"" + path + "\" cannot be read: " + std::strerror(errno));
+    std::string token;
+    std::getline(in, token);
+    while (!token.empty() && (token.back() == '\r' || token.back() == ' ' || token.back() == '\t')) token.pop_back();
+    if (token.empty()) throw std::runtime_error("--token-file \"" + path + "\" has an empty first line");
+    return token;
+}
 
 // What the serve command says about itself: a log line (stderr), and the same plain line on
 // stdout, which is the command's output: scripts and the tests read the address there,
@@ -45,16 +116,28 @@ int serve_command(int argc, char** argv) {
     config.web_root = FULCRUM_WEB_DIR;
 #endif
     log::set_level(log::Level::info);  // a server says what it does: one line per request
+    if (const char* env = std::getenv("FULCRUM_TOKEN"); env && *env) config.token = env;  // flags override
     for (int i = 2; i < argc; ++i) {
         const std::string a = argv[i];
         const bool has_value = i + 1 < argc;
         if (!has_value &&
-            (a == "--host" || a == "--port" || a == "--db" || a == "--web" || a == "--token" || a == "--log-level"))
+            (a == "--host" || a == "--port" || a == "--db" || a == "--web" || a == "--token" || a == "--log-level" ||
+             a == "--token-file" || a == "--limit"))
             return print_error(std::string(a) + " needs a value; " + kServeUsage, a, "usage", 2);
         if (a == "--host") config.host = argv[++i];
         else if (a == "--db") config.db_path = argv[++i];
         else if (a == "--web") config.web_root = argv[++i];
         else if (a == "--token") config.token = argv[++i];
+        else if (a == "--token-file") {
+            try {
+                config.token = read_token_file(argv[++i]);
+            } catch (const std::exception& e) {
+                return print_error(e.what(), "--token-file", "usage", 2);
+            }
+        } else if (a == "--limit") {
+            std::string why;
+            if (!set_limit(config, argv[++i], why)) return print_error(why, "--limit", "usage", 2);
+        }
         else if (a == "--log-level") {
             if (const int rc = set_log_level(argv[++i])) return rc;
         } else if (a == "--port") {
