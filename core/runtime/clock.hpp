@@ -47,6 +47,10 @@ class WallClock : public Clock {
 public:
     // spin_s: the last part of each wait spent spinning instead of sleeping (0: sleep only).
     // Spinning trades a core for less wake-up jitter; bench/runtime_bench measures both.
+    // A deadline already past is not a free pass: the loop still gives the CPU away for a
+    // tenth of its period (at most kBehindYield_s), so a loop that cannot keep up (at
+    // SCHED_FIFO, too) never starves the server or the other runs; it reports the lateness.
+    static constexpr double kBehindYield_s = 100e-6;
     explicit WallClock(double spin_s = 0.0) : spin_(std::chrono::duration<double>(spin_s)) {}
     void start() override { t0_ = std::chrono::steady_clock::now(); }
     double wait_until(double t_s) override;
@@ -59,6 +63,7 @@ public:
 private:
     std::chrono::duration<double> spin_;
     std::chrono::steady_clock::time_point t0_{};
+    double last_t_s_ = 0.0;  // the previous deadline, for the period
 };
 
 class RigPacedClock : public Clock {

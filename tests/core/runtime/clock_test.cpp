@@ -2,6 +2,7 @@
 
 #include <catch2/catch.hpp>
 #include <chrono>
+#include <ctime>
 #include <thread>
 
 using namespace fulcrum::core;
@@ -37,4 +38,25 @@ TEST_CASE("the rig-paced clock does not wait and reports how late the rig's samp
     CHECK(std::chrono::steady_clock::now() - t0 < std::chrono::milliseconds(100));
     std::this_thread::sleep_for(std::chrono::milliseconds(3));
     CHECK(c.wait_until(0.001) > 0.001);
+}
+
+TEST_CASE("a wall-clock loop that is behind still gives its CPU away, spinning or not", "[clock]") {
+    // Deadlines 1 us apart that a loop cannot meet: every wait finds its deadline past. Without
+    // the yield, 2,000 such waits take a few microseconds of wall time, all of it on the CPU.
+    for (const double spin : {0.0, 200e-6}) {
+        WallClock c(spin);
+        c.start();
+        std::this_thread::sleep_for(std::chrono::milliseconds(20));  // everything below is late
+        timespec cpu0{}, cpu1{};
+        clock_gettime(CLOCK_THREAD_CPUTIME_ID, &cpu0);
+        const auto w0 = std::chrono::steady_clock::now();
+        for (int k = 1; k <= 2000; ++k) CHECK(c.wait_until(k * 1e-6) > 0.0);
+        const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - w0).count();
+        clock_gettime(CLOCK_THREAD_CPUTIME_ID, &cpu1);
+        const double cpu = (cpu1.tv_sec - cpu0.tv_sec) + 1e-9 * (cpu1.tv_nsec - cpu0.tv_nsec);
+        // Each late wait sleeps a tenth of its 1 us period (the kernel makes that ~50 us):
+        // the thread is off the CPU most of the time.
+        CHECK(wall > 2000 * 0.1e-6);
+        CHECK(cpu < 0.5 * wall);
+    }
 }
