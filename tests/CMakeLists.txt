@@ -46,8 +46,11 @@ catch_discover_tests(db_tests TEST_PREFIX "db: " EXTRA_ARGS --warn NoTests)
 file(GLOB FULCRUM_SERVER_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/server/*_test.cpp)
 add_executable(server_tests support/seed_values.cpp support/test_plant.cpp ${FULCRUM_SERVER_TESTS})
 target_include_directories(server_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(server_tests PRIVATE fulcrum_test_main fulcrum_server Catch2::Catch2 nlohmann_json::nlohmann_json)
-target_compile_definitions(server_tests PRIVATE ${FULCRUM_TEST_DEFS})
+target_link_libraries(server_tests PRIVATE fulcrum_test_main fulcrum_server SQLite::SQLite3 Catch2::Catch2
+                      nlohmann_json::nlohmann_json)
+# The hardening tests attack the real `fulcrum serve` process (support/serve_fixture.hpp).
+target_compile_definitions(server_tests PRIVATE ${FULCRUM_TEST_DEFS} FULCRUM_CLI="$<TARGET_FILE:fulcrum>")
+add_dependencies(server_tests fulcrum)
 catch_discover_tests(server_tests TEST_PREFIX "server: " EXTRA_ARGS --warn NoTests)
 
 # `fulcrum serve` with the test-only plant registered: the dashboard's test_plant suite.

@@ -25,129 +25,16 @@
 
 #include <nlohmann/json.hpp>
 
+#include "support/child_process.hpp"
+
 using nlohmann::json;
 using Catch::Matchers::Contains;
 using clock_type = std::chrono::steady_clock;
+using fulcrum::test::Child;
+using fulcrum::test::TempDir;
+using fulcrum::test::slurp;
 
 namespace {
-
-// A fresh directory under /tmp, removed with everything in it at the end of the scope.
-struct TempDir {
-    std::string path;
-    TempDir() {
-        char p[] = "/tmp/fulcrum-serve-test-XXXXXX";
-        if (!mkdtemp(p)) throw std::runtime_error("mkdtemp failed");
-        path = p;
-    }
-    ~TempDir() {
-        std::error_code ec;
-        std::filesystem::remove_all(path, ec);
-    }
-    TempDir(const TempDir&) = delete;
-    TempDir& operator=(const TempDir&) = delete;
-};
-
-std::string slurp(const std::string& path) {
-    std::ifstream in(path, std::ios::binary);
-    return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
-}
-
-// `fulcrum <args...>` as a child process, stdout and stderr going to files in `dir`. The
-// destructor SIGKILLs and reaps a child that is still there, so a failing REQUIRE never
-// leaves a server behind.
-class Child {
-public:
-    Child(const std::vector<std::string>& args, const std::string& dir, const std::string& tag)
-        : out_path_(dir + "/" + tag + ".out"), err_path_(dir + "/" + tag + ".err") {
-        std::vector<std::string> argv_s{FULCRUM_CLI};
-        argv_s.insert(argv_s.end(), args.begin(), args.end());
-        std::vector<char*> argv;
-        for (auto& a : argv_s) argv.push_back(a.data());
-        argv.push_back(nullptr);
-        pid_ = fork();
-        if (pid_ < 0) throw std::runtime_error("fork failed");
-        if (pid_ == 0) {
-            // The child: default signal handling (Catch2 installs handlers in the parent;
-            // exec resets those, but not a blocked mask or an ignored SIGPIPE).
-            sigset_t none;
-            sigemptyset(&none);
-            sigprocmask(SIG_SETMASK, &none, nullptr);
-            ::signal(SIGPIPE, SIG_DFL);
-            if (!freopen(out_path_.c_str(), "w", stdout) || !freopen(err_path_.c_str(), "w", stderr)) _exit(126);
-            execv(argv[0], argv.data());
-            _exit(127);
-        }
-    }
-    ~Child() {
-        if (pid_ > 0) {
-            kill(pid_, SIGKILL);
-            int status = 0;
-            waitpid(pid_, &status, 0);
-        }
-    }
-    Child(const Child&) = delete;
-    Child& operator=(const Child&) = delete;
-
-    pid_t pid() const { return pid_; }
-    bool running() const { return pid_ > 0; }
-    std::string out() const { return slurp(out_path_); }
-    std::string err() const { return slurp(err_path_); }
-
-    void send_signal(int sig) const {
-        if (pid_ > 0) kill(pid_, sig);
-    }
-
-    // Waits up to `timeout` for the child to exit. True when it did; `status` is its waitpid
-    // status. False when it is still running.
-    bool wait_exit(std::chrono::milliseconds timeout, int& status) {
-        const auto deadline = clock_type::now() + timeout;
-        for (;;) {
-            if (pid_ <= 0) {  // already reaped (by wait_listening)
-                status = exit_status_;
-                return true;
-            }
-            const pid_t r = waitpid(pid_, &status, WNOHANG);
-            if (r == pid_) {
-                pid_ = -1;
-                exit_status_ = status;
-                return true;
-            }
-            if (r < 0) throw std::runtime_error(std::string("waitpid: ") + std::strerror(errno));
-            if (clock_type::now() > deadline) return false;
-            std::this_thread::sleep_for(std::chrono::milliseconds(5));
-        }
-    }
-
-    // The port of "fulcrum serve: listening on http://127.0.0.1:PORT"; 0 when the line did not
-    // come within `timeout` or the child exited first.
-    unsigned short wait_listening(std::chrono::milliseconds timeout) {
-        const auto deadline = clock_type::now() + timeout;
-        const std::string marker = "listening on http://";
-        while (clock_type::now() < deadline) {
-            const std::string o = out();
-            const auto at = o.find(marker);
-            const auto eol = at == std::string::npos ? std::string::npos : o.find('\n', at);
-            if (eol != std::string::npos) {
-                // host:port or [v6]:port, then "," or " (" or the end of the line.
-                const std::string rest = o.substr(at + marker.size(), eol - at - marker.size());
-                const auto colon = rest.find(':', rest[0] == '[' ? rest.find(']') : 0);
-                if (colon == std::string::npos) return 0;
-                return static_cast<unsigned short>(std::strtoul(rest.c_str() + colon + 1, nullptr, 10));
-            }
-            if (pid_ <= 0 || waitpid(pid_, &exit_status_, WNOHANG) == pid_) {
-                pid_ = -1;
-                return 0;
-            }
-            std::this_thread::sleep_for(std::chrono::milliseconds(10));
-        }
-        return 0;
-    }
-
-private:
-    pid_t pid_ = -1;
-    int exit_status_ = 0;
-    std::string out_path_, err_path_;
-};
 
 struct HttpResponse {
     int status = 0;  // 0: no answer (connection refused, timeout, garbage)

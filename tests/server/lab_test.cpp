@@ -237,7 +237,7 @@ TEST_CASE("curl gets samples.csv streamed chunked (no Content-Length), equal to 
         {http::verb::head, csv_target}, {http::verb::get, csv_target}, {http::verb::get, "/api/health"}};
     for (const auto& [verb, target] : requests) {
         http::request<http::empty_body> req{verb, target, 11};
-        req.set(http::field::host, "127.0.0.1");
+        req.set(http::field::host, "127.0.0.1:" + std::to_string(f.port));
         http::write(stream, req);
         http::response_parser<http::string_body> parser;
         parser.body_limit(64u << 20);
@@ -488,6 +488,7 @@ TEST_CASE("kill -9 during a realtime run: on restart the run is interrupted, its
         Server s(c);
         fulcrum::server::Lab lab(s, db);
         s.start();
+        REQUIRE(lab.maintenance_idle(30));  // recovery runs in the background, after the server listens
         const json runs = get(s.port(), "/api/runs").json_body().at("runs");
         REQUIRE(runs.size() == 2);
         const json killed = runs.at(0);
@@ -591,6 +592,7 @@ TEST_CASE("crash recovery reads stored rows by the layout, and refuses columns t
         c.port = 0;
         Server s(c);
         fulcrum::server::Lab lab(s, db);
+        REQUIRE(lab.maintenance_idle(30));  // recovery runs in the background
         const auto g = lab.store().get(good), b = lab.store().get(bad);
         REQUIRE(g);
         REQUIRE(b);

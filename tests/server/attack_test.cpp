@@ -1,0 +1,327 @@
+// The lab server attacked as an outsider would, on loopback with the default settings: each
+// case is one that took the server down, let another site drive it, or answered input with a
+// 500 before issue 10. Every one runs against the real `fulcrum serve` process.
+#include <sys/socket.h>
+
+#include <atomic>
+#include <catch2/catch.hpp>
+#include <chrono>
+#include <fstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "support/serve_fixture.hpp"
+
+namespace {
+using namespace fulcrum::test;
+using Catch::Matchers::Contains;
+
+std::string nested(std::size_t depth) { return std::string(depth, '[') + std::string(depth, ']'); }
+
+double seconds_since(std::chrono::steady_clock::time_point t0) {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+}  // namespace
+
+TEST_CASE("a body nested 100,000 deep is a 400 before anything walks it, running runs go on", "[server][attack]") {
+    ServeFixture s;
+    const Reply started = s.post("/api/runs", seesaw_run(3, true));
+    REQUIRE(started.status == 201);
+    const std::int64_t id = started.json_body().at("id");
+
+    const std::string deep_run = R"({"plant": "seesaw", "description": )" + nested(100000) + "}";
+    const Reply r1 = call(s.port, http::verb::post, "/api/runs", deep_run);
+    CHECK(r1.status == 400);
+    CHECK(r1.json_body().at("field") == "body");
+    CHECK(r1.json_body().at("kind") == "too_deep");
+    const std::string deep_pole = R"({"model": {"A": [[0]], "B": [[1]]}, "poles": [)" + nested(100000) + "]}";
+    const Reply r2 = call(s.port, http::verb::post, "/api/design", deep_pole);
+    CHECK(r2.status == 400);
+    CHECK(r2.json_body().at("kind") == "too_deep");
+    // 64 levels are still a request (refused for what it says, not for its depth).
+    const Reply r3 = call(s.port, http::verb::post, "/api/design", R"({"poles": )" + nested(63) + "}");
+    CHECK(r3.status == 400);
+    CHECK(r3.json_body().at("kind") != "too_deep");
+
+    REQUIRE(s.alive());
+    const auto run = s.wait_final(id);
+    CHECK(run.at("status") == "completed");
+    CHECK(run.at("samples") == 3001);
+}
+
+TEST_CASE("cross-site requests cannot start, stop or delete runs (CSRF)", "[server][attack]") {
+    ServeFixture s;
+    const std::string spec = seesaw_run(2, false).dump();
+    // What a page elsewhere can send without a preflight: a text/plain no-cors POST.
+    const Reply plain = call(s.port, http::verb::post, "/api/runs", spec,
+                             {{"Content-Type", "text/plain"}, {"Origin", "http://evil.example"}});
+    CHECK(plain.status == 403);
+    CHECK(plain.json_body().at("field") == "Origin");
+    // The same without an Origin (a form or script that strips it): the type alone refuses it.
+    const Reply plain_no_origin = call(s.port, http::verb::post, "/api/runs", spec, {{"Content-Type", "text/plain"}});
+    CHECK(plain_no_origin.status == 415);
+    CHECK(plain_no_origin.json_body().at("field") == "Content-Type");
+    const Reply fetch_site = call(s.port, http::verb::post, "/api/runs", spec, {{"Sec-Fetch-Site", "cross-site"}});
+    CHECK(fetch_site.status == 403);
+    CHECK(get(s.port, "/api/runs").json_body().at("total") == 0);
+
+    // The dashboard's own origin, and a command-line client (no Origin), may.
+    const Reply own = call(s.port, http::verb::post, "/api/runs", seesaw_run(30, true).dump(),
+                           {{"Origin", "http://127.0.0.1:" + std::to_string(s.port)}, {"Sec-Fetch-Site", "same-origin"}});
+    REQUIRE(own.status == 201);
+    const std::string id = std::to_string(own.json_body().at("id").get<int>());
+    // Stopping and deleting from another site (no body: only Origin can tell).
+    const Reply stop = call(s.port, http::verb::post, "/api/runs/" + id + "/stop", "", {{"Origin", "http://evil.example"}});
+    CHECK(stop.status == 403);
+    const Reply del = call(s.port, http::verb::delete_, "/api/runs/" + id, "", {{"Origin", "null"}});
+    CHECK(del.status == 403);
+    CHECK(s.run(std::stoll(id)).at("status") == "running");
+    CHECK(call(s.port, http::verb::post, "/api/runs/" + id + "/stop", "").status == 202);
+    CHECK(s.wait_final(std::stoll(id)).at("status") == "stopped");
+}
+
+TEST_CASE("DNS rebinding: without a token only this server's loopback names are answered", "[server][attack]") {
+    ServeFixture s;
+    const Reply created = s.post("/api/runs", seesaw_run(1, false));
+    REQUIRE(created.status == 201);
+    const std::string port = std::to_string(s.port);
+    for (const std::string& host : std::vector<std::string>{"attacker.example:" + port, "attacker.example", "127.0.0.1:1",
+                                                            "localhost"}) {
+        INFO("Host: " << host);
+        const Reply list = get(s.port, "/api/runs", {{"Host", host}});
+        CHECK(list.status == 403);
+        CHECK(list.json_body().at("field") == "Host");
+        CHECK(call(s.port, http::verb::delete_, "/api/runs/1", "", {{"Host", host}}).status == 403);
+        CHECK(get(s.port, "/", {{"Host", host}}).status == 403);
+    }
+    for (const std::string& host :
+         std::vector<std::string>{"127.0.0.1:" + port, "localhost:" + port, "[::1]:" + port, "LOCALHOST:" + port})
+        CHECK(get(s.port, "/api/runs", {{"Host", host}}).status == 200);
+    CHECK(get(s.port, "/api/runs/1").status == 200);  // not deleted
+}
+
+TEST_CASE("the token may come from a file or the environment, never the process list, with it, Host is free",
+          "[server][attack]") {
+    TempDir d;
+    const std::string secret = "s3cret-from-a-file";
+    {
+        std::ofstream(d.path + "/token") << secret << "\n";
+    }
+    for (int how = 0; how < 2; ++how) {
+        INFO((how == 0 ? "--token-file" : "FULCRUM_TOKEN"));
+        ServeFixture s(how == 0 ? std::vector<std::string>{"--token-file", d.path + "/token"} : std::vector<std::string>{},
+                       how == 1 ? std::vector<std::string>{"FULCRUM_TOKEN=" + secret} : std::vector<std::string>{});
+        CHECK(get(s.port, "/api/runs").status == 401);
+        CHECK(get(s.port, "/api/runs", {{"Authorization", "Bearer " + secret}}).status == 200);
+        // A lab PC reached by its name: the token decides, not the Host.
+        CHECK(get(s.port, "/api/runs", {{"Authorization", "Bearer " + secret}, {"Host", "labpc.example:8080"}}).status ==
+              200);
+        const std::string cmdline = slurp("/proc/" + std::to_string(s.child->pid()) + "/cmdline");
+        CHECK(cmdline.find(secret) == std::string::npos);
+    }
+    Child bad({"serve", "--port", "0", "--db", d.path + "/x.db", "--token-file", d.path + "/nope"}, d.path, "bad");
+    int status = 0;
+    REQUIRE(bad.wait_exit(std::chrono::seconds(10), status));
+    CHECK(WEXITSTATUS(status) == 2);
+    CHECK_THAT(bad.out() + bad.err(), Contains("--token-file"));
+}
+
+TEST_CASE("a wrong JSON type anywhere in a run spec is a 400 naming the field, never a 500", "[server][attack]") {
+    ServeFixture s;
+    const nlohmann::json base = seesaw_run(1, false);
+    struct Case {
+        const char* json_pointer;
+        nlohmann::json value;
+        const char* field;
+    };
+    const std::vector<Case> cases = {
+        {"/realtime", "yes", "realtime"},
+        {"/model", 5, "model"},
+        {"/sensors", nlohmann::json::array(), "sensors"},
+        {"/controller", "lqr", "controller"},
+        {"/sensors", {1}, "sensors"},  // an object is expected: the field is sensors (not "sensors.0")
+        {"/controller/method", nullptr, "controller.method"},
+        {"/estimator", "luenberger", "estimator"},
+        {"/metrics", 5, "metrics"},
+        {"/integrator", "dopri5", ""},  // with rtol 0 below
+        {"/duration_s", "20", "duration_s"},
+        {"/x0", {{1, 2}}, "x0"},
+        {"/actuator/saturation_v", {6}, "actuator.saturation_v"},
+    };
+    for (const auto& c : cases) {
+        nlohmann::json spec = base;
+        spec[nlohmann::json::json_pointer(c.json_pointer)] = c.value;
+        if (std::string(c.json_pointer) == "/integrator") spec["rtol"] = 0;
+        const Reply r = s.post("/api/runs", spec);
+        INFO(c.json_pointer << " = " << c.value.dump() << " -> " << r.status << " " << r.body);
+        CHECK(r.status == 400);
+        const std::string field = r.json_body().value("field", "");
+        CHECK_FALSE(field.empty());
+        if (*c.field) CHECK(field.rfind(c.field, 0) == 0);
+        if (std::string(c.json_pointer) == "/integrator") CHECK(field == "rtol");
+        CHECK(field.back() != '.');
+    }
+    // Metric options are checked at POST, not when an hour-long run ends.
+    for (const auto& [key, value] : std::vector<std::pair<std::string, nlohmann::json>>{
+             {"band", -1}, {"window_s", "ten"}, {"limits_deg", {1, 2, 3, 4, 5, 6}}, {"signal", "no_such_state"}}) {
+        nlohmann::json spec = base;
+        spec["metrics"] = {{key, value}};
+        const Reply r = s.post("/api/runs", spec);
+        INFO("metrics." << key << " -> " << r.body);
+        CHECK(r.status == 400);
+        CHECK_THAT(r.json_body().value("field", ""), Contains("metrics." + key));
+    }
+    nlohmann::json long_name = base;
+    long_name["name"] = std::string(900 * 1024, 'n');
+    const Reply named = s.post("/api/runs", long_name);
+    CHECK(named.status == 400);
+    CHECK(named.json_body().at("field") == "name");
+    CHECK(get(s.port, "/api/runs").json_body().at("total") == 0);
+    REQUIRE(s.alive());
+}
+
+TEST_CASE("runs past the limits are refused with the reason: samples, concurrency, real time, memory, disk",
+          "[server][attack]") {
+    SECTION("samples per run and the real-time period") {
+        ServeFixture s;
+        const Reply huge = s.post("/api/runs", seesaw_run(3600, false, 0.18e-3));  // 2e7 samples
+        CHECK(huge.status == 400);
+        CHECK(huge.json_body().at("field") == "duration_s");
+        CHECK_THAT(huge.json_body().at("error").get<std::string>(), Contains("max_samples_per_run"));
+        const Reply tiny_dt = s.post("/api/runs", seesaw_run(0.001, true, 1e-8));
+        CHECK(tiny_dt.status == 400);
+        CHECK(tiny_dt.json_body().at("field") == "dt_s");
+    }
+    SECTION("concurrent runs") {
+        ServeFixture s({"--limit", "max_runs=2", "--limit", "max_realtime_runs=4"});
+        const Reply a = s.post("/api/runs", seesaw_run(30, true));
+        const Reply b = s.post("/api/runs", seesaw_run(30, true));
+        REQUIRE(a.status == 201);
+        REQUIRE(b.status == 201);
+        const Reply c = s.post("/api/runs", seesaw_run(1, false));
+        CHECK(c.status == 429);
+        CHECK_THAT(c.json_body().at("error").get<std::string>(), Contains("max_runs"));
+        for (const Reply* r : {&a, &b})
+            call(s.port, http::verb::post, "/api/runs/" + std::to_string(r->json_body().at("id").get<int>()) + "/stop");
+        for (const Reply* r : {&a, &b}) CHECK(s.wait_final(r->json_body().at("id")).at("status") == "stopped");
+        CHECK(s.post("/api/runs", seesaw_run(1, false)).status == 201);  // the slots are free again
+    }
+    SECTION("real-time runs: one per core less one by default, here one") {
+        ServeFixture s({"--limit", "max_realtime_runs=1"});
+        const Reply a = s.post("/api/runs", seesaw_run(30, true));
+        REQUIRE(a.status == 201);
+        const Reply b = s.post("/api/runs", seesaw_run(30, true));
+        CHECK(b.status == 429);
+        CHECK(b.json_body().at("field") == "realtime");
+        CHECK(s.post("/api/runs", seesaw_run(1, false)).status == 201);  // a fast run still may
+        call(s.port, http::verb::post, "/api/runs/" + std::to_string(a.json_body().at("id").get<int>()) + "/stop");
+    }
+    SECTION("the recordings' memory and the disk") {
+        ServeFixture s({"--limit", "max_recording_bytes=50000000", "--limit", "max_db_bytes=30000000"});
+        // 600 s at 1 kHz: 600,001 rows x 13 columns x 8 bytes = 62 MB of recording.
+        const Reply mem = s.post("/api/runs", seesaw_run(600, false));
+        CHECK(mem.status == 503);
+        CHECK_THAT(mem.json_body().at("error").get<std::string>(), Contains("max_recording_bytes"));
+        // 300 s: 31 MB, under the memory budget, over the 30 MB database.
+        const Reply disk = s.post("/api/runs", seesaw_run(300, false));
+        CHECK(disk.status == 507);
+        CHECK_THAT(disk.json_body().at("error").get<std::string>(), Contains("max_db_bytes"));
+        ServeFixture reserve({"--limit", "disk_reserve_bytes=1000000000000000"});
+        const Reply full = reserve.post("/api/runs", seesaw_run(1, false));
+        CHECK(full.status == 507);
+        CHECK_THAT(full.json_body().at("error").get<std::string>(), Contains("disk_reserve_bytes"));
+    }
+}
+
+TEST_CASE("design of a model past max_states is refused at once, heavy work leaves the network threads free",
+          "[server][attack]") {
+    ServeFixture s;
+    auto model = [](int n) {
+        nlohmann::json A = nlohmann::json::array(), B = nlohmann::json::array();
+        for (int i = 0; i < n; ++i) {
+            nlohmann::json row = nlohmann::json::array();
+            for (int j = 0; j < n; ++j) row.push_back(i + 1 == j ? 1.0 : (i == j ? -1.0 : 0.0));
+            A.push_back(row);
+            B.push_back({i == n - 1 ? 1.0 : 0.0});
+        }
+        nlohmann::json Q_diag = nlohmann::json::array();
+        for (int i = 0; i < n; ++i) Q_diag.push_back(1.0);
+        return nlohmann::json{{"model", {{"A", A}, {"B", B}}}, {"method", "lqr"}, {"Q_diag", Q_diag}, {"R", 1}};
+    };
+    const auto t0 = std::chrono::steady_clock::now();
+    const Reply big = s.post("/api/design", model(300));
+    CHECK(seconds_since(t0) < 2.0);  // 10.5 s before the cap
+    CHECK(big.status == 400);
+    CHECK(big.json_body().at("kind") == "too_large");
+    CHECK_THAT(big.json_body().at("field").get<std::string>(), Contains("model"));
+    // Designs at the cap, several at once, while health checks go on.
+    std::vector<std::thread> clients;
+    std::atomic<int> ok{0};
+    for (int i = 0; i < 4; ++i)
+        clients.emplace_back([&] {
+            const Reply r = s.post("/api/design", model(50));
+            if (r.status == 200) ++ok;
+            else FAIL_CHECK(r.body);
+        });
+    for (int i = 0; i < 20; ++i) CHECK(get(s.port, "/api/health").status == 200);
+    for (auto& c : clients) c.join();
+    CHECK(ok == 4);
+}
+
+TEST_CASE("out of file descriptors the server backs off instead of spinning, and serves again after",
+          "[server][attack]") {
+    // 64 descriptors: the database, the log files and a few dozen connections.
+    ServeFixture s({}, {}, 64);
+    std::vector<int> held;
+    for (int i = 0; i < 100; ++i) {
+        const int fd = socket(AF_INET, SOCK_STREAM, 0);
+        sockaddr_in addr{};
+        addr.sin_family = AF_INET;
+        addr.sin_port = htons(s.port);
+        addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+        if (fd >= 0 && connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) == 0) held.push_back(fd);
+        else if (fd >= 0) close(fd);
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+    const double cpu0 = proc_cpu_s(s.child->pid());
+    std::this_thread::sleep_for(std::chrono::seconds(2));
+    const double cpu = proc_cpu_s(s.child->pid()) - cpu0;
+    INFO("server CPU over 2 s with connections waiting in the backlog: " << cpu << " s");
+    CHECK(cpu < 0.4);  // it spun at 95 % (1.9 s) before
+    for (const int fd : held) close(fd);
+    std::this_thread::sleep_for(std::chrono::milliseconds(1500));  // the idle sessions time out or see EOF
+    bool healthy = false;
+    for (int i = 0; i < 100 && !healthy; ++i) {
+        try {
+            healthy = get(s.port, "/api/health").status == 200;
+        } catch (const std::exception&) {
+        }
+        if (!healthy) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    }
+    CHECK(healthy);
+    CHECK(s.alive());
+    CHECK_THAT(s.log(), Contains("accept failed"));
+}
+
+TEST_CASE("past max_connections a new connection gets a 503 and is closed, the others are served",
+          "[server][attack]") {
+    ServeFixture s({"--limit", "max_connections=20"});
+    std::vector<int> held;
+    for (int i = 0; i < 20; ++i) {
+        const int fd = socket(AF_INET, SOCK_STREAM, 0);
+        sockaddr_in addr{};
+        addr.sin_family = AF_INET;
+        addr.sin_port = htons(s.port);
+        addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+        REQUIRE(connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) == 0);
+        held.push_back(fd);
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));
+    const Reply refused = get(s.port, "/api/health");
+    CHECK(refused.status == 503);
+    CHECK(refused.json_body().at("kind") == "busy");
+    for (const int fd : held) close(fd);
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));
+    CHECK(get(s.port, "/api/health").status == 200);
+}

@@ -1,0 +1,77 @@
+#pragma once
+// A real `fulcrum serve` process (FULCRUM_CLI) on a fresh database in a temporary directory,
+// driven by the Beast clients of http_client.hpp: what the hardening tests attack.
+#include <chrono>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "support/child_process.hpp"
+#include "support/http_client.hpp"
+
+namespace fulcrum::test {
+
+struct ServeFixture {
+    // `args`: more arguments for `fulcrum serve` (--limit NAME=VALUE, --token-file ...).
+    explicit ServeFixture(std::vector<std::string> args = {}, std::vector<std::string> env = {}, long max_files = 0,
+                          std::string db_file = "")
+        : db(db_file.empty() ? dir.path + "/fulcrum.db" : std::move(db_file)) {
+        start(std::move(args), std::move(env), max_files);
+    }
+    void start(std::vector<std::string> args = {}, std::vector<std::string> env = {}, long max_files = 0) {
+        std::vector<std::string> all{"serve", "--host", "127.0.0.1", "--port", "0", "--db", db, "--log-level", "info"};
+        all.insert(all.end(), args.begin(), args.end());
+        child = std::make_unique<Child>(all, dir.path, "serve" + std::to_string(++starts), env, max_files);
+        port = child->wait_listening(std::chrono::seconds(20));
+        if (port == 0) throw std::runtime_error("fulcrum serve did not start:\n" + child->out() + "\n" + child->err());
+    }
+    // SIGTERM and wait (a clean stop); true when it exited with 0.
+    bool stop() {
+        child->send_signal(SIGTERM);
+        int status = 0;
+        const bool exited = child->wait_exit(std::chrono::seconds(20), status);
+        return exited && WIFEXITED(status) && WEXITSTATUS(status) == 0;
+    }
+    bool alive() {
+        int status = 0;
+        return !child->wait_exit(std::chrono::milliseconds(0), status);
+    }
+    std::string log() const { return child->out() + child->err(); }
+
+    Reply post(const std::string& target, const nlohmann::json& body, const std::map<std::string, std::string>& h = {}) {
+        return call(port, http::verb::post, target, body.dump(), h);
+    }
+    nlohmann::json run(std::int64_t id) { return get(port, "/api/runs/" + std::to_string(id)).json_body(); }
+    // Polls until the run is over with its metrics stored (or timeout_s passes).
+    nlohmann::json wait_final(std::int64_t id, double timeout_s = 60) {
+        const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
+        for (;;) {
+            nlohmann::json r = run(id);
+            const std::string s = r.value("status", "");
+            if ((s != "running" && s != "queued" && !r["metrics"].is_null()) || std::chrono::steady_clock::now() > until)
+                return r;
+            std::this_thread::sleep_for(std::chrono::milliseconds(20));
+        }
+    }
+
+    TempDir dir;
+    std::string db;
+    std::unique_ptr<Child> child;
+    unsigned short port = 0;
+    int starts = 0;
+};
+
+// Seesaw LQR1 (seed 000): `duration_s` long, real-time or fast, at dt_s.
+inline nlohmann::json seesaw_run(double duration_s, bool realtime, double dt_s = 0.001) {
+    return {{"plant", "seesaw"},
+            {"duration_s", duration_s},
+            {"dt_s", dt_s},
+            {"x0", {-0.374, 0.212232037043, 0, 0}},
+            {"controller", {{"method", "lqr"}, {"Q_diag", {2000, 6000, 0, 0}}, {"R", 10}}},
+            {"actuator", {{"saturation_v", 6}}},
+            {"realtime", realtime}};
+}
+
+}  // namespace fulcrum::test
