@@ -289,6 +289,13 @@ Response Router::handle(const Request& request) const {
         return error_response(400, e.what(), e.field(), e.kind());
     } catch (const core::Error& e) {
         return error_response(400, e.what(), e.field(), requests::error_kind(e));
+    } catch (const nlohmann::json::exception& e) {
+        // A JSON value of the wrong type that the request layer did not check: still the
+        // client's input, so a 400, but a gap in the checks worth a line (the fuzzer hunts them).
+        log::warn("router", request.method + " " + request.path() + ": unchecked JSON type, answered 400: " + e.what(),
+                  {request.id});
+        return error_response(400, std::string("a value in the request has the wrong JSON type: ") + e.what(), "body",
+                              "type");
     } catch (const std::exception& e) {
         log::error("router", request.method + " " + request.path() + ": handler failed, answered 500: " + e.what(),
                    {request.id});
