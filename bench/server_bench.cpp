@@ -75,7 +75,7 @@ void BM_realtime_run_60s_20_ws_clients(benchmark::State& state) {
                 net::io_context ioc;
                 beast::websocket::stream<beast::tcp_stream> ws(ioc);
                 beast::get_lowest_layer(ws).connect(net::ip::tcp::endpoint(net::ip::make_address("127.0.0.1"), port));
-                ws.handshake("127.0.0.1", "/ws/runs/" + std::to_string(run));
+                ws.handshake("127.0.0.1:" + std::to_string(port), "/ws/runs/" + std::to_string(run));
                 beast::flat_buffer buf;
                 for (;;) {
                     buf.consume(buf.size());
@@ -168,7 +168,7 @@ void BM_websocket_fanout(benchmark::State& state) {
                 net::io_context ioc;
                 beast::websocket::stream<beast::tcp_stream> ws(ioc);
                 beast::get_lowest_layer(ws).connect(net::ip::tcp::endpoint(net::ip::make_address("127.0.0.1"), port));
-                ws.handshake("127.0.0.1", "/ws/echo");
+                ws.handshake("127.0.0.1:" + std::to_string(port), "/ws/echo");
                 ++ready;
                 beast::flat_buffer buf;
                 for (int k = 0; k < n_frames; ++k) {
@@ -205,9 +205,9 @@ void BM_sqlite_append(benchmark::State& state) {
     for (auto _ : state) {
         std::filesystem::remove_all(dir);
         fulcrum::db::RunStore store((dir / "bench.db").string());
-        std::vector<std::string> columns(cols, "c");
-        for (int i = 0; i < cols; ++i) columns[static_cast<std::size_t>(i)] += std::to_string(i);
-        const auto id = store.create_run("bench", "seesaw", json::object(), columns);
+        json layout = json::array();
+        for (int i = 0; i < cols; ++i) layout.push_back({{"name", "c" + std::to_string(i)}, {"unit", ""}, {"role", "state"}});
+        const auto id = store.create_run("bench", "seesaw", json::object(), layout);
         const auto t0 = std::chrono::steady_clock::now();
         for (std::int64_t first = 0; first < rows; first += batch) store.append_samples(id, first, data.data(), batch, cols);
         const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

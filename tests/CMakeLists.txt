@@ -51,7 +51,11 @@ target_link_libraries(server_tests PRIVATE fulcrum_test_main fulcrum_server SQLi
 # The hardening tests attack the real `fulcrum serve` process (support/serve_fixture.hpp).
 target_compile_definitions(server_tests PRIVATE ${FULCRUM_TEST_DEFS} FULCRUM_CLI="$<TARGET_FILE:fulcrum>")
 add_dependencies(server_tests fulcrum)
-catch_discover_tests(server_tests TEST_PREFIX "server: " EXTRA_ARGS --warn NoTests)
+catch_discover_tests(server_tests TEST_PREFIX "server: " TEST_SPEC "~[soak]" EXTRA_ARGS --warn NoTests)
+# The soak loads both cores for its duration: alone, 30 s in CI (60 s by default when run by
+# hand: build/tests/server_tests "[soak]").
+add_test(NAME "server: soak" COMMAND server_tests "[soak]")
+set_tests_properties("server: soak" PROPERTIES RUN_SERIAL TRUE ENVIRONMENT "FULCRUM_SOAK_S=30" TIMEOUT 300)
 
 # `fulcrum serve` with the test-only plant registered: the dashboard's test_plant suite.
 add_executable(fulcrum_test_serve support/test_serve_main.cpp support/test_plant.cpp)
