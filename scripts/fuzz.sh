@@ -1,12 +1,20 @@
 #!/usr/bin/env bash
 # Builds the libFuzzer target for the request parsers with clang and runs it for a fixed
-# time (default 30 s) from the seed corpus. Exits non-zero on any crash or sanitizer report.
+# time (default 30 s) from the seed corpus (fuzz/corpus) with the field dictionary
+# (fuzz/requests.dict). Exits non-zero on any finding: a crash, a sanitizer report, or an
+# exception other than a named RequestError (fuzz/requests_fuzz.cpp).
+#   scripts/fuzz.sh [SECONDS]
+#   FULCRUM_FUZZ_JOBS=1          build with one job (default: nproc)
+#   FULCRUM_FUZZ_BUILD_DIR=dir   build there (default: build-fuzz)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 seconds="${1:-30}"
-cmake -S . -B build-fuzz -DFULCRUM_FUZZ=ON -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=Debug >/dev/null
-cmake --build build-fuzz -j"$(nproc)" --target requests_fuzz
+jobs="${FULCRUM_FUZZ_JOBS:-$(nproc)}"
+build="${FULCRUM_FUZZ_BUILD_DIR:-build-fuzz}"
+cmake -S . -B "$build" -DFULCRUM_FUZZ=ON -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=Debug >/dev/null
+cmake --build "$build" -j"$jobs" --target requests_fuzz
 work="$(mktemp -d)"
+trap 'rm -rf "$work"' EXIT
 cp fuzz/corpus/* "$work/"
-build-fuzz/fuzz/requests_fuzz -max_total_time="$seconds" -timeout=10 -rss_limit_mb=2048 -print_final_stats=1 "$work" 2>&1 | tail -n 15
-rm -rf "$work"
+"$build"/fuzz/requests_fuzz -max_total_time="$seconds" -timeout=10 -rss_limit_mb=2048 -print_final_stats=1 \
+    -dict=fuzz/requests.dict "$work" 2>&1 | tail -n 15

@@ -42,14 +42,17 @@ RequestError refusal(F&& f) {
 
 TEST_CASE("a 300-state model is refused before any numerics, in well under a millisecond", "[limits]") {
     const json spec = chain_lqr(300);
-    const auto t0 = std::chrono::steady_clock::now();
+    // The first exception a process throws pays for loading the unwind tables (a few hundred
+    // us, once): timed after that, per request, over 100 requests.
     const RequestError e = refusal([&] { (void)fulcrum::requests::design(spec); });
-    const double us = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
     CHECK(e.field() == "model.A");
     CHECK(e.kind() == "too_large");
     CHECK_THAT(e.what(), Contains("model.A has 300 states; at most 50 are accepted (limit max_states)"));
+    const auto t0 = std::chrono::steady_clock::now();
+    for (int i = 0; i < 100; ++i) (void)refusal([&] { (void)fulcrum::requests::design(spec); });
+    const double us = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count() / 100;
     WARN("300-state design refused in " << us << " us");
-    CHECK(us < 1000.0);
+    CHECK(us < 100.0);
 
     const RequestError c = refusal([&] { (void)fulcrum::requests::c2d({{"model", chain_model(300)}, {"Ts", 0.01}}); });
     CHECK(c.field() == "model.A");
