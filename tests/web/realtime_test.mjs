@@ -19,7 +19,7 @@ test('join a realtime run in progress and see the plot grow', async () => {
     controller: { method: 'lqr', Q_diag: seeds.seesaw.lqr[0].Q_diag, R: seeds.seesaw.lqr_R },
     actuator: { saturation_v: 6 }, realtime: true, name: 'realtime, joined from the dashboard',
   };
-  const res = await fetch(`${lab.server.url}/api/runs`, { method: 'POST', body: JSON.stringify(spec) });
+  const res = await fetch(`${lab.server.url}/api/runs`, { method: 'POST', headers: { 'Content-Type': 'application/json' }, body: JSON.stringify(spec) });
   assert.equal(res.status, 201);
   const { id } = await res.json();
 

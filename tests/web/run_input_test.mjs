@@ -63,7 +63,7 @@ test('the live run stays stoppable while a stored run is shown', async () => {
     controller: { method: 'lqr', Q_diag: LQR1.Q_diag, R: seeds.seesaw.lqr_R },
     realtime: false, name: 'stored, fast',
   };
-  const res = await fetch(`${lab.server.url}/api/runs`, { method: 'POST', body: JSON.stringify(spec) });
+  const res = await fetch(`${lab.server.url}/api/runs`, { method: 'POST', headers: { 'Content-Type': 'application/json' }, body: JSON.stringify(spec) });
   assert.equal(res.status, 201);
   const { id: storedId } = await res.json();
   for (let i = 0; i < 100 && (await runOf(storedId)).status !== 'completed'; i += 1) await new Promise((r) => setTimeout(r, 100));
