@@ -51,7 +51,9 @@ public:
     Child(const std::vector<std::string>& args, const std::string& dir, const std::string& tag,
           const std::vector<std::string>& env = {}, long max_files = 0)
         : out_path_(dir + "/" + tag + ".out"), err_path_(dir + "/" + tag + ".err") {
-        std::vector<std::string> argv_s{FULCRUM_CLI};
+        // FULCRUM_TEST_CLI runs the tests against another build (an older one, to see them fail).
+        const char* other = std::getenv("FULCRUM_TEST_CLI");
+        std::vector<std::string> argv_s{other && *other ? other : FULCRUM_CLI};
         argv_s.insert(argv_s.end(), args.begin(), args.end());
         std::vector<char*> argv;
         for (auto& a : argv_s) argv.push_back(a.data());
