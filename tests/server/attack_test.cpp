@@ -18,10 +18,6 @@ using namespace fulcrum::test;
 using Catch::Matchers::Contains;
 
 std::string nested(std::size_t depth) { return std::string(depth, '[') + std::string(depth, ']'); }
-
-double seconds_since(std::chrono::steady_clock::time_point t0) {
-    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-}
 }  // namespace
 
 TEST_CASE("a body nested 100,000 deep is a 400 before anything walks it, running runs go on", "[server][attack]") {
@@ -274,15 +270,8 @@ TEST_CASE("out of file descriptors the server backs off instead of spinning, and
     // 64 descriptors: the database, the log files and a few dozen connections.
     ServeFixture s({}, {}, 64);
     std::vector<int> held;
-    for (int i = 0; i < 100; ++i) {
-        const int fd = socket(AF_INET, SOCK_STREAM, 0);
-        sockaddr_in addr{};
-        addr.sin_family = AF_INET;
-        addr.sin_port = htons(s.port);
-        addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-        if (fd >= 0 && connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) == 0) held.push_back(fd);
-        else if (fd >= 0) close(fd);
-    }
+    for (int i = 0; i < 100; ++i)
+        if (const int fd = open_raw_connection(s.port); fd >= 0) held.push_back(fd);
     std::this_thread::sleep_for(std::chrono::milliseconds(300));
     const double cpu0 = proc_cpu_s(s.child->pid());
     std::this_thread::sleep_for(std::chrono::seconds(2));
@@ -309,12 +298,8 @@ TEST_CASE("past max_connections a new connection gets a 503 and is closed, the o
     ServeFixture s({"--limit", "max_connections=20"});
     std::vector<int> held;
     for (int i = 0; i < 20; ++i) {
-        const int fd = socket(AF_INET, SOCK_STREAM, 0);
-        sockaddr_in addr{};
-        addr.sin_family = AF_INET;
-        addr.sin_port = htons(s.port);
-        addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-        REQUIRE(connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) == 0);
+        const int fd = open_raw_connection(s.port);
+        REQUIRE(fd >= 0);
         held.push_back(fd);
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(200));

@@ -55,10 +55,6 @@ double iso_seconds(const std::string& iso) {
     const auto dot = iso.find('.');
     return static_cast<double>(timegm(&tm)) + (dot == std::string::npos ? 0.0 : std::stod("0" + iso.substr(dot, 4)));
 }
-
-double seconds_since(std::chrono::steady_clock::time_point t0) {
-    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-}
 }  // namespace
 
 TEST_CASE("another process holding the database for 7 s costs a real-time run no row", "[server][store]") {

@@ -1,6 +1,11 @@
 #pragma once
 // A real `fulcrum serve` process (FULCRUM_CLI) on a fresh database in a temporary directory,
 // driven by the Beast clients of http_client.hpp: what the hardening tests attack.
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
 #include <chrono>
 #include <memory>
 #include <nlohmann/json.hpp>
@@ -62,6 +67,23 @@ struct ServeFixture {
     unsigned short port = 0;
     int starts = 0;
 };
+
+inline double seconds_since(std::chrono::steady_clock::time_point t0) {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+// A bare TCP connection to 127.0.0.1:port (that sends nothing): its descriptor, or -1.
+inline int open_raw_connection(unsigned short port) {
+    const int fd = socket(AF_INET, SOCK_STREAM, 0);
+    if (fd < 0) return -1;
+    sockaddr_in addr{};
+    addr.sin_family = AF_INET;
+    addr.sin_port = htons(port);
+    addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    if (connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) == 0) return fd;
+    close(fd);
+    return -1;
+}
 
 // Seesaw LQR1 (seed 000): `duration_s` long, real-time or fast, at dt_s.
 inline nlohmann::json seesaw_run(double duration_s, bool realtime, double dt_s = 0.001) {
