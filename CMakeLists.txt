@@ -49,6 +49,7 @@ if(FULCRUM_FUZZ)
 endif()
 
 add_subdirectory(core)
+add_subdirectory(drivers)
 add_subdirectory(requests)
 if(FULCRUM_FUZZ)
   add_subdirectory(fuzz)

@@ -18,6 +18,12 @@ target_link_libraries(core_tests PRIVATE fulcrum_test_main fulcrum_metrics fulcr
 target_compile_definitions(core_tests PRIVATE ${FULCRUM_TEST_DEFS})
 catch_discover_tests(core_tests TEST_PREFIX "core: " EXTRA_ARGS --warn NoTests)
 
+# The drivers: today the serial frame shared with the firmware (drivers/protocol).
+file(GLOB FULCRUM_DRIVERS_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/drivers/*_test.cpp)
+add_executable(drivers_tests ${FULCRUM_DRIVERS_TESTS})
+target_link_libraries(drivers_tests PRIVATE fulcrum_test_main fulcrum_serial_protocol Catch2::Catch2)
+catch_discover_tests(drivers_tests TEST_PREFIX "drivers: " EXTRA_ARGS --warn NoTests)
+
 file(GLOB FULCRUM_CLI_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*_test.cpp)
 add_executable(cli_tests support/seed_values.cpp support/run_cli.cpp ${FULCRUM_CLI_TESTS})
 target_include_directories(cli_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
