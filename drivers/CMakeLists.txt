@@ -2,3 +2,8 @@
 # header-only C target shared by the host driver and the firmware (drivers/arduino/).
 add_library(fulcrum_serial_protocol INTERFACE)
 target_include_directories(fulcrum_serial_protocol INTERFACE ${PROJECT_SOURCE_DIR})
+
+# The serial line (termios raw mode) and the pseudo-terminal the emulated devices sit behind.
+add_library(fulcrum_drivers serial/serial_port.cpp)
+target_include_directories(fulcrum_drivers PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(fulcrum_drivers PUBLIC fulcrum_serial_protocol)

@@ -18,10 +18,13 @@ target_link_libraries(core_tests PRIVATE fulcrum_test_main fulcrum_metrics fulcr
 target_compile_definitions(core_tests PRIVATE ${FULCRUM_TEST_DEFS})
 catch_discover_tests(core_tests TEST_PREFIX "core: " EXTRA_ARGS --warn NoTests)
 
-# The drivers: today the serial frame shared with the firmware (drivers/protocol).
-file(GLOB FULCRUM_DRIVERS_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/drivers/*_test.cpp)
+# The drivers: the serial frame shared with the firmware (drivers/protocol), the serial line
+# and the pseudo-terminal (drivers/serial).
+find_package(Threads REQUIRED)
+file(GLOB FULCRUM_DRIVERS_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/drivers/*_test.cpp
+     ${CMAKE_CURRENT_SOURCE_DIR}/drivers/*/*_test.cpp)
 add_executable(drivers_tests ${FULCRUM_DRIVERS_TESTS})
-target_link_libraries(drivers_tests PRIVATE fulcrum_test_main fulcrum_serial_protocol Catch2::Catch2)
+target_link_libraries(drivers_tests PRIVATE fulcrum_test_main fulcrum_drivers Catch2::Catch2 Threads::Threads)
 catch_discover_tests(drivers_tests TEST_PREFIX "drivers: " EXTRA_ARGS --warn NoTests)
 
 file(GLOB FULCRUM_CLI_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*_test.cpp)
