@@ -7,3 +7,11 @@ target_include_directories(fulcrum_serial_protocol INTERFACE ${PROJECT_SOURCE_DI
 add_library(fulcrum_drivers serial/serial_port.cpp)
 target_include_directories(fulcrum_drivers PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(fulcrum_drivers PUBLIC fulcrum_serial_protocol)
+
+# The Arduino pendulum's firmware logic in portable C (drivers/arduino/firmware_core.h): the
+# same source the ATmega2560 build wraps in its timer, SPI and UART code, built here for the
+# host (the virtual device, the tests).
+add_library(fulcrum_firmware_core STATIC arduino/firmware_core.c)
+target_include_directories(fulcrum_firmware_core PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(fulcrum_firmware_core PUBLIC fulcrum_serial_protocol)
+set_target_properties(fulcrum_firmware_core PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON)

@@ -1,0 +1,196 @@
+/* The firmware's logic; firmware_core.h says what it does each period and why. */
+#include "drivers/arduino/firmware_core.h"
+
+static void send_frame(fw_state* s, uint8_t type, uint16_t seq, const uint8_t* payload, size_t n) {
+    uint8_t wire[FS_MAX_ENCODED];
+    const size_t len = fs_frame_encode(type, seq, payload, n, wire);
+    if (len) s->hooks.send(s->hooks.ctx, wire, len);
+}
+
+static void reply(fw_state* s, uint8_t type, const uint8_t* payload, size_t n) {
+    send_frame(s, type, ++s->reply_seq, payload, n);
+}
+
+static void send_error(fw_state* s, uint8_t code, uint8_t detail) {
+    uint8_t p[FS_ERROR_SIZE];
+    const fs_error e = {code, detail};
+    fs_error_write(&e, p);
+    reply(s, FS_ERROR, p, sizeof p);
+}
+
+static void send_ack(fw_state* s, uint8_t type, uint16_t seq) {
+    uint8_t p[FS_ACK_SIZE];
+    const fs_ack a = {type, seq};
+    fs_ack_write(&a, p);
+    reply(s, FS_ACK, p, sizeof p);
+}
+
+static void apply_pwm(fw_state* s, int16_t pwm) {
+    s->pwm = pwm;
+    s->hooks.set_pwm(s->hooks.ctx, pwm);
+}
+
+void fw_init(fw_state* s, const fw_hooks* hooks) {
+    uint8_t* p = (uint8_t*)s;
+    for (size_t i = 0; i < sizeof *s; ++i) p[i] = 0;
+    s->hooks = *hooks;
+    fs_decoder_init(&s->rx);
+    apply_pwm(s, 0);
+}
+
+/* A configure is refused with the number of the field at fault (docs/protocol.md order). */
+static uint8_t config_fault(const fs_configure* c) {
+    if (c->period_us < FW_MIN_PERIOD_US) return 1;
+    if (c->mode != FS_MODE_HOST && c->mode != FS_MODE_ONBOARD) return 2;
+    if (c->mode == FS_MODE_ONBOARD && (c->velocity_window < 1 || c->velocity_window > FW_MAX_WINDOW)) return 3;
+    if (c->pwm_limit > FW_PWM_MAX) return 4;
+    if (c->arm_limit < 0) return 5;
+    if (c->pendulum_limit < 0) return 6;
+    if (c->arm_zero >= (1u << FW_ENCODER_BITS)) return 7;
+    if (c->pendulum_zero >= (1u << FW_ENCODER_BITS)) return 8;
+    for (uint8_t i = 0; i < 4; ++i)
+        if (!(c->K[i] == c->K[i]) || c->K[i] > 1e6f || c->K[i] < -1e6f) return (uint8_t)(9 + i); /* NaN, huge */
+    return 0;
+}
+
+static void handle(fw_state* s, const fs_frame* f) {
+    switch (f->type) {
+        case FS_HELLO: {
+            uint8_t p[FS_CAPS_SIZE];
+            const fs_caps c = {FW_VERSION, FW_ENCODER_BITS, 8, FW_PWM_MAX, FW_MIN_PERIOD_US};
+            fs_caps_write(&c, p);
+            reply(s, FS_CAPS, p, sizeof p);
+            break;
+        }
+        case FS_CONFIGURE: {
+            fs_configure c;
+            if (!fs_configure_read(f, &c)) {
+                send_error(s, FS_ERR_BAD_FRAME, FS_CONFIGURE);
+                break;
+            }
+            const uint8_t fault = config_fault(&c);
+            if (fault) {
+                send_error(s, FS_ERR_BAD_CONFIG, fault);
+                break;
+            }
+            /* A new configuration is a fresh start: output 0, latches cleared. */
+            s->cfg = c;
+            s->running = 1;
+            s->latched = 0;
+            s->silent = 0;
+            s->have_next = 0;
+            s->next_pwm = 0;
+            s->filled = 0;
+            apply_pwm(s, 0);
+            send_ack(s, FS_CONFIGURE, f->seq);
+            break;
+        }
+        case FS_COMMAND: {
+            fs_command c;
+            if (!fs_command_read(f, &c) || !s->running || s->cfg.mode != FS_MODE_HOST) {
+                ++s->stale_commands;
+                break;
+            }
+            if (c.for_seq != s->sample_seq) { /* answers an older sample: too late to use */
+                ++s->late_commands;
+                break;
+            }
+            s->next_pwm = c.pwm;
+            s->have_next = 1;
+            break;
+        }
+        case FS_HEARTBEAT:
+            if (s->running && s->cfg.mode == FS_MODE_ONBOARD) s->silent = 0;
+            break;
+        case FS_STOP:
+            s->running = 0;
+            s->have_next = 0;
+            apply_pwm(s, 0);
+            send_ack(s, FS_STOP, f->seq);
+            break;
+        default:
+            send_error(s, FS_ERR_BAD_FRAME, f->type);
+            break;
+    }
+}
+
+void fw_receive(fw_state* s, uint8_t byte) {
+    fs_frame f;
+    if (fs_decoder_push(&s->rx, byte, &f) == FS_FRAME) handle(s, &f);
+}
+
+/* counts - zero, wrapped to -8192 .. 8191 */
+static int32_t wrapped(uint16_t count, uint16_t zero) {
+    int32_t d = (int32_t)count - (int32_t)zero;
+    const int32_t full = 1L << FW_ENCODER_BITS;
+    while (d >= full / 2) d -= full;
+    while (d < -full / 2) d += full;
+    return d;
+}
+
+static int16_t clip(float u, uint16_t limit) {
+    if (u > (float)limit) return (int16_t)limit;
+    if (u < -(float)limit) return (int16_t)-(int16_t)limit;
+    return (int16_t)(u >= 0 ? u + 0.5f : u - 0.5f);
+}
+
+void fw_tick(fw_state* s) {
+    const uint32_t t = s->hooks.micros(s->hooks.ctx);
+    uint16_t wa = 0, wp = 0, count = 0, flags = 0;
+    s->hooks.read_encoders(s->hooks.ctx, &wa, &wp);
+    if (fs_as5047_angle(wa, &count)) s->arm = count;
+    else flags |= FS_FLAG_PARITY, ++s->parity_errors;
+    if (fs_as5047_angle(wp, &count)) s->pendulum = count;
+    else flags |= FS_FLAG_PARITY, ++s->parity_errors;
+
+    int16_t pwm = 0;
+    if (s->running) {
+        const int32_t arm = wrapped(s->arm, s->cfg.arm_zero), pend = wrapped(s->pendulum, s->cfg.pendulum_zero);
+        if ((s->cfg.arm_limit && (arm > s->cfg.arm_limit || arm < -s->cfg.arm_limit)) ||
+            (s->cfg.pendulum_limit && (pend > s->cfg.pendulum_limit || pend < -s->cfg.pendulum_limit)))
+            s->latched |= FS_FLAG_LIMIT;
+        if (s->cfg.mode == FS_MODE_HOST) {
+            if (s->have_next) {
+                pwm = s->next_pwm;
+                s->silent = 0;
+            } else {
+                pwm = s->pwm; /* held */
+                flags |= FS_FLAG_LATE_CMD;
+                ++s->silent;
+            }
+            s->have_next = 0;
+        } else {
+            /* The seed's estimator: velocities by finite differences over the window. */
+            for (uint8_t i = FW_MAX_WINDOW; i > 0; --i) {
+                s->history[i][0] = s->history[i - 1][0];
+                s->history[i][1] = s->history[i - 1][1];
+            }
+            s->history[0][0] = arm;
+            s->history[0][1] = pend;
+            if (s->filled <= FW_MAX_WINDOW) ++s->filled;
+            const uint8_t w = s->filled > s->cfg.velocity_window ? s->cfg.velocity_window : (uint8_t)(s->filled - 1);
+            const float rad = 6.28318530718f / (float)(1L << FW_ENCODER_BITS);
+            float x[4];
+            x[0] = (float)arm * rad;
+            x[1] = (float)pend * rad;
+            x[2] = w ? (float)(arm - s->history[w][0]) * rad / ((float)w * (float)s->cfg.period_us * 1e-6f) : 0.0f;
+            x[3] = w ? (float)(pend - s->history[w][1]) * rad / ((float)w * (float)s->cfg.period_us * 1e-6f) : 0.0f;
+            const float u = -(s->cfg.K[0] * x[0] + s->cfg.K[1] * x[1] + s->cfg.K[2] * x[2] + s->cfg.K[3] * x[3]);
+            pwm = clip(u, s->cfg.pwm_limit);
+            flags |= FS_FLAG_ONBOARD;
+            ++s->silent; /* a heartbeat resets it */
+        }
+        /* The third silent period already runs at 0. */
+        if (s->silent >= FW_WATCHDOG_PERIODS) s->latched |= FS_FLAG_WATCHDOG;
+        if (pwm > (int16_t)s->cfg.pwm_limit) pwm = (int16_t)s->cfg.pwm_limit;
+        if (pwm < -(int16_t)s->cfg.pwm_limit) pwm = (int16_t)-(int16_t)s->cfg.pwm_limit;
+        if (s->latched) pwm = 0;
+        flags |= (uint16_t)(FS_FLAG_RUNNING | s->latched);
+    }
+    apply_pwm(s, pwm);
+
+    uint8_t p[FS_SAMPLE_SIZE];
+    const fs_sample sample = {t, s->arm, s->pendulum, pwm, flags};
+    fs_sample_write(&sample, p);
+    send_frame(s, FS_SAMPLE, ++s->sample_seq, p, sizeof p);
+}

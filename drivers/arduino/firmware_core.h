@@ -1,0 +1,76 @@
+#ifndef FULCRUM_FIRMWARE_CORE_H
+#define FULCRUM_FIRMWARE_CORE_H
+/* The Arduino Mega pendulum's firmware logic (seed 001, Listings 3.4-3.6), in portable C with
+ * the hardware behind four hooks, so that one source runs on the ATmega2560 (main.c: timer
+ * interrupt, SPI, UART, PWM) and on the host (the virtual device, the tests).
+ *
+ * Each period (fw_tick, from the timer interrupt):
+ *   1. read both encoders (AS5047 words; a word failing its parity keeps the last good count
+ *      and sets FS_FLAG_PARITY);
+ *   2. decide the PWM of this period:
+ *      host mode    - the COMMAND that answered the previous sample (one sample of delay,
+ *                     always the same); none: the last one held, FS_FLAG_LATE_CMD;
+ *      onboard mode - u = -K (x - x_op), x = (arm, pendulum) angles from the zero counts and
+ *                     their velocities by finite differences over `velocity_window` samples;
+ *      then: |PWM| <= pwm_limit; an angle past its limit latches PWM 0 (FS_FLAG_LIMIT); no
+ *      valid COMMAND (host) or HEARTBEAT (onboard) for FW_WATCHDOG_PERIODS periods latches
+ *      PWM 0 (FS_FLAG_WATCHDOG), both until the next CONFIGURE;
+ *   3. send the SAMPLE: the MCU time of the reads, the counts, the PWM applied, the flags.
+ * Bytes from the host go to fw_receive (from the UART interrupt or the main loop): HELLO ->
+ * CAPS, CONFIGURE -> ACK or ERROR, STOP -> PWM 0, idle, ACK.
+ *
+ * Angles: counts of a 2^14 encoder, 2 pi / 16384 rad each; a difference from the zero count
+ * is wrapped to +-8192 counts. Velocities in rad/s. K in PWM counts per rad and per rad/s, in
+ * the order (arm, pendulum, arm velocity, pendulum velocity). */
+#include <stddef.h>
+#include <stdint.h>
+
+#include "drivers/protocol/fulcrum_serial.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#define FW_VERSION 0x0100u         /* 1.0 */
+#define FW_WATCHDOG_PERIODS 3u
+#define FW_MAX_WINDOW 16u
+#define FW_MIN_PERIOD_US 500u
+#define FW_PWM_MAX 255u
+#define FW_ENCODER_BITS 14u
+
+typedef struct {
+    uint32_t (*micros)(void* ctx);
+    /* The two raw 16-bit encoder words (the answer to the previous read, as the AS5047
+     * pipelines it). */
+    void (*read_encoders)(void* ctx, uint16_t* arm_word, uint16_t* pendulum_word);
+    void (*set_pwm)(void* ctx, int16_t pwm); /* signed: the sign is the direction pin */
+    void (*send)(void* ctx, const uint8_t* bytes, size_t n);
+    void* ctx;
+} fw_hooks;
+
+typedef struct {
+    fw_hooks hooks;
+    fs_decoder rx;
+    fs_configure cfg;
+    uint8_t running;          /* configured and not stopped */
+    uint8_t latched;          /* FS_FLAG_WATCHDOG / FS_FLAG_LIMIT bits holding PWM at 0 */
+    uint16_t sample_seq;      /* of the last SAMPLE sent */
+    uint16_t reply_seq;       /* of the last ACK / CAPS / ERROR sent */
+    int16_t pwm;              /* applied now */
+    int16_t next_pwm;         /* host mode: the command for the next tick */
+    uint8_t have_next;        /* a command answered the last sample */
+    uint8_t silent;           /* periods without a valid command / heartbeat */
+    uint16_t arm, pendulum;   /* last good counts */
+    int32_t history[FW_MAX_WINDOW + 1][2]; /* onboard: past angles in counts, newest at [0] */
+    uint8_t filled;           /* valid history entries */
+    uint32_t late_commands, stale_commands, parity_errors;
+} fw_state;
+
+void fw_init(fw_state* s, const fw_hooks* hooks);
+void fw_receive(fw_state* s, uint8_t byte);
+void fw_tick(fw_state* s);
+
+#ifdef __cplusplus
+}
+#endif
+#endif /* FULCRUM_FIRMWARE_CORE_H */
