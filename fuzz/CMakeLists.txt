@@ -10,3 +10,9 @@ add_executable(serial_frame_fuzz serial_frame_fuzz.cpp)
 target_link_libraries(serial_frame_fuzz PRIVATE fulcrum_serial_protocol)
 target_compile_options(serial_frame_fuzz PRIVATE -fsanitize=fuzzer)
 target_link_options(serial_frame_fuzz PRIVATE -fsanitize=fuzzer)
+
+# The firmware's receive path and tick (drivers/arduino/firmware_core), C.
+add_executable(firmware_fuzz firmware_fuzz.cpp)
+target_link_libraries(firmware_fuzz PRIVATE fulcrum_firmware_core)
+target_compile_options(firmware_fuzz PRIVATE -fsanitize=fuzzer)
+target_link_options(firmware_fuzz PRIVATE -fsanitize=fuzzer)
