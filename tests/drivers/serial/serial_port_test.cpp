@@ -71,7 +71,7 @@ TEST_CASE("a pseudo-terminal carries frames both ways in raw mode, every byte va
     CHECK(d.crc_errors + d.cobs_errors == 0);
 }
 
-TEST_CASE("nothing to read is a timeout; closing the device is a disconnect on both calls", "[drivers][serial]") {
+TEST_CASE("nothing to read is a timeout, closing the device is a disconnect on both calls", "[drivers][serial]") {
     PseudoTerminal device;
     REQUIRE(device.open());
     SerialPort host;
