@@ -103,6 +103,14 @@ Handler guarded(Handler h) {
     };
 }
 
+// A run's name, on POST and PATCH alike.
+void check_name(const std::string& name, std::size_t max_bytes) {
+    if (name.size() > max_bytes)
+        throw HttpError{400, "name is " + std::to_string(name.size()) + " bytes; at most " + std::to_string(max_bytes) +
+                                 " (limit max_name_bytes)",
+                        "name", "too_large"};
+}
+
 std::string mib(double bytes) {
     char b[32];
     std::snprintf(b, sizeof b, "%.1f MiB", bytes / (1024.0 * 1024.0));
@@ -111,11 +119,8 @@ std::string mib(double bytes) {
 
 }  // namespace
 
-void Lab::admit(const requests::PreparedRun& run, const std::string& name) {
+void Lab::admit(const requests::PreparedRun& run) {
     const Config& c = server_.config();
-    if (name.size() > c.max_name_bytes)
-        throw HttpError{400, "name is " + std::to_string(name.size()) + " bytes; at most " +
-                                 std::to_string(c.max_name_bytes) + " (limit max_name_bytes)", "name", "too_large"};
     const std::int64_t samples = run.samples();
     if (samples > c.max_samples_per_run)
         throw HttpError{400, "duration_s / dt_s would record " + std::to_string(samples) + " samples; at most " +
@@ -279,10 +284,7 @@ void Lab::add_routes() {
         if (body.contains("name")) {
             if (!body["name"].is_string()) throw HttpError{400, "name must be a string", "name", "value"};
             name = body["name"].get<std::string>();
-            if (name.size() > server_.config().max_name_bytes)  // before the spec is walked
-                throw HttpError{400, "name is " + std::to_string(name.size()) + " bytes; at most " +
-                                         std::to_string(server_.config().max_name_bytes) + " (limit max_name_bytes)",
-                                "name", "too_large"};
+            check_name(name, server_.config().max_name_bytes);  // before the spec is walked
         }
         nlohmann::json spec = body;
         spec["realtime"] = realtime;  // the API's default is a real-time run; the request layer's is not
@@ -292,7 +294,7 @@ void Lab::add_routes() {
         const nlohmann::json layout = requests::layout_json(run.layout);
         // Checked and started as one step: two POSTs at once cannot both take the last slot.
         std::lock_guard<std::mutex> admission(admit_mutex_);
-        admit(run, name);
+        admit(run);
         const std::int64_t id = store_->create_run(name, run.plant->id(), spec, layout);
         store_->set_result(id, requests::to_json(run.K), nullptr, nullptr);
         {
@@ -353,10 +355,7 @@ void Lab::add_routes() {
         if (!body.contains("name") || !body["name"].is_string())
             throw HttpError{400, "name must be a string", "name", "value"};
         const std::string name = body["name"].get<std::string>();
-        if (name.size() > server_.config().max_name_bytes)
-            throw HttpError{400, "name is " + std::to_string(name.size()) + " bytes; at most " +
-                                     std::to_string(server_.config().max_name_bytes) + " (limit max_name_bytes)",
-                            "name", "too_large"};
+        check_name(name, server_.config().max_name_bytes);
         if (!store_->rename(id, name)) throw HttpError{404, "no run " + p.at("id"), "id", "not_found"};
         return json_response(200, row_json(*store_->get(id)));
     }));

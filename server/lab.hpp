@@ -19,7 +19,7 @@
 // their metrics are computed in the background from the samples that were written.
 //
 // Admission (POST /api/runs), limits from server::Config (docs/api.md): a name past
-// max_name_bytes, a real-time dt_s under min_realtime_dt_s or more than max_samples_per_run
+// max_name_bytes (checked before the spec), a real-time dt_s under min_realtime_dt_s or more than max_samples_per_run
 // samples is a 400 naming the field; max_runs or max_realtime_runs running is a 429; a
 // recording past max_recording_bytes (with the runs in progress) is a 503; samples the disk
 // (less disk_reserve_bytes) or max_db_bytes cannot hold are a 507. A store that is busy
@@ -60,7 +60,7 @@ public:
 private:
     void add_routes();
     // Answers 400/429/503/507 for a run the limits refuse (see the header comment).
-    void admit(const requests::PreparedRun& run, const std::string& name);
+    void admit(const requests::PreparedRun& run);
     nlohmann::json row_json(const db::RunRow& row) const;
 
     Server& server_;
