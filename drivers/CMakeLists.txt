@@ -15,3 +15,9 @@ add_library(fulcrum_firmware_core STATIC arduino/firmware_core.c)
 target_include_directories(fulcrum_firmware_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(fulcrum_firmware_core PUBLIC fulcrum_serial_protocol)
 set_target_properties(fulcrum_firmware_core PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON)
+
+# The pendulum's hardware as the firmware sees it (encoder words, PWM to volts) with the furuta
+# plant behind it: what the virtual device and the simavr harness put behind their pins.
+add_library(fulcrum_emulation STATIC emulation/emulated_pendulum.cpp)
+target_include_directories(fulcrum_emulation PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(fulcrum_emulation PUBLIC fulcrum_runtime)

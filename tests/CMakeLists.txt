@@ -24,7 +24,7 @@ find_package(Threads REQUIRED)
 file(GLOB FULCRUM_DRIVERS_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/drivers/*_test.cpp
      ${CMAKE_CURRENT_SOURCE_DIR}/drivers/*/*_test.cpp)
 add_executable(drivers_tests ${FULCRUM_DRIVERS_TESTS})
-target_link_libraries(drivers_tests PRIVATE fulcrum_test_main fulcrum_drivers fulcrum_firmware_core Catch2::Catch2 Threads::Threads)
+target_link_libraries(drivers_tests PRIVATE fulcrum_test_main fulcrum_drivers fulcrum_firmware_core fulcrum_emulation Catch2::Catch2 Threads::Threads)
 catch_discover_tests(drivers_tests TEST_PREFIX "drivers: " EXTRA_ARGS --warn NoTests)
 
 file(GLOB FULCRUM_CLI_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*_test.cpp)
