@@ -72,7 +72,9 @@ TEST_CASE("cross-site requests cannot start, stop or delete runs (CSRF)", "[serv
     CHECK(stop.status == 403);
     const Reply del = call(s.port, http::verb::delete_, "/api/runs/" + id, "", {{"Origin", "null"}});
     CHECK(del.status == 403);
-    CHECK(s.run(std::stoll(id)).at("status") == "running");
+    // Neither refused request stopped nor deleted it: it is still queued or running.
+    const std::string status = s.run(std::stoll(id)).at("status");
+    CHECK((status == "queued" || status == "running"));
     CHECK(call(s.port, http::verb::post, "/api/runs/" + id + "/stop", "").status == 202);
     CHECK(s.wait_final(std::stoll(id)).at("status") == "stopped");
 }
