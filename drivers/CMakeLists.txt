@@ -4,9 +4,10 @@ add_library(fulcrum_serial_protocol INTERFACE)
 target_include_directories(fulcrum_serial_protocol INTERFACE ${PROJECT_SOURCE_DIR})
 
 # The serial line (termios raw mode) and the pseudo-terminal the emulated devices sit behind.
-add_library(fulcrum_drivers serial/serial_port.cpp)
+# SerialRig: the Arduino pendulum's firmware over that line as a core::Rig.
+add_library(fulcrum_drivers serial/serial_port.cpp serial/serial_rig.cpp)
 target_include_directories(fulcrum_drivers PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(fulcrum_drivers PUBLIC fulcrum_serial_protocol)
+target_link_libraries(fulcrum_drivers PUBLIC fulcrum_serial_protocol fulcrum_runtime)
 
 # The Arduino pendulum's firmware logic in portable C (drivers/arduino/firmware_core.h): the
 # same source the ATmega2560 build wraps in its timer, SPI and UART code, built here for the

@@ -1,0 +1,153 @@
+#pragma once
+// The Arduino Mega pendulum (seed 001) as a rig: the firmware of drivers/arduino/ (on the
+// board, in simavr, or in `fulcrum virtual-device`) over a serial line, speaking
+// drivers/protocol/fulcrum_serial.h (docs/protocol.md).
+//
+//   configure()  open the line (raw 8N1 at `baud`), HELLO -> CAPS: the identity is checked
+//                (firmware major version 1, 14-bit encoders, PWM max 255, the period held)
+//   activate()   CONFIGURE (period, mode, PWM limit, the device's own angle limits, zero
+//                counts, K in onboard mode) until its ACK, retried; the device starts ticking
+//   read(t)      blocks until the device's sample for loop sample k = t / period (the device
+//                is the time base: paces_itself()); a sample lost on the line is replaced by
+//                the one before (counted in lost_samples), so loop sample k stays device tick
+//                seq0 + k and the stored time is the device's
+//   write(t, u)  host mode: COMMAND with the PWM of u through the plant's input path
+//                (Listing 3.6), answering the sample just read; the device applies it at its
+//                next tick: one sample of delay, always. Onboard mode: HEARTBEAT (the device
+//                computes u = -K (x - x_op) itself)
+//   deactivate() STOP until its ACK: the device confirms PWM 0; the line is closed
+// applied() is what the device reports it applied during the sample just read (its PWM in
+// volts, v_supply pwm / 255), in both modes.
+//
+// Measurements: angle = wrap(count - zero) 2 pi / 16384 rad; the pendulum in (-pi, pi], the
+// arm unwrapped across turns. The real-time path (read, write) returns status codes:
+//   timeout  no sample for link_timeout_s (a stalled or silent device: the link is lost)
+//   error    the line went away (unplugged), a CRC-error burst (more than crc_burst bad
+//            frames in the last 100 samples), the device latched its watchdog or its limits
+// last_error() says which, in words a student can act on.
+#include <Eigen/Dense>
+#include <array>
+#include <atomic>
+#include <chrono>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "core/plants/plant.hpp"
+#include "core/runtime/rig.hpp"
+#include "drivers/protocol/fulcrum_serial.h"
+#include "drivers/serial/serial_port.hpp"
+
+namespace fulcrum::drivers {
+
+enum class SerialMode { host, onboard };
+const char* to_string(SerialMode mode);
+
+struct SerialRigConfig {
+    std::string port;                 // /dev/ttyACM0, or a pseudo-terminal
+    unsigned baud = 1000000;          // docs/protocol.md: 115200 cannot carry 1 kHz
+    SerialMode mode = SerialMode::host;
+    double period_s = 0.001;          // the device's tick = the run's dt_s
+    double saturation_v = 12.0;       // the device's PWM limit is round(saturation_v 255 / v_supply)
+    std::uint16_t arm_zero = 0, pendulum_zero = 0;  // encoder counts at angle 0 (calibration)
+    double device_arm_limit_rad = 0, device_pendulum_limit_rad = 0;  // the firmware's own latch (0: none)
+    // Onboard: u = -K (x - x_op) on the device [V per rad, rad/s], finite differences over
+    // velocity_window samples (seed 001).
+    Eigen::RowVector4d K = Eigen::RowVector4d::Zero();
+    Eigen::Vector4d x_op = Eigen::Vector4d::Zero();
+    int velocity_window = 1;
+    double link_timeout_s = 0.1;      // no sample for this long: the link is lost
+    double reply_timeout_s = 0.2;     // per try of HELLO, CONFIGURE, STOP
+    int retries = 3;
+    int crc_burst = 20;               // bad frames in the last 100 samples that stop the run
+};
+
+// What the line carried, for the dashboard's rig panel and the run's record. Written by the
+// run's thread, read by anyone (relaxed atomics: each figure is exact, a snapshot of several
+// is not atomic).
+struct LinkStats {
+    std::atomic<std::uint64_t> samples{0}, commands{0}, frames_ok{0}, crc_errors{0}, cobs_errors{0},
+        version_errors{0}, lost_samples{0}, late_commands{0}, parity_errors{0}, bytes_in{0}, bytes_out{0};
+    std::atomic<std::uint32_t> turnaround_last_us{0}, turnaround_max_us{0};  // sample in -> command out
+    std::atomic<std::uint16_t> flags{0};           // of the last sample
+    std::atomic<std::uint16_t> firmware_version{0};
+    std::atomic<bool> stop_confirmed{false};
+};
+
+class SerialRig final : public core::Rig {
+public:
+    // `plant`: the furuta model whose input path maps volts to PWM (copied). Throws
+    // std::invalid_argument for a configuration no firmware could take (a period off the
+    // microsecond grid or under the firmware's minimum, a window outside 1..16).
+    SerialRig(const core::Plant& plant, SerialRigConfig config);
+    ~SerialRig() override;
+
+    const std::vector<core::Channel>& measured_channels() const override { return measured_; }
+    const std::vector<core::Channel>& command_channels() const override { return commands_; }
+    core::RigStatus configure() override;
+    core::RigStatus activate() override;
+    core::RigStatus read(double t, double period) override;
+    core::RigStatus write(double t, double period, const Eigen::VectorXd& u) override;
+    core::RigStatus deactivate() override;
+    const Eigen::VectorXd& measurements() const override { return y_; }
+    const Eigen::VectorXd& applied() const override { return u_applied_; }
+    bool paces_itself() const override { return true; }
+    const std::string& last_error() const override { return error_; }
+
+    const SerialRigConfig& config() const { return c_; }
+    std::shared_ptr<const LinkStats> stats() const { return stats_; }
+    const fs_caps& caps() const { return caps_; }
+    // The PWM a voltage becomes through the plant's input path, clipped to the PWM limit.
+    int pwm_of(double volts) const;
+    double volts_of(int pwm) const;
+
+private:
+    using Clock = std::chrono::steady_clock;
+    struct Received {
+        fs_sample sample;
+        std::uint16_t seq;
+        Clock::time_point at;
+    };
+    core::RigStatus fail(core::RigStatus s, std::string what);
+    // Reads what the line has within timeout_us and decodes it; a status other than ok or
+    // timeout is a line failure (error_ set).
+    SerialStatus pump(std::int64_t timeout_us);
+    void on_frame(const fs_frame& f, Clock::time_point at);
+    SerialStatus send(std::uint8_t type, std::uint16_t seq, const std::uint8_t* payload, std::size_t n);
+    // Sends until the answer (CAPS, or the ACK of this seq) comes, retrying.
+    core::RigStatus request(std::uint8_t type, const std::uint8_t* payload, std::size_t n, std::uint8_t answer,
+                            const char* what);
+    core::RigStatus use(const Received& r);
+
+    std::unique_ptr<core::Plant> plant_;
+    SerialRigConfig c_;
+    double v_supply_ = 12.0;
+    int pwm_limit_ = 255;
+    std::vector<core::Channel> measured_, commands_;
+    SerialPort port_;
+    fs_decoder rx_{};
+    std::shared_ptr<LinkStats> stats_;
+    std::string error_;
+    Eigen::VectorXd y_, u_applied_, volts_;
+
+    // Replies and samples as they arrive (a ring of the newest samples).
+    static constexpr std::size_t kRing = 64;
+    std::array<Received, kRing> ring_{};
+    std::size_t ring_head_ = 0, ring_size_ = 0;
+    bool got_caps_ = false, got_ack_ = false, got_error_ = false;
+    fs_caps caps_{};
+    fs_ack ack_{};
+    fs_error device_error_{};
+    std::uint16_t tx_seq_ = 0, command_seq_ = 0;
+
+    bool active_ = false, started_ = false;
+    std::uint16_t seq0_ = 0, last_seq_ = 0;
+    Clock::time_point last_at_{};
+    std::int64_t last_arm_count_ = 0, arm_turn_counts_ = 0;
+    // Bad frames at each of the last 100 samples, for the burst check.
+    std::array<std::uint64_t, 100> bad_at_{};
+    std::uint64_t used_ = 0;
+};
+
+}  // namespace fulcrum::drivers
