@@ -123,6 +123,11 @@ nlohmann::json plant_json(const core::Plant& p) {
                           {"checks", checks},
                           {"default", p.id() == core::default_plant_id()}};
     if (!f.schematic.empty()) out["schematic"] = f.schematic;
+    // The rigs a run of this plant may use besides the simulator, and their safety envelope.
+    nlohmann::json envelope = nlohmann::json::object();
+    for (const auto& [state, deg] : f.safety_envelope_deg) envelope[state] = deg;
+    out["drivers"] = f.drivers;
+    out["safety_envelope_deg"] = envelope;
     return out;
 }
 

@@ -11,6 +11,7 @@
 #include "requests/checks_json.hpp"
 #include "requests/controller_request.hpp"
 #include "requests/design.hpp"
+#include "requests/hardware_rig_request.hpp"
 #include "requests/json_io.hpp"
 #include "requests/plant_request.hpp"
 #include "requests/rig_request.hpp"
@@ -68,12 +69,46 @@ void timing_from_json(const nlohmann::json& req, PreparedRun& run) {
     run.options.overrun_stop = static_cast<int>(number_in(req, "overrun_stop", 0, "overrun_stop", kOverrunStopRange));
 }
 
+// A run on a hardware rig: it starts where the rig is and runs in the rig's time, so the
+// simulator's fields are refused rather than ignored; every such run stops on overruns.
+void hardware_rig(const nlohmann::json& req, const core::Plant& plant, const Eigen::VectorXd& x_op,
+                  const core::SimulatedRigConfig& rc, PreparedRun& run) {
+    for (const char* key : {"x0", "model", "integrator", "substeps", "rtol", "sensors", "seed", "disturbances"})
+        if (req.contains(key))
+            throw RequestError(key, std::string(key) + " belongs to the simulator: a run on a hardware rig (rig.driver = " +
+                                        req["rig"].value("driver", std::string("?")).substr(0, 40) +
+                                        ") starts where the rig is and measures what it does",
+                               "value");
+    if (req.contains("realtime") && req["realtime"] == false)
+        throw RequestError("realtime", "a hardware rig runs in its own real time: realtime cannot be false", "value");
+    run.options.realtime = true;
+    if (!req.contains("overrun_stop")) run.options.overrun_stop = kHardwareOverrunStop;
+    else if (run.options.overrun_stop == 0)
+        throw RequestError("overrun_stop", "a run on a hardware rig always stops on consecutive overruns: overrun_stop must be "
+                                           "1 or more (default " + std::to_string(kHardwareOverrunStop) + ")",
+                           "value");
+    if (!rc.saturation_v)
+        throw RequestError("actuator.saturation_v", "a hardware rig's input is always limited: saturation_v cannot be null",
+                           "value");
+    HardwareRigPlan hw = hardware_rig_from_json(req, plant, run.dt_s, run.K, x_op, run.has_catch, *rc.saturation_v);
+    run.hardware = true;
+    run.rig_id = hw.id;
+    run.rig_info = hw.info;
+    run.link_stats = hw.link;
+    std::vector<core::Channel> states;
+    const auto names = plant.state_names();
+    const auto units = plant.state_units();
+    for (std::size_t i = 0; i < names.size(); ++i) states.push_back({names[i], units[i]});
+    run.layout = core::SampleLayout(std::move(states), hw.rig->command_channels(), hw.rig->measured_channels());
+    run.rig = std::move(hw.rig);
+}
+
 PreparedRun prepare_checked(const nlohmann::json& req, const Limits& limits) {
     require_object(req, "", " (the run spec)");
     reject_unknown_keys(req,
                         {"plant", "params", "parameter_set", "model", "integrator", "substeps", "rtol", "duration_s",
                          "dt_s", "x0", "controller", "actuator", "sensors", "seed", "disturbances", "metrics", "name",
-                         "description", "realtime", "overrun_stop"},
+                         "description", "realtime", "overrun_stop", "rig"},
                         "");
     check_text(req, "name", "name");
     check_text(req, "description", "description");
@@ -95,6 +130,11 @@ PreparedRun prepare_checked(const nlohmann::json& req, const Limits& limits) {
     run.design = plan.design;
     run.has_catch = plan.has_catch;
     run.controller = std::move(plan.controller);
+    if (wants_hardware_rig(req)) {
+        hardware_rig(req, plant, x_op, rc, run);
+        metrics_from_json(req, plant, run);
+        return run;
+    }
     const Eigen::VectorXd x0 = x0_from_json(req, plant, x_op);
     try {
         auto rig = std::make_unique<core::SimulatedRig>(plant, rc, x0, run.dt_s);
@@ -145,7 +185,9 @@ nlohmann::json summarize(const PreparedRun& run, const core::Recording& rec) {
     nlohmann::json out;
     if (!run.design.is_null()) out["design"] = run.design;
     std::map<std::string, Eigen::VectorXd> signals;
-    for (Eigen::Index i = 0; i < n; ++i) signals[names[static_cast<std::size_t>(i)]] = rec.state(i);
+    // A hardware rig cannot know its states: they are scored on the controller's estimate.
+    for (Eigen::Index i = 0; i < n; ++i)
+        signals[names[static_cast<std::size_t>(i)]] = run.hardware ? rec.estimate(i) : rec.state(i);
     signals["u"] = rec.input(0);
     const Eigen::VectorXd t = rec.time();
     nlohmann::json metrics;
@@ -162,7 +204,8 @@ nlohmann::json summarize(const PreparedRun& run, const core::Recording& rec) {
     out["K"] = to_json(run.K);
     std::vector<double> final_state(static_cast<std::size_t>(n));
     const double* last = rec.row(N - 1);
-    for (Eigen::Index i = 0; i < n; ++i) final_state[static_cast<std::size_t>(i)] = last[layout.state_col(i)];
+    for (Eigen::Index i = 0; i < n; ++i)
+        final_state[static_cast<std::size_t>(i)] = last[run.hardware ? layout.estimate_col(i) : layout.state_col(i)];
     out["final_state"] = final_state;
     out["max_abs_u_v"] = rec.input(0).cwiseAbs().maxCoeff();
     if (run.has_catch) {

@@ -6,9 +6,11 @@
 //    "controller": {...} (controller_request.hpp), "actuator": {...}, "sensors": {...},
 //    "disturbances": [...], "seed": 1 (rig_request.hpp),
 //    "metrics": {"signal", "band", "window_s", "limits_deg"},
-//    "realtime": false, "overrun_stop": 0, "name": "...", "description": "..."}
+//    "realtime": false, "overrun_stop": 0, "name": "...", "description": "...",
+//    "rig": {"driver": "serial", ...} (hardware_rig_request.hpp; default: the simulator)}
 // Everything is validated before anything runs; every error is a RequestError naming the field.
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <ostream>
@@ -41,6 +43,13 @@ struct PreparedRun {
     std::string signal;                // the balanced signal (metrics.signal: a state or "u")
     bool has_catch = false;
     std::vector<core::SuccessCheck> checks;  // the plant's, evaluated on the metrics
+    // A hardware rig ("rig" in the spec, requests/hardware_rig_request.hpp): which physical rig
+    // the run holds ("" for the simulator), what it is, and its live link statistics. Its
+    // state columns are unknown (NaN): the metrics score the controller's estimate.
+    bool hardware = false;
+    std::string rig_id;
+    nlohmann::json rig_info;
+    std::function<nlohmann::json()> link_stats;
 
     std::int64_t samples() const;      // floor(duration_s / dt_s) + 1
 };
@@ -53,6 +62,8 @@ PreparedRun prepare_run(const nlohmann::json& request, const Limits& limits = {}
 // with at most kMaxSamples samples, overrun_stop a whole number in [0, 1e9], metrics.band > 0,
 // metrics.window_s > 0 s, metrics.limits_deg.<signal> > 0 deg.
 inline constexpr double kMaxSamples = 2e7;
+// Consecutive overruns that stop a run on a hardware rig unless overrun_stop says otherwise.
+inline constexpr int kHardwareOverrunStop = 10;
 extern const NumberRange kDurationRange, kDtRange, kOverrunStopRange, kBandRange, kWindowRange, kLimitDegRange;
 
 // The result block of a (possibly partial) run: metrics with the plant's check verdicts,

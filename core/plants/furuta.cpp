@@ -161,6 +161,10 @@ PlantFacts Furuta::facts() const {
     f.default_R = 1.0;
     f.default_observer_poles = {{-60, 0}, {-70, 0}, {-80, 0}, {-90, 0}};
     f.schematic = "furuta";
+    // Seed 001's rig is the Arduino Mega over USB serial. Its envelope: past 20 deg the
+    // pendulum cannot be caught with 12 V, and the arm's cable allows about a quarter turn.
+    f.drivers = {"serial"};
+    f.safety_envelope_deg = {{"arm", 90.0}, {"pendulum", 20.0}};
     return f;
 }
 

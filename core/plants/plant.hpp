@@ -10,6 +10,7 @@
 #include <functional>
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "core/control/state_space.hpp"
@@ -58,6 +59,11 @@ struct PlantFacts {
     std::vector<StartPreset> presets;          // first is the default start
     std::vector<SuccessCheck> checks;
     std::string schematic;                     // the dashboard's drawing ("" = generic)
+    // The hardware drivers this plant's real rig is reached by ("serial": the Arduino
+    // firmware of drivers/arduino/), and the safety envelope a run on it stops outside of:
+    // {measured state, |limit| in deg}.
+    std::vector<std::string> drivers;
+    std::vector<std::pair<std::string, double>> safety_envelope_deg;
 };
 
 class Plant {

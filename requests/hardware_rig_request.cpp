@@ -1,0 +1,160 @@
+#include "requests/hardware_rig_request.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+
+#include "core/runtime/safe_rig.hpp"
+#include "drivers/serial/serial_rig.hpp"
+#include "requests/design.hpp"
+#include "requests/json_io.hpp"
+
+namespace fulcrum::requests {
+
+namespace {
+constexpr double kRadPerDeg = 0.017453292519943295;
+const NumberRange kCountRange{0, 16383, false, false, true, " counts"};
+const NumberRange kEnvelopeRange{0, 180, true, false, false, " deg"};
+const NumberRange kSlewRange{0, std::numeric_limits<double>::infinity(), true, false, false, " V/s"};
+const NumberRange kLinkTimeoutRange{0.005, 10, false, false, false, " s"};
+const NumberRange kWindowRange{1, 16, false, false, true, " samples"};
+const NumberRange kBaudRange{9600, 4000000, false, false, true, " baud"};
+
+// Bytes a period needs each way at 8N1: a sample frame (19 bytes) up, a command (11) down.
+constexpr double kBytesPerPeriod = 19.0;
+
+std::string list(const std::vector<std::string>& v) {
+    std::string s;
+    for (const auto& x : v) s += (s.empty() ? "" : ", ") + x;
+    return s;
+}
+}  // namespace
+
+bool wants_hardware_rig(const nlohmann::json& req) {
+    if (!req.is_object() || !req.contains("rig") || req["rig"].is_null()) return false;
+    const nlohmann::json& r = req["rig"];
+    return !(r.is_object() && r.contains("driver") && r["driver"] == "simulated");
+}
+
+HardwareRigPlan hardware_rig_from_json(const nlohmann::json& req, const core::Plant& plant, double dt_s,
+                                       const Eigen::MatrixXd& K, const Eigen::VectorXd& x_op, bool has_catch,
+                                       double saturation_v) {
+    const nlohmann::json& r = req["rig"];
+    require_object(r, "rig", " like {\"driver\": \"serial\", \"port\": \"/dev/ttyACM0\"}");
+    reject_unknown_keys(r,
+                        {"driver", "port", "baud", "mode", "zero_counts", "envelope_deg", "slew_v_per_s",
+                         "link_timeout_s", "velocity_window"},
+                        "rig");
+    const core::PlantFacts facts = plant.facts();
+    if (!r.contains("driver")) throw RequestError("rig.driver", "rig.driver is missing: \"simulated\" or \"serial\"", "missing");
+    const std::string driver = string_in(r, "driver", "", "rig.driver");
+    if (std::find(facts.drivers.begin(), facts.drivers.end(), driver) == facts.drivers.end())
+        throw RequestError("rig.driver",
+                           "the " + plant.id() + " has no \"" + driver.substr(0, 40) + "\" rig" +
+                               (facts.drivers.empty() ? " (it has the simulator only)"
+                                                      : "; its drivers: simulated, " + list(facts.drivers)),
+                           "value");
+
+    drivers::SerialRigConfig c;
+    if (!r.contains("port")) throw RequestError("rig.port", "rig.port is missing: the device, like /dev/ttyACM0", "missing");
+    c.port = string_in(r, "port", "", "rig.port");
+    if (c.port.empty() || c.port.size() > 200 || c.port.rfind("/dev/", 0) != 0)
+        throw RequestError("rig.port", "rig.port must be a device path under /dev/, like /dev/ttyACM0", "value");
+    c.baud = static_cast<unsigned>(number_in(r, "baud", 1000000, "rig.baud", kBaudRange));
+    if (c.baud / 10.0 * dt_s < kBytesPerPeriod)
+        throw RequestError("rig.baud",
+                           "rig.baud = " + std::to_string(c.baud) + " carries " +
+                               std::to_string(static_cast<int>(c.baud / 10.0 * dt_s)) +
+                               " bytes per sample, less than one sample frame (19 bytes) at dt_s = " +
+                               std::to_string(dt_s) + " s: use 500000 or 1000000 (docs/protocol.md)",
+                           "value");
+    const std::string mode = string_in(r, "mode", "host", "rig.mode");
+    if (mode == "host") c.mode = drivers::SerialMode::host;
+    else if (mode == "onboard") c.mode = drivers::SerialMode::onboard;
+    else throw RequestError("rig.mode", "rig.mode must be \"host\" or \"onboard\"", "value");
+    const double period_us = dt_s * 1e6;
+    if (std::abs(period_us - std::round(period_us)) > 1e-6 || period_us < 500 || period_us > 65535)
+        throw RequestError("dt_s", "on the serial rig dt_s is the device's tick: whole microseconds from 0.0005 to 0.065535 s",
+                           "value");
+    c.period_s = dt_s;
+    c.saturation_v = saturation_v;
+
+    const nlohmann::json z = object_in(r, "zero_counts", "rig.zero_counts", " {\"arm\", \"pendulum\"}");
+    reject_unknown_keys(z, {"arm", "pendulum"}, "rig.zero_counts");
+    c.arm_zero = static_cast<std::uint16_t>(number_in(z, "arm", 0, "rig.zero_counts.arm", kCountRange));
+    c.pendulum_zero = static_cast<std::uint16_t>(number_in(z, "pendulum", 0, "rig.zero_counts.pendulum", kCountRange));
+
+    core::SafetyLimits limits;
+    limits.saturation_v = saturation_v;
+    if (r.contains("slew_v_per_s") && !r["slew_v_per_s"].is_null())
+        limits.slew_v_per_s = number_in(r, "slew_v_per_s", 0, "rig.slew_v_per_s", kSlewRange);
+    const nlohmann::json e = object_in(r, "envelope_deg", "rig.envelope_deg", " like {\"arm\": 90, \"pendulum\": 20}");
+    std::vector<std::string> env_names;
+    for (const auto& [name, deg] : facts.safety_envelope_deg) env_names.push_back(name);
+    reject_unknown_keys(e, env_names, "rig.envelope_deg");
+    nlohmann::json envelope_info = nlohmann::json::object();
+    for (const auto& [name, deg_default] : facts.safety_envelope_deg) {
+        const double deg = number_in(e, name, deg_default, "rig.envelope_deg." + name, kEnvelopeRange);
+        limits.envelope.push_back({name, -deg * kRadPerDeg, deg * kRadPerDeg});
+        envelope_info[name] = deg;
+        // The firmware latches its own limit a little outside the console's, so the console's
+        // stop (with its reason) normally comes first and the device's is the backstop.
+        if (name == "arm") c.device_arm_limit_rad = std::min(180.0, deg + 5.0) * kRadPerDeg;
+        if (name == "pendulum") c.device_pendulum_limit_rad = std::min(180.0, deg + 5.0) * kRadPerDeg;
+    }
+    c.link_timeout_s = number_in(r, "link_timeout_s", 0.1, "rig.link_timeout_s", kLinkTimeoutRange);
+    c.velocity_window = static_cast<int>(number_in(r, "velocity_window", 1, "rig.velocity_window", kWindowRange));
+    if (c.mode == drivers::SerialMode::onboard) {
+        if (has_catch)
+            throw RequestError("rig.mode", "onboard mode runs u = -K x on the device: a swing-up or catch range needs "
+                                           "\"mode\": \"host\"",
+                               "value");
+        if (K.rows() != 1 || K.cols() != 4)
+            throw RequestError("controller", "onboard mode needs a state-feedback gain K (1 x 4)", "value");
+        c.K = K.row(0);
+        c.x_op = x_op.head<4>();
+    }
+
+    HardwareRigPlan plan;
+    std::unique_ptr<drivers::SerialRig> serial;
+    try {
+        serial = std::make_unique<drivers::SerialRig>(plant, c);
+    } catch (const std::invalid_argument& ex) {
+        throw RequestError("rig", ex.what(), "value");
+    }
+    std::shared_ptr<const drivers::LinkStats> stats = serial->stats();
+    plan.rig = std::make_unique<core::SafeRig>(std::move(serial), limits);
+    plan.id = "serial:" + c.port;
+    plan.info = {{"driver", driver},
+                 {"port", c.port},
+                 {"baud", c.baud},
+                 {"mode", mode},
+                 {"envelope_deg", envelope_info},
+                 {"saturation_v", saturation_v},
+                 {"slew_v_per_s", limits.slew_v_per_s ? nlohmann::json(*limits.slew_v_per_s) : nlohmann::json()},
+                 {"link_timeout_s", c.link_timeout_s},
+                 {"zero_counts", {{"arm", c.arm_zero}, {"pendulum", c.pendulum_zero}}}};
+    plan.link = [stats] {
+        const auto g = [](const std::atomic<std::uint64_t>& a) { return a.load(std::memory_order_relaxed); };
+        return nlohmann::json{{"samples", g(stats->samples)},
+                              {"commands", g(stats->commands)},
+                              {"frames_ok", g(stats->frames_ok)},
+                              {"crc_errors", g(stats->crc_errors)},
+                              {"framing_errors", g(stats->cobs_errors)},
+                              {"version_errors", g(stats->version_errors)},
+                              {"lost_samples", g(stats->lost_samples)},
+                              {"late_commands", g(stats->late_commands)},
+                              {"parity_errors", g(stats->parity_errors)},
+                              {"bytes_in", g(stats->bytes_in)},
+                              {"bytes_out", g(stats->bytes_out)},
+                              {"turnaround_last_us", stats->turnaround_last_us.load(std::memory_order_relaxed)},
+                              {"turnaround_max_us", stats->turnaround_max_us.load(std::memory_order_relaxed)},
+                              {"device_flags", stats->flags.load(std::memory_order_relaxed)},
+                              {"firmware_version", stats->firmware_version.load(std::memory_order_relaxed)},
+                              {"stop_confirmed", stats->stop_confirmed.load(std::memory_order_relaxed)}};
+    };
+    return plan;
+}
+
+}  // namespace fulcrum::requests

@@ -1,0 +1,37 @@
+#pragma once
+// The hardware rig of a run request (the simulator stays the default):
+//   "rig": {"driver": "serial", "port": "/dev/ttyACM0", "baud": 1000000, "mode": "host" | "onboard",
+//           "zero_counts": {"arm": 0, "pendulum": 0}, "envelope_deg": {"arm": 90, "pendulum": 20},
+//           "slew_v_per_s": null, "link_timeout_s": 0.1, "velocity_window": 1}
+// A plant offers the drivers its facts name (PlantFacts::drivers); the safety envelope
+// defaults to its PlantFacts::safety_envelope_deg, the saturation to the run's
+// actuator.saturation_v. Every run on hardware goes through core::SafeRig. docs/cli.md lists
+// the fields and their ranges.
+#include <Eigen/Dense>
+#include <functional>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "core/plants/plant.hpp"
+#include "core/runtime/rig.hpp"
+
+namespace fulcrum::requests {
+
+// True when the request names a rig other than the simulator.
+bool wants_hardware_rig(const nlohmann::json& request);
+
+struct HardwareRigPlan {
+    std::unique_ptr<core::Rig> rig;         // a core::SafeRig around the driver
+    std::string id;                         // "serial:/dev/ttyACM0": one run at a time holds it
+    nlohmann::json info;                    // {"driver", "port", "baud", "mode", "envelope_deg", ...}
+    std::function<nlohmann::json()> link;   // the live link statistics (callable from any thread)
+};
+
+// K, x_op: the run's gain and operating point (onboard mode downloads them); has_catch: the
+// controller switches modes (swing-up / catch), which only the host can run.
+HardwareRigPlan hardware_rig_from_json(const nlohmann::json& request, const core::Plant& plant, double dt_s,
+                                       const Eigen::MatrixXd& K, const Eigen::VectorXd& x_op, bool has_catch,
+                                       double saturation_v);
+
+}  // namespace fulcrum::requests
