@@ -24,7 +24,8 @@ namespace {
 
 const char* const kServeUsage =
     "usage: fulcrum serve [--host 127.0.0.1] [--port 8080] [--db ./data/fulcrum.db] [--web DIR] "
-    "[--token-file FILE | --token SECRET] [--limit NAME=VALUE]... [--log-level info]\n"
+    "[--token-file FILE | --token SECRET] [--limit NAME=VALUE]... [--rig PORT]... [--log-level info]\n"
+    "  --rig PORT: a serial rig (the Arduino pendulum's firmware) runs may name as rig.port, e.g. /dev/ttyACM0\n"
     "  the token may also come from the environment: FULCRUM_TOKEN (--token is visible to every user in ps)\n"
     "  limits (docs/api.md): max_json_depth, max_states, max_connections, worker_threads, max_queued_heavy,\n"
     "  max_name_bytes, max_runs, max_realtime_runs, min_realtime_dt_s, max_samples_per_run,\n"
@@ -122,13 +123,19 @@ int serve_command(int argc, char** argv) {
         const bool has_value = i + 1 < argc;
         if (!has_value &&
             (a == "--host" || a == "--port" || a == "--db" || a == "--web" || a == "--token" || a == "--log-level" ||
-             a == "--token-file" || a == "--limit"))
+             a == "--token-file" || a == "--limit" || a == "--rig"))
             return print_error(std::string(a) + " needs a value; " + kServeUsage, a, "usage", 2);
         if (a == "--host") config.host = argv[++i];
         else if (a == "--db") config.db_path = argv[++i];
         else if (a == "--web") config.web_root = argv[++i];
         else if (a == "--token") config.token = argv[++i];
-        else if (a == "--token-file") {
+        else if (a == "--rig") {
+            const std::string port = argv[++i];
+            if (port.rfind("/dev/", 0) != 0 || port.size() > 200)
+                return print_error("--rig \"" + port.substr(0, 200) + "\" must be a device path under /dev/, like /dev/ttyACM0",
+                                   "--rig", "usage", 2);
+            config.serial_ports.push_back(port);
+        } else if (a == "--token-file") {
             try {
                 config.token = read_token_file(argv[++i]);
             } catch (const std::exception& e) {

@@ -171,7 +171,7 @@ void Lab::admit(const requests::PreparedRun& run) {
 }
 
 Lab::Lab(Server& server, const std::string& db_path)
-    : server_(server), store_(std::make_unique<db::RunStore>(db_path)) {
+    : server_(server), store_(std::make_unique<db::RunStore>(db_path)), rigs_(server.config().serial_ports) {
     if (server_.config().max_db_bytes) store_->set_max_bytes(server_.config().max_db_bytes);
     manager_ = std::make_unique<RunManager>(*this, 20);  // 20 samples = 20 ms at 1 kHz per frame
     // Recovery and purges run in the background: the server listens at once.
@@ -235,6 +235,9 @@ void Lab::on_samples(std::int64_t id, std::int64_t first, const double* rows, st
 
 void Lab::on_finished(std::int64_t id, const std::string& status, const nlohmann::json& result,
                       const std::string& error) {
+    // The rig first: a failed run latches its fault even when the store cannot take the end
+    // now (this call is then made again, and the rig is released once).
+    rigs_.release(id, status, error);
     // The status matters most: when the result cannot be stored (the file is full), the
     // status still is, with the reason.
     std::string stored_error = error;
@@ -295,7 +298,10 @@ void Lab::add_routes() {
         // Checked and started as one step: two POSTs at once cannot both take the last slot.
         std::lock_guard<std::mutex> admission(admit_mutex_);
         admit(run);
+        const std::string rig_port = run.hardware ? run.rig_info.value("port", std::string()) : std::string();
+        if (run.hardware) rigs_.check(rig_port);  // 400 undeclared, 409 in use or in fault
         const std::int64_t id = store_->create_run(name, run.plant->id(), spec, layout);
+        if (run.hardware) rigs_.acquire(rig_port, id, run.rig_info, run.link_stats);
         store_->set_result(id, requests::to_json(run.K), nullptr, nullptr);
         {
             auto live = std::make_shared<LiveRun>();
@@ -314,6 +320,7 @@ void Lab::add_routes() {
                 std::lock_guard<std::mutex> lock(live_mutex_);
                 live_.erase(id);
             }
+            rigs_.release(id, "not started", "");
             store_->set_status(id, "failed", std::string("the run could not be started: ") + e.what());
             log::error("lab", what + " could not be started: " + e.what(), {0, id});
             throw HttpError{503, std::string("the run could not be started (") + e.what() + "); try a shorter run",
@@ -322,6 +329,17 @@ void Lab::add_routes() {
         log::info("lab", what + " started", {0, id});
         return json_response(201, {{"id", id}, {"status", "running"}, {"realtime", realtime}});
     }), true);
+    router.add("GET", "/api/rigs", [this](const Request&, const Params&) {
+        return json_response(200, {{"rigs", rigs_.list()}});
+    });
+    router.add("GET", "/api/rigs/{id}", [this](const Request&, const Params& p) {
+        return json_response(200, rigs_.get(p.at("id")));
+    });
+    router.add("POST", "/api/rigs/{id}/reset", [this](const Request&, const Params& p) {
+        nlohmann::json j = rigs_.reset(p.at("id"));
+        log::info("lab", "rig " + p.at("id") + " reset by the user: its fault is cleared");
+        return json_response(200, j);
+    });
     router.add("GET", "/api/runs", guarded([this](const Request& req, const Params&) {
         const auto q = query_of(req.target);
         const auto limit = int_param(q, "limit", 50, 1, 1000), offset = int_param(q, "offset", 0, 0, 1LL << 40);

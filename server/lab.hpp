@@ -8,6 +8,10 @@
 //   DELETE /api/runs/{id}               hides it at once (stopping it when running); its
 //                                        samples are purged in the background (StoreJanitor)
 //   GET    /api/runs/{id}/samples.csv   the CSV of fulcrum simulate --csv (attachment)
+//   GET    /api/rigs                    the physical rigs (fulcrum serve --rig): state idle,
+//                                        running or fault, the live link statistics
+//   GET    /api/rigs/{id}                one of them
+//   POST   /api/rigs/{id}/reset          clears a latched fault (409 while a run holds it)
 //   WS     /ws/runs/{id}[?from=start|now]
 //          {"type": "samples", "first_index": k, "layout": [{name, unit, role}], "t": [...],
 //           "<column>": [...]} batches, then
@@ -34,6 +38,7 @@
 #include <string>
 
 #include "db/run_store.hpp"
+#include "server/rig_registry.hpp"
 #include "server/run_manager.hpp"
 #include "server/server.hpp"
 
@@ -67,6 +72,7 @@ private:
     std::unique_ptr<db::RunStore> store_;
     std::unique_ptr<RunManager> manager_;
     std::unique_ptr<class StoreJanitor> janitor_;
+    RigRegistry rigs_;
     std::mutex admit_mutex_;  // admission and start, as one step
     // What the fan-out needs of a run while it is in the manager: its column meta.
     struct LiveRun {

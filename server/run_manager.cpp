@@ -228,8 +228,14 @@ void RunManager::loop(Run& state) {
                                        run.options, &state.stop);
         status = outcome.status();
         error = outcome.error;
-        if (outcome.safe_stop != core::RigStatus::ok)
+        if (outcome.safe_stop != core::RigStatus::ok) {
             error += (error.empty() ? "" : "; ") + std::string("the safe stop reported ") + core::to_string(outcome.safe_stop);
+            // A physical rig that did not confirm its stop is not known to be safe: a fault.
+            if (run.hardware) {
+                status = "failed";
+                error += ": " + run.rig->last_error();
+            }
+        }
     } catch (const std::exception& e) {
         // The rig could not be configured or activated: no sample was taken.
         error = e.what();
@@ -243,6 +249,10 @@ void RunManager::loop(Run& state) {
         }
     }
     result["timing"] = requests::timing_json(outcome.timing);
+    if (run.hardware) {
+        result["timing"]["rig"] = run.rig_info;
+        if (run.link_stats) result["timing"]["link"] = run.link_stats();
+    }
     state.status = status;
     state.error = error;
     state.result = std::move(result);

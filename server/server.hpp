@@ -12,6 +12,7 @@
 #include <cstdint>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "server/router.hpp"
 #include "server/shared_state.hpp"
@@ -51,6 +52,10 @@ struct Config {
     // samples would not fit is a 507. max_db_bytes caps the file itself (0: no cap).
     std::uint64_t disk_reserve_bytes = 64ull << 20;
     std::uint64_t max_db_bytes = 0;
+
+    // The physical rigs this server offers (fulcrum serve --rig PORT): serial ports under /dev/.
+    // A run spec may name only these (server/rig_registry.hpp).
+    std::vector<std::string> serial_ports;
 };
 
 class Server {
