@@ -7,7 +7,8 @@
 //                   t0 + t_k on the monotonic clock (never a relative sleep, so lateness does
 //                   not accumulate); optionally sleep to spin_s before it and spin the rest
 //   RigPacedClock   a rig whose read() blocks until its hardware's next sample: the clock
-//                   does not wait, it only measures (the hardware is the time base)
+//                   does not wait, it only measures (the hardware is the time base, each
+//                   sample's arrival its t_k)
 //
 // wait_until returns the lateness [s]: how long after the deadline the wait ended (0 for the
 // simulated clock). elapsed() is the time since start() on the clock's own base [s].
@@ -26,6 +27,10 @@ public:
     // True when elapsed() is wall time, so that overruns mean something.
     virtual bool is_real_time() const = 0;
     virtual std::string name() const = 0;
+    // The loop calls it after each read: sample t_s had waited age_s on this machine before
+    // the loop took it (Rig::sample_age_s). A clock whose time base is the rig's re-anchors
+    // there; the others ignore it.
+    virtual void sample_arrived(double /*t_s*/, double /*age_s*/) {}
 };
 
 class SimulatedClock : public Clock {
@@ -79,6 +84,15 @@ public:
     }
     bool is_real_time() const override { return true; }
     std::string name() const override { return "rig"; }
+    // Sample k arrived at now - age: that is t_k on the rig's time base. Re-anchored at every
+    // sample, because the rig's clock (a microcontroller's crystal, an emulator's schedule)
+    // drifts from this machine's: 100 ppm is 0.36 s an hour, which would count as overruns.
+    // So the deadline of sample k + 1 is one period after sample k arrived, and an overrun is
+    // a sample whose processing ended after the next one was due.
+    void sample_arrived(double t_s, double age_s) override {
+        t0_ = std::chrono::steady_clock::now() -
+              std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(t_s + age_s));
+    }
 
 private:
     std::chrono::steady_clock::time_point t0_{};

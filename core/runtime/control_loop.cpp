@@ -81,6 +81,7 @@ LoopResult run_loop(Rig& rig, Controller& controller, Clock& clock, Recording& r
                 fail(StopReason::rig_error, "read at t = " + std::to_string(t) + " s: " + to_string(s) + ": " + rig.last_error());
                 break;
             }
+            clock.sample_arrived(t, rig.sample_age_s());
             const Eigen::VectorXd& y = rig.measurements();
             if (k == 0) controller.reset(y);
             const Eigen::VectorXd& u = controller.update(t, y, u_prev);

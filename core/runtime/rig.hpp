@@ -58,6 +58,9 @@ public:
     // True when read() blocks until the hardware's next sample (a Quanser board's task, a
     // microcontroller's timer tick): the loop then takes its pace from the rig (RigPacedClock).
     virtual bool paces_itself() const { return false; }
+    // For a rig that paces itself: how long the sample the last read() returned had been
+    // waiting on this machine (received, not yet read) [s]; 0 when read() waited for it.
+    virtual double sample_age_s() const { return 0.0; }
     // What the last non-ok status was about; empty when none.
     virtual const std::string& last_error() const = 0;
 };

@@ -54,6 +54,7 @@ public:
     const Eigen::VectorXd& measurements() const override { return hw_->measurements(); }
     const Eigen::VectorXd& applied() const override { return hw_->applied(); }
     bool paces_itself() const override { return hw_->paces_itself(); }
+    double sample_age_s() const override { return hw_->sample_age_s(); }
     const std::string& last_error() const override { return error_; }
 
     // What stopped the run, if this layer or the hardware did.

@@ -233,6 +233,7 @@ core::RigStatus SerialRig::use(const Received& r) {
     if (s.flags & FS_FLAG_PARITY) stats_->parity_errors.fetch_add(1, std::memory_order_relaxed);
     last_seq_ = r.seq;
     last_at_ = r.at;
+    age_s_ = std::chrono::duration<double>(Clock::now() - r.at).count();
     // The arm across turns: the change since the last sample, wrapped (it turns < 180 deg in a
     // period), summed; the pendulum wrapped to (-pi, pi] as the plant has it.
     const std::int64_t arm = wrap_counts(static_cast<std::int64_t>(s.arm) - c_.arm_zero);
@@ -283,6 +284,7 @@ core::RigStatus SerialRig::read(double t, double period) {
             if (ahead > 0) {  // sample k was lost on the line: hold the last one
                 stats_->lost_samples.fetch_add(1, std::memory_order_relaxed);
                 last_seq_ = expected;
+                age_s_ = 0.0;
                 return core::RigStatus::ok;
             }
             const Received got = r;

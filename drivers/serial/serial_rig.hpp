@@ -93,6 +93,7 @@ public:
     const Eigen::VectorXd& measurements() const override { return y_; }
     const Eigen::VectorXd& applied() const override { return u_applied_; }
     bool paces_itself() const override { return true; }
+    double sample_age_s() const override { return age_s_; }
     const std::string& last_error() const override { return error_; }
 
     const SerialRigConfig& config() const { return c_; }
@@ -144,6 +145,7 @@ private:
     bool active_ = false, started_ = false;
     std::uint16_t seq0_ = 0, last_seq_ = 0;
     Clock::time_point last_at_{};
+    double age_s_ = 0.0;
     std::int64_t last_arm_count_ = 0, arm_turn_counts_ = 0;
     // Bad frames at each of the last 100 samples, for the burst check.
     std::array<std::uint64_t, 100> bad_at_{};
