@@ -175,6 +175,15 @@ nlohmann::json timing_json(const core::RunTiming& t) {
             {"wall_s", t.wall_s}};
 }
 
+nlohmann::json run_timing_json(const PreparedRun& run, const core::RunTiming& timing) {
+    nlohmann::json t = timing_json(timing);
+    if (run.hardware) {
+        t["rig"] = run.rig_info;
+        if (run.link_stats) t["link"] = run.link_stats();
+    }
+    return t;
+}
+
 nlohmann::json summarize(const PreparedRun& run, const core::Recording& rec) {
     const core::Plant& plant = *run.plant;
     const core::SampleLayout& layout = rec.layout();
@@ -235,7 +244,7 @@ Simulation simulate(const nlohmann::json& req) {
         throw RequestError("", "the run failed: " + sim.outcome.error, "run");
     }
     sim.result = summarize(run, *sim.recording);
-    sim.result["timing"] = timing_json(sim.outcome.timing);
+    sim.result["timing"] = run_timing_json(run, sim.outcome.timing);
     return sim;
 }
 

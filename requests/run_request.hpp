@@ -73,6 +73,9 @@ nlohmann::json summarize(const PreparedRun& run, const core::Recording& recordin
 // {"realtime", "clock", "samples", "sched_fifo", "overruns", "max_consecutive_overruns",
 //  "lateness_p50_us", "lateness_p99_us", "lateness_max_us", "wall_s"}
 nlohmann::json timing_json(const core::RunTiming& timing);
+// timing_json, and for a run on a hardware rig its "rig" (what it is) and "link" (the line's
+// statistics at the end).
+nlohmann::json run_timing_json(const PreparedRun& run, const core::RunTiming& timing);
 
 struct Simulation {
     PreparedRun run;

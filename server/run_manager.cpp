@@ -248,11 +248,7 @@ void RunManager::loop(Run& state) {
             if (error.empty()) error = e.what();
         }
     }
-    result["timing"] = requests::timing_json(outcome.timing);
-    if (run.hardware) {
-        result["timing"]["rig"] = run.rig_info;
-        if (run.link_stats) result["timing"]["link"] = run.link_stats();
-    }
+    result["timing"] = requests::run_timing_json(run, outcome.timing);
     state.status = status;
     state.error = error;
     state.result = std::move(result);
