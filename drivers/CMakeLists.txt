@@ -22,3 +22,10 @@ set_target_properties(fulcrum_firmware_core PROPERTIES C_STANDARD 99 C_STANDARD_
 add_library(fulcrum_emulation STATIC emulation/emulated_pendulum.cpp)
 target_include_directories(fulcrum_emulation PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(fulcrum_emulation PUBLIC fulcrum_runtime)
+
+# The pendulum as a device file (drivers/virtual/virtual_device.hpp): the firmware logic with
+# its hooks on the emulated pendulum, behind a pseudo-terminal; `fulcrum virtual-device`.
+find_package(Threads REQUIRED)
+add_library(fulcrum_virtual_device STATIC virtual/virtual_device.cpp)
+target_include_directories(fulcrum_virtual_device PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(fulcrum_virtual_device PUBLIC fulcrum_drivers fulcrum_firmware_core fulcrum_emulation Threads::Threads)
