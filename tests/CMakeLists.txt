@@ -90,3 +90,8 @@ foreach(suite dashboard realtime keyboard design_input run_input token test_plan
   # the realtime checks depend on the load rather than on the page.
   set_tests_properties("web: ${suite}" PROPERTIES TIMEOUT 240 RESOURCE_LOCK chromium)
 endforeach()
+
+# The virtual device (drivers/virtual): tests/drivers/virtual/ run it in process behind its pty
+# (picked up by the drivers_tests glob); tests/cli/virtual_device_command_test.cpp runs
+# `fulcrum virtual-device` as a process.
+target_link_libraries(drivers_tests PRIVATE fulcrum_virtual_device)
