@@ -297,9 +297,10 @@ void Lab::add_routes() {
         const nlohmann::json layout = requests::layout_json(run.layout);
         // Checked and started as one step: two POSTs at once cannot both take the last slot.
         std::lock_guard<std::mutex> admission(admit_mutex_);
-        admit(run);
+        // The rig first: "in use by run 12" says more than the real-time cap it also hits.
         const std::string rig_port = run.hardware ? run.rig_info.value("port", std::string()) : std::string();
         if (run.hardware) rigs_.check(rig_port);  // 400 undeclared, 409 in use or in fault
+        admit(run);
         const std::int64_t id = store_->create_run(name, run.plant->id(), spec, layout);
         if (run.hardware) rigs_.acquire(rig_port, id, run.rig_info, run.link_stats);
         store_->set_result(id, requests::to_json(run.K), nullptr, nullptr);

@@ -25,7 +25,13 @@ file(GLOB FULCRUM_DRIVERS_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/dr
      ${CMAKE_CURRENT_SOURCE_DIR}/drivers/*/*_test.cpp)
 add_executable(drivers_tests ${FULCRUM_DRIVERS_TESTS})
 target_link_libraries(drivers_tests PRIVATE fulcrum_test_main fulcrum_drivers fulcrum_firmware_core fulcrum_emulation Catch2::Catch2 Threads::Threads)
-catch_discover_tests(drivers_tests TEST_PREFIX "drivers: " EXTRA_ARGS --warn NoTests)
+# Everything that talks over a pseudo-terminal at 1 kHz runs alone (RUN_SERIAL): a pty's bytes
+# cross the kernel's workqueue, whose latency under two busy cores (p99 1.4 ms, max 5 ms,
+# measured beside two compilers) trips the firmware's 3 ms watchdog, which is right on a rig and
+# wrong in a test of something else. Alone, a round trip takes about 0.1 ms.
+set(FULCRUM_SERIAL_TEST_PROPERTIES RUN_SERIAL TRUE)
+catch_discover_tests(drivers_tests TEST_PREFIX "drivers: " EXTRA_ARGS --warn NoTests
+                     PROPERTIES ${FULCRUM_SERIAL_TEST_PROPERTIES})
 
 file(GLOB FULCRUM_CLI_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*_test.cpp)
 add_executable(cli_tests support/seed_values.cpp support/run_cli.cpp ${FULCRUM_CLI_TESTS})
@@ -38,9 +44,11 @@ catch_discover_tests(cli_tests TEST_PREFIX "cli: " EXTRA_ARGS --warn NoTests)
 file(GLOB FULCRUM_REQUESTS_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/requests/*_test.cpp)
 add_executable(requests_tests support/seed_values.cpp support/test_plant.cpp ${FULCRUM_REQUESTS_TESTS})
 target_include_directories(requests_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(requests_tests PRIVATE fulcrum_test_main fulcrum_requests Catch2::Catch2 nlohmann_json::nlohmann_json)
+target_link_libraries(requests_tests PRIVATE fulcrum_test_main fulcrum_requests fulcrum_virtual_device Catch2::Catch2 nlohmann_json::nlohmann_json)
 target_compile_definitions(requests_tests PRIVATE ${FULCRUM_TEST_DEFS})
-catch_discover_tests(requests_tests TEST_PREFIX "requests: " EXTRA_ARGS --warn NoTests)
+catch_discover_tests(requests_tests TEST_PREFIX "requests: " TEST_SPEC "~[rig]" EXTRA_ARGS --warn NoTests)
+catch_discover_tests(requests_tests TEST_PREFIX "requests: " TEST_SPEC "[rig]" EXTRA_ARGS --warn NoTests
+                     PROPERTIES ${FULCRUM_SERIAL_TEST_PROPERTIES})
 
 # db_tests also link fulcrum_requests (stored runs are checked against requests::simulate) and
 # SQLite itself (a raw second connection looks at the file from outside the store).
@@ -55,12 +63,14 @@ catch_discover_tests(db_tests TEST_PREFIX "db: " EXTRA_ARGS --warn NoTests)
 file(GLOB FULCRUM_SERVER_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/server/*_test.cpp)
 add_executable(server_tests support/seed_values.cpp support/test_plant.cpp ${FULCRUM_SERVER_TESTS})
 target_include_directories(server_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(server_tests PRIVATE fulcrum_test_main fulcrum_server SQLite::SQLite3 Catch2::Catch2
+target_link_libraries(server_tests PRIVATE fulcrum_test_main fulcrum_server fulcrum_virtual_device SQLite::SQLite3 Catch2::Catch2
                       nlohmann_json::nlohmann_json)
 # The hardening tests attack the real `fulcrum serve` process (support/serve_fixture.hpp).
 target_compile_definitions(server_tests PRIVATE ${FULCRUM_TEST_DEFS} FULCRUM_CLI="$<TARGET_FILE:fulcrum>")
 add_dependencies(server_tests fulcrum)
-catch_discover_tests(server_tests TEST_PREFIX "server: " TEST_SPEC "~[soak]" EXTRA_ARGS --warn NoTests)
+catch_discover_tests(server_tests TEST_PREFIX "server: " TEST_SPEC "~[soak]~[rig]" EXTRA_ARGS --warn NoTests)
+catch_discover_tests(server_tests TEST_PREFIX "server: " TEST_SPEC "[rig]" EXTRA_ARGS --warn NoTests
+                     PROPERTIES ${FULCRUM_SERIAL_TEST_PROPERTIES})
 # The soak loads both cores for its duration: alone, 30 s in CI (60 s by default when run by
 # hand: build/tests/server_tests "[soak]").
 add_test(NAME "server: soak" COMMAND server_tests "[soak]")

@@ -108,6 +108,9 @@ void SerialRig::on_frame(const fs_frame& f, Clock::time_point at) {
             break;
         case FS_ACK:
             got_ack_ = fs_ack_read(&f, &ack_) != 0;
+            // The device streams samples while idle too (flags without RUNNING); the run's
+            // samples are those after the ACK of its CONFIGURE.
+            if (got_ack_ && ack_.type == FS_CONFIGURE) ring_size_ = 0;
             break;
         case FS_ERROR:
             got_error_ = fs_error_read(&f, &device_error_) != 0;
@@ -227,7 +230,6 @@ core::RigStatus SerialRig::activate() {
 
 core::RigStatus SerialRig::use(const Received& r) {
     const fs_sample& s = r.sample;
-    stats_->samples.fetch_add(1, std::memory_order_relaxed);
     stats_->flags.store(s.flags, std::memory_order_relaxed);
     if (s.flags & FS_FLAG_LATE_CMD) stats_->late_commands.fetch_add(1, std::memory_order_relaxed);
     if (s.flags & FS_FLAG_PARITY) stats_->parity_errors.fetch_add(1, std::memory_order_relaxed);
@@ -259,6 +261,7 @@ core::RigStatus SerialRig::use(const Received& r) {
         return fail(core::RigStatus::error, "the device's own angle limit tripped and holds PWM 0");
     if (!(s.flags & FS_FLAG_RUNNING))
         return fail(core::RigStatus::error, "the device stopped running (reset or reconfigured by someone else?)");
+    stats_->samples.fetch_add(1, std::memory_order_relaxed);  // handed to the loop
     return core::RigStatus::ok;
 }
 

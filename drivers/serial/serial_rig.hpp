@@ -67,6 +67,7 @@ struct SerialRigConfig {
 // run's thread, read by anyone (relaxed atomics: each figure is exact, a snapshot of several
 // is not atomic).
 struct LinkStats {
+    // samples: handed to the loop (a run stores samples + lost_samples rows).
     std::atomic<std::uint64_t> samples{0}, commands{0}, frames_ok{0}, crc_errors{0}, cobs_errors{0},
         version_errors{0}, lost_samples{0}, late_commands{0}, parity_errors{0}, bytes_in{0}, bytes_out{0};
     std::atomic<std::uint32_t> turnaround_last_us{0}, turnaround_max_us{0};  // sample in -> command out

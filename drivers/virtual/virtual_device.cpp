@@ -1,6 +1,8 @@
 #include "drivers/virtual/virtual_device.hpp"
 
 #include <poll.h>
+#include <pthread.h>
+#include <sched.h>
 #include <sys/timerfd.h>
 #include <time.h>
 #include <unistd.h>
@@ -293,6 +295,13 @@ void VirtualDevice::halt(const char* why) {
 }
 
 void VirtualDevice::run() {
+    // A microcontroller's timer is never late; this thread is, when the machine is loaded
+    // (the 2-core CI building next to it). SCHED_FIFO above the control loop's priority 50
+    // (core/runtime/runner.cpp) keeps it close to the MCU when allowed (root or
+    // CAP_SYS_NICE); without it, the lateness rule below still keeps the host's share.
+    sched_param sp{};
+    sp.sched_priority = 60;
+    live_.sched_fifo = pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp) == 0;
     std::int64_t anchor_ns = monotonic_ns();
     while (!stop_.load(std::memory_order_relaxed)) {
         const std::uint16_t period_us = fw_.cfg.period_us ? fw_.cfg.period_us : kDefaultPeriodUs;
@@ -329,11 +338,13 @@ void VirtualDevice::run() {
         const std::int64_t lateness_ns = monotonic_ns() - deadline_ns;
         if (lateness_ns > static_cast<std::int64_t>(live_.max_lateness_us * 1e3))
             live_.max_lateness_us = static_cast<double>(lateness_ns) * 1e-3;
-        if (lateness_ns >= static_cast<std::int64_t>(period_us) * 1000) {
-            // A period or more behind: this machine, not the MCU, stopped. Catching up would
-            // send a burst of ticks with no host input between them (late commands and
-            // watchdog trips that no host caused), so emulated time pauses with it instead:
-            // the schedule moves on by the lateness and t_k stays one period after t_{k-1}.
+        if (lateness_ns >= static_cast<std::int64_t>(period_us) * 1000 / 5) {
+            // A fifth of a period or more behind: this machine, not the MCU, stopped. Keeping
+            // the old schedule would put the next tick less than a period after this one (or
+            // send a burst of ticks with no host input between them): late commands and
+            // watchdog trips that no host caused. So emulated time pauses with the machine:
+            // the schedule moves on by the lateness and t_k stays one period after t_{k-1},
+            // which leaves the host its whole period to answer every sample.
             anchor_ns += lateness_ns;
             ++live_.late_ticks;
         }

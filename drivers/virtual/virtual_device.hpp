@@ -110,6 +110,7 @@ struct VirtualDeviceStats {
     double pwm_zero_after_unplug_ms = -1.0;  // unplug -> PWM 0 for good [ms]; -1: not (yet)
     std::uint64_t late_ticks = 0;         // ticks a period or more after their deadline (schedule moved on)
     double max_lateness_us = 0.0;         // the latest tick, after its deadline [us]
+    bool sched_fifo = false;              // the device thread runs at SCHED_FIFO (root or CAP_SYS_NICE)
     bool plant_diverged = false;          // the plant's state stopped being finite (ticking stops)
     const char* halted = nullptr;         // why the device thread stopped by itself; nullptr: it did not
     std::array<double, 4> state{};        // the plant now (arm, pendulum, arm_dot, pendulum_dot)

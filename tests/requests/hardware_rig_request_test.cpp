@@ -1,0 +1,168 @@
+// requests/hardware_rig_request.hpp: a run spec with "rig": {"driver": "serial", ...} run by
+// requests::simulate against `fulcrum virtual-device`'s engine (drivers/virtual: the firmware's
+// own logic behind a real pseudo-terminal), checked against the same run in simulation and
+// against seed 001's gain; and every refused field.
+#include "requests/hardware_rig_request.hpp"
+
+#include <catch2/catch.hpp>
+#include <chrono>
+#include <cmath>
+#include <thread>
+
+#include "drivers/virtual/virtual_device.hpp"
+#include "requests/design.hpp"
+#include "requests/run_request.hpp"
+#include "support/seed_values.hpp"
+
+using fulcrum::requests::RequestError;
+using fulcrum::requests::simulate;
+using fulcrum::test::seed_values;
+using nlohmann::json;
+using Catch::Matchers::Contains;
+
+namespace {
+constexpr double kDeg = 3.14159265358979323846 / 180.0;
+
+json seed001_K() {
+    for (const auto& l : seed_values()["furuta"]["lqr"])
+        if (l["name"] == "final") return l["K"];
+    FAIL("seed 001's final K is not in seed-values.json");
+    return {};
+}
+
+json furuta_spec(double duration_s) {
+    return {{"plant", "furuta"},
+            {"duration_s", duration_s},
+            {"dt_s", 0.001},
+            {"controller", {{"K", seed001_K()}, {"estimator", {{"type", "finite_difference"}}}}}};
+}
+
+json on_rig(json spec, const std::string& port, const std::string& mode) {
+    spec["rig"] = {{"driver", "serial"}, {"port", port}, {"mode", mode}};
+    return spec;
+}
+
+void expect_field(const json& spec, const std::string& field, const std::string& phrase) {
+    INFO(spec.dump());
+    try {
+        fulcrum::requests::prepare_run(spec);
+        FAIL("accepted");
+    } catch (const RequestError& e) {
+        CHECK(e.field() == field);
+        CHECK_THAT(e.what(), Contains(phrase));
+    }
+}
+
+struct Device {
+    fulcrum::drivers::VirtualDevice device;
+    explicit Device(double tilt_deg) : device(config(tilt_deg)) { REQUIRE(device.start()); }
+    static fulcrum::drivers::VirtualDeviceConfig config(double tilt_deg) {
+        fulcrum::drivers::VirtualDeviceConfig c;
+        c.x0 = Eigen::Vector4d(0, tilt_deg * kDeg, 0, 0);
+        return c;
+    }
+};
+}  // namespace
+
+TEST_CASE("a spec's serial rig is checked field by field before anything opens a port", "[requests][rig]") {
+    const json ok = on_rig(furuta_spec(1), "/dev/ttyACM0", "host");
+    json j = ok;
+    j["plant"] = "seesaw";
+    expect_field(j, "rig.driver", "the seesaw has no \"serial\" rig");
+    j = ok;
+    j["rig"].erase("port");
+    expect_field(j, "rig.port", "missing");
+    j = ok;
+    j["rig"]["port"] = "/etc/passwd";
+    expect_field(j, "rig.port", "under /dev/");
+    j = ok;
+    j["rig"]["baud"] = 115200;
+    expect_field(j, "rig.baud", "less than one sample frame");
+    j = ok;
+    j["rig"]["mode"] = "remote";
+    expect_field(j, "rig.mode", "\"host\" or \"onboard\"");
+    j = ok;
+    j["rig"]["envelope_deg"] = {{"pendulum", 0}};
+    expect_field(j, "rig.envelope_deg.pendulum", "> 0");
+    j = ok;
+    j["rig"]["bogus"] = 1;
+    expect_field(j, "rig.bogus", "bogus");
+    j = ok;
+    j["dt_s"] = 0.0012345;
+    expect_field(j, "dt_s", "whole microseconds");
+    for (const char* key : {"x0", "sensors", "disturbances", "model", "seed"}) {
+        j = ok;
+        j[key] = key == std::string("x0") ? json::array({0, 0, 0, 0}) : key == std::string("sensors") ? json::object()
+                 : key == std::string("disturbances")                    ? json::array()
+                 : key == std::string("model")                           ? json("linear")
+                                                                          : json(3);
+        expect_field(j, key, "belongs to the simulator");
+    }
+    j = ok;
+    j["realtime"] = false;
+    expect_field(j, "realtime", "own real time");
+    j = ok;
+    j["overrun_stop"] = 0;
+    expect_field(j, "overrun_stop", "1 or more");
+    j = ok;
+    j["actuator"] = {{"saturation_v", nullptr}};
+    expect_field(j, "actuator.saturation_v", "always limited");
+    j = on_rig(furuta_spec(1), "/dev/ttyACM0", "onboard");
+    j["controller"]["catch_deg"] = 20;
+    expect_field(j, "rig.mode", "needs \"mode\": \"host\"");
+    // A good one: the defaults a student gets.
+    const auto run = fulcrum::requests::prepare_run(ok);
+    CHECK(run.hardware);
+    CHECK(run.rig_id == "serial:/dev/ttyACM0");
+    CHECK(run.options.realtime);
+    CHECK(run.options.overrun_stop == fulcrum::requests::kHardwareOverrunStop);
+    CHECK(run.rig_info["baud"] == 1000000);
+    CHECK(run.rig_info["envelope_deg"]["pendulum"] == 20.0);
+    CHECK(run.rig->paces_itself());
+}
+
+TEST_CASE("seed 001's K balances the pendulum on the serial rig from a 2 deg tilt in both modes, as in simulation",
+          "[requests][rig]") {
+    // The simulated reference: the same spec on the simulator, started at the same tilt,
+    // encoders quantized as the rig's (14 bits).
+    json sim_spec = furuta_spec(3);
+    sim_spec["x0"] = {0, 2 * kDeg, 0, 0};
+    const json sim = simulate(sim_spec).result;
+    const double sim_max = sim["metrics"]["max_abs_after_balance"];
+    for (const std::string mode : {"host", "onboard"}) {
+        INFO("mode " << mode);
+        Device d(2.0);
+        json spec = on_rig(furuta_spec(3), d.device.path(), mode);
+        if (std::getenv("DIAG")) spec["overrun_stop"] = 100000;
+        if (std::getenv("DIAG")) {
+            try { simulate(spec); } catch (const std::exception& e) { WARN(e.what()); }
+            const auto st = d.device.stats();
+            WARN("late_commands " << st.late_commands << " missed " << st.missed_commands << " late_ticks " << st.late_ticks << " max_late_us " << st.max_lateness_us << " ticks " << st.ticks << " rx_bad " << st.rx_bad_frames << " stale " << st.stale_commands);
+            continue;
+        }
+        const auto run = simulate(spec);
+        const json& r = run.result;
+        CHECK(run.outcome.status() == "completed");
+        CHECK(r["samples"] == 3001);
+        CHECK(r["timing"]["clock"] == "rig");
+        // Balanced: the pendulum's estimate stays inside the 0.05 rad band from the start (t_b
+        // = 0 since 2 deg = 0.035 rad is inside it), and after 1 s within 1 deg of upright.
+        CHECK(r["metrics"]["balance_time_s"] == 0.0);
+        const double max_after = r["metrics"]["max_abs_after_balance"];
+        CHECK(max_after < 0.05);
+        const auto& rec = *run.recording;
+        double late_max = 0;
+        for (std::int64_t k = 1000; k < rec.rows(); ++k)
+            late_max = std::max(late_max, std::abs(rec.row(k)[rec.layout().estimate_col(1)]));
+        CHECK(late_max < 1.0 * kDeg);
+        // Against the simulation: the largest excursion is the start's 2 deg in both; the
+        // device adds quantized PWM (1/255 of 12 V) and, in host mode, one sample of delay.
+        CHECK(max_after == Approx(sim_max).margin(0.2 * kDeg));
+        CHECK(run.outcome.safe_stop == fulcrum::core::RigStatus::ok);
+        CHECK(r["timing"]["link"]["stop_confirmed"] == true);
+        std::this_thread::sleep_for(std::chrono::milliseconds(5));  // the device publishes its stats each tick
+        const auto stats = d.device.stats();
+        CHECK(stats.running == false);  // the rig's deactivate sent STOP and it was acknowledged
+        CHECK(stats.pwm == 0);
+    }
+}

@@ -1,0 +1,170 @@
+// server/rig_registry.hpp through the real `fulcrum serve --rig PTY` process, with the
+// Arduino pendulum's firmware logic behind that pseudo-terminal (drivers/virtual, in this test
+// process): one run per rig, a failure latched as a fault until reset, the stored run, the
+// device's PWM after an unplug.
+#include "server/rig_registry.hpp"
+
+#include <catch2/catch.hpp>
+#include <chrono>
+#include <cmath>
+#include <thread>
+
+#include "drivers/virtual/virtual_device.hpp"
+#include "support/seed_values.hpp"
+#include "support/serve_fixture.hpp"
+
+using namespace fulcrum::test;
+using fulcrum::drivers::VirtualDevice;
+using fulcrum::drivers::VirtualDeviceConfig;
+using nlohmann::json;
+
+namespace {
+constexpr double kDeg = 3.14159265358979323846 / 180.0;
+
+json seed001_K() {
+    for (const auto& l : seed_values()["furuta"]["lqr"])
+        if (l["name"] == "final") return l["K"];
+    return {};
+}
+
+json rig_run(const std::string& port, double duration_s, const std::string& mode = "host") {
+    return {{"plant", "furuta"},
+            {"duration_s", duration_s},
+            {"dt_s", 0.001},
+            {"controller", {{"K", seed001_K()}, {"estimator", {{"type", "finite_difference"}}}}},
+            {"rig", {{"driver", "serial"}, {"port", port}, {"mode", mode}}}};
+}
+
+VirtualDeviceConfig tilted(double deg, std::vector<fulcrum::drivers::Fault> faults = {}) {
+    VirtualDeviceConfig c;
+    c.x0 = Eigen::Vector4d(0, deg * kDeg, 0, 0);
+    c.faults = std::move(faults);
+    return c;
+}
+
+json rig_state(ServeFixture& s, const std::string& id) { return get(s.port, "/api/rigs/" + id).json_body(); }
+}  // namespace
+
+TEST_CASE("a declared rig runs one run at a time, with its link statistics live and stored", "[server][rig]") {
+    VirtualDevice device(tilted(2.0));
+    REQUIRE(device.start());
+    ServeFixture s({"--rig", device.path()});
+    const std::string id = fulcrum::server::RigRegistry::id_of_port(device.path());
+    const json rigs = get(s.port, "/api/rigs").json_body();
+    REQUIRE(rigs["rigs"].size() == 1);
+    CHECK(rigs["rigs"][0]["id"] == id);
+    CHECK(rigs["rigs"][0]["state"] == "idle");
+
+    const Reply started = s.post("/api/runs", rig_run(device.path(), 3));
+    REQUIRE(started.status == 201);
+    const std::int64_t run = started.json_body()["id"];
+    // A second run on the same rig: 409 naming the run that holds it.
+    const Reply second = s.post("/api/runs", rig_run(device.path(), 3));
+    CHECK(second.status == 409);
+    CHECK_THAT(second.json_body()["error"].get<std::string>(), Catch::Contains("in use by run " + std::to_string(run)));
+    CHECK(second.json_body()["field"] == "rig.port");
+    // While it runs the rig says so, and its frames count up.
+    std::this_thread::sleep_for(std::chrono::milliseconds(800));
+    const json live = rig_state(s, id);
+    CHECK(live["state"] == "running");
+    CHECK(live["run_id"] == run);
+    CHECK(live["link"]["samples"].get<int>() > 300);
+    CHECK(live["link"]["crc_errors"] == 0);
+
+    const json done = s.wait_final(run);
+    INFO(done.value("error", ""));
+    CHECK(done["status"] == "completed");
+    CHECK(done["samples"] == 3001);
+    CHECK(done["timing"]["clock"] == "rig");
+    CHECK(done["timing"]["link"]["samples"].get<int>() + done["timing"]["link"]["lost_samples"].get<int>() == 3001);
+    CHECK(done["timing"]["link"]["stop_confirmed"] == true);
+    CHECK(done["timing"]["rig"]["mode"] == "host");
+    CHECK(done["metrics"]["max_abs_after_balance"].get<double>() < 0.05);
+    CHECK(rig_state(s, id)["state"] == "idle");
+
+    // A port the server was not started with is never opened.
+    const Reply undeclared = s.post("/api/runs", rig_run("/dev/ttyS0", 1));
+    CHECK(undeclared.status == 400);
+    CHECK(undeclared.json_body()["field"] == "rig.port");
+    CHECK_THAT(undeclared.json_body()["error"].get<std::string>(), Catch::Contains("--rig"));
+}
+
+TEST_CASE("unplugging mid-run fails the run with its samples kept, latches the rig, and the PWM was 0 within 3 ms",
+          "[server][rig]") {
+    fulcrum::drivers::Fault unplug;
+    unplug.kind = fulcrum::drivers::FaultKind::unplug;
+    unplug.at_s = 1.5;  // emulated time since the device started; the run starts within it
+    VirtualDevice device(tilted(2.0, {unplug}));
+    REQUIRE(device.start());
+    ServeFixture s({"--rig", device.path()});
+    const std::string id = fulcrum::server::RigRegistry::id_of_port(device.path());
+    const Reply started = s.post("/api/runs", rig_run(device.path(), 10));
+    REQUIRE(started.status == 201);
+    const std::int64_t run = started.json_body()["id"];
+    const json done = s.wait_final(run, 30);
+    CHECK(done["status"] == "failed");
+    CHECK_THAT(done.value("error", ""), Catch::Contains("went away"));
+    // Every sample the device sent before the line went is stored.
+    const std::int64_t stored = done["samples"];
+    CHECK(stored > 100);
+    CHECK(stored < 1600);
+    CHECK(stored == done["timing"]["link"]["samples"].get<std::int64_t>() +
+                        done["timing"]["link"]["lost_samples"].get<std::int64_t>());
+    CHECK(done["metrics"].is_object());
+    // The device, left alone, went to PWM 0 on its watchdog within 3 periods.
+    const auto st = device.stats();
+    CHECK(st.unplugged);
+    REQUIRE(st.pwm_zero_after_unplug_ms >= 0);
+    CHECK(st.pwm_zero_after_unplug_ms <= 3.0);
+    // The rig is latched in fault: a new run is refused until an explicit reset.
+    const json rig = rig_state(s, id);
+    CHECK(rig["state"] == "fault");
+    CHECK(rig["fault"]["run_id"] == run);
+    CHECK_THAT(rig["fault"]["reason"].get<std::string>(), Catch::Contains("went away"));
+    const Reply refused = s.post("/api/runs", rig_run(device.path(), 1));
+    CHECK(refused.status == 409);
+    CHECK_THAT(refused.json_body()["error"].get<std::string>(), Catch::Contains("reset"));
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+    CHECK(rig_state(s, id)["state"] == "fault");  // never re-arms by itself
+    const Reply reset = call(s.port, http::verb::post, "/api/rigs/" + id + "/reset", "");
+    CHECK(reset.status == 200);
+    CHECK(reset.json_body()["state"] == "idle");
+    CHECK(call(s.port, http::verb::post, "/api/rigs/serial-nope/reset", "").status == 404);
+}
+
+TEST_CASE("a stalled device trips the run (lost link), and garbage and corrupted frames are survived and counted",
+          "[server][rig]") {
+    SECTION("stall") {
+        fulcrum::drivers::Fault stall;
+        stall.kind = fulcrum::drivers::FaultKind::stall;
+        stall.at_s = 1.0;
+        stall.duration_s = 1.0;
+        VirtualDevice device(tilted(2.0, {stall}));
+        REQUIRE(device.start());
+        ServeFixture s({"--rig", device.path()});
+        const Reply started = s.post("/api/runs", rig_run(device.path(), 5));
+        REQUIRE(started.status == 201);
+        const json done = s.wait_final(started.json_body()["id"], 30);
+        CHECK(done["status"] == "failed");
+        CHECK_THAT(done.value("error", ""), Catch::Contains("link is lost"));
+        CHECK(done["samples"].get<int>() < 1000);
+    }
+    SECTION("garbage and corrupted CRCs") {
+        std::vector<fulcrum::drivers::Fault> faults(2);
+        std::string why;
+        REQUIRE(fulcrum::drivers::parse_fault("corrupt:0.01", faults[0], why));
+        REQUIRE(fulcrum::drivers::parse_fault("garbage:0.01", faults[1], why));
+        VirtualDevice device(tilted(2.0, faults));
+        REQUIRE(device.start());
+        ServeFixture s({"--rig", device.path()});
+        const Reply started = s.post("/api/runs", rig_run(device.path(), 3));
+        REQUIRE(started.status == 201);
+        const json done = s.wait_final(started.json_body()["id"], 30);
+        INFO(done.value("error", ""));
+        CHECK(done["status"] == "completed");
+        const json& link = done["timing"]["link"];
+        CHECK(link["crc_errors"].get<int>() + link["framing_errors"].get<int>() > 0);
+        CHECK(link["lost_samples"].get<int>() > 0);
+        CHECK(done["metrics"]["max_abs_after_balance"].get<double>() < 0.05);
+    }
+}
