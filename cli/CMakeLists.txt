@@ -8,3 +8,8 @@ target_compile_definitions(fulcrum_cli PRIVATE FULCRUM_WEB_DIR="${CMAKE_BINARY_D
 add_executable(fulcrum main.cpp)
 target_link_libraries(fulcrum PRIVATE fulcrum_cli)
 set_target_properties(fulcrum PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
+
+# `fulcrum virtual-device`: the Arduino pendulum's firmware on a pseudo-terminal
+# (drivers/virtual).
+target_sources(fulcrum_cli PRIVATE virtual_device_command.cpp)
+target_link_libraries(fulcrum_cli PUBLIC fulcrum_virtual_device)

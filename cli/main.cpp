@@ -14,6 +14,7 @@
 #include "cli/metrics_command.hpp"
 #include "cli/output.hpp"
 #include "cli/serve_command.hpp"
+#include "cli/virtual_device_command.hpp"
 #include "core/log/logger.hpp"
 #include "requests/design.hpp"
 #include "requests/run_request.hpp"
@@ -36,6 +37,13 @@ commands:
   metrics --csv FILE --signal NAME [--band 0.05] [--window 10]
                      balance time, deviation index and spreads of a recorded run
   serve [--host H] [--port 8080] [--db FILE] [--web DIR] [--token T]  the lab server
+  virtual-device --plant furuta [--x0 ARM,PEND,ARM_DOT,PEND_DOT | --x0-deg ...]
+                 [--zero-counts ARM,PEND] [--fault SPEC]... [--seed N] [--duration S]
+                 [--stats-file FILE]
+                     the Arduino pendulum's firmware on a pseudo-terminal (rad, rad/s;
+                     --x0-deg: deg, deg/s): prints its path (/dev/pts/N) first, runs until
+                     SIGINT/SIGTERM or --duration, then prints its statistics as a JSON line.
+                     Faults: drop:P corrupt:P garbage:P stall:T0:DURATION unplug:T
   version            print the version
   help               this text
 
@@ -168,6 +176,7 @@ int main(int argc, char** argv) {
     if (cmd == "metrics") return fulcrum::cli::metrics_command(argc, argv);
     if (cmd == "simulate") return simulate_command(argc, argv);
     if (cmd == "serve") return fulcrum::cli::serve_command(argc, argv);
+    if (cmd == "virtual-device") return fulcrum::cli::virtual_device_command(argc, argv);
     if (cmd == "version" || cmd == "--version") {
         std::cout << "fulcrum " << kVersion << "\n";
         return 0;
