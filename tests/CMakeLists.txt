@@ -105,3 +105,5 @@ endforeach()
 # (picked up by the drivers_tests glob); tests/cli/virtual_device_command_test.cpp runs
 # `fulcrum virtual-device` as a process.
 target_link_libraries(drivers_tests PRIVATE fulcrum_virtual_device)
+# The CLI test's host: fulcrum_serial.h over a SerialPort on the printed path.
+target_link_libraries(cli_tests PRIVATE fulcrum_drivers)
