@@ -190,6 +190,7 @@ nlohmann::json summary(const drivers::VirtualDeviceStats& s, const Args& a, cons
             {"pwm_zero_after_unplug_ms", or_null(s.pwm_zero_after_unplug_ms)},
             {"late_ticks", s.late_ticks},
             {"max_lateness_us", s.max_lateness_us},
+            {"sched_fifo", s.sched_fifo},
             {"plant_diverged", s.plant_diverged},
             {"halted", s.halted ? json(s.halted) : json(nullptr)},
             {"state",

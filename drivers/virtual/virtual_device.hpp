@@ -9,14 +9,17 @@
 //   t_k = t_{k-1} + T,   T = the configured period_us (1000 us before any CONFIGURE)
 // and tick k runs at the absolute monotonic deadline  anchor + t_k  (no relative sleep, so
 // lateness never accumulates: the wait is a timerfd armed at the deadline with
-// TFD_TIMER_ABSTIME, polled together with the pty). At each tick the plant is advanced to t_k (RK4, PWM held since
-// the last tick), fw_tick reads the encoders at t_k, applies its PWM from t_k on and sends the
-// SAMPLE with t_us = t_k [us] (micros() wraps at 2^32 us, as on the board). Every byte the host
-// sent is fed to fw_receive as it arrives between ticks (the UART interrupt) and, before each
-// tick, whatever is still waiting. Lateness under a period is absorbed by the absolute
-// deadlines (the mean rate stays 1/T); a tick a period or more late (this machine, not the MCU,
-// stopped) moves the anchor on by its lateness: emulated time pauses with the machine instead of
-// catching up in a burst of ticks without host input between them (late_ticks counts them).
+// TFD_TIMER_ABSTIME, polled together with the pty). At each tick the plant is advanced to t_k
+// (RK4, PWM held since the last tick), fw_tick reads the encoders at t_k, applies its PWM from
+// t_k on and sends the SAMPLE with t_us = t_k [us] (micros() wraps at 2^32 us, as on the
+// board). Every byte the host sent is fed to fw_receive as it arrives between ticks (the UART
+// interrupt) and, before each tick, whatever is still waiting. Lateness under a fifth of a
+// period is absorbed by the absolute deadlines (the mean rate stays 1/T); a tick later than
+// that (this machine, not the MCU, stopped) moves the anchor on by its lateness: emulated time
+// pauses with the machine instead of putting the next tick less than a period after this one,
+// or catching up in a burst of ticks without host input between them (late_ticks counts
+// them). The device thread asks for SCHED_FIFO 60 (above the control loop's 50) and runs at
+// normal priority when refused (stats: sched_fifo).
 //
 // The encoders answer with the angle at the tick (no pipeline delay). A pty is not a UART: the
 // kernel moves its bytes in a worker thread, which on a loaded machine can hold them for
@@ -108,7 +111,7 @@ struct VirtualDeviceStats {
     double unplug_time_s = -1.0;          // emulated time of the unplug [s]; -1: not (yet)
     int pwm_at_unplug = 0;                // the PWM the H-bridge applied when the line went away
     double pwm_zero_after_unplug_ms = -1.0;  // unplug -> PWM 0 for good [ms]; -1: not (yet)
-    std::uint64_t late_ticks = 0;         // ticks a period or more after their deadline (schedule moved on)
+    std::uint64_t late_ticks = 0;         // ticks T/5 or more after their deadline (schedule moved on)
     double max_lateness_us = 0.0;         // the latest tick, after its deadline [us]
     bool sched_fifo = false;              // the device thread runs at SCHED_FIFO (root or CAP_SYS_NICE)
     bool plant_diverged = false;          // the plant's state stopped being finite (ticking stops)
