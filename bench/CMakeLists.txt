@@ -11,3 +11,13 @@ endif()
 # The server under load: its own program, it takes about a minute.
 add_executable(server_bench server_bench.cpp)
 target_link_libraries(server_bench PRIVATE fulcrum_server benchmark::benchmark benchmark::benchmark_main)
+
+# The serial round trip at 1 kHz over a pty with the virtual device (drivers/virtual): real
+# time, about 25 s, so its own program and not part of core_bench's glob.
+if(TARGET core_bench)
+  get_target_property(FULCRUM_CORE_BENCH_SOURCES core_bench SOURCES)
+  list(REMOVE_ITEM FULCRUM_CORE_BENCH_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/serial_bench.cpp)
+  set_property(TARGET core_bench PROPERTY SOURCES ${FULCRUM_CORE_BENCH_SOURCES})
+endif()
+add_executable(serial_bench serial_bench.cpp)
+target_link_libraries(serial_bench PRIVATE fulcrum_virtual_device benchmark::benchmark benchmark::benchmark_main)
