@@ -34,8 +34,8 @@
  * interrupt-driven receive (128-byte ring) and transmit (256-byte ring).
  *
  * The tick: the Timer1 interrupt reads micros() and both encoders (so the sample's time is the
- * time of the reads, exactly one period apart), stores them and sets a flag; the main loop then
- * calls fw_tick with them. fw_receive runs in the main loop too. Why not fw_tick in the
+ * time of the reads, exactly one period apart) and queues them (two deep); the main loop then
+ * calls fw_tick with each. fw_receive runs in the main loop too. Why not fw_tick in the
  * interrupt: fw_receive (CONFIGURE rewrites cfg, the latches, the history; COMMAND writes
  * next_pwm / have_next) and fw_tick (reads and writes those fields, and both send frames into
  * the one transmit ring and count seq) share fw_state without locks. On an 8-bit CPU a 16- or
@@ -236,11 +236,18 @@ static void uart_send(void* ctx, const uint8_t* bytes, size_t n) {
 
 /* ---- the tick: Timer1 ---------------------------------------------------------------------- */
 
-static struct {
-    volatile uint8_t pending;
-    volatile uint16_t overruns; /* ticks the main loop had not taken when the next came */
+/* The ticks the main loop has yet to run, oldest first: two deep, so that one period in which
+ * the main loop falls behind (a burst of received frames) still gets its fw_tick, late, and
+ * the watchdog and the sample stream keep counting periods, not passes of the main loop. */
+typedef struct {
     uint32_t t_us;
     uint16_t arm_word, pendulum_word;
+} tick_snapshot;
+
+static struct {
+    tick_snapshot queue[2];
+    volatile uint8_t head, count;
+    volatile uint16_t overruns; /* ticks dropped: the main loop was two periods behind */
 } tick;
 
 static uint16_t tick_period_us;
@@ -274,19 +281,20 @@ ISR(TIMER1_COMPA_vect, ISR_NOBLOCK) {
     const uint16_t arm = encoder_word(ARM_ENCODER);
     const uint16_t pendulum = encoder_word(PENDULUM_ENCODER);
     cli();
-    if (tick.pending) ++tick.overruns;
-    tick.t_us = t;
-    tick.arm_word = arm;
-    tick.pendulum_word = pendulum;
-    tick.pending = 1;
+    if (tick.count == 2) {
+        ++tick.overruns;
+        return;
+    }
+    tick_snapshot* slot = &tick.queue[(tick.head + tick.count) & 1u];
+    slot->t_us = t;
+    slot->arm_word = arm;
+    slot->pendulum_word = pendulum;
+    ++tick.count;
 }
 
 /* ---- firmware_core hooks ------------------------------------------------------------------- */
 
-static struct {
-    uint32_t t_us;
-    uint16_t arm_word, pendulum_word;
-} taken; /* the tick fw_tick is running on */
+static tick_snapshot taken; /* the tick fw_tick is running on */
 
 static uint32_t hook_micros(void* ctx) {
     (void)ctx;
@@ -314,11 +322,10 @@ int main(void) {
     sei();
     for (;;) {
         cli();
-        if (tick.pending) {
-            taken.t_us = tick.t_us;
-            taken.arm_word = tick.arm_word;
-            taken.pendulum_word = tick.pendulum_word;
-            tick.pending = 0;
+        if (tick.count) {
+            taken = tick.queue[tick.head];
+            tick.head ^= 1u;
+            --tick.count;
             sei();
             fw_tick(&fw);
             continue;
