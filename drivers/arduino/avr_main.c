@@ -274,10 +274,12 @@ static void tick_set_period(uint16_t period_us) {
     tick_period_us = period_us;
 }
 
-/* Interrupts stay enabled during the 20 us of SPI (ISR_NOBLOCK) so that no UART byte waits
- * for it; only this interrupt touches the SPI. */
-ISR(TIMER1_COMPA_vect, ISR_NOBLOCK) {
+/* The time first, with interrupts still off (an ISR_NOBLOCK's sei() would let a run of UART
+ * interrupts in before it: 20 us late in a burst of received frames); then interrupts on for
+ * the 20 us of SPI, so that no UART byte waits for it (only this interrupt touches the SPI). */
+ISR(TIMER1_COMPA_vect) {
     const uint32_t t = micros();
+    sei();
     const uint16_t arm = encoder_word(ARM_ENCODER);
     const uint16_t pendulum = encoder_word(PENDULUM_ENCODER);
     cli();
