@@ -107,3 +107,37 @@ endforeach()
 target_link_libraries(drivers_tests PRIVATE fulcrum_virtual_device)
 # The CLI test's host: fulcrum_serial.h over a SerialPort on the printed path.
 target_link_libraries(cli_tests PRIVATE fulcrum_drivers)
+
+# The firmware on the emulated chip: drivers/arduino/avr_main.c's ELF (built by
+# drivers/CMakeLists.txt with gcc-avr) in simavr's ATmega2560, with the pendulum behind its pins
+# and UART0 on a pseudo-terminal (fulcrum_simavr_rig), driven over that pty by simavr_tests.
+# simavr is GPL-3: both are test-only programs, never linked into fulcrum. Registered only when
+# the firmware, libsimavr and libelf were found. simavr_test.cpp has its own executable, so the
+# drivers_tests glob above must not take it.
+get_target_property(FULCRUM_DRIVERS_TEST_SOURCES drivers_tests SOURCES)
+list(FILTER FULCRUM_DRIVERS_TEST_SOURCES EXCLUDE REGEX "/drivers/arduino/simavr_test\\.cpp$")
+set_property(TARGET drivers_tests PROPERTY SOURCES ${FULCRUM_DRIVERS_TEST_SOURCES})
+find_package(PkgConfig)
+if(PKG_CONFIG_FOUND)
+  pkg_check_modules(SIMAVR IMPORTED_TARGET simavr)
+  pkg_check_modules(LIBELF IMPORTED_TARGET libelf)
+endif()
+if(FULCRUM_FIRMWARE_ELF AND SIMAVR_FOUND AND LIBELF_FOUND)
+  add_executable(fulcrum_simavr_rig drivers/arduino/simavr_rig.cpp)
+  target_link_libraries(fulcrum_simavr_rig PRIVATE fulcrum_emulation fulcrum_drivers PkgConfig::SIMAVR PkgConfig::LIBELF
+                        nlohmann_json::nlohmann_json)
+  add_executable(simavr_tests drivers/arduino/simavr_test.cpp)
+  target_link_libraries(simavr_tests PRIVATE fulcrum_test_main fulcrum_drivers fulcrum_firmware_core Catch2::Catch2
+                        nlohmann_json::nlohmann_json Threads::Threads)
+  target_compile_definitions(simavr_tests PRIVATE FULCRUM_SIMAVR_RIG="$<TARGET_FILE:fulcrum_simavr_rig>"
+                             FULCRUM_FIRMWARE_ELF="${FULCRUM_FIRMWARE_ELF}")
+  add_dependencies(simavr_tests fulcrum_simavr_rig fulcrum_firmware)
+  # Each case paces an emulated chip to the wall clock against a host answering within a period
+  # through a pty (whose bytes a kernel worker moves): alone, as the soak, so that the rest of
+  # the suite on 2 cores does not make the host 3 periods late and trip the firmware's watchdog.
+  catch_discover_tests(simavr_tests TEST_PREFIX "firmware: " EXTRA_ARGS --warn NoTests
+                       PROPERTIES RUN_SERIAL TRUE TIMEOUT 120)
+else()
+  message(WARNING "the simavr firmware tests are not built: they need avr-gcc and avr-objcopy (the firmware), "
+                  "libsimavr-dev and libelf-dev (apt-get install gcc-avr avr-libc simavr libsimavr-dev libelf-dev)")
+endif()

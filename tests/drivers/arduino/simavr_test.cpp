@@ -1,0 +1,858 @@
+// The pendulum firmware on the emulated chip: fulcrum_simavr_rig runs drivers/arduino/avr_main.c's
+// ELF on simavr's ATmega2560 at 16 MHz with the pendulum behind its pins; these tests are the host
+// on the other end of its pty, speaking drivers/protocol/fulcrum_serial.h through SerialPort at
+// 1,000,000 baud as they would to /dev/ttyACM0. What comes back is checked against references
+// computed here: docs/protocol.md's fields, count = round(angle 16384 / 2 pi) mod 16384, the
+// period on the MCU's clock, the COMMAND -> next SAMPLE -> pins chain, the 3-period watchdog,
+// u = -K x on the chip's floats, and seed 001's balance, with the plant's true state from the
+// rig's events file.
+#include <fcntl.h>
+#include <poll.h>
+#include <sys/prctl.h>
+#include <sys/resource.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <catch2/catch.hpp>
+#include <cerrno>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <limits>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "drivers/arduino/firmware_core.h"
+#include "drivers/protocol/fulcrum_serial.h"
+#include "drivers/serial/serial_port.hpp"
+
+extern char** environ;
+
+namespace {
+
+using fulcrum::drivers::SerialPort;
+using fulcrum::drivers::SerialStatus;
+using json = nlohmann::json;
+using steady = std::chrono::steady_clock;
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kRad = 2 * kPi / 16384;  // one count
+// A sample's time is micros() at the tick interrupt's entry, which may wait for a UART
+// interrupt in progress (about 65 cycles, 4 us): periods on the MCU clock are exact to that.
+constexpr double kJitter_us = 5;
+
+// The reference: count = round(angle 16384 / (2 pi)) mod 16384, zero counts 0.
+std::uint16_t count_of(double angle) {
+    const long c = std::lround(angle * 16384.0 / (2 * kPi));
+    return static_cast<std::uint16_t>(((c % 16384) + 16384) % 16384);
+}
+// A count as an angle in (-pi, pi].
+double angle_of(std::uint16_t count) {
+    int d = count;
+    if (d > 8192) d -= 16384;
+    return d * kRad;
+}
+
+std::string read_file(const std::string& path) {
+    std::ifstream in(path);
+    std::stringstream s;
+    s << in.rdbuf();
+    return s.str();
+}
+
+double seconds_since(steady::time_point t0) { return std::chrono::duration<double>(steady::now() - t0).count(); }
+
+// The host here and the rig answer in real time: a few ms off the CPU (a build beside the tests
+// on 2 cores) is three periods without a command, and the firmware's watchdog rightly trips. So
+// this process asks for a higher CPU share, nice -10 (the rig inherits it); both sleep most of
+// the time. (Not SCHED_FIFO: the pty hands bytes over in a normal-priority kernel worker, which
+// real-time tasks starve.) Without the permission the tests run as they are, and say so.
+void use_high_priority() {
+    static bool tried = false;
+    if (tried) return;
+    tried = true;
+    prctl(PR_SET_TIMERSLACK, 1UL);  // sleeps of hundreds of us, not the default 50 us slack
+    errno = 0;
+    const int now = getpriority(PRIO_PROCESS, 0);
+    if (now > -10 && setpriority(PRIO_PROCESS, 0, -10) != 0)
+        std::fprintf(stderr, "simavr_tests: cannot raise the priority (%s): the timing checks may fail on a loaded machine\n",
+                     std::strerror(errno));
+}
+
+// fulcrum_simavr_rig as a child: its first stdout line is the pty, its stderr goes to a file
+// whose last line is the JSON summary, its events to another file.
+class RigProcess {
+public:
+    explicit RigProcess(std::vector<std::string> args, bool firmware = true) {
+        use_high_priority();
+        char dir[] = "/tmp/fulcrum-simavr-XXXXXX";
+        REQUIRE(::mkdtemp(dir) != nullptr);
+        dir_ = dir;
+        events_ = dir_ + "/events.jsonl";
+        stderr_ = dir_ + "/stderr.txt";
+        std::vector<std::string> argv_s = {FULCRUM_SIMAVR_RIG};
+        if (firmware) argv_s.insert(argv_s.end(), {"--firmware", FULCRUM_FIRMWARE_ELF, "--events", events_});
+        argv_s.insert(argv_s.end(), args.begin(), args.end());
+        std::vector<char*> argv;
+        for (auto& a : argv_s) argv.push_back(a.data());
+        argv.push_back(nullptr);
+        int out[2];
+        REQUIRE(::pipe(out) == 0);
+        posix_spawn_file_actions_t fa;
+        posix_spawn_file_actions_init(&fa);
+        posix_spawn_file_actions_adddup2(&fa, out[1], 1);
+        posix_spawn_file_actions_addclose(&fa, out[0]);
+        posix_spawn_file_actions_addclose(&fa, out[1]);
+        posix_spawn_file_actions_addopen(&fa, 2, stderr_.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+        const int r = posix_spawn(&pid_, argv[0], &fa, nullptr, argv.data(), environ);
+        posix_spawn_file_actions_destroy(&fa);
+        ::close(out[1]);
+        REQUIRE(r == 0);
+        // The first line: the pty path (or nothing, when the rig refused its options).
+        const auto t0 = steady::now();
+        char c = 0;
+        while (seconds_since(t0) < 10) {
+            pollfd p{out[0], POLLIN, 0};
+            if (::poll(&p, 1, 100) <= 0) continue;
+            if (::read(out[0], &c, 1) != 1 || c == '\n') break;
+            pty_ += c;
+        }
+        stdout_fd_ = out[0];
+    }
+    ~RigProcess() {
+        if (pid_ > 0 && status_ < 0) stop();
+        if (stdout_fd_ >= 0) ::close(stdout_fd_);
+        std::remove(events_.c_str());
+        std::remove(stderr_.c_str());
+        ::rmdir(dir_.c_str());
+    }
+    const std::string& pty() const { return pty_; }
+
+    // SIGTERM, then the exit code (-1 when it died of a signal).
+    int stop() {
+        if (status_ < 0) {
+            ::kill(pid_, SIGTERM);
+            wait_exit();
+        }
+        return code();
+    }
+    // Waits for it to end by itself (bad options, --duration).
+    int wait_exit() {
+        int st = 0;
+        ::waitpid(pid_, &st, 0);
+        status_ = st;
+        return code();
+    }
+    int code() const { return WIFEXITED(status_) ? WEXITSTATUS(status_) : -1; }
+    std::string stderr_text() const { return read_file(stderr_); }
+    json summary() const {
+        std::istringstream in(stderr_text());
+        std::string line, last;
+        while (std::getline(in, line))
+            if (!line.empty() && line[0] == '{') last = line;
+        INFO(stderr_text());
+        REQUIRE(!last.empty());
+        return json::parse(last);
+    }
+    std::vector<json> events(const std::string& kind = "") const {
+        std::vector<json> out;
+        std::istringstream in(read_file(events_));
+        std::string line;
+        while (std::getline(in, line)) {
+            json j = json::parse(line);
+            if (kind.empty() || j["event"] == kind) out.push_back(j);
+        }
+        return out;
+    }
+
+private:
+    pid_t pid_ = -1;
+    int status_ = -1, stdout_fd_ = -1;
+    std::string dir_, events_, stderr_, pty_;
+};
+
+// The host: frames out, frames in.
+class Host {
+public:
+    explicit Host(const std::string& pty) {
+        REQUIRE(!pty.empty());
+        INFO(port_.error());
+        REQUIRE(port_.open(pty, 1000000) == SerialStatus::ok);
+        // A second descriptor on the same line for the heartbeat thread (each open flushes the
+        // line, so both are opened before anything is sent).
+        INFO(beat_port_.error());
+        REQUIRE(beat_port_.open(pty, 1000000) == SerialStatus::ok);
+        fs_decoder_init(&rx_);
+    }
+    ~Host() { stop_heartbeats(); }
+    Host(const Host&) = delete;
+    Host& operator=(const Host&) = delete;
+
+    // HEARTBEATs every interval_us from a thread of their own, whatever the reading side is
+    // doing: the watchdog then waits only on the host-to-device half of the line.
+    void start_heartbeats(std::int64_t interval_us) {
+        beating_ = true;
+        beats_ = std::thread([this, interval_us] {
+            std::uint16_t seq = 0;
+            std::uint8_t wire[FS_MAX_ENCODED];
+            auto next = steady::now();
+            while (beating_) {
+                const std::size_t len = fs_frame_encode(FS_HEARTBEAT, ++seq, nullptr, 0, wire);
+                if (beat_port_.write_all(wire, len, 100000) != SerialStatus::ok) break;  // unplugged
+                beats_sent_ += len;
+                next += std::chrono::microseconds(interval_us);  // on deadlines: no drift
+                std::this_thread::sleep_until(next);
+            }
+        });
+    }
+    void stop_heartbeats() {
+        beating_ = false;
+        if (beats_.joinable()) beats_.join();
+    }
+    void send(std::uint8_t type, std::uint16_t seq, const std::uint8_t* payload = nullptr, std::size_t n = 0) {
+        std::uint8_t wire[FS_MAX_ENCODED];
+        const std::size_t len = fs_frame_encode(type, seq, payload, n, wire);
+        REQUIRE(len > 0);
+        send_raw(wire, len);
+    }
+    void send_raw(const std::uint8_t* bytes, std::size_t n) {
+        INFO(port_.error());
+        REQUIRE(port_.write_all(bytes, n, 100000) == SerialStatus::ok);
+        sent_ += n;
+    }
+    void configure(const fs_configure& c, std::uint16_t seq) {
+        std::uint8_t p[FS_CONFIGURE_SIZE];
+        fs_configure_write(&c, p);
+        send(FS_CONFIGURE, seq, p, sizeof p);
+    }
+    void command(std::int16_t pwm, std::uint16_t for_seq) {
+        std::uint8_t p[FS_COMMAND_SIZE];
+        const fs_command c{pwm, for_seq};
+        fs_command_write(&c, p);
+        send(FS_COMMAND, ++command_seq_, p, sizeof p);
+    }
+    // The next frame within timeout_us; nullopt on timeout or when the line went away (status()).
+    std::optional<fs_frame> next(std::int64_t timeout_us) {
+        const auto t0 = steady::now();
+        for (;;) {
+            while (at_ < n_) {
+                fs_frame f;
+                if (fs_decoder_push(&rx_, buf_[at_++], &f) == FS_FRAME) return f;
+            }
+            const auto left = timeout_us - static_cast<std::int64_t>(seconds_since(t0) * 1e6);
+            if (left <= 0) return std::nullopt;
+            std::size_t got = 0;
+            status_ = port_.read_some(buf_, sizeof buf_, left, got);
+            if (status_ != SerialStatus::ok && status_ != SerialStatus::timeout) return std::nullopt;
+            at_ = 0;
+            n_ = got;
+        }
+    }
+    // The next frame of one type, the samples (and anything else) before it skipped.
+    std::optional<fs_frame> next_of(std::uint8_t type, std::int64_t timeout_us) {
+        const auto t0 = steady::now();
+        for (;;) {
+            const auto left = timeout_us - static_cast<std::int64_t>(seconds_since(t0) * 1e6);
+            if (left <= 0) return std::nullopt;
+            auto f = next(left);
+            if (!f || f->type == type) return f;
+        }
+    }
+    std::optional<fs_sample> next_sample(std::int64_t timeout_us) {
+        auto f = next_of(FS_SAMPLE, timeout_us);
+        fs_sample s{};
+        if (!f || !fs_sample_read(&*f, &s)) return std::nullopt;
+        return s;
+    }
+    SerialStatus status() const { return status_; }
+    std::size_t sent() const { return sent_ + beats_sent_; }
+    const fs_decoder& decoder() const { return rx_; }
+
+private:
+    SerialPort port_, beat_port_;
+    std::thread beats_;
+    std::atomic<bool> beating_{false};
+    std::atomic<std::size_t> beats_sent_{0};
+    fs_decoder rx_{};
+    std::uint8_t buf_[4096];
+    std::size_t n_ = 0, at_ = 0, sent_ = 0;
+    std::uint16_t command_seq_ = 0;
+    SerialStatus status_ = SerialStatus::ok;
+};
+
+fs_configure host_config() {
+    fs_configure c{};
+    c.period_us = 1000;
+    c.mode = FS_MODE_HOST;
+    c.velocity_window = 1;
+    c.pwm_limit = 255;
+    return c;
+}
+
+// Seed 001's final gain in V per (rad, rad, rad/s, rad/s), as PWM counts (255 / 12 V): u = -K x.
+fs_configure onboard_config() {
+    const double K_volts[4] = {-34.6410161511, 342.442546943, -14.7675275699, 46.7230652118};
+    fs_configure c{};
+    c.period_us = 1000;
+    c.mode = FS_MODE_ONBOARD;
+    c.velocity_window = 1;  // Listing 3.5: (y[k] - y[k-1]) / Ts
+    c.pwm_limit = 255;
+    c.arm_limit = static_cast<std::int16_t>(std::lround(kPi / 2 / kRad));       // 90 deg
+    c.pendulum_limit = static_cast<std::int16_t>(std::lround(kPi / 6 / kRad));  // 30 deg
+    for (int i = 0; i < 4; ++i) c.K[i] = static_cast<float>(K_volts[i] * 255.0 / 12.0);
+    return c;
+}
+
+std::string x0_arg(double arm, double pendulum) {
+    char b[96];
+    std::snprintf(b, sizeof b, "%.17g,%.17g,0,0", arm, pendulum);
+    return b;
+}
+
+// The next SAMPLE and its seq; a failure with the rig's own account when none comes in 1 s
+// (they come every period; a loaded machine may hold this process off for 100 ms).
+std::pair<fs_sample, std::uint16_t> expect_sample(Host& h, RigProcess& rig) {
+    const auto f = h.next_of(FS_SAMPLE, 1000000);
+    fs_sample s{};
+    if (!f || !fs_sample_read(&*f, &s)) {
+        const int code = rig.stop();
+        FAIL("no SAMPLE within 1 s (line " << fulcrum::drivers::to_string(h.status()) << "); the rig exited with "
+                                             << code << ": " << rig.stderr_text());
+    }
+    return {s, f->seq};
+}
+
+fs_ack expect_ack(Host& h) {
+    const auto f = h.next_of(FS_ACK, 2000000);
+    REQUIRE(f);
+    fs_ack a{};
+    REQUIRE(fs_ack_read(&*f, &a));
+    return a;
+}
+
+fs_error expect_error(Host& h) {
+    const auto f = h.next_of(FS_ERROR, 2000000);
+    REQUIRE(f);
+    fs_error e{};
+    REQUIRE(fs_error_read(&*f, &e));
+    return e;
+}
+
+}  // namespace
+
+TEST_CASE("simavr: HELLO gets CAPS, CONFIGURE an ACK of its seq, bad frames an ERROR naming the field", "[firmware][simavr]") {
+    RigProcess rig({"--x0", x0_arg(0, kPi)});
+    Host h(rig.pty());
+    h.send(FS_HELLO, 7);
+    auto f = h.next_of(FS_CAPS, 2000000);
+    REQUIRE(f);
+    fs_caps caps{};
+    REQUIRE(fs_caps_read(&*f, &caps));
+    CHECK(caps.firmware_version == FW_VERSION);
+    CHECK(caps.encoder_bits == 14);
+    CHECK(caps.pwm_bits == 8);
+    CHECK(caps.pwm_max == 255);
+    CHECK(caps.min_period_us == 500);
+
+    h.configure(host_config(), 41);
+    fs_ack a = expect_ack(h);
+    CHECK(a.type == FS_CONFIGURE);
+    CHECK(a.seq == 41);
+    // docs/protocol.md's field order: period 1, mode 2, window 3, PWM limit 4, ..., K 9-12.
+    fs_configure bad = host_config();
+    bad.period_us = 100;
+    h.configure(bad, 42);
+    fs_error e = expect_error(h);
+    CHECK(e.code == FS_ERR_BAD_CONFIG);
+    CHECK(e.detail == 1);
+    bad = host_config();
+    bad.pwm_limit = 300;
+    h.configure(bad, 43);
+    e = expect_error(h);
+    CHECK(e.code == FS_ERR_BAD_CONFIG);
+    CHECK(e.detail == 4);
+    bad = onboard_config();
+    bad.K[2] = std::numeric_limits<float>::quiet_NaN();
+    h.configure(bad, 44);
+    e = expect_error(h);
+    CHECK(e.code == FS_ERR_BAD_CONFIG);
+    CHECK(e.detail == 11);
+    const std::uint8_t short_payload[10] = {0xE8, 0x03};
+    h.send(FS_CONFIGURE, 45, short_payload, sizeof short_payload);
+    e = expect_error(h);
+    CHECK(e.code == FS_ERR_BAD_FRAME);
+    CHECK(e.detail == FS_CONFIGURE);
+    // A frame damaged on the line gets no answer; the next one does.
+    std::uint8_t wire[FS_MAX_ENCODED];
+    const std::size_t len = fs_frame_encode(FS_HELLO, 8, nullptr, 0, wire);
+    wire[1] ^= 0x10;
+    h.send_raw(wire, len);
+    h.send(FS_STOP, 46);
+    a = expect_ack(h);
+    CHECK(a.type == FS_STOP);
+    CHECK(a.seq == 46);
+    CHECK(rig.stop() == 0);
+    const json s = rig.summary();
+    INFO(s.dump());
+    CHECK(s["bytes_into_mcu"] == h.sent());  // every byte reached the UART: XON/XOFF respected
+    CHECK(s["baud"] == 1000000.0);
+    CHECK(s["spi_errors"] == 0);
+    CHECK(h.decoder().crc_errors == 0);
+}
+
+TEST_CASE("simavr: SAMPLEs every period on the MCU clock with consecutive seqs and the plant's counts", "[firmware][simavr]") {
+    // The arm at -1 rad, the pendulum hanging: at rest, so every count is known.
+    const double arm = -1.0, pendulum = kPi;
+    RigProcess rig({"--x0", x0_arg(arm, pendulum)});
+    Host h(rig.pty());
+    h.configure(host_config(), 1);
+    REQUIRE(expect_ack(h).seq == 1);
+    auto collect = [&](int n) {
+        std::vector<fs_sample> s;
+        std::vector<std::uint16_t> seqs;
+        while (static_cast<int>(s.size()) < n) {
+            const auto [x, seq] = expect_sample(h, rig);
+            s.push_back(x);
+            seqs.push_back(seq);
+        }
+        return std::make_pair(s, seqs);
+    };
+    const auto t0 = steady::now();
+    const auto [s, seqs] = collect(1000);
+    const double wall = seconds_since(t0);
+    int bad_dt = 0, bad_seq = 0, bad_counts = 0;
+    for (std::size_t k = 1; k < s.size(); ++k) {
+        if (std::abs(static_cast<double>(s[k].t_us - s[k - 1].t_us) - 1000.0) > kJitter_us) ++bad_dt;
+        if (seqs[k] != static_cast<std::uint16_t>(seqs[k - 1] + 1)) ++bad_seq;
+    }
+    for (const auto& x : s) {
+        if (x.arm != count_of(arm) || x.pendulum != count_of(pendulum)) ++bad_counts;
+        CHECK((x.flags & FS_FLAG_RUNNING));
+        CHECK_FALSE((x.flags & FS_FLAG_PARITY));
+    }
+    CHECK(count_of(arm) == 13776);  // the reference itself: -2607.6 counts wrapped
+    CHECK(bad_dt == 0);
+    CHECK(bad_seq == 0);
+    CHECK(bad_counts == 0);
+    // 1000 periods of emulated time took 1 s of ours: never faster than the wall clock, and
+    // slower only by what the rig reports it slipped (descheduled on a loaded machine).
+    CHECK(wall > 0.97);
+
+    // 2 kHz: the tick follows the configured period.
+    fs_configure fast = host_config();
+    fast.period_us = 500;
+    h.configure(fast, 2);
+    REQUIRE(expect_ack(h).seq == 2);
+    expect_sample(h, rig);  // the first one may straddle the change
+    const auto [s2, seqs2] = collect(300);
+    int bad_dt2 = 0;
+    for (std::size_t k = 1; k < s2.size(); ++k)
+        if (std::abs(static_cast<double>(s2[k].t_us - s2[k - 1].t_us) - 500.0) > kJitter_us) ++bad_dt2;
+    CHECK(bad_dt2 == 0);
+    CHECK(rig.stop() == 0);
+    const json sum = rig.summary();
+    INFO(sum.dump());
+    CHECK(wall < 1.05 + sum["slipped_ms"].get<double>() * 1e-3);
+    CHECK(sum["spi_errors"] == 0);
+}
+
+// A host that was late (the rig measures the gaps between its frames in emulated time) can
+// rightly trip the watchdog: more than 2 periods without a HEARTBEAT. An attempt where that
+// happened is run again, up to 3 times; the last one is checked whatever happened.
+constexpr int kAttempts = 3;
+constexpr double kHostLate_us = 2000;
+
+bool again(int attempt, bool tripped, const json& summary, const char* what) {
+    const double gap = summary["host_frame_gap_us"].value("max", 0.0);
+    if (!tripped || gap <= kHostLate_us || attempt == kAttempts) return false;
+    WARN(what << ": attempt " << attempt << ": the watchdog tripped, the host having been " << gap
+              << " us without a frame (a loaded machine), again");
+    return true;
+}
+
+TEST_CASE("simavr: a COMMAND for sample k is the PWM of sample k + 1 and of the pins, silence trips the watchdog",
+          "[firmware][simavr]") {
+    // Varied commands, both signs, never 0, every 50th past the limit.
+    auto wanted = [](std::uint16_t seq) -> int {
+        int v = static_cast<int>((seq * 37u) % 161u) - 80;
+        if (v == 0) v = 5;
+        if (seq % 50 == 0) v = v > 0 ? 250 : -250;
+        return v;
+    };
+    auto clip = [](int v) { return std::max(-200, std::min(200, v)); };
+    struct Got {
+        fs_sample s;
+        std::uint16_t seq;
+    };
+    const int wanted_on_time = 400, silent = 40;
+    for (int attempt = 1; attempt <= kAttempts; ++attempt) {
+        RigProcess rig({"--x0", x0_arg(0, kPi)});
+        Host h(rig.pty());
+        fs_configure c = host_config();
+        c.pwm_limit = 200;
+        h.configure(c, 1);
+        REQUIRE(expect_ack(h).seq == 1);
+        // A command for every sample until 400 came back on time (at most 3 s); a watchdog latch
+        // (3 late in a row: a loaded machine) is re-armed with a new CONFIGURE, as a host driver
+        // would. Then silence, from a sample that was not late.
+        std::vector<Got> got;
+        int fresh = 0, rearms = 0, commanded = 0, latched_for = 0;
+        while (commanded == 0 || static_cast<int>(got.size()) < commanded + silent) {
+            const auto [s, seq] = expect_sample(h, rig);
+            got.push_back({s, seq});
+            if (commanded) continue;
+            if (!(s.flags & (FS_FLAG_LATE_CMD | FS_FLAG_WATCHDOG))) ++fresh;
+            if (s.flags & FS_FLAG_WATCHDOG) {
+                // Re-armed, and again every 20 periods still latched (a CONFIGURE lost in a burst).
+                if (latched_for++ % 20 == 0) h.configure(c, static_cast<std::uint16_t>(2 + rearms++));
+                continue;
+            }
+            latched_for = 0;
+            if (got.size() > 1 && (fresh >= wanted_on_time || got.size() >= 3000) && !(s.flags & FS_FLAG_LATE_CMD))
+                commanded = static_cast<int>(got.size());  // this one's command is the last
+            h.command(static_cast<std::int16_t>(wanted(seq)), seq);
+        }
+        CHECK(rig.stop() == 0);
+        const json summary = rig.summary();
+        INFO(summary.dump());
+
+        // The firmware's rule, whatever the host's timing: an on-time sample carries the command
+        // for the one before it, clipped; a late one the previous PWM held; the third late one
+        // in a row latches the watchdog, PWM 0 until a CONFIGURE (which clears the count).
+        int on_time = 0, late = 0, wrong = 0, bad_latch = 0, over_run = 0;
+        bool latched = got[0].s.flags & FS_FLAG_WATCHDOG;
+        int run = (got[0].s.flags & FS_FLAG_LATE_CMD) ? 1 : 0;  // the first tick after the CONFIGURE
+        for (int k = 0; k < commanded; ++k) {
+            const Got &a = got[k], &b = got[k + 1];
+            REQUIRE(b.seq == static_cast<std::uint16_t>(a.seq + 1));
+            const bool b_latched = b.s.flags & FS_FLAG_WATCHDOG, is_late = b.s.flags & FS_FLAG_LATE_CMD;
+            if (latched && !b_latched) run = 0;  // re-armed in between
+            run = is_late ? run + 1 : 0;
+            if (!latched && b_latched && run != 3) ++bad_latch;
+            latched = b_latched;
+            if (b_latched) {
+                if (b.s.pwm != 0) ++wrong;
+            } else if (!is_late) {
+                ++on_time;
+                if (b.s.pwm != clip(wanted(a.seq))) ++wrong;
+            } else {
+                ++late;
+                if (b.s.pwm != a.s.pwm) ++wrong;  // held (0 after a re-arm)
+                if (run >= 3) ++over_run;
+            }
+        }
+        if (attempt < kAttempts && on_time < wanted_on_time) {
+            WARN("host mode: attempt " << attempt << ": " << on_time << " commands on time in " << commanded
+                                       << " samples (a loaded machine), again");
+            continue;
+        }
+        INFO("on time " << on_time << ", late " << late << ", re-armed " << rearms << " times");
+        CHECK(wrong == 0);
+        CHECK(bad_latch == 0);
+        CHECK(over_run == 0);
+        CHECK(on_time >= wanted_on_time);
+        if (rearms) CHECK(summary["round_trip_us"]["max"].get<double>() > 1000);  // late 3 times running
+        // Silence: the last fresh command's sample L, held twice, 0 and the watchdog from the third.
+        int L = commanded;
+        while (got[L].s.flags & FS_FLAG_LATE_CMD) --L;
+        REQUIRE(L > commanded - 3);
+        int W = L + 1;
+        while (W < static_cast<int>(got.size()) && !(got[W].s.flags & FS_FLAG_WATCHDOG)) ++W;
+        REQUIRE(W < static_cast<int>(got.size()));
+        CHECK(got[W].s.t_us - got[L].s.t_us <= 3 * 1000);
+        CHECK(got[W].s.pwm == 0);
+        for (int k = L + 1; k < W; ++k) CHECK(got[k].s.pwm == got[L].s.pwm);
+        for (int k = W; k < static_cast<int>(got.size()); ++k) CHECK(got[k].s.pwm == 0);
+
+        // The pins: the bridge saw exactly the samples' PWM changes, at the same point of each
+        // period (the MCU clock's offset from emulated time included).
+        std::vector<std::pair<int, std::uint32_t>> changes;  // (pwm, t_us of the sample that applied it)
+        int last = 0;
+        for (const auto& g : got)
+            if (g.s.pwm != last) changes.emplace_back(last = g.s.pwm, g.s.t_us);
+        const auto pins = rig.events("pwm");
+        std::size_t first_diff = 0;
+        while (first_diff < std::min(pins.size(), changes.size()) && pins[first_diff]["pwm"] == changes[first_diff].first)
+            ++first_diff;
+        INFO("pin changes " << pins.size() << ", sample changes " << changes.size() << ", first different at " << first_diff
+                            << (first_diff < pins.size() ? ": pin " + pins[first_diff].dump() : std::string())
+                            << (first_diff < changes.size() ? ", sample pwm " + std::to_string(changes[first_diff].first) +
+                                                                  " t_us " + std::to_string(changes[first_diff].second)
+                                                            : std::string()));
+        REQUIRE(pins.size() == changes.size());
+        double lo = 1e9, hi = -1e9;
+        int positive = 0, negative = 0;
+        for (std::size_t i = 0; i < pins.size(); ++i) {
+            CHECK(pins[i]["pwm"] == changes[i].first);
+            const double offset = pins[i]["t_s"].get<double>() - changes[i].second * 1e-6;
+            lo = std::min(lo, offset);
+            hi = std::max(hi, offset);
+            if (changes[i].first > 0) ++positive;
+            if (changes[i].first < 0) ++negative;
+        }
+        INFO("pin change after its tick: " << lo * 1e6 << " .. " << hi * 1e6 << " us");
+        CHECK(lo >= 0);
+        CHECK(hi < 1e-3);
+        CHECK(hi - lo < 200e-6);  // the main loop may be finishing a received frame at the tick
+        CHECK(positive > on_time / 4);
+        CHECK(negative > on_time / 4);
+        CHECK(summary["round_trip_us"]["n"].get<int>() >= on_time);
+        CHECK(summary["pwm_fractions"] == 0);  // every duty exactly |pwm| / 255
+        CHECK(summary["spi_errors"] == 0);
+        std::printf("host mode: %d of %d commands on time, %d re-arms; pin change %.1f .. %.1f us after the tick's MCU time; "
+                    "round trip (sample's first byte out -> command's last byte in) %s; host turnaround %s; "
+                    "MCU busy %.2f\n",
+                    on_time, commanded, rearms, lo * 1e6, hi * 1e6, summary["round_trip_us"].dump().c_str(),
+                    summary["host_turnaround_us"].dump().c_str(), summary["mcu_busy"].get<double>());
+        return;
+    }
+}
+
+// Onboard, a HEARTBEAT every period, until the MCU clock passes `until_us` after the first
+// sample or the line goes. (Not more often: receiving a frame costs the chip about 0.05 ms, and
+// onboard it is already 80 % busy at 1 kHz.) A watchdog latch (a host late 3 periods: a loaded
+// machine) is re-armed with a new CONFIGURE, as a host driver would; the balance is the check.
+struct Balance {
+    struct Sample {
+        fs_sample s;
+        std::uint16_t seq;
+        bool rearmed;  // the first after a re-arm: its history is fresh, the velocities 0
+    };
+    std::vector<Sample> got;
+    int rearms = 0;
+};
+
+Balance balance(Host& h, std::uint32_t until_us) {
+    h.configure(onboard_config(), 1);  // at once: the pendulum falls from the moment the chip starts
+    h.start_heartbeats(1000);
+    REQUIRE(expect_ack(h).seq == 1);
+    Balance b;
+    bool latched = false;
+    int latched_for = 0;  // samples since the last re-arm was sent
+    const auto t0 = steady::now();
+    for (;;) {
+        const auto f = h.next_of(FS_SAMPLE, 100000);
+        fs_sample s{};
+        if (!f || !fs_sample_read(&*f, &s)) {
+            // Gone (unplugged), or nothing for much longer than the run should take.
+            if (h.status() == SerialStatus::disconnected || seconds_since(t0) > until_us * 1e-6 + 10) break;
+            continue;
+        }
+        const bool now_latched = s.flags & FS_FLAG_WATCHDOG;
+        b.got.push_back({s, f->seq, latched && !now_latched});
+        latched = now_latched;
+        // Again after 20 periods still latched: that CONFIGURE may have been lost in a burst.
+        if (now_latched && latched_for++ % 20 == 0) h.configure(onboard_config(), static_cast<std::uint16_t>(2 + b.rearms++));
+        if (!now_latched) latched_for = 0;
+        if (s.t_us - b.got.front().s.t_us >= until_us) break;
+    }
+    h.stop_heartbeats();
+    return b;
+}
+
+TEST_CASE("simavr: onboard mode with seed 001's final K balances from 2 deg for 5 s while the host sends HEARTBEATs",
+          "[firmware][simavr]") {
+    const fs_configure c = onboard_config();
+    for (int attempt = 1; attempt <= kAttempts; ++attempt) {
+        RigProcess rig({"--x0", x0_arg(0, 2 * kPi / 180)});
+        Host h(rig.pty());
+        const Balance b = balance(h, 5100000);
+        CHECK(rig.stop() == 0);
+        const json summary = rig.summary();
+        INFO(summary.dump());
+        REQUIRE(!b.got.empty());
+        const auto& got = b.got;
+        const std::uint32_t t0 = got.front().s.t_us;
+        int flagged = 0, fell = 0, checked = 0, exact = 0, off_by_one = 0, bad_dt = 0, latched = 0;
+        double max_pendulum = 0, max_arm = 0;
+        for (std::size_t k = 0; k < got.size(); ++k) {
+            const fs_sample& s = got[k].s;
+            if (k > 0 && std::abs(static_cast<double>(s.t_us - got[k - 1].s.t_us) - 1000.0) > kJitter_us) ++bad_dt;
+            if ((s.flags & (FS_FLAG_LIMIT | FS_FLAG_PARITY)) || !(s.flags & FS_FLAG_ONBOARD)) ++flagged;
+            if (s.t_us - t0 >= 1000000) {
+                max_pendulum = std::max(max_pendulum, std::abs(angle_of(s.pendulum)));
+                max_arm = std::max(max_arm, std::abs(angle_of(s.arm)));
+                if (std::abs(angle_of(s.pendulum)) >= 0.05) ++fell;
+            }
+            if (s.flags & FS_FLAG_WATCHDOG) {
+                ++latched;
+                if (s.pwm != 0) ++flagged;
+                continue;
+            }
+            // u = -K x from this sample's counts and the one before (window 1), in float as the
+            // chip computes it, rounded half away from zero, clipped to 255.
+            if (k == 0 || got[k].seq != static_cast<std::uint16_t>(got[k - 1].seq + 1)) continue;
+            const fs_sample& p = got[k - 1].s;
+            const float rad = 6.28318530718f / 16384.0f, dt = 1.0f * 1000.0f * 1e-6f;
+            auto wrapped = [](std::uint16_t v) { return v >= 8192 ? static_cast<int>(v) - 16384 : static_cast<int>(v); };
+            const int a = wrapped(s.arm), bb = wrapped(s.pendulum), a0 = wrapped(p.arm), b0 = wrapped(p.pendulum);
+            const bool fresh = got[k].rearmed;
+            const float x[4] = {static_cast<float>(a) * rad, static_cast<float>(bb) * rad,
+                                fresh ? 0.0f : static_cast<float>(a - a0) * rad / dt,
+                                fresh ? 0.0f : static_cast<float>(bb - b0) * rad / dt};
+            const float u = -(c.K[0] * x[0] + c.K[1] * x[1] + c.K[2] * x[2] + c.K[3] * x[3]);
+            const int expected = u > 255.0f ? 255 : u < -255.0f ? -255 : static_cast<int>(u >= 0 ? u + 0.5f : u - 0.5f);
+            ++checked;
+            if (s.pwm == expected) ++exact;
+            else if (std::abs(s.pwm - expected) == 1) ++off_by_one;  // a rounding tie, the AVR's floats against x86's
+        }
+        // The plant's own state (the rig's events, every 10 ms of emulated time): upright within
+        // 0.05 rad from 1 s after the controller first acted, for 5 s.
+        const auto pwm = rig.events("pwm");
+        REQUIRE(!pwm.empty());
+        const double start = pwm.front()["t_s"].get<double>();
+        int states = 0, off = 0;
+        double true_max = 0;
+        for (const auto& e : rig.events("state")) {
+            const double t = e["t_s"].get<double>();
+            if (t < start + 1.0 || t > start + 5.0) continue;
+            ++states;
+            true_max = std::max(true_max, std::abs(e["x"][1].get<double>()));
+            if (std::abs(e["x"][1].get<double>()) >= 0.05) ++off;
+        }
+        const double gap = summary["host_frame_gap_us"].value("max", 0.0);
+        // A host late long enough for the pendulum to go (re-armed too late) is run again.
+        if ((fell || off) && b.rearms && gap > kHostLate_us && attempt < kAttempts) {
+            WARN("onboard balance: attempt " << attempt << ": fell after " << b.rearms << " re-arms, the host "
+                                             << gap << " us without a frame (a loaded machine), again");
+            continue;
+        }
+        INFO("max |pendulum| after 1 s " << max_pendulum << " rad (counts), " << true_max << " rad (plant), max |arm| "
+                                         << max_arm << " rad; " << b.rearms << " re-arms, " << latched << " latched samples");
+        // No tick overran: the chip kept up with the control law and the host. (A loaded machine's
+        // pty hands over the frames it held back in bursts, and a burst of a few hundred frames at
+        // line rate is more than the chip can take in beside the control law: checked only when
+        // the host kept up.)
+        if (!b.rearms) CHECK(bad_dt == 0);
+        CHECK(flagged == 0);
+        if (b.rearms) CHECK(gap > kHostLate_us);  // the watchdog trips only for a host late 2 periods and more
+        CHECK(fell == 0);
+        CHECK(checked >= 0.9 * static_cast<double>(got.size()));
+        CHECK(exact + off_by_one == checked);
+        CHECK(exact >= 0.99 * checked);
+        CHECK(states >= 390);
+        CHECK(off == 0);
+        std::printf("onboard balance: max |pendulum| after 1 s %.4f rad (counts), %.4f rad (plant), max |arm| %.4f rad; "
+                    "%d of %d PWMs exactly -K x; %d re-arms; MCU busy %.2f; emulation %.2f emulated s per CPU s\n",
+                    max_pendulum, true_max, max_arm, exact, checked, b.rearms, summary["mcu_busy"].get<double>(),
+                    summary["capacity"].get<double>());
+        return;
+    }
+}
+
+TEST_CASE("simavr: unplugged while balancing, the chip's PWM is 0 within 3 ms", "[firmware][simavr]") {
+    const double unplug_at = 1.5;
+    for (int attempt = 1; attempt <= kAttempts; ++attempt) {
+        RigProcess rig({"--x0", x0_arg(0, 2 * kPi / 180), "--unplug-at", std::to_string(unplug_at)});
+        Host h(rig.pty());
+        const auto t0 = steady::now();
+        const Balance b = balance(h, 5000000);
+        const double wall = seconds_since(t0);
+        const SerialStatus line = h.status();
+        usleep(200000);  // the chip runs on without the host
+        CHECK(rig.stop() == 0);
+        const json summary = rig.summary();
+        REQUIRE(!b.got.empty());
+        // Balancing at the unplug: a late host can leave the watchdog latched there (re-armed
+        // only after it).
+        int latched = 0;
+        for (std::size_t k = b.got.size() > 100 ? b.got.size() - 100 : 0; k < b.got.size(); ++k)
+            latched += (b.got[k].s.flags & FS_FLAG_WATCHDOG) != 0;
+        if (again(attempt, latched > 0, summary, "unplug")) continue;
+        const auto unplug = rig.events("unplug");
+        REQUIRE(unplug.size() == 1);
+        // A host silent for more than 2 periods just before sends what it held back in a burst,
+        // which the chip may still be working through after the unplug (a HEARTBEAT taken late
+        // restarts its 3 periods late): run again.
+        const double gap_before = unplug[0]["host_frame_gap_before_us"].get<double>();
+        if (gap_before > kHostLate_us && attempt < kAttempts) {
+            WARN("unplug: attempt " << attempt << ": the host was " << gap_before
+                                    << " us without a frame just before the unplug (a loaded machine), again");
+            continue;
+        }
+        INFO(summary.dump());
+        INFO("the host's longest gap in the 50 ms before the unplug: " << gap_before << " us");
+        CHECK(latched == 0);
+        int bad_dt = 0;
+        for (std::size_t k = 1; k < b.got.size(); ++k)
+            if (std::abs(static_cast<double>(b.got[k].s.t_us - b.got[k - 1].s.t_us) - 1000.0) > kJitter_us) ++bad_dt;
+        CHECK(bad_dt == 0);
+        CHECK(line == SerialStatus::disconnected);  // the host saw the line go
+        CHECK(wall < 4);
+        CHECK(unplug[0]["t_s"].get<double>() == Approx(unplug_at).margin(1e-4));
+        // The chip drove the bridge until then, and had it at 0 for good 3 periods after the last
+        // HEARTBEAT: at the third tick after it, plus that tick's own reads and u = -K x (at most
+        // 0.5 ms). The last one reaches the chip at most a period before the unplug, and may come
+        // just before it.
+        const auto zero = rig.events("pwm_zero_after_unplug");
+        REQUIRE(zero.size() == 1);
+        const double ms = zero[0]["pwm_zero_after_unplug_ms"].get<double>();
+        const double last_beat = unplug[0]["last_host_frame_s"].get<double>();
+        const double after_beat_ms = (zero[0]["t_s"].get<double>() - last_beat) * 1e3;
+        INFO("PWM 0 " << ms << " ms after the unplug, " << after_beat_ms << " ms after the last heartbeat");
+        CHECK(unplug_at - last_beat < 2.5e-3);  // it was beating until then
+        CHECK(ms >= 0);
+        // Not before 2 ticks after it: the main loop takes a tick before the received bytes
+        // waiting beside it, so the first of the 3 may have come just before that HEARTBEAT.
+        CHECK(after_beat_ms > 1.0);
+        CHECK(after_beat_ms <= 3.5);
+        CHECK(ms <= 3.5);
+        int before = 0, after = 0;
+        for (const auto& e : rig.events("pwm")) {
+            const double t = e["t_s"].get<double>();
+            if (t > unplug_at - 0.1 && t < unplug_at) ++before;
+            if (t > zero[0]["t_s"].get<double>()) ++after;
+        }
+        CHECK(before > 10);
+        CHECK(after == 0);
+        CHECK(summary["pwm_zero_after_unplug_ms"].get<double>() == Approx(ms));
+        CHECK(summary["emulated_s"].get<double>() > unplug_at + 0.1);
+        std::printf("unplug: PWM 0 %.3f ms after the line went, %.3f ms after the last heartbeat\n", ms, after_beat_ms);
+        return;
+    }
+}
+
+TEST_CASE("simavr: the rig refuses bad options with exit code 2 and names the option", "[firmware][simavr]") {
+    char text[] = "/tmp/fulcrum-simavr-not-elf-XXXXXX";
+    const int fd = ::mkstemp(text);
+    REQUIRE(fd >= 0);
+    REQUIRE(::write(fd, "not an ELF\n", 11) == 11);
+    ::close(fd);
+    const std::vector<std::pair<std::vector<std::string>, std::string>> cases = {
+        {{}, "--firmware"},
+        {{"--firmware", "/nonexistent/fulcrum.elf"}, "--firmware"},
+        {{"--firmware", text}, "--firmware"},
+        {{"--firmware", FULCRUM_FIRMWARE_ELF, "--x0", "1,2,3"}, "--x0"},
+        {{"--firmware", FULCRUM_FIRMWARE_ELF, "--x0", "0,nan,0,0"}, "--x0"},
+        {{"--firmware", FULCRUM_FIRMWARE_ELF, "--duration", "-1"}, "--duration"},
+        {{"--firmware", FULCRUM_FIRMWARE_ELF, "--unplug-at", "soon"}, "--unplug-at"},
+        {{"--firmware", FULCRUM_FIRMWARE_ELF, "--events", "/nonexistent/dir/events"}, "--events"},
+        {{"--firmware", FULCRUM_FIRMWARE_ELF, "--bogus"}, "--bogus"},
+    };
+    for (const auto& [args, option] : cases) {
+        RigProcess rig(args, false);
+        const int code = rig.wait_exit();
+        INFO(option << ": " << rig.stderr_text());
+        CHECK(rig.pty().empty());
+        CHECK(code == 2);
+        CHECK(rig.stderr_text().find(option) != std::string::npos);
+    }
+    std::remove(text);
+    // --duration ends the run by itself, cleanly.
+    RigProcess timed({"--duration", "0.2"});
+    CHECK(!timed.pty().empty());
+    CHECK(timed.wait_exit() == 0);
+    const json s = timed.summary();
+    CHECK(s["stop"] == "duration");
+    CHECK(s["emulated_s"].get<double>() == Approx(0.2).margin(1e-3));
+}
