@@ -84,11 +84,13 @@ public:
     }
     bool is_real_time() const override { return true; }
     std::string name() const override { return "rig"; }
-    // Sample k arrived at now - age: that is t_k on the rig's time base. Re-anchored at every
-    // sample, because the rig's clock (a microcontroller's crystal, an emulator's schedule)
-    // drifts from this machine's: 100 ppm is 0.36 s an hour, which would count as overruns.
-    // So the deadline of sample k + 1 is one period after sample k arrived, and an overrun is
-    // a sample whose processing ended after the next one was due.
+    // Sample k arrived at now - age_s: on the rig's time base that is t_k, so the schedule is
+    // re-anchored there at every sample. The rig's clock (a microcontroller's crystal, an
+    // emulator that pauses when this machine is late) drifts from this one, 100 ppm is 0.36 s
+    // an hour, and drift is not lateness: the deadline of sample k + 1 is one period after
+    // sample k arrived, and an overrun is a sample whose processing ended after the next one
+    // was due (this machine fell behind the rig). A rig that stops ticking is the driver's to
+    // see (the serial rig checks the device's own clock between two samples).
     void sample_arrived(double t_s, double age_s) override {
         t0_ = std::chrono::steady_clock::now() -
               std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(t_s + age_s));

@@ -233,6 +233,21 @@ core::RigStatus SerialRig::use(const Received& r) {
     stats_->flags.store(s.flags, std::memory_order_relaxed);
     if (s.flags & FS_FLAG_LATE_CMD) stats_->late_commands.fetch_add(1, std::memory_order_relaxed);
     if (s.flags & FS_FLAG_PARITY) stats_->parity_errors.fetch_add(1, std::memory_order_relaxed);
+    // A stalled device: its own clock jumped by more than stall_periods between two samples
+    // (consecutive ones, or as many periods as samples were lost between them). The
+    // microcontroller's timer never skips ticks; a firmware that hung did.
+    if (used_ > 0) {
+        const auto periods = static_cast<std::uint16_t>(r.seq - last_real_seq_);
+        const std::uint32_t gap_us = s.t_us - last_t_us_;
+        const double expected_us = static_cast<double>(periods) * c_.period_s * 1e6;
+        if (static_cast<double>(gap_us) > expected_us + c_.stall_periods * c_.period_s * 1e6)
+            return fail(core::RigStatus::error,
+                        "the device stalled: its clock jumped " + std::to_string(gap_us / 1000.0).substr(0, 6) +
+                            " ms between two samples " + std::to_string(periods) + " period(s) apart (more than " +
+                            std::to_string(c_.stall_periods) + " periods without a tick)");
+    }
+    last_real_seq_ = r.seq;
+    last_t_us_ = s.t_us;
     last_seq_ = r.seq;
     last_at_ = r.at;
     age_s_ = std::chrono::duration<double>(Clock::now() - r.at).count();

@@ -23,7 +23,8 @@
 // arm unwrapped across turns. The real-time path (read, write) returns status codes:
 //   timeout  no sample for link_timeout_s (a stalled or silent device: the link is lost)
 //   error    the line went away (unplugged), a CRC-error burst (more than crc_burst bad
-//            frames in the last 100 samples), the device latched its watchdog or its limits
+//            frames in the last 100 samples), the device latched its watchdog or its limits,
+//            the device stalled (its clock jumped more than stall_periods between samples)
 // last_error() says which, in words a student can act on.
 #include <Eigen/Dense>
 #include <array>
@@ -61,6 +62,7 @@ struct SerialRigConfig {
     double reply_timeout_s = 0.2;     // per try of HELLO, CONFIGURE, STOP
     int retries = 3;
     int crc_burst = 20;               // bad frames in the last 100 samples that stop the run
+    int stall_periods = 10;           // the device's clock jumping this many periods more than the seqs say: stalled
 };
 
 // What the line carried, for the dashboard's rig panel and the run's record. Written by the
@@ -144,7 +146,8 @@ private:
     std::uint16_t tx_seq_ = 0, command_seq_ = 0;
 
     bool active_ = false, started_ = false;
-    std::uint16_t seq0_ = 0, last_seq_ = 0;
+    std::uint16_t seq0_ = 0, last_seq_ = 0, last_real_seq_ = 0;
+    std::uint32_t last_t_us_ = 0;
     Clock::time_point last_at_{};
     double age_s_ = 0.0;
     std::int64_t last_arm_count_ = 0, arm_turn_counts_ = 0;

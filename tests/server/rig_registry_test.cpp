@@ -132,9 +132,9 @@ TEST_CASE("unplugging mid-run fails the run with its samples kept, latches the r
     CHECK(call(s.port, http::verb::post, "/api/rigs/serial-nope/reset", "").status == 404);
 }
 
-TEST_CASE("a stalled device trips the run (lost link), and garbage and corrupted frames are survived and counted",
+TEST_CASE("a stalled device trips the run (overruns, or a lost link), and garbage and corrupted frames are survived and counted",
           "[server][rig]") {
-    SECTION("stall") {
+    SECTION("a long stall: the link is lost") {
         fulcrum::drivers::Fault stall;
         stall.kind = fulcrum::drivers::FaultKind::stall;
         stall.at_s = 1.0;
@@ -148,6 +148,22 @@ TEST_CASE("a stalled device trips the run (lost link), and garbage and corrupted
         CHECK(done["status"] == "failed");
         CHECK_THAT(done.value("error", ""), Catch::Contains("link is lost"));
         CHECK(done["samples"].get<int>() < 1000);
+    }
+    SECTION("a short stall: the device's clock says so") {
+        // 30 ms without a tick, under the 100 ms link timeout: the next sample's MCU time is
+        // 31 ms after the one before.
+        fulcrum::drivers::Fault stall;
+        stall.kind = fulcrum::drivers::FaultKind::stall;
+        stall.at_s = 1.0;
+        stall.duration_s = 0.03;
+        VirtualDevice device(tilted(2.0, {stall}));
+        REQUIRE(device.start());
+        ServeFixture s({"--rig", device.path()});
+        const Reply started = s.post("/api/runs", rig_run(device.path(), 5));
+        REQUIRE(started.status == 201);
+        const json done = s.wait_final(started.json_body()["id"], 30);
+        CHECK(done["status"] == "failed");
+        CHECK_THAT(done.value("error", ""), Catch::Contains("the device stalled: its clock jumped 31.0"));
     }
     SECTION("garbage and corrupted CRCs") {
         std::vector<fulcrum::drivers::Fault> faults(2);

@@ -40,6 +40,23 @@ TEST_CASE("the rig-paced clock does not wait and reports how late the rig's samp
     CHECK(c.wait_until(0.001) > 0.001);
 }
 
+TEST_CASE("the rig-paced clock's deadline is one period after the last sample arrived", "[clock]") {
+    using namespace std::chrono;
+    RigPacedClock c;
+    c.start();
+    std::this_thread::sleep_for(milliseconds(20));
+    // Sample 0 arrives 20 ms after the loop started waiting: that is t = 0, not 20 ms late.
+    c.sample_arrived(0.0, 0.0);
+    CHECK(c.wait_until(0.001) == 0.0);
+    CHECK(c.elapsed() < 0.001);
+    // Sample 5 arrives (the rig ticks slower than this machine: drift, not lateness), but it
+    // had waited 3 ms in the line before the loop took it: the loop is 3 ms behind.
+    std::this_thread::sleep_for(milliseconds(30));
+    c.sample_arrived(0.005, 0.003);
+    CHECK(c.elapsed() == Approx(0.008).margin(0.0015));
+    CHECK(c.elapsed() > 0.006);  // past the deadline of sample 6: an overrun
+}
+
 TEST_CASE("a wall-clock loop that is behind still gives its CPU away, spinning or not", "[clock]") {
     // Deadlines 1 us apart that a loop cannot meet: every wait finds its deadline past. Without
     // the yield, 2,000 such waits take a few microseconds of wall time, all of it on the CPU.
