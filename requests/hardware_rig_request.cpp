@@ -106,6 +106,10 @@ HardwareRigPlan hardware_rig_from_json(const nlohmann::json& req, const core::Pl
     c.link_timeout_s = number_in(r, "link_timeout_s", 0.1, "rig.link_timeout_s", kLinkTimeoutRange);
     c.velocity_window = static_cast<int>(number_in(r, "velocity_window", 1, "rig.velocity_window", kWindowRange));
     if (c.mode == drivers::SerialMode::onboard) {
+        if (dt_s < 0.001 - 1e-12)
+            throw RequestError("dt_s", "onboard mode computes u = -K x on the ATmega2560, which needs at least 0.001 s a sample "
+                                       "(host mode takes 0.0005 s)",
+                               "value");
         if (has_catch)
             throw RequestError("rig.mode", "onboard mode runs u = -K x on the device: a swing-up or catch range needs "
                                            "\"mode\": \"host\"",

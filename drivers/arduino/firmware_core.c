@@ -42,6 +42,7 @@ void fw_init(fw_state* s, const fw_hooks* hooks) {
 static uint8_t config_fault(const fs_configure* c) {
     if (c->period_us < FW_MIN_PERIOD_US) return 1;
     if (c->mode != FS_MODE_HOST && c->mode != FS_MODE_ONBOARD) return 2;
+    if (c->mode == FS_MODE_ONBOARD && c->period_us < FW_MIN_ONBOARD_PERIOD_US) return 1;
     if (c->mode == FS_MODE_ONBOARD && (c->velocity_window < 1 || c->velocity_window > FW_MAX_WINDOW)) return 3;
     if (c->pwm_limit > FW_PWM_MAX) return 4;
     if (c->arm_limit < 0) return 5;

@@ -34,7 +34,8 @@ extern "C" {
 #define FW_VERSION 0x0100u         /* 1.0 */
 #define FW_WATCHDOG_PERIODS 3u
 #define FW_MAX_WINDOW 16u
-#define FW_MIN_PERIOD_US 500u
+#define FW_MIN_PERIOD_US 500u          /* host mode: what CAPS reports */
+#define FW_MIN_ONBOARD_PERIOD_US 1000u /* onboard u = -K x: 500 us does not fit the chip (simavr) */
 #define FW_PWM_MAX 255u
 #define FW_ENCODER_BITS 14u
 

@@ -145,11 +145,19 @@ static inline float fs_get_f32(const uint8_t* p) {
 
 /* ---- CRC-16/CCITT-FALSE ----------------------------------------------------------------- */
 
+#if defined(__AVR__)
+/* On the ATmega2560 avr-libc's hand-written _crc_xmodem_update is the same CRC step (poly
+ * 0x1021, MSB first; CCITT-FALSE is it from 0xFFFF): the bitwise loop below took about a
+ * quarter of the chip's time at 1 kHz (measured in simavr). */
+#include <util/crc16.h>
+static inline uint16_t fs_crc16_update(uint16_t crc, uint8_t byte) { return _crc_xmodem_update(crc, byte); }
+#else
 static inline uint16_t fs_crc16_update(uint16_t crc, uint8_t byte) {
     crc ^= (uint16_t)((uint16_t)byte << 8);
     for (uint8_t i = 0; i < 8; ++i) crc = (crc & 0x8000u) ? (uint16_t)((crc << 1) ^ 0x1021u) : (uint16_t)(crc << 1);
     return crc;
 }
+#endif
 static inline uint16_t fs_crc16(const uint8_t* data, size_t n) {
     uint16_t crc = 0xFFFFu;
     for (size_t i = 0; i < n; ++i) crc = fs_crc16_update(crc, data[i]);

@@ -108,6 +108,9 @@ TEST_CASE("a spec's serial rig is checked field by field before anything opens a
     j["actuator"] = {{"saturation_v", nullptr}};
     expect_field(j, "actuator.saturation_v", "always limited");
     j = on_rig(furuta_spec(1), "/dev/ttyACM0", "onboard");
+    j["dt_s"] = 0.0005;
+    expect_field(j, "dt_s", "at least 0.001 s");
+    j = on_rig(furuta_spec(1), "/dev/ttyACM0", "onboard");
     j["controller"]["catch_deg"] = 20;
     expect_field(j, "rig.mode", "needs \"mode\": \"host\"");
     // A good one: the defaults a student gets.

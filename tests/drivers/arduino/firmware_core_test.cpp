@@ -97,6 +97,18 @@ TEST_CASE("firmware: HELLO is answered with its capabilities, a bad CONFIGURE na
     REQUIRE(fs_error_read(&b.last(), &e));
     CHECK(e.code == FS_ERR_BAD_CONFIG);
     CHECK(e.detail == 1);
+    // Onboard u = -K x needs 1000 us on the ATmega2560 (measured in simavr); host mode 500.
+    c = host_config();
+    c.mode = FS_MODE_ONBOARD;
+    c.period_us = 500;
+    b.configure(c, 8);
+    REQUIRE(fs_error_read(&b.last(), &e));
+    CHECK(e.detail == 1);
+    c.mode = FS_MODE_HOST;
+    b.configure(c, 9);
+    fs_ack host_fast{};
+    REQUIRE(fs_ack_read(&b.last(), &host_fast));
+    CHECK(host_fast.seq == 9);
     c = host_config();
     c.pwm_limit = 300;  // beyond 8-bit PWM
     b.configure(c, 6);
