@@ -126,12 +126,16 @@ if(FULCRUM_FIRMWARE_ELF AND SIMAVR_FOUND AND LIBELF_FOUND)
   add_executable(fulcrum_simavr_rig drivers/arduino/simavr_rig.cpp)
   target_link_libraries(fulcrum_simavr_rig PRIVATE fulcrum_emulation fulcrum_drivers PkgConfig::SIMAVR PkgConfig::LIBELF
                         nlohmann_json::nlohmann_json)
-  add_executable(simavr_tests drivers/arduino/simavr_test.cpp)
+  # firmware_server_test.cpp: the same chip behind `fulcrum serve --rig` (the acceptance).
+  add_executable(simavr_tests drivers/arduino/simavr_test.cpp drivers/arduino/firmware_server_test.cpp
+                 support/seed_values.cpp)
+  target_include_directories(simavr_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_link_libraries(simavr_tests PRIVATE fulcrum_test_main fulcrum_drivers fulcrum_firmware_core Catch2::Catch2
-                        nlohmann_json::nlohmann_json Threads::Threads)
+                        nlohmann_json::nlohmann_json Threads::Threads fulcrum_server)
   target_compile_definitions(simavr_tests PRIVATE FULCRUM_SIMAVR_RIG="$<TARGET_FILE:fulcrum_simavr_rig>"
-                             FULCRUM_FIRMWARE_ELF="${FULCRUM_FIRMWARE_ELF}")
-  add_dependencies(simavr_tests fulcrum_simavr_rig fulcrum_firmware)
+                             FULCRUM_FIRMWARE_ELF="${FULCRUM_FIRMWARE_ELF}" ${FULCRUM_TEST_DEFS}
+                             FULCRUM_CLI="$<TARGET_FILE:fulcrum>")
+  add_dependencies(simavr_tests fulcrum_simavr_rig fulcrum_firmware fulcrum)
   # Each case paces an emulated chip to the wall clock against a host answering within a period
   # through a pty (whose bytes a kernel worker moves): alone, as the soak, so that the rest of
   # the suite on 2 cores does not make the host 3 periods late and trip the firmware's watchdog.

@@ -101,6 +101,7 @@ void SerialRig::on_frame(const fs_frame& f, Clock::time_point at) {
             }
             ring_[(ring_head_ + ring_size_) % kRing] = r;
             ++ring_size_;
+            newest_seq_ = r.seq;
             break;
         }
         case FS_CAPS:
@@ -325,7 +326,13 @@ core::RigStatus SerialRig::write(double /*t*/, double /*period*/, const Eigen::V
     SerialStatus s;
     if (c_.mode == SerialMode::host) {
         std::uint8_t p[FS_COMMAND_SIZE];
-        const fs_command cmd{static_cast<std::int16_t>(pwm_of(u.size() > 0 ? u(0) : 0.0)), last_seq_};
+        // The firmware takes the command that answers its newest sample. When the line handed
+        // over several samples at once (the loop is working through them), a command for
+        // the older one would be thrown away as late; it answers the newest instead, so the
+        // rig gets the freshest command there is rather than none.
+        const std::uint16_t for_seq =
+            static_cast<std::int16_t>(newest_seq_ - last_seq_) > 0 && ring_size_ > 0 ? newest_seq_ : last_seq_;
+        const fs_command cmd{static_cast<std::int16_t>(pwm_of(u.size() > 0 ? u(0) : 0.0)), for_seq};
         fs_command_write(&cmd, p);
         s = send(FS_COMMAND, ++command_seq_, p, sizeof p);
     } else {

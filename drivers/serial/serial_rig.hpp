@@ -146,7 +146,7 @@ private:
     std::uint16_t tx_seq_ = 0, command_seq_ = 0;
 
     bool active_ = false, started_ = false;
-    std::uint16_t seq0_ = 0, last_seq_ = 0, last_real_seq_ = 0;
+    std::uint16_t seq0_ = 0, last_seq_ = 0, last_real_seq_ = 0, newest_seq_ = 0;
     std::uint32_t last_t_us_ = 0;
     Clock::time_point last_at_{};
     double age_s_ = 0.0;

@@ -1,0 +1,140 @@
+// The acceptance of issue 11 end to end: `fulcrum serve --rig PTY` with the pendulum firmware's
+// ELF running on simavr's ATmega2560 behind that pty (fulcrum_simavr_rig), driven through the
+// API exactly as a student's rig on /dev/ttyACM0 would be. References: seed 001's final K from
+// seed-values.json, and the same spec run on the simulator by the same server.
+#include <catch2/catch.hpp>
+#include <cmath>
+#include <string>
+#include <thread>
+
+#include "support/seed_values.hpp"
+#include "support/serve_fixture.hpp"
+#include "support/simavr_rig_process.hpp"
+
+using namespace fulcrum::test;
+using nlohmann::json;
+
+namespace {
+constexpr double kDeg = 3.14159265358979323846 / 180.0;
+constexpr int kAttempts = 5;
+
+json seed001_K() {
+    for (const auto& l : seed_values()["furuta"]["lqr"])
+        if (l["name"] == "final") return l["K"];
+    return {};
+}
+
+json furuta_run(double duration_s) {
+    return {{"plant", "furuta"},
+            {"duration_s", duration_s},
+            {"dt_s", 0.001},
+            {"controller", {{"K", seed001_K()}, {"estimator", {{"type", "finite_difference"}}}}}};
+}
+
+std::string tilt_arg(double pendulum_deg) {
+    char b[64];
+    std::snprintf(b, sizeof b, "0,%.17g,0,0", pendulum_deg * kDeg);
+    return b;
+}
+
+// A trip of the firmware's 3 ms watchdog is the rig's right answer to a host that a loaded
+// machine held off for three periods (a pty's bytes cross a kernel worker): said, and run again
+// on a fresh chip, up to kAttempts times; every other failure is a failure.
+bool watchdog_trip(const json& run, int attempt) {
+    const std::string error = run.value("error", "");
+    if (run["status"] != "failed" || error.find("watchdog") == std::string::npos || attempt == kAttempts) return false;
+    WARN("attempt " << attempt << ": " << error << " (a loaded machine): again on a fresh chip; the run's link: "
+                    << run["timing"]["link"].dump());
+    return true;
+}
+}  // namespace
+
+TEST_CASE("through the server, the firmware on the emulated ATmega2560 balances seed 001's pendulum from 2 deg in both modes, as in simulation",
+          "[firmware][server]") {
+    for (const std::string mode : {"host", "onboard"}) {
+        INFO("mode " << mode);
+        json done;
+        for (int attempt = 1; attempt <= kAttempts; ++attempt) {
+            RigProcess chip({"--x0", tilt_arg(2.0)});
+            REQUIRE(!chip.pty().empty());
+            ServeFixture s({"--rig", chip.pty()});
+            json spec = furuta_run(3);
+            spec["rig"] = {{"driver", "serial"}, {"port", chip.pty()}, {"mode", mode}};
+            const Reply started = s.post("/api/runs", spec);
+            REQUIRE(started.status == 201);
+            done = s.wait_final(started.json_body()["id"], 30);
+            if (watchdog_trip(done, attempt)) continue;
+            // The same spec on the simulator, from the same tilt, encoders quantized.
+            json sim_spec = furuta_run(3);
+            sim_spec["x0"] = {0, 2 * kDeg, 0, 0};
+            sim_spec["realtime"] = false;
+            const Reply sim_started = s.post("/api/runs", sim_spec);
+            REQUIRE(sim_started.status == 201);
+            const json sim = s.wait_final(sim_started.json_body()["id"], 30);
+            REQUIRE(sim["status"] == "completed");
+
+            INFO(done.dump().substr(0, 2000));
+            CHECK(done["status"] == "completed");
+            CHECK(done["samples"] == 3001);
+            CHECK(done["timing"]["clock"] == "rig");
+            CHECK(done["timing"]["link"]["stop_confirmed"] == true);
+            CHECK(done["timing"]["link"]["crc_errors"] == 0);
+            CHECK(done["timing"]["link"]["firmware_version"] == 0x0100);
+            const json& m = done["metrics"];
+            const json& ms = sim["metrics"];
+            // Balanced from the start (2 deg is inside the 0.05 rad band: t_b = 0), never past
+            // the start's tilt by more than the quantization and the delay add.
+            CHECK(m["balance_time_s"] == 0.0);
+            const double peak = m["max_abs_after_balance"], sim_peak = ms["max_abs_after_balance"];
+            WARN(mode << ": pendulum peak " << peak / kDeg << " deg (simulation " << sim_peak / kDeg
+                      << "), arm rms4 " << m["spread"]["arm"]["rms4"] << " rad (simulation " << ms["spread"]["arm"]["rms4"]
+                      << "), pendulum rms4 " << m["spread"]["pendulum"]["rms4"] << " (simulation "
+                      << ms["spread"]["pendulum"]["rms4"] << "), late commands " << done["timing"]["link"]["late_commands"]);
+            CHECK(peak == Approx(sim_peak).margin(0.25 * kDeg));
+            // The pendulum's spread after balance: within 2 counts' worth of the simulation's
+            // (quantized PWM and encoder; in host mode one sample of delay).
+            CHECK(m["spread"]["pendulum"]["rms4"].get<double>() ==
+                  Approx(ms["spread"]["pendulum"]["rms4"].get<double>()).margin(2 * 2 * 3.14159265358979 / 16384));
+            // The arm, which the simulation's ideal PWM moves differently, stays within a few deg.
+            CHECK(std::abs(m["spread"]["arm"]["mean"].get<double>()) < 5 * kDeg);
+            CHECK(std::abs(done["final_state"][1].get<double>()) < 1 * kDeg);
+            break;
+        }
+    }
+}
+
+TEST_CASE("through the server, unplugging the emulated chip fails the run with its samples, latches the rig, and its PWM pin is 0 within 3.5 ms",
+          "[firmware][server]") {
+    for (int attempt = 1; attempt <= kAttempts; ++attempt) {
+        RigProcess chip({"--x0", tilt_arg(2.0), "--unplug-at", "2.5"});
+        REQUIRE(!chip.pty().empty());
+        ServeFixture s({"--rig", chip.pty()});
+        json spec = furuta_run(10);
+        spec["rig"] = {{"driver", "serial"}, {"port", chip.pty()}, {"mode", "onboard"}};
+        const Reply started = s.post("/api/runs", spec);
+        REQUIRE(started.status == 201);
+        const json done = s.wait_final(started.json_body()["id"], 30);
+        if (watchdog_trip(done, attempt)) continue;
+        INFO(done.dump().substr(0, 1500));
+        CHECK(done["status"] == "failed");
+        CHECK_THAT(done.value("error", ""), Catch::Contains("went away"));
+        const std::int64_t stored = done["samples"];
+        CHECK(stored > 1000);
+        CHECK(stored < 2600);
+        CHECK(stored == done["timing"]["link"]["samples"].get<std::int64_t>() +
+                            done["timing"]["link"]["lost_samples"].get<std::int64_t>());
+        const json rig = get(s.port, "/api/rigs").json_body()["rigs"][0];
+        CHECK(rig["state"] == "fault");
+        std::this_thread::sleep_for(std::chrono::milliseconds(200));
+        CHECK(chip.stop() == 0);
+        const auto zero = chip.events("pwm_zero_after_unplug");
+        REQUIRE(zero.size() == 1);
+        const double ms = zero[0]["pwm_zero_after_unplug_ms"].get<double>();
+        WARN("the chip's PWM pin was 0 " << ms << " ms after the unplug");
+        CHECK(ms >= 0);
+        // 3 periods after the last HEARTBEAT the chip took, which may come just before the
+        // unplug: at most 3 ms plus that tick's reads and u = -K x (docs/protocol.md).
+        CHECK(ms <= 3.5);
+        break;
+    }
+}
