@@ -233,7 +233,12 @@ Simulation simulate(const nlohmann::json& req) {
     sim.run = prepare_run(req);
     PreparedRun& run = sim.run;
     sim.recording = std::make_unique<core::Recording>(run.layout, run.samples());
-    sim.outcome = core::run_experiment(*run.rig, *run.controller, *sim.recording, run.duration_s, run.dt_s, run.options);
+    try {
+        sim.outcome = core::run_experiment(*run.rig, *run.controller, *sim.recording, run.duration_s, run.dt_s, run.options);
+    } catch (const core::RigError& e) {
+        // A hardware rig that could not be opened, identified or configured: nothing ran.
+        throw RequestError("rig", e.what(), "run");
+    }
     if (sim.outcome.status() == "failed") {
         const Eigen::VectorXd* x = run.rig->true_state();
         if (x && !x->allFinite())

@@ -53,9 +53,14 @@ void EmulatedPendulum::set_pwm(int pwm) {
 double EmulatedPendulum::volts() const { return v_supply_ * pwm_ / 255.0; }
 
 bool EmulatedPendulum::advance_to(double t_s) {
+    if (held_) {
+        if (t_s > time()) held_s_ += t_s - time();
+        return true;
+    }
     // In steps of at most kMaxStep_s, so one call may cover any stretch of emulated time.
-    while (rig_->time() < t_s - 1e-12) {
-        const double next = std::min(t_s, rig_->time() + kMaxStep_s);
+    const double t_plant = t_s - held_s_;
+    while (rig_->time() < t_plant - 1e-12) {
+        const double next = std::min(t_plant, rig_->time() + kMaxStep_s);
         if (rig_->read(next, kMaxStep_s) != core::RigStatus::ok) return false;
     }
     return rig_->state().allFinite();

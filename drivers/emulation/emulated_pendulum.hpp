@@ -38,9 +38,14 @@ public:
     void set_pwm(int pwm);
     int pwm() const { return pwm_; }
     double volts() const;
-    // Integrates to t_s [s] (never back); false when the state stopped being finite.
+    // Integrates to t_s [s] (never back); false when the state stopped being finite. While
+    // held, time passes and the state stays (at rest where it is).
     bool advance_to(double t_s);
-    double time() const { return rig_->time(); }
+    double time() const { return rig_->time() + held_s_; }
+    // The student's hand: until a run starts, the rig is held where it was put (x0), as on the
+    // bench before the Run button; release() lets go. New pendulums start held.
+    void release() { held_ = false; }
+    bool held() const { return held_; }
     const Eigen::VectorXd& state() const { return rig_->state(); }
     std::uint16_t arm_count() const;
     std::uint16_t pendulum_count() const;
@@ -54,6 +59,8 @@ private:
     double v_supply_;
     int pwm_ = 0;
     Eigen::VectorXd u_;
+    bool held_ = true;
+    double held_s_ = 0.0;  // time spent held, not integrated
 };
 
 }  // namespace fulcrum::drivers

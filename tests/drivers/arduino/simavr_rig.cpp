@@ -554,6 +554,12 @@ avr_cycle_count_t Rig::on_rx_pump(avr_t* avr, avr_cycle_count_t when, void* para
     if (byte == 0) r->host_frame_open_ = false;
     fs_frame f;
     if (fs_decoder_push(&r->host_rx_, byte, &f) != FS_FRAME) return when + r->uart_->cycles_per_byte;
+    // The bench's hand holds the pendulum at x0 until the host starts a run (its CONFIGURE
+    // reaches the chip): the time the server takes to start does not let it fall first.
+    if (f.type == FS_CONFIGURE && r->plant_.held()) {
+        r->plant_.advance_to(r->now_s());
+        r->plant_.release();
+    }
     // What the watchdog sees: the emulated time between the host's frames (a gap of more than
     // 2 periods can trip it: the host was late, not the firmware).
     if (r->last_host_frame_ && r->host_gap_us_.v.size() < 1000000) {

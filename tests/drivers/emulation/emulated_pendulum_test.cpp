@@ -43,6 +43,7 @@ TEST_CASE("the H-bridge applies v_supply pwm / 255 and the plant answers as the 
     fulcrum::core::FurutaParams params;
     params.pwm_integer_map = 1.0;  // the firmware owns the map: the emulated bridge must not floor again
     EmulatedPendulum p(params, Eigen::Vector4d(0, kPi, 0, 0));  // hanging at rest: an equilibrium
+    p.release();
     CHECK(p.advance_to(0.5));
     CHECK(p.state().norm() == Approx(kPi).margin(1e-9));
     p.set_pwm(100);
@@ -59,4 +60,18 @@ TEST_CASE("the H-bridge applies v_supply pwm / 255 and the plant answers as the 
     CHECK(arm_ddot > 0);  // positive volts turn the arm positive
     p.set_pwm(-400);
     CHECK(p.pwm() == -255);
+}
+
+TEST_CASE("a new pendulum is held where it was put until released, then falls as the model says", "[drivers][emulation]") {
+    EmulatedPendulum p(fulcrum::core::FurutaParams{}, Eigen::Vector4d(0, 2 * kPi / 180, 0, 0));
+    CHECK(p.held());
+    CHECK(p.advance_to(0.3));  // the hand holds it through 0.3 s
+    CHECK(p.time() == Approx(0.3));
+    CHECK(p.state()(1) == Approx(2 * kPi / 180));
+    CHECK(p.state()(3) == 0.0);
+    p.release();
+    CHECK(p.advance_to(0.4));
+    CHECK(p.time() == Approx(0.4));
+    // Upright is unstable (open-loop pole 10.2 /s, seed 001): 0.1 s later it has tilted further.
+    CHECK(p.state()(1) > 2 * kPi / 180 * 1.2);
 }
