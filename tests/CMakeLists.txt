@@ -112,10 +112,10 @@ target_link_libraries(cli_tests PRIVATE fulcrum_drivers)
 # drivers/CMakeLists.txt with gcc-avr) in simavr's ATmega2560, with the pendulum behind its pins
 # and UART0 on a pseudo-terminal (fulcrum_simavr_rig), driven over that pty by simavr_tests.
 # simavr is GPL-3: both are test-only programs, never linked into fulcrum. Registered only when
-# the firmware, libsimavr and libelf were found. simavr_test.cpp has its own executable, so the
-# drivers_tests glob above must not take it.
+# the firmware, libsimavr and libelf were found. simavr_test.cpp and firmware_server_test.cpp
+# have their own executable, so the drivers_tests glob above must not take them.
 get_target_property(FULCRUM_DRIVERS_TEST_SOURCES drivers_tests SOURCES)
-list(FILTER FULCRUM_DRIVERS_TEST_SOURCES EXCLUDE REGEX "/drivers/arduino/simavr_test\\.cpp$")
+list(FILTER FULCRUM_DRIVERS_TEST_SOURCES EXCLUDE REGEX "/drivers/arduino/(simavr|firmware_server)_test\\.cpp$")
 set_property(TARGET drivers_tests PROPERTY SOURCES ${FULCRUM_DRIVERS_TEST_SOURCES})
 find_package(PkgConfig)
 if(PKG_CONFIG_FOUND)
