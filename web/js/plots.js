@@ -59,6 +59,21 @@ export function signalGroups(plant, roles, { estimates = false } = {}) {
   return groups;
 }
 
+// The states a run has no values for (a hardware run's state columns are all NaN: a real rig
+// does not know its states), each to be drawn from its estimate ("<state>_hat", role
+// "estimate") when the run has one: Map state -> estimate column.
+export function estimateFallback(groups, data) {
+  const out = new Map();
+  for (const g of groups) {
+    for (const c of g.cols) {
+      if (c.estimate || out.has(c.name)) continue;
+      const est = `${c.name}_hat`;
+      if (data.index.has(est) && data.noValues(c.name)) out.set(c.name, est);
+    }
+  }
+  return out;
+}
+
 export function plottedColumns(groups) {
   const out = ['t'];
   for (const g of groups) for (const c of g.cols) if (!out.includes(c.name)) out.push(c.name);
@@ -74,7 +89,9 @@ const AXIS = {
 };
 
 // The charts in #plots. show() builds them for a set of runs: [{key, label, color, data,
-// tb}] (one run: colours per signal; several: one colour per run, dashes per signal).
+// tb, fallback}] (one run: colours per signal; several: one colour per run, dashes per
+// signal). A run's `fallback` (estimateFallback()) draws those states from their estimates,
+// solid, the legend and the title saying so.
 export class RunPlots {
   constructor(container) {
     this.el = container;
@@ -137,23 +154,48 @@ export class RunPlots {
 
       const series = [{ label: 't (s)', value: (u, v) => (v == null ? '—' : v.toFixed(3)) }];
       const refs = [];
+      const fromEstimates = new Set();  // the states of this group drawn from their estimates
       runs.forEach((run, ri) => {
+        const fb = run.fallback instanceof Map ? run.fallback : new Map();
+        const substitutes = new Map([...fb].map(([st, est]) => [est, st]));
         group.cols.forEach((c, ci) => {
-          if (!run.data.index.has(c.name)) return;
+          let col = c.name;
+          let label = overlay ? `${run.label}${group.cols.length > 1 ? ` ${c.name}` : ''}` : c.name;
+          let estimate = Boolean(c.estimate);
+          if (!c.estimate && fb.has(c.name)) {
+            fromEstimates.add(c.name);
+            // One run: its estimate has a series of its own, drawn solid in this one's place.
+            if (!overlay && group.cols.some((d) => d.estimate && d.name === fb.get(c.name))) return;
+            col = fb.get(c.name);
+            label = `${label} (estimate)`;
+            estimate = false;
+          } else if (c.estimate && substitutes.has(c.name)) {
+            label = `${c.name} (estimate: ${substitutes.get(c.name)} not measured)`;
+            estimate = false;
+          }
+          if (!run.data.index.has(col)) return;
           const color = overlay ? run.color : c.color;
           series.push({
-            label: overlay ? `${run.label}${group.cols.length > 1 ? ` ${c.name}` : ''}` : c.name,
+            label,
             scale: c.unit || '_',
             stroke: color,
-            width: c.estimate ? 1 : 1.25,
-            dash: overlay ? DASHES[ci % DASHES.length] : DASHES[c.estimate ? 1 : 0],
+            width: estimate ? 1 : 1.25,
+            dash: overlay ? DASHES[ci % DASHES.length] : DASHES[estimate ? 1 : 0],
             spanGaps: overlay,
             points: { show: false },
             value: (u, v) => (v == null ? '—' : fmtTick(v)),
           });
-          refs.push({ run: ri, col: c.name });
+          refs.push({ run: ri, col });
         });
       });
+      cell.dataset.series = refs.map((r) => r.col).join(' ');
+      if (fromEstimates.size) {
+        cell.dataset.fallback = [...fromEstimates].join(' ');
+        const why = `${[...fromEstimates].join(', ')}: no values in this run (a rig does not measure its states), drawn from the estimates`;
+        cap.append(el('span', 'plot-key', ' — from the estimates'));
+        cap.title = why;
+        cell.setAttribute('aria-label', `${cell.getAttribute('aria-label')}; ${why}`);
+      }
       const scales = { x: { time: false, range: (u, min, max) => this.xRange(min, max) } };
       const axes = [{ ...AXIS, label: 't (s)', labelSize: 16, size: 30, values: (u, vals) => vals.map(fmtTick) }];
       units.forEach((unit, k) => {

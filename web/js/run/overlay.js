@@ -9,7 +9,7 @@ import { renderOverlaySummary } from '../metrics.js';
 import { FINAL } from './progress.js';
 import { follow, replayAll } from './stream.js';
 import { rolesOf, plantFor } from './layout.js';
-import { newEntry } from './viewer.js';
+import { newEntry, updateFallback } from './viewer.js';
 
 const DEFAULT_BAND = 0.05;  // fulcrum metrics --band default (rad)
 
@@ -92,6 +92,7 @@ export function initOverlay(p) {
         }
       }
       e.finished = true;
+      if (updateFallback(e)) p.plots.show({ groups, runs: entries, xMax, band });
       if (e.tb === null && e.run && e.run.metrics && typeof e.run.metrics.balance_time_s === 'number') e.tb = e.run.metrics.balance_time_s;
       p.plots.drawNow();
       onProgress();
@@ -108,8 +109,12 @@ export function initOverlay(p) {
     };
     for (const e of entries) {
       follow(session, e, {
-        samples: () => {
+        samples: (x) => {
           onProgress();
+          if (!x.fallbackSeen && x.data.n) {
+            x.fallbackSeen = true;
+            if (updateFallback(x)) p.plots.show({ groups, runs: entries, xMax, band });
+          }
           p.plots.schedule();
         },
         dropped: () => p.progress.setDropped(dropTotals()),

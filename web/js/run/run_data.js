@@ -141,10 +141,18 @@ export class RunData {
       this.cols = this.cols.map((c) => grow(c, need));
     }
     this.t.set(t, this.n);
+    const at = this.n;
     this.names.forEach((name, c) => {
       const src = frame[name];
-      if (Array.isArray(src) && src.length === m) this.cols[c].set(src, this.n);
-      else this.cols[c].fill(NaN, this.n, need);
+      const col = this.cols[c];
+      // JSON has no NaN: the server sends a value it does not have as null, which a typed
+      // array's set() would make 0.
+      if (Array.isArray(src) && src.length === m) {
+        for (let i = 0; i < m; i += 1) {
+          const v = src[i];
+          col[at + i] = typeof v === 'number' ? v : NaN;
+        }
+      } else col.fill(NaN, at, need);
     });
     const from = this.n;
     this.n = need;
@@ -156,6 +164,15 @@ export class RunData {
     }
     this.version += 1;
     return m;
+  }
+
+  // True when the column has rows and not one number among them (a real rig does not know
+  // its states: a hardware run's state columns are NaN).
+  noValues(name) {
+    const c = this.column(name);
+    if (!c || !c.length) return false;
+    for (let i = 0; i < c.length; i += 1) if (!Number.isNaN(c[i])) return false;
+    return true;
   }
 
   lastT() {

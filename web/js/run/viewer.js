@@ -4,7 +4,7 @@
 // from the store, and a stream lost before the end waits for the stored run to be final.
 import { api } from '../api.js';
 import { bus } from '../state.js';
-import { RunData, signalGroups, plottedColumns, PALETTE } from '../plots.js';
+import { RunData, signalGroups, plottedColumns, estimateFallback, PALETTE } from '../plots.js';
 import { renderMetrics, renderEmpty } from '../metrics.js';
 import { FINAL } from './progress.js';
 import { follow, replayAll } from './stream.js';
@@ -13,10 +13,15 @@ import { rolesOf, plantFor } from './layout.js';
 const DEFAULT_BAND = 0.05;  // fulcrum metrics --band default (rad)
 
 // A run as the plots hold it. run: GET /api/runs/{id} (null for a run started here);
-// groups: the plot groups (an overlay passes the first run's to all).
+// groups: the plot groups (an overlay passes the first run's to all). Its data keeps the
+// estimates of the plotted states too, which draw a state the run has no values for
+// (estimateFallback: a hardware run's states).
 export function newEntry(id, plant, spec, run, color = PALETTE[0], groups = null) {
   const g = groups || signalGroups(plant, rolesOf(run, plant), { estimates: true });
-  const cols = plottedColumns(g).filter((c) => !run || !run.columns || run.columns.includes(c));
+  const plotted = plottedColumns(g);
+  const estimates = rolesOf(run, plant).estimates.map((c) => c.name)
+    .filter((n) => plotted.includes(n.replace(/_hat$/, '')) && !plotted.includes(n));
+  const cols = [...plotted, ...estimates].filter((c) => !run || !run.columns || run.columns.includes(c));
   return {
     id, plant, spec: spec || (run && run.spec) || {}, run: run || null, color,
     label: `#${id}`,
@@ -25,8 +30,17 @@ export function newEntry(id, plant, spec, run, color = PALETTE[0], groups = null
     tb: run && run.metrics && typeof run.metrics.balance_time_s === 'number' ? run.metrics.balance_time_s : null,
     duration: (spec && spec.duration_s) || (run && run.spec && run.spec.duration_s) || 0,
     dropped: 0, droppedRows: 0, doneMsg: null, finished: false, live: false, stopping: false, own: false,
-    groups: g,
+    groups: g, fallback: new Map(), fallbackSeen: false,
   };
+}
+
+// Whether the states `entry` is drawn from the estimates of changed (decided on its first
+// rows, checked again on all of them at the end).
+export function updateFallback(entry) {
+  const fb = estimateFallback(entry.groups, entry.data);
+  const same = fb.size === entry.fallback.size && [...fb].every(([k, v]) => entry.fallback.get(k) === v);
+  entry.fallback = fb;
+  return !same;
 }
 
 // p: the run panel (run.js).
@@ -57,7 +71,8 @@ export function createViewer(p) {
     }
     p.live.sync();
     follow(session, entry, {
-      // A run started here learns its columns from its first frame: the plots follow them.
+      // A run started here learns its columns from its first frame: the plots follow them
+      // (drawn anew once that frame's rows are in, below).
       layout: (e) => {
         if (e.data.n) return;
         const g = signalGroups(e.plant, rolesOf(e, e.plant), { estimates: true });
@@ -65,11 +80,21 @@ export function createViewer(p) {
         if (cols.join(',') === ['t', ...e.data.names].join(',')) return;
         e.groups = g;
         e.data = new RunData(cols);
-        p.plots.show({ groups: g, runs: [e], xMax: e.duration, band: p.plots.band });
+        e.reshow = true;
       },
       samples: (e) => {
         p.progress.setProgress(e);
-        p.plots.schedule();
+        // The first rows say which states have no values (drawn from their estimates).
+        if (!e.fallbackSeen && e.data.n) {
+          e.fallbackSeen = true;
+          if (updateFallback(e)) e.reshow = true;
+        }
+        if (e.reshow) {
+          e.reshow = false;
+          p.plots.show({ groups: e.groups, runs: [e], xMax: e.duration, band: p.plots.band });
+        } else {
+          p.plots.schedule();
+        }
       },
       dropped: (e) => p.progress.setDropped(e),
       done: (e, msg) => finish(session, e, msg.status, msg.metrics),
@@ -106,6 +131,7 @@ export function createViewer(p) {
         if (entry.dropped) p.progress.setReloaded(entry.dropped);
       }
     }
+    if (updateFallback(entry)) p.plots.show({ groups: entry.groups, runs: [entry], xMax: entry.duration, band: p.plots.band });
     entry.run = run;
     entry.finished = true;
     entry.live = false;
