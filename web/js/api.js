@@ -131,6 +131,11 @@ export const api = {
   stopRun: (id) => request('POST', `/api/runs/${id}/stop`),
   deleteRun: (id) => request('DELETE', `/api/runs/${id}`),
   renameRun: (id, name) => request('PATCH', `/api/runs/${id}`, { name }),
+  // The physical rigs (fulcrum serve --rig): [{id, driver, port, state, run_id, fault?, info, link}].
+  rigs: () => request('GET', '/api/rigs'),
+  rig: (id) => request('GET', `/api/rigs/${encodeURIComponent(id)}`),
+  // Clears a rig's latched fault (409 while a run holds it).
+  resetRig: (id) => request('POST', `/api/rigs/${encodeURIComponent(id)}/reset`),
   // The CSV's address: a plain link works only without a token (a link cannot send the
   // Authorization header); with one, use csvBlob.
   csvUrl: (id) => `/api/runs/${id}/samples.csv`,

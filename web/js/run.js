@@ -1,8 +1,9 @@
 // The run panel (right column, top), assembled from web/js/run/: the settings form
-// (settings.js, x0_presets.js), Run / Stop (controls.js), the status line (progress.js),
-// #run-error (run_error.js), the run started here (live_run.js), one run shown
-// (viewer.js) or several overlaid (overlay.js), their streams (stream.js) and columns
-// (layout.js); the plots (plots.js) and the metrics (metrics.js).
+// (settings.js, x0_presets.js; the rig choice and #rig-box: rig_choice.js, rig_status.js),
+// Run / Stop (controls.js), the status line (progress.js), #run-error (run_error.js), the
+// run started here (live_run.js), one run shown (viewer.js) or several overlaid
+// (overlay.js), their streams (stream.js) and columns (layout.js); the plots (plots.js) and
+// the metrics (metrics.js).
 //
 // The parts share one object, `p` below, each reading the others from it when it needs
 // them. The panel talks to the other panels only through state.js's bus (events listed there).
@@ -46,4 +47,8 @@ export function initRun(section) {
   p.settings.form.addEventListener('submit', (ev) => p.controls.submit(ev));
   bus.on('plant-changed', () => p.settings.build(chosenPlant()));
   p.settings.build(chosenPlant());
+  // The rig box reads the rig's state again when a run starts or ends.
+  bus.on('run-started', () => p.settings.rig.poke());
+  bus.on('run-finished', () => p.settings.rig.poke());
+  p.settings.rig.load();
 }

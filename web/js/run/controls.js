@@ -58,7 +58,9 @@ export function createControls(p) {
     } catch (e) {
       starting = false;
       p.progress.setStatus('error');
-      p.error.show(e);
+      // The rig is in use or latched in fault: what to do, in the student's words.
+      if (e && e.status === 409 && e.field === 'rig.port') p.error.say(await p.settings.rig.refusal(e), e.field);
+      else p.error.show(e);
       update();
       return;
     }

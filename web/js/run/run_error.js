@@ -34,5 +34,11 @@ export function createRunError({ root, inputFor }) {
     show,
     // A message of its own (no field).
     text: (msg) => { box.textContent = msg; },
+    // A message written for the student, the inputs of `f` marked (focus stays where it is).
+    say(msg, f = '') {
+      box.textContent = msg;
+      box.dataset.field = f;
+      inputFor(f).forEach((i) => i.setAttribute('aria-invalid', 'true'));
+    },
   };
 }

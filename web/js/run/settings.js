@@ -1,11 +1,14 @@
-// The run panel's settings form: duration, dt, x0 (one input per state of the chosen plant,
+// The run panel's settings form: where the run happens (rig_choice.js: the simulator or a
+// physical rig, and its mode), duration, dt, x0 (one input per state of the chosen plant,
 // with its presets), saturation, sensor noise, a disturbance, realtime and a name; and the
 // run spec they make (POST /api/runs, docs/cli.md), each number parsed strictly, an error
-// naming the spec field.
+// naming the spec field. On a rig the simulator's settings (x0, noise, disturbance) are
+// hidden and not sent, realtime is always on, and the spec has the `rig` block.
 import { state } from '../state.js';
 import { el } from '../dom.js';
 import { DECIMAL } from '../numbers.js';
 import { createX0Presets } from './x0_presets.js';
+import { createRigChoice } from './rig_choice.js';
 
 let uid = 0;
 
@@ -71,24 +74,55 @@ export function createSettings({ actions }) {
     input.removeAttribute('aria-invalid');
   });
   const presets = createX0Presets({ apply: applyX0 });
+  const rig = createRigChoice({ onChange: () => syncRig() });
+
+  // The simulator's own settings, hidden on a rig (which starts where it is, measures what it
+  // does and runs in its own real time).
+  const x0Group = el('fieldset', { class: 'x0-group' }, el('legend', { text: 'Initial state x0' }), x0Box, presets.group);
+  const noiseField = field('Sensor noise std', noise, 'narrow');
+  const distGroup = el('fieldset', { class: 'dist-group' }, el('legend', { text: 'Disturbance' }),
+    field('Type', distType),
+    field('at t (s)', distTime, 'narrow'),
+    field('Magnitude (V)', distMag, 'narrow'));
+  const rigNote = el('p', { id: 'rig-sim-note', class: 'hint rig-sim-note', hidden: true,
+    text: 'On a rig the run starts where the rig is and measures what it does: no start state, sensor noise or disturbance; always in real time.' });
+  const realtimeTitle = realtime.title;
 
   const form = el('form', { class: 'run-settings', novalidate: true, 'aria-label': 'Run settings' },
+    rig.row,
     el('div', { class: 'settings-row' },
       field('Duration (s)', duration, 'narrow'),
       field('dt (s)', dt, 'narrow'),
-      el('fieldset', { class: 'x0-group' }, el('legend', { text: 'Initial state x0' }), x0Box, presets.group)),
+      x0Group, rigNote),
     el('div', { class: 'settings-row' },
       field('Saturation (V)', sat, 'narrow'),
-      field('Sensor noise std', noise, 'narrow'),
-      el('fieldset', { class: 'dist-group' }, el('legend', { text: 'Disturbance' }),
-        field('Type', distType),
-        field('at t (s)', distTime, 'narrow'),
-        field('Magnitude (V)', distMag, 'narrow')),
+      noiseField,
+      distGroup,
       el('div', { class: 'field check-field' },
         el('span', { class: 'field-spacer', 'aria-hidden': 'true', text: ' ' }),
         el('label', { class: 'check', for: 'realtime-checkbox' }, realtime, document.createTextNode(' Realtime'))),
       field('Name', name, 'grow')),
+    rig.box,
     actions);
+
+  let realtimeBefore = realtime.checked;  // the simulator's choice, back when it is chosen again
+  let onRig = false;
+  function syncRig() {
+    const now = Boolean(rig.chosen());
+    x0Group.hidden = now;
+    noiseField.hidden = now;
+    distGroup.hidden = now;
+    rigNote.hidden = !now;
+    if (now && !onRig) {
+      realtimeBefore = realtime.checked;
+      realtime.checked = true;
+    } else if (!now && onRig) {
+      realtime.checked = realtimeBefore;
+    }
+    realtime.disabled = now;
+    realtime.title = now ? 'A rig runs in its own real time' : realtimeTitle;
+    onRig = now;
+  }
 
   const syncDisturbance = () => {
     const on = distType.value !== 'none';
@@ -105,6 +139,7 @@ export function createSettings({ actions }) {
 
   // The inputs of a plant (from the design panel): x0 per state, its presets, its saturation.
   function build(plant) {
+    rig.build(plant);
     const key = plant ? `${plant.id}:${(plant.states || []).join(',')}` : '';
     if (key === builtFor) return;
     builtFor = key;
@@ -139,7 +174,8 @@ export function createSettings({ actions }) {
     s.duration_s = num(duration, 'duration_s', { positive: true, max: 3600 });
     s.dt_s = num(dt, 'dt_s', { positive: true, max: 0.1 });
     if (s.dt_s > s.duration_s) throw new FieldError('dt_s', `dt_s (${s.dt_s} s) must not exceed duration_s (${s.duration_s} s)`);
-    s.x0 = x0Inputs.map((input, i) => num(input, `x0[${i}]`));
+    const hardware = rig.block();
+    if (!hardware) s.x0 = x0Inputs.map((input, i) => num(input, `x0[${i}]`));
     try {
       s.controller = state.controllerSpec();
     } catch (e) {
@@ -149,16 +185,17 @@ export function createSettings({ actions }) {
       throw err;
     }
     s.actuator = { saturation_v: num(sat, 'actuator.saturation_v', { optional: true, min: 0 }) };
-    const std = num(noise, 'sensors.noise_std', { optional: true, min: 0 });
+    const std = hardware ? null : num(noise, 'sensors.noise_std', { optional: true, min: 0 });
     if (std !== null) s.sensors = { noise_std: measuredOf(plant).map(() => std) };
-    if (distType.value !== 'none') {
+    if (!hardware && distType.value !== 'none') {
       s.disturbances = [{
         type: distType.value,
         t_s: num(distTime, 'disturbances[0].t_s', { min: 0 }),
         magnitude: num(distMag, 'disturbances[0].magnitude'),
       }];
     }
-    s.realtime = realtime.checked;
+    s.realtime = hardware ? true : realtime.checked;
+    if (hardware) s.rig = hardware;
     const n = name.value.trim();
     if (n) s.name = n;
     return s;
@@ -181,9 +218,10 @@ export function createSettings({ actions }) {
       return [distType];
     }
     if (/^realtime/.test(f)) return [realtime];
+    if (/^rig\b/.test(f)) return rig.inputFor(f);
     if (/^name/.test(f)) return [name];
     return [];
   }
 
-  return { form, build, spec, inputFor };
+  return { form, build, spec, inputFor, rig };
 }
