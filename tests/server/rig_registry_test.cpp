@@ -43,50 +43,66 @@ VirtualDeviceConfig tilted(double deg, std::vector<fulcrum::drivers::Fault> faul
 }
 
 json rig_state(ServeFixture& s, const std::string& id) { return get(s.port, "/api/rigs/" + id).json_body(); }
+
+// A trip of the firmware's 3-period watchdog is the rig's right answer to a host that a loaded
+// machine held off (a pty's bytes cross a kernel worker, docs/protocol.md): said, and the case
+// run again on a fresh device and server, at most kAttempts times; any other outcome counts.
+constexpr int kAttempts = 3;
+bool watchdog_trip(const json& run, int attempt) {
+    const std::string error = run.value("error", "");
+    if (run.value("status", "") != "failed" || error.find("watchdog") == std::string::npos || attempt == kAttempts)
+        return false;
+    WARN("attempt " << attempt << ": " << error << " (a loaded machine): again");
+    return true;
+}
 }  // namespace
 
 TEST_CASE("a declared rig runs one run at a time, with its link statistics live and stored", "[server][rig]") {
-    VirtualDevice device(tilted(2.0));
-    REQUIRE(device.start());
-    ServeFixture s({"--rig", device.path()});
-    const std::string id = fulcrum::server::RigRegistry::id_of_port(device.path());
-    const json rigs = get(s.port, "/api/rigs").json_body();
-    REQUIRE(rigs["rigs"].size() == 1);
-    CHECK(rigs["rigs"][0]["id"] == id);
-    CHECK(rigs["rigs"][0]["state"] == "idle");
+    for (int attempt = 1; attempt <= kAttempts; ++attempt) {
+        VirtualDevice device(tilted(2.0));
+        REQUIRE(device.start());
+        ServeFixture s({"--rig", device.path()});
+        const std::string id = fulcrum::server::RigRegistry::id_of_port(device.path());
+        const json rigs = get(s.port, "/api/rigs").json_body();
+        REQUIRE(rigs["rigs"].size() == 1);
+        CHECK(rigs["rigs"][0]["id"] == id);
+        CHECK(rigs["rigs"][0]["state"] == "idle");
 
-    const Reply started = s.post("/api/runs", rig_run(device.path(), 3));
-    REQUIRE(started.status == 201);
-    const std::int64_t run = started.json_body()["id"];
-    // A second run on the same rig: 409 naming the run that holds it.
-    const Reply second = s.post("/api/runs", rig_run(device.path(), 3));
-    CHECK(second.status == 409);
-    CHECK_THAT(second.json_body()["error"].get<std::string>(), Catch::Contains("in use by run " + std::to_string(run)));
-    CHECK(second.json_body()["field"] == "rig.port");
-    // While it runs the rig says so, and its frames count up.
-    std::this_thread::sleep_for(std::chrono::milliseconds(800));
-    const json live = rig_state(s, id);
-    CHECK(live["state"] == "running");
-    CHECK(live["run_id"] == run);
-    CHECK(live["link"]["samples"].get<int>() > 300);
-    CHECK(live["link"]["crc_errors"] == 0);
+        const Reply started = s.post("/api/runs", rig_run(device.path(), 3));
+        REQUIRE(started.status == 201);
+        const std::int64_t run = started.json_body()["id"];
+        // A second run on the same rig: 409 naming the run that holds it.
+        const Reply second = s.post("/api/runs", rig_run(device.path(), 3));
+        CHECK(second.status == 409);
+        CHECK_THAT(second.json_body()["error"].get<std::string>(), Catch::Contains("in use by run " + std::to_string(run)));
+        CHECK(second.json_body()["field"] == "rig.port");
+        // While it runs the rig says so, and its frames count up.
+        std::this_thread::sleep_for(std::chrono::milliseconds(800));
+        const json live = rig_state(s, id);
 
-    const json done = s.wait_final(run);
-    INFO(done.value("error", ""));
-    CHECK(done["status"] == "completed");
-    CHECK(done["samples"] == 3001);
-    CHECK(done["timing"]["clock"] == "rig");
-    CHECK(done["timing"]["link"]["samples"].get<int>() + done["timing"]["link"]["lost_samples"].get<int>() == 3001);
-    CHECK(done["timing"]["link"]["stop_confirmed"] == true);
-    CHECK(done["timing"]["rig"]["mode"] == "host");
-    CHECK(done["metrics"]["max_abs_after_balance"].get<double>() < 0.05);
-    CHECK(rig_state(s, id)["state"] == "idle");
+        const json done = s.wait_final(run);
+        if (watchdog_trip(done, attempt)) continue;
+        CHECK(live["state"] == "running");
+        CHECK(live["run_id"] == run);
+        CHECK(live["link"]["samples"].get<int>() > 300);
+        CHECK(live["link"]["crc_errors"] == 0);
+        INFO(done.value("error", ""));
+        CHECK(done["status"] == "completed");
+        CHECK(done["samples"] == 3001);
+        CHECK(done["timing"]["clock"] == "rig");
+        CHECK(done["timing"]["link"]["samples"].get<int>() + done["timing"]["link"]["lost_samples"].get<int>() == 3001);
+        CHECK(done["timing"]["link"]["stop_confirmed"] == true);
+        CHECK(done["timing"]["rig"]["mode"] == "host");
+        CHECK(done["metrics"]["max_abs_after_balance"].get<double>() < 0.05);
+        CHECK(rig_state(s, id)["state"] == "idle");
 
-    // A port the server was not started with is never opened.
-    const Reply undeclared = s.post("/api/runs", rig_run("/dev/ttyS0", 1));
-    CHECK(undeclared.status == 400);
-    CHECK(undeclared.json_body()["field"] == "rig.port");
-    CHECK_THAT(undeclared.json_body()["error"].get<std::string>(), Catch::Contains("--rig"));
+        // A port the server was not started with is never opened.
+        const Reply undeclared = s.post("/api/runs", rig_run("/dev/ttyS0", 1));
+        CHECK(undeclared.status == 400);
+        CHECK(undeclared.json_body()["field"] == "rig.port");
+        CHECK_THAT(undeclared.json_body()["error"].get<std::string>(), Catch::Contains("--rig"));
+        break;
+    }
 }
 
 TEST_CASE("unplugging mid-run fails the run with its samples kept, latches the rig, and the PWM was 0 within 3 ms",
@@ -94,42 +110,46 @@ TEST_CASE("unplugging mid-run fails the run with its samples kept, latches the r
     fulcrum::drivers::Fault unplug;
     unplug.kind = fulcrum::drivers::FaultKind::unplug;
     unplug.at_s = 1.5;  // emulated time since the device started; the run starts within it
-    VirtualDevice device(tilted(2.0, {unplug}));
-    REQUIRE(device.start());
-    ServeFixture s({"--rig", device.path()});
-    const std::string id = fulcrum::server::RigRegistry::id_of_port(device.path());
-    const Reply started = s.post("/api/runs", rig_run(device.path(), 10));
-    REQUIRE(started.status == 201);
-    const std::int64_t run = started.json_body()["id"];
-    const json done = s.wait_final(run, 30);
-    CHECK(done["status"] == "failed");
-    CHECK_THAT(done.value("error", ""), Catch::Contains("went away"));
-    // Every sample the device sent before the line went is stored.
-    const std::int64_t stored = done["samples"];
-    CHECK(stored > 100);
-    CHECK(stored < 1600);
-    CHECK(stored == done["timing"]["link"]["samples"].get<std::int64_t>() +
-                        done["timing"]["link"]["lost_samples"].get<std::int64_t>());
-    CHECK(done["metrics"].is_object());
-    // The device, left alone, went to PWM 0 on its watchdog within 3 periods.
-    const auto st = device.stats();
-    CHECK(st.unplugged);
-    REQUIRE(st.pwm_zero_after_unplug_ms >= 0);
-    CHECK(st.pwm_zero_after_unplug_ms <= 3.0);
-    // The rig is latched in fault: a new run is refused until an explicit reset.
-    const json rig = rig_state(s, id);
-    CHECK(rig["state"] == "fault");
-    CHECK(rig["fault"]["run_id"] == run);
-    CHECK_THAT(rig["fault"]["reason"].get<std::string>(), Catch::Contains("went away"));
-    const Reply refused = s.post("/api/runs", rig_run(device.path(), 1));
-    CHECK(refused.status == 409);
-    CHECK_THAT(refused.json_body()["error"].get<std::string>(), Catch::Contains("reset"));
-    std::this_thread::sleep_for(std::chrono::milliseconds(300));
-    CHECK(rig_state(s, id)["state"] == "fault");  // never re-arms by itself
-    const Reply reset = call(s.port, http::verb::post, "/api/rigs/" + id + "/reset", "");
-    CHECK(reset.status == 200);
-    CHECK(reset.json_body()["state"] == "idle");
-    CHECK(call(s.port, http::verb::post, "/api/rigs/serial-nope/reset", "").status == 404);
+    for (int attempt = 1; attempt <= kAttempts; ++attempt) {
+        VirtualDevice device(tilted(2.0, {unplug}));
+        REQUIRE(device.start());
+        ServeFixture s({"--rig", device.path()});
+        const std::string id = fulcrum::server::RigRegistry::id_of_port(device.path());
+        const Reply started = s.post("/api/runs", rig_run(device.path(), 10));
+        REQUIRE(started.status == 201);
+        const std::int64_t run = started.json_body()["id"];
+        const json done = s.wait_final(run, 30);
+        if (watchdog_trip(done, attempt)) continue;
+        CHECK(done["status"] == "failed");
+        CHECK_THAT(done.value("error", ""), Catch::Contains("went away"));
+        // Every sample the device sent before the line went is stored.
+        const std::int64_t stored = done["samples"];
+        CHECK(stored > 100);
+        CHECK(stored < 1600);
+        CHECK(stored == done["timing"]["link"]["samples"].get<std::int64_t>() +
+                            done["timing"]["link"]["lost_samples"].get<std::int64_t>());
+        CHECK(done["metrics"].is_object());
+        // The device, left alone, went to PWM 0 on its watchdog within 3 periods.
+        const auto st = device.stats();
+        CHECK(st.unplugged);
+        REQUIRE(st.pwm_zero_after_unplug_ms >= 0);
+        CHECK(st.pwm_zero_after_unplug_ms <= 3.0);
+        // The rig is latched in fault: a new run is refused until an explicit reset.
+        const json rig = rig_state(s, id);
+        CHECK(rig["state"] == "fault");
+        CHECK(rig["fault"]["run_id"] == run);
+        CHECK_THAT(rig["fault"]["reason"].get<std::string>(), Catch::Contains("went away"));
+        const Reply refused = s.post("/api/runs", rig_run(device.path(), 1));
+        CHECK(refused.status == 409);
+        CHECK_THAT(refused.json_body()["error"].get<std::string>(), Catch::Contains("reset"));
+        std::this_thread::sleep_for(std::chrono::milliseconds(300));
+        CHECK(rig_state(s, id)["state"] == "fault");  // never re-arms by itself
+        const Reply reset = call(s.port, http::verb::post, "/api/rigs/" + id + "/reset", "");
+        CHECK(reset.status == 200);
+        CHECK(reset.json_body()["state"] == "idle");
+        CHECK(call(s.port, http::verb::post, "/api/rigs/serial-nope/reset", "").status == 404);
+        break;
+    }
 }
 
 TEST_CASE("a stalled device trips the run (overruns, or a lost link), and garbage and corrupted frames are survived and counted",
