@@ -100,6 +100,8 @@ foreach(suite dashboard realtime keyboard design_input run_input token test_plan
   # the realtime checks depend on the load rather than on the page.
   set_tests_properties("web: ${suite}" PROPERTIES TIMEOUT 240 RESOURCE_LOCK chromium)
 endforeach()
+# The rig suite drives a serial link through a pty: alone, as the C++ rig tests.
+set_tests_properties("web: rig" PROPERTIES RUN_SERIAL TRUE TIMEOUT 300)
 
 # The virtual device (drivers/virtual): tests/drivers/virtual/ run it in process behind its pty
 # (picked up by the drivers_tests glob); tests/cli/virtual_device_command_test.cpp runs

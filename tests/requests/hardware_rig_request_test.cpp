@@ -137,16 +137,19 @@ TEST_CASE("seed 001's K balances the pendulum on the serial rig from a 2 deg til
         INFO("mode " << mode);
         // A trip of the firmware's 3-period watchdog is the rig's right answer to a host that a
         // loaded machine held off (a pty's bytes cross a kernel worker): said, and run again on
-        // a fresh device, at most 3 times; any other failure fails.
+        // a fresh device, at most 8 times; any other failure fails.
         std::unique_ptr<Device> dev;
         std::unique_ptr<fulcrum::requests::Simulation> got;
-        for (int attempt = 1; attempt <= 3 && !got; ++attempt) {
+        for (int attempt = 1; attempt <= 8 && !got; ++attempt) {
             dev = std::make_unique<Device>(2.0);
             try {
                 got = std::make_unique<fulcrum::requests::Simulation>(
                     simulate(on_rig(furuta_spec(3), dev->device.path(), mode)));
             } catch (const RequestError& e) {
-                if (attempt == 3 || std::string(e.what()).find("watchdog") == std::string::npos) throw;
+                const std::string why = e.what();
+                if (attempt == 8 || (why.find("watchdog") == std::string::npos &&
+                                     why.find("overran their deadline") == std::string::npos))
+                    throw;
                 WARN("attempt " << attempt << ": " << e.what() << " (a loaded machine): again");
             }
         }

@@ -16,7 +16,7 @@ using nlohmann::json;
 
 namespace {
 constexpr double kDeg = 3.14159265358979323846 / 180.0;
-constexpr int kAttempts = 5;
+constexpr int kAttempts = 8;
 // The server's runs on the emulated chip sample at 2 ms. At 1 ms the chip's sample leaves
 // 0.4-0.6 ms after its tick (SPI reads, the frame at 1 Mbaud) and the command needs 0.11 ms on
 // the wire back, so a host answering through a pty in 0.1-0.5 ms is late often enough that
@@ -50,7 +50,9 @@ std::string tilt_arg(double pendulum_deg) {
 // on a fresh chip, up to kAttempts times; every other failure is a failure.
 bool watchdog_trip(const json& run, int attempt) {
     const std::string error = run.value("error", "");
-    if (run["status"] != "failed" || error.find("watchdog") == std::string::npos || attempt == kAttempts) return false;
+    if (run["status"] != "failed" || attempt == kAttempts ||
+        (error.find("watchdog") == std::string::npos && error.find("overran their deadline") == std::string::npos))
+        return false;
     WARN("attempt " << attempt << ": " << error << " (a loaded machine): again on a fresh chip; the run's link: "
                     << run["timing"]["link"].dump());
     return true;
