@@ -17,13 +17,12 @@ using nlohmann::json;
 namespace {
 constexpr double kDeg = 3.14159265358979323846 / 180.0;
 constexpr int kAttempts = 8;
-// The server's runs on the emulated chip sample at 2 ms. At 1 ms the chip's sample leaves
-// 0.4-0.6 ms after its tick (SPI reads, the frame at 1 Mbaud) and the command needs 0.11 ms on
-// the wire back, so a host answering through a pty in 0.1-0.5 ms is late often enough that
-// three in a row trip the watchdog in 4 or 5 of 5 attempts of 3 s on this 2-core VM with other
-// work running (measured, both modes). The chip's 1 kHz path is proven by simavr_test.cpp
-// (its host re-arms after a trip), the server's 1 kHz runs by the virtual device (the same
-// firmware logic: tests/server/rig_registry_test.cpp, tests/requests).
+// Host mode runs at seed 001's 1 kHz. Onboard mode runs at 2 ms: at 1 kHz its firmware (80 %
+// of the chip's time at that rate, measured) counts a HEARTBEAT on arrival, so it latches 2
+// periods after the last one it took, and through a pty the server's heartbeats are late that
+// often: 8 of 8 attempts of 3 s tripped on a quiet VM, where host mode passed 3 of 3 first time.
+// The chip's 1 kHz onboard balance is proven by simavr_test.cpp (a host thread of its own).
+constexpr double kHostDt = 0.001;
 constexpr double kDt = 0.002;
 
 json seed001_K() {
@@ -59,23 +58,25 @@ bool watchdog_trip(const json& run, int attempt) {
 }
 }  // namespace
 
-TEST_CASE("through the server, the firmware on the emulated ATmega2560 balances seed 001's pendulum from 2 deg in both modes at 2 ms, as in simulation",
+TEST_CASE("through the server, the firmware on the emulated ATmega2560 balances seed 001's pendulum from 2 deg, host mode at 1 kHz and onboard at 2 ms, as in simulation",
           "[firmware][server]") {
     for (const std::string mode : {"host", "onboard"}) {
         INFO("mode " << mode);
+        const double dt = mode == "host" ? kHostDt : kDt;
+        const int samples = static_cast<int>(std::lround(3.0 / dt)) + 1;
         json done;
         for (int attempt = 1; attempt <= kAttempts; ++attempt) {
             RigProcess chip({"--x0", tilt_arg(2.0)});
             REQUIRE(!chip.pty().empty());
             ServeFixture s({"--rig", chip.pty()});
-            json spec = furuta_run(3, kDt);
+            json spec = furuta_run(3, dt);
             spec["rig"] = {{"driver", "serial"}, {"port", chip.pty()}, {"mode", mode}};
             const Reply started = s.post("/api/runs", spec);
             REQUIRE(started.status == 201);
             done = s.wait_final(started.json_body()["id"], 30);
             if (watchdog_trip(done, attempt)) continue;
             // The same spec on the simulator, from the same tilt, encoders quantized.
-            json sim_spec = furuta_run(3, kDt);
+            json sim_spec = furuta_run(3, dt);
             sim_spec["x0"] = {0, 2 * kDeg, 0, 0};
             sim_spec["realtime"] = false;
             const Reply sim_started = s.post("/api/runs", sim_spec);
@@ -85,8 +86,8 @@ TEST_CASE("through the server, the firmware on the emulated ATmega2560 balances 
 
             INFO(done.dump().substr(0, 2000));
             CHECK(done["status"] == "completed");
-            CHECK(done["samples"] == 1501);
-            CHECK(sim["samples"] == 1501);
+            CHECK(done["samples"] == samples);
+            CHECK(sim["samples"] == samples);
             CHECK(done["timing"]["clock"] == "rig");
             CHECK(done["timing"]["link"]["stop_confirmed"] == true);
             CHECK(done["timing"]["link"]["crc_errors"] == 0);
