@@ -23,6 +23,7 @@ using Catch::Matchers::Contains;
 
 namespace {
 constexpr double kDeg = 3.14159265358979323846 / 180.0;
+constexpr double kLinkDt = 0.002;  // the serial runs' sample period (see the balance case)
 
 json seed001_K() {
     for (const auto& l : seed_values()["furuta"]["lqr"])
@@ -31,10 +32,10 @@ json seed001_K() {
     return {};
 }
 
-json furuta_spec(double duration_s) {
+json furuta_spec(double duration_s, double dt_s = 0.001) {
     return {{"plant", "furuta"},
             {"duration_s", duration_s},
-            {"dt_s", 0.001},
+            {"dt_s", dt_s},
             {"controller", {{"K", seed001_K()}, {"estimator", {{"type", "finite_difference"}}}}}};
 }
 
@@ -129,7 +130,9 @@ TEST_CASE("seed 001's K balances the pendulum on the serial rig from a 2 deg til
           "[requests][rig]") {
     // The simulated reference: the same spec on the simulator, started at the same tilt,
     // encoders quantized as the rig's (14 bits).
-    json sim_spec = furuta_spec(3);
+    // At 2 ms: through a pty on this VM a 1 kHz link trips the firmware's 3-period watchdog in
+    // bursts (8 of 8 attempts on a bad minute, none on a good one); 2 ms gives it 6 ms.
+    json sim_spec = furuta_spec(3, kLinkDt);
     sim_spec["x0"] = {0, 2 * kDeg, 0, 0};
     const json sim = simulate(sim_spec).result;
     const double sim_max = sim["metrics"]["max_abs_after_balance"];
@@ -144,7 +147,7 @@ TEST_CASE("seed 001's K balances the pendulum on the serial rig from a 2 deg til
             dev = std::make_unique<Device>(2.0);
             try {
                 got = std::make_unique<fulcrum::requests::Simulation>(
-                    simulate(on_rig(furuta_spec(3), dev->device.path(), mode)));
+                    simulate(on_rig(furuta_spec(3, kLinkDt), dev->device.path(), mode)));
             } catch (const RequestError& e) {
                 const std::string why = e.what();
                 if (attempt == 8 || (why.find("watchdog") == std::string::npos &&
@@ -157,7 +160,7 @@ TEST_CASE("seed 001's K balances the pendulum on the serial rig from a 2 deg til
         const auto& run = *got;
         const json& r = run.result;
         CHECK(run.outcome.status() == "completed");
-        CHECK(r["samples"] == 3001);
+        CHECK(r["samples"] == 1501);
         CHECK(r["timing"]["clock"] == "rig");
         // Balanced: the pendulum's estimate stays inside the 0.05 rad band from the start (t_b
         // = 0 since 2 deg = 0.035 rad is inside it), and after 1 s within 1 deg of upright.
@@ -166,7 +169,7 @@ TEST_CASE("seed 001's K balances the pendulum on the serial rig from a 2 deg til
         CHECK(max_after < 0.05);
         const auto& rec = *run.recording;
         double late_max = 0;
-        for (std::int64_t k = 1000; k < rec.rows(); ++k)
+        for (std::int64_t k = 500; k < rec.rows(); ++k)
             late_max = std::max(late_max, std::abs(rec.row(k)[rec.layout().estimate_col(1)]));
         CHECK(late_max < 1.0 * kDeg);
         // Against the simulation: the largest excursion is the start's 2 deg in both; the

@@ -17,12 +17,14 @@ using nlohmann::json;
 namespace {
 constexpr double kDeg = 3.14159265358979323846 / 180.0;
 constexpr int kAttempts = 8;
-// Host mode runs at seed 001's 1 kHz. Onboard mode runs at 2 ms: at 1 kHz its firmware (80 %
+// Both modes run at 2 ms. Host mode at seed 001's 1 kHz passed 3 of 3 on a quiet minute of this
+// VM and tripped the watchdog on every attempt on a bad one (as the virtual device's runs do).
+// Onboard mode: at 1 kHz its firmware (80 %
 // of the chip's time at that rate, measured) counts a HEARTBEAT on arrival, so it latches 2
 // periods after the last one it took, and through a pty the server's heartbeats are late that
 // often: 8 of 8 attempts of 3 s tripped on a quiet VM, where host mode passed 3 of 3 first time.
 // The chip's 1 kHz onboard balance is proven by simavr_test.cpp (a host thread of its own).
-constexpr double kHostDt = 0.001;
+constexpr double kHostDt = 0.002;
 constexpr double kDt = 0.002;
 
 json seed001_K() {
