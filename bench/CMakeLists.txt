@@ -12,12 +12,20 @@ endif()
 add_executable(server_bench server_bench.cpp)
 target_link_libraries(server_bench PRIVATE fulcrum_server benchmark::benchmark benchmark::benchmark_main)
 
-# The serial round trip at 1 kHz over a pty with the virtual device (drivers/virtual): real
-# time, about 25 s, so its own program and not part of core_bench's glob.
+# The serial round trip at 1 kHz over a pty with the virtual device (drivers/virtual) and, when
+# the tests built it (gcc-avr, libsimavr), with the firmware on simavr (fulcrum_simavr_rig, run
+# as a child process: the GPL harness is never linked in): real time, about 40 s, so its own
+# program and not part of core_bench's glob.
 if(TARGET core_bench)
   get_target_property(FULCRUM_CORE_BENCH_SOURCES core_bench SOURCES)
   list(REMOVE_ITEM FULCRUM_CORE_BENCH_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/serial_bench.cpp)
   set_property(TARGET core_bench PROPERTY SOURCES ${FULCRUM_CORE_BENCH_SOURCES})
 endif()
 add_executable(serial_bench serial_bench.cpp)
-target_link_libraries(serial_bench PRIVATE fulcrum_virtual_device benchmark::benchmark benchmark::benchmark_main)
+target_link_libraries(serial_bench PRIVATE fulcrum_virtual_device nlohmann_json::nlohmann_json benchmark::benchmark
+                      benchmark::benchmark_main)
+if(TARGET fulcrum_simavr_rig)
+  target_compile_definitions(serial_bench PRIVATE FULCRUM_SIMAVR_RIG="$<TARGET_FILE:fulcrum_simavr_rig>"
+                             FULCRUM_FIRMWARE_ELF="${FULCRUM_FIRMWARE_ELF}")
+  add_dependencies(serial_bench fulcrum_simavr_rig fulcrum_firmware)
+endif()

@@ -1,6 +1,12 @@
-// The serial round trip at 1 kHz over a pseudo-terminal with the virtual device
-// (drivers/virtual): a host-mode host on a SerialPort at 1,000,000 baud answers each SAMPLE with
-// a COMMAND, as the serial rig driver will.
+// The serial round trip at 1 kHz over a pseudo-terminal, with the virtual device
+// (drivers/virtual, the firmware's C in a thread of this process) and with the firmware's ELF
+// on simavr's ATmega2560 (tests/drivers/arduino/simavr_rig.cpp, a child process; built only
+// with gcc-avr and libsimavr). A host-mode host on a SerialPort at 1,000,000 baud answers each
+// SAMPLE with a COMMAND, as the serial rig driver does.
+//   rtt       = the round trip as the device sees it [us]: virtual device, the SAMPLE's write
+//               returning to the read bringing its COMMAND returning (monotonic clock); simavr,
+//               the SAMPLE's first byte out of the MCU's UART to the COMMAND's last byte into it
+//               (emulated clock, paced to the wall clock). Both pty transits are in it.
 //   latency   = host clock at "command written" - host clock when the read holding the SAMPLE
 //               returned   (the host's own share: decode, compute, encode, write) [us]
 //   in time   = the share of samples without FS_FLAG_LATE_CMD, i.e. whose tick found the
@@ -11,19 +17,31 @@
 // re-armed by a CONFIGURE and counted. The device thread asks for SCHED_FIFO itself
 // (dev_sched_fifo); arg fifo=0 leaves the host at normal priority, fifo=1 puts it at SCHED_FIFO
 // 20 when allowed (sched_fifo = 1), as the rig driver's loop would run.
-// Run: build-*/bench/serial_bench (about 25 s: 10,000 samples per case).
+// Run: build/bench/serial_bench (about 40 s: 10,000 samples per case).
 #include <benchmark/benchmark.h>
+#include <fcntl.h>
 #include <pthread.h>
 #include <sched.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <string>
 #include <vector>
 
 #include "drivers/protocol/fulcrum_serial.h"
 #include "drivers/serial/serial_port.hpp"
 #include "drivers/virtual/virtual_device.hpp"
+
+extern char** environ;
 
 namespace {
 
@@ -78,98 +96,127 @@ double percentile(std::vector<double>& v, double q) {
     return v[k];
 }
 
-void BM_serial_round_trip_1khz(benchmark::State& state) {
-    const bool want_fifo = state.range(0) != 0;
-    bool fifo = false;
-    int old_policy = SCHED_OTHER;
-    sched_param old_param{};
-    pthread_getschedparam(pthread_self(), &old_policy, &old_param);
-    if (want_fifo) {
-        sched_param sp{};
-        sp.sched_priority = 20;
-        fifo = pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp) == 0;
-    }
-    {
-        fulcrum::drivers::VirtualDeviceConfig cfg;
-        cfg.x0 << 0, kPi, 0, 0;  // hanging at rest: the small commands below barely move it
-        fulcrum::drivers::VirtualDevice device(cfg);
-        Host host;
-        if (!device.start() || host.port.open(device.path(), 1000000) != SerialStatus::ok || !host.configure()) {
-            state.SkipWithError("cannot start the virtual device, open its pty or configure it");
-            pthread_setschedparam(pthread_self(), old_policy, &old_param);
-            return;
-        }
-        std::vector<double> latency_us;
-        latency_us.reserve(static_cast<std::size_t>(state.max_iterations));
-        std::uint64_t samples = 0, on_time = 0, judged = 0, skipped = 0, rearmed = 0;
-        bool answered_last = false;
-        std::uint8_t buf[512];
-        for (auto _ : state) {
-            // The next read that brings at least one sample; its newest is answered.
-            fs_sample newest{};
-            std::uint16_t newest_seq = 0;
-            int in_read = 0;
-            steady::time_point arrived{};
-            while (in_read == 0) {
-                std::size_t got = 0;
-                const SerialStatus st = host.port.read_some(buf, sizeof buf, 100000, got);
-                if (st == SerialStatus::timeout) continue;
-                if (st != SerialStatus::ok) {
-                    state.SkipWithError("the line went away");
-                    break;
-                }
-                arrived = steady::now();
-                fs_frame f{};
-                for (std::size_t i = 0; i < got; ++i) {
-                    fs_sample s{};
-                    if (fs_decoder_push(&host.rx, buf[i], &f) != FS_FRAME || !fs_sample_read(&f, &s)) continue;
-                    ++samples;
-                    ++in_read;
-                    // Judged once a command went out for the sample before it.
-                    if (answered_last) {
-                        ++judged;
-                        if (!(s.flags & FS_FLAG_LATE_CMD)) ++on_time;
-                    }
-                    answered_last = false;
-                    newest = s;
-                    newest_seq = f.seq;
-                }
-            }
-            if (in_read == 0) break;
-            skipped += static_cast<std::uint64_t>(in_read - 1);
-            if (newest.flags & FS_FLAG_WATCHDOG) {
-                ++rearmed;
-                if (!host.configure()) {
-                    state.SkipWithError("re-arming the watchdog failed");
-                    break;
-                }
-                continue;
-            }
-            std::uint8_t p[FS_COMMAND_SIZE];
-            const fs_command c{static_cast<std::int16_t>(newest_seq % 2 ? 10 : -10), newest_seq};
-            fs_command_write(&c, p);
-            if (!host.send(FS_COMMAND, p, sizeof p)) {
-                state.SkipWithError("writing a command failed");
+// The host's side of one case: configure, then answer `iterations` samples. Fills the
+// host's counters; false (with the reason given to state) when the line failed.
+struct HostFigures {
+    std::vector<double> latency_us;
+    std::uint64_t samples = 0, on_time = 0, judged = 0, skipped = 0, rearmed = 0;
+};
+
+void answer_samples(benchmark::State& state, Host& host, HostFigures& h) {
+    h.latency_us.reserve(static_cast<std::size_t>(state.max_iterations));
+    bool answered_last = false;
+    std::uint8_t buf[512];
+    for (auto _ : state) {
+        // The next read that brings at least one sample; its newest is answered.
+        fs_sample newest{};
+        std::uint16_t newest_seq = 0;
+        int in_read = 0;
+        steady::time_point arrived{};
+        while (in_read == 0) {
+            std::size_t got = 0;
+            const SerialStatus st = host.port.read_some(buf, sizeof buf, 100000, got);
+            if (st == SerialStatus::timeout) continue;
+            if (st != SerialStatus::ok) {
+                state.SkipWithError("the line went away");
                 break;
             }
-            latency_us.push_back(std::chrono::duration<double, std::micro>(steady::now() - arrived).count());
-            answered_last = true;
+            arrived = steady::now();
+            fs_frame f{};
+            for (std::size_t i = 0; i < got; ++i) {
+                fs_sample s{};
+                if (fs_decoder_push(&host.rx, buf[i], &f) != FS_FRAME || !fs_sample_read(&f, &s)) continue;
+                ++h.samples;
+                ++in_read;
+                // Judged once a command went out for the sample before it.
+                if (answered_last) {
+                    ++h.judged;
+                    if (!(s.flags & FS_FLAG_LATE_CMD)) ++h.on_time;
+                }
+                answered_last = false;
+                newest = s;
+                newest_seq = f.seq;
+            }
         }
-        const auto st = device.stats();
-        state.counters["sched_fifo"] = fifo ? 1 : 0;
-        state.counters["samples"] = static_cast<double>(samples);
-        state.counters["lat_p50_us"] = percentile(latency_us, 0.50);
-        state.counters["lat_p99_us"] = percentile(latency_us, 0.99);
-        state.counters["lat_max_us"] = latency_us.empty() ? 0.0 : *std::max_element(latency_us.begin(), latency_us.end());
-        state.counters["in_time_share"] = judged ? static_cast<double>(on_time) / static_cast<double>(judged) : 0.0;
-        state.counters["skipped"] = static_cast<double>(skipped);
-        state.counters["rearmed"] = static_cast<double>(rearmed);
-        state.counters["dev_late_cmds"] = st.late_commands;
-        state.counters["dev_missed"] = static_cast<double>(st.missed_commands);
-        state.counters["dev_late_ticks"] = static_cast<double>(st.late_ticks);
-        state.counters["dev_sched_fifo"] = st.sched_fifo ? 1 : 0;
+        if (in_read == 0) break;
+        h.skipped += static_cast<std::uint64_t>(in_read - 1);
+        if (newest.flags & FS_FLAG_WATCHDOG) {
+            ++h.rearmed;
+            if (!host.configure()) {
+                state.SkipWithError("re-arming the watchdog failed");
+                break;
+            }
+            continue;
+        }
+        std::uint8_t p[FS_COMMAND_SIZE];
+        const fs_command c{static_cast<std::int16_t>(newest_seq % 2 ? 10 : -10), newest_seq};
+        fs_command_write(&c, p);
+        if (!host.send(FS_COMMAND, p, sizeof p)) {
+            state.SkipWithError("writing a command failed");
+            break;
+        }
+        h.latency_us.push_back(std::chrono::duration<double, std::micro>(steady::now() - arrived).count());
+        answered_last = true;
     }
-    pthread_setschedparam(pthread_self(), old_policy, &old_param);
+}
+
+void report_host(benchmark::State& state, HostFigures& h) {
+    state.counters["samples"] = static_cast<double>(h.samples);
+    state.counters["lat_p50_us"] = percentile(h.latency_us, 0.50);
+    state.counters["lat_p99_us"] = percentile(h.latency_us, 0.99);
+    state.counters["lat_max_us"] = h.latency_us.empty() ? 0.0 : *std::max_element(h.latency_us.begin(), h.latency_us.end());
+    state.counters["in_time_share"] = h.judged ? static_cast<double>(h.on_time) / static_cast<double>(h.judged) : 0.0;
+    state.counters["skipped"] = static_cast<double>(h.skipped);
+    state.counters["rearmed"] = static_cast<double>(h.rearmed);
+}
+
+// SCHED_FIFO 20 for this thread while a case runs, when asked and allowed; restored after.
+class HostPriority {
+public:
+    explicit HostPriority(bool want_fifo) {
+        pthread_getschedparam(pthread_self(), &old_policy_, &old_param_);
+        if (want_fifo) {
+            sched_param sp{};
+            sp.sched_priority = 20;
+            fifo_ = pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp) == 0;
+        }
+    }
+    ~HostPriority() { pthread_setschedparam(pthread_self(), old_policy_, &old_param_); }
+    HostPriority(const HostPriority&) = delete;
+    HostPriority& operator=(const HostPriority&) = delete;
+    bool fifo() const { return fifo_; }
+
+private:
+    int old_policy_ = SCHED_OTHER;
+    sched_param old_param_{};
+    bool fifo_ = false;
+};
+
+void BM_serial_round_trip_1khz(benchmark::State& state) {
+    const HostPriority priority(state.range(0) != 0);
+    fulcrum::drivers::VirtualDeviceConfig cfg;
+    cfg.x0 << 0, kPi, 0, 0;  // hanging at rest: the small commands below barely move it
+    fulcrum::drivers::VirtualDevice device(cfg);
+    Host host;
+    if (!device.start() || host.port.open(device.path(), 1000000) != SerialStatus::ok || !host.configure()) {
+        state.SkipWithError("cannot start the virtual device, open its pty or configure it");
+        return;
+    }
+    HostFigures h;
+    answer_samples(state, host, h);
+    device.stop();
+    const auto st = device.stats();
+    const std::vector<float> rtt_f = device.round_trips_us();
+    std::vector<double> rtt(rtt_f.begin(), rtt_f.end());
+    state.counters["sched_fifo"] = priority.fifo() ? 1 : 0;
+    report_host(state, h);
+    state.counters["rtt_p50_us"] = percentile(rtt, 0.50);
+    state.counters["rtt_p99_us"] = percentile(rtt, 0.99);
+    state.counters["rtt_max_us"] = rtt.empty() ? 0.0 : *std::max_element(rtt.begin(), rtt.end());
+    state.counters["dev_late_cmds"] = st.late_commands;
+    state.counters["dev_missed"] = static_cast<double>(st.missed_commands);
+    state.counters["dev_late_ticks"] = static_cast<double>(st.late_ticks);
+    state.counters["dev_sched_fifo"] = st.sched_fifo ? 1 : 0;
 }
 BENCHMARK(BM_serial_round_trip_1khz)
     ->ArgName("fifo")
@@ -178,5 +225,92 @@ BENCHMARK(BM_serial_round_trip_1khz)
     ->Iterations(10000)
     ->Unit(benchmark::kMicrosecond)
     ->UseRealTime();
+
+#ifdef FULCRUM_SIMAVR_RIG
+// fulcrum_simavr_rig as a child: the pty on its first stdout line, its JSON summary the last
+// line of its stderr (a file here), read after SIGTERM.
+class SimavrRig {
+public:
+    SimavrRig() {
+        char dir[] = "/tmp/fulcrum-serial-bench-XXXXXX";
+        if (!::mkdtemp(dir)) return;
+        dir_ = dir;
+        stderr_ = dir_ + "/stderr.txt";
+        std::vector<std::string> args = {FULCRUM_SIMAVR_RIG, "--firmware", FULCRUM_FIRMWARE_ELF, "--x0", "0,3.141592653589793,0,0"};
+        std::vector<char*> argv;
+        for (auto& a : args) argv.push_back(a.data());
+        argv.push_back(nullptr);
+        int out[2];
+        if (::pipe(out) != 0) return;
+        posix_spawn_file_actions_t fa;
+        posix_spawn_file_actions_init(&fa);
+        posix_spawn_file_actions_adddup2(&fa, out[1], 1);
+        posix_spawn_file_actions_addclose(&fa, out[0]);
+        posix_spawn_file_actions_addclose(&fa, out[1]);
+        posix_spawn_file_actions_addopen(&fa, 2, stderr_.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+        const int r = posix_spawn(&pid_, argv[0], &fa, nullptr, argv.data(), environ);
+        posix_spawn_file_actions_destroy(&fa);
+        ::close(out[1]);
+        if (r != 0) pid_ = -1;
+        char c = 0;
+        while (pid_ > 0 && ::read(out[0], &c, 1) == 1 && c != '\n') pty_ += c;  // EOF if it refused
+        ::close(out[0]);
+    }
+    ~SimavrRig() {
+        stop();
+        std::remove(stderr_.c_str());
+        if (!dir_.empty()) ::rmdir(dir_.c_str());
+    }
+    SimavrRig(const SimavrRig&) = delete;
+    SimavrRig& operator=(const SimavrRig&) = delete;
+    const std::string& pty() const { return pty_; }
+    // SIGTERM, then its summary (null when there is none).
+    nlohmann::json stop() {
+        if (pid_ > 0) {
+            ::kill(pid_, SIGTERM);
+            int st = 0;
+            ::waitpid(pid_, &st, 0);
+            pid_ = -1;
+        }
+        std::ifstream in(stderr_);
+        std::string line, last;
+        while (std::getline(in, line))
+            if (!line.empty() && line[0] == '{') last = line;
+        return last.empty() ? nlohmann::json() : nlohmann::json::parse(last, nullptr, false);
+    }
+
+private:
+    pid_t pid_ = -1;
+    std::string dir_, stderr_, pty_;
+};
+
+void BM_simavr_round_trip_1khz(benchmark::State& state) {
+    const HostPriority priority(state.range(0) != 0);
+    SimavrRig rig;
+    Host host;
+    if (rig.pty().empty() || host.port.open(rig.pty(), 1000000) != SerialStatus::ok || !host.configure()) {
+        state.SkipWithError("cannot start fulcrum_simavr_rig, open its pty or configure the firmware");
+        return;
+    }
+    HostFigures h;
+    answer_samples(state, host, h);
+    host.port.close();
+    const nlohmann::json s = rig.stop();
+    state.counters["sched_fifo"] = priority.fifo() ? 1 : 0;
+    report_host(state, h);
+    const nlohmann::json rtt = s.is_object() ? s.value("round_trip_us", nlohmann::json::object()) : nlohmann::json::object();
+    state.counters["rtt_p50_us"] = rtt.value("p50", 0.0);
+    state.counters["rtt_p99_us"] = rtt.value("p99", 0.0);
+    state.counters["rtt_max_us"] = rtt.value("max", 0.0);
+    state.counters["emu_speed"] = s.is_object() ? s.value("speed", 0.0) : 0.0;
+    state.counters["emu_slipped_ms"] = s.is_object() ? s.value("slipped_ms", 0.0) : 0.0;
+}
+BENCHMARK(BM_simavr_round_trip_1khz)
+    ->ArgName("fifo")
+    ->Arg(0)
+    ->Iterations(10000)
+    ->Unit(benchmark::kMicrosecond)
+    ->UseRealTime();
+#endif
 
 }  // namespace

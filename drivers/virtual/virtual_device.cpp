@@ -255,7 +255,14 @@ void VirtualDevice::drain_input(bool feed) {
         if (pty_.read_some(buf, sizeof buf, 0, got) != SerialStatus::ok || got == 0) return;
         live_.bytes_received += got;
         if (feed) {
+            // The firmware takes a COMMAND for the last sample exactly when have_next goes to 1.
+            const bool had = fw_.have_next;
             for (std::size_t i = 0; i < got; ++i) fw_receive(&fw_, buf[i]);
+            if (!had && fw_.have_next && sample_sent_ns_ > 0) {
+                const float rtt_us = static_cast<float>(static_cast<double>(monotonic_ns() - sample_sent_ns_) * 1e-3);
+                std::lock_guard<std::mutex> lock(stats_mutex_);
+                if (round_trips_us_.size() < kMaxRoundTrips) round_trips_us_.push_back(rtt_us);
+            }
         } else {
             live_.bytes_lost_stalled += got;
         }
@@ -267,7 +274,13 @@ void VirtualDevice::do_tick() {
     // The firmware flags FS_FLAG_LATE_CMD exactly when a running host-mode tick has no command.
     if (fw_.running && fw_.cfg.mode == FS_MODE_HOST && !fw_.have_next) ++live_.missed_commands;
     fw_tick(&fw_);
+    sample_sent_ns_ = monotonic_ns();  // fw_tick wrote its SAMPLE (hook_send) before returning
     ++live_.ticks;
+}
+
+std::vector<float> VirtualDevice::round_trips_us() const {
+    std::lock_guard<std::mutex> lock(stats_mutex_);
+    return round_trips_us_;
 }
 
 void VirtualDevice::publish() {

@@ -136,6 +136,12 @@ public:
     const std::string& path() const { return path_; }  // the host's side, /dev/pts/N; valid after start()
     const std::string& error() const { return error_; }
     VirtualDeviceStats stats() const;
+    // Host mode, one per answered sample: the round trip on this machine's monotonic clock,
+    // from the write that put the SAMPLE on the line returning to the read that brought the
+    // COMMAND answering it (for_seq == its seq) returning [us]. Both pty transits and the
+    // host's turnaround are in it. The newest kMaxRoundTrips; any thread.
+    std::vector<float> round_trips_us() const;
+    static constexpr std::size_t kMaxRoundTrips = 1u << 20;
 
 private:
     // fw_hooks trampolines (ctx is this).
@@ -173,6 +179,8 @@ private:
     std::mt19937_64 rng_;
     std::uniform_real_distribution<double> unit_{0.0, 1.0};
     VirtualDeviceStats live_;
+    std::int64_t sample_sent_ns_ = 0;  // the last SAMPLE's write returned (monotonic) [ns]
+    std::vector<float> round_trips_us_;  // under stats_mutex_
 
     mutable std::mutex stats_mutex_;
     VirtualDeviceStats published_;
