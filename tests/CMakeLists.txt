@@ -24,6 +24,7 @@ find_package(Threads REQUIRED)
 file(GLOB FULCRUM_DRIVERS_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/drivers/*_test.cpp
      ${CMAKE_CURRENT_SOURCE_DIR}/drivers/*/*_test.cpp)
 add_executable(drivers_tests ${FULCRUM_DRIVERS_TESTS})
+target_include_directories(drivers_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(drivers_tests PRIVATE fulcrum_test_main fulcrum_drivers fulcrum_firmware_core fulcrum_emulation Catch2::Catch2 Threads::Threads)
 # Everything that talks over a pseudo-terminal at 1 kHz runs alone (RUN_SERIAL): a pty's bytes
 # cross the kernel's workqueue, whose latency under two busy cores (p99 1.4 ms, max 5 ms,

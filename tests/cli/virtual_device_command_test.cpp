@@ -18,6 +18,7 @@
 #include "drivers/serial/serial_port.hpp"
 #include "support/child_process.hpp"
 #include "support/run_cli.hpp"
+#include "support/serial_host.hpp"
 
 using fulcrum::drivers::SerialPort;
 using fulcrum::drivers::SerialStatus;
@@ -55,40 +56,7 @@ std::string line_of(Child& child, std::size_t n, double timeout_s) {
     return "";
 }
 
-// Frames from the line: fs_decoder_push over what SerialPort::read_some returns.
-struct Host {
-    SerialPort port;
-    fs_decoder rx{};
-    std::uint16_t seq = 0;
-    SerialStatus last = SerialStatus::ok;
-    std::uint8_t buf[512];
-    std::size_t n = 0, pos = 0;
-
-    Host() { fs_decoder_init(&rx); }
-    bool send(std::uint8_t type, const std::uint8_t* payload = nullptr, std::size_t len = 0) {
-        std::uint8_t wire[FS_MAX_ENCODED];
-        const std::size_t w = fs_frame_encode(type, ++seq, payload, len, wire);
-        return port.write_all(wire, w, 100000) == SerialStatus::ok;
-    }
-    bool next(fs_frame& f, double timeout_s) {
-        const auto t0 = steady::now();
-        for (;;) {
-            while (pos < n)
-                if (fs_decoder_push(&rx, buf[pos++], &f) == FS_FRAME) return true;
-            const auto left = static_cast<std::int64_t>((timeout_s - seconds_since(t0)) * 1e6);
-            if (left <= 0) return false;
-            pos = n = 0;
-            last = port.read_some(buf, sizeof buf, left, n);
-            if (last == SerialStatus::disconnected || last == SerialStatus::error) return false;
-        }
-    }
-    bool next_of(std::uint8_t type, fs_frame& f, double timeout_s) {
-        const auto t0 = steady::now();
-        while (next(f, timeout_s - seconds_since(t0)))
-            if (f.type == type) return true;
-        return false;
-    }
-};
+using Host = fulcrum::test::SerialHost;
 
 }  // namespace
 

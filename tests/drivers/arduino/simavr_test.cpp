@@ -35,6 +35,7 @@
 #include "drivers/arduino/firmware_core.h"
 #include "drivers/protocol/fulcrum_serial.h"
 #include "drivers/serial/serial_port.hpp"
+#include "support/serial_host.hpp"
 #include "support/simavr_rig_process.hpp"
 
 namespace {
@@ -68,18 +69,17 @@ double angle_of(std::uint16_t count) {
     return d * kRad;
 }
 
-// The host: frames out, frames in.
+// The host: frames out, frames in (support/serial_host.hpp), and HEARTBEATs from a thread.
 class Host {
 public:
     explicit Host(const std::string& pty) {
         REQUIRE(!pty.empty());
-        INFO(port_.error());
-        REQUIRE(port_.open(pty, 1000000) == SerialStatus::ok);
+        INFO(line_.port.error());
+        REQUIRE(line_.open(pty));
         // A second descriptor on the same line for the heartbeat thread (each open flushes the
         // line, so both are opened before anything is sent).
         INFO(beat_port_.error());
         REQUIRE(beat_port_.open(pty, 1000000) == SerialStatus::ok);
-        fs_decoder_init(&rx_);
     }
     ~Host() { stop_heartbeats(); }
     Host(const Host&) = delete;
@@ -107,15 +107,12 @@ public:
         if (beats_.joinable()) beats_.join();
     }
     void send(std::uint8_t type, std::uint16_t seq, const std::uint8_t* payload = nullptr, std::size_t n = 0) {
-        std::uint8_t wire[FS_MAX_ENCODED];
-        const std::size_t len = fs_frame_encode(type, seq, payload, n, wire);
-        REQUIRE(len > 0);
-        send_raw(wire, len);
+        INFO(line_.port.error());
+        REQUIRE(line_.send_seq(type, seq, payload, n));
     }
     void send_raw(const std::uint8_t* bytes, std::size_t n) {
-        INFO(port_.error());
-        REQUIRE(port_.write_all(bytes, n, 100000) == SerialStatus::ok);
-        sent_ += n;
+        INFO(line_.port.error());
+        REQUIRE(line_.send_raw(bytes, n));
     }
     void configure(const fs_configure& c, std::uint16_t seq) {
         std::uint8_t p[FS_CONFIGURE_SIZE];
@@ -130,30 +127,15 @@ public:
     }
     // The next frame within timeout_us; nullopt on timeout or when the line went away (status()).
     std::optional<fs_frame> next(std::int64_t timeout_us) {
-        const auto t0 = steady::now();
-        for (;;) {
-            while (at_ < n_) {
-                fs_frame f;
-                if (fs_decoder_push(&rx_, buf_[at_++], &f) == FS_FRAME) return f;
-            }
-            const auto left = timeout_us - static_cast<std::int64_t>(seconds_since(t0) * 1e6);
-            if (left <= 0) return std::nullopt;
-            std::size_t got = 0;
-            status_ = port_.read_some(buf_, sizeof buf_, left, got);
-            if (status_ != SerialStatus::ok && status_ != SerialStatus::timeout) return std::nullopt;
-            at_ = 0;
-            n_ = got;
-        }
+        fs_frame f{};
+        if (timeout_us <= 0 || !line_.next(f, static_cast<double>(timeout_us) * 1e-6)) return std::nullopt;
+        return f;
     }
     // The next frame of one type, the samples (and anything else) before it skipped.
     std::optional<fs_frame> next_of(std::uint8_t type, std::int64_t timeout_us) {
-        const auto t0 = steady::now();
-        for (;;) {
-            const auto left = timeout_us - static_cast<std::int64_t>(seconds_since(t0) * 1e6);
-            if (left <= 0) return std::nullopt;
-            auto f = next(left);
-            if (!f || f->type == type) return f;
-        }
+        fs_frame f{};
+        if (timeout_us <= 0 || !line_.next_of(type, f, static_cast<double>(timeout_us) * 1e-6)) return std::nullopt;
+        return f;
     }
     std::optional<fs_sample> next_sample(std::int64_t timeout_us) {
         auto f = next_of(FS_SAMPLE, timeout_us);
@@ -161,20 +143,17 @@ public:
         if (!f || !fs_sample_read(&*f, &s)) return std::nullopt;
         return s;
     }
-    SerialStatus status() const { return status_; }
-    std::size_t sent() const { return sent_ + beats_sent_; }
-    const fs_decoder& decoder() const { return rx_; }
+    SerialStatus status() const { return line_.last; }
+    std::size_t sent() const { return line_.bytes_sent + beats_sent_; }
+    const fs_decoder& decoder() const { return line_.rx; }
 
 private:
-    SerialPort port_, beat_port_;
+    fulcrum::test::SerialHost line_;
+    SerialPort beat_port_;
     std::thread beats_;
     std::atomic<bool> beating_{false};
     std::atomic<std::size_t> beats_sent_{0};
-    fs_decoder rx_{};
-    std::uint8_t buf_[4096];
-    std::size_t n_ = 0, at_ = 0, sent_ = 0;
     std::uint16_t command_seq_ = 0;
-    SerialStatus status_ = SerialStatus::ok;
 };
 
 fs_configure host_config() {

@@ -10,6 +10,7 @@
 #include "drivers/virtual/virtual_device.hpp"
 
 #include <catch2/catch.hpp>
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -20,6 +21,7 @@
 
 #include "drivers/protocol/fulcrum_serial.h"
 #include "drivers/serial/serial_port.hpp"
+#include "support/serial_host.hpp"
 
 using fulcrum::drivers::Fault;
 using fulcrum::drivers::FaultKind;
@@ -45,85 +47,7 @@ double wrapped_rad(std::uint16_t count, std::uint16_t zero) {
 
 double seconds_since(steady::time_point t0) { return std::chrono::duration<double>(steady::now() - t0).count(); }
 
-// The host: frames out with fs_frame_encode, bytes in through fs_decoder_push.
-class Host {
-public:
-    SerialPort port;
-    fs_decoder rx{};
-    std::uint16_t seq = 0;
-    SerialStatus last = SerialStatus::ok;
-    steady::time_point arrived{};  // when the bytes of the last frame returned from read_some
-
-    Host() { fs_decoder_init(&rx); }
-    bool open(const std::string& path) { return port.open(path, 1000000) == SerialStatus::ok; }
-
-    bool send(std::uint8_t type, const std::uint8_t* payload = nullptr, std::size_t n = 0) {
-        std::uint8_t wire[FS_MAX_ENCODED];
-        const std::size_t len = fs_frame_encode(type, ++seq, payload, n, wire);
-        last = port.write_all(wire, len, 100000);
-        return last == SerialStatus::ok;
-    }
-    bool command(std::int16_t pwm, std::uint16_t for_seq) {
-        std::uint8_t p[FS_COMMAND_SIZE];
-        const fs_command c{pwm, for_seq};
-        fs_command_write(&c, p);
-        return send(FS_COMMAND, p, sizeof p);
-    }
-
-    // The next valid frame within timeout_s; false on a timeout or when the line went away
-    // (`last` says which).
-    bool next(fs_frame& f, double timeout_s) {
-        const auto until = steady::now() + std::chrono::duration_cast<steady::duration>(std::chrono::duration<double>(timeout_s));
-        for (;;) {
-            while (pos_ < n_)
-                if (fs_decoder_push(&rx, buf_[pos_++], &f) == FS_FRAME) return true;
-            const auto left = std::chrono::duration_cast<std::chrono::microseconds>(until - steady::now()).count();
-            if (left <= 0) {
-                last = SerialStatus::timeout;
-                return false;
-            }
-            pos_ = n_ = 0;
-            last = port.read_some(buf_, sizeof buf_, left, n_);
-            arrived = steady::now();
-            if (last == SerialStatus::disconnected || last == SerialStatus::error) return false;
-        }
-    }
-    bool next_of(std::uint8_t type, fs_frame& f, double timeout_s) {
-        const auto t0 = steady::now();
-        while (next(f, timeout_s - seconds_since(t0)))
-            if (f.type == type) return true;
-        return false;
-    }
-    bool next_sample(fs_sample& s, std::uint16_t& sample_seq, double timeout_s) {
-        fs_frame f{};
-        if (!next_of(FS_SAMPLE, f, timeout_s)) return false;
-        sample_seq = f.seq;
-        return fs_sample_read(&f, &s) == 1;
-    }
-    // CONFIGURE until its ACK (docs/protocol.md: acknowledged, retried by the host).
-    bool configure(const fs_configure& c) {
-        std::uint8_t p[FS_CONFIGURE_SIZE];
-        fs_configure_write(&c, p);
-        for (int attempt = 0; attempt < 5; ++attempt) {
-            if (!send(FS_CONFIGURE, p, sizeof p)) return false;
-            const std::uint16_t sent = seq;
-            const auto t0 = steady::now();
-            fs_frame f{};
-            while (next(f, 0.2 - seconds_since(t0))) {
-                fs_ack a{};
-                if (fs_ack_read(&f, &a) && a.type == FS_CONFIGURE && a.seq == sent) return true;
-            }
-        }
-        return false;
-    }
-    std::uint32_t bad_frames() const { return rx.crc_errors + rx.cobs_errors + rx.version_errors + rx.overflows; }
-    // Bytes of the last read not decoded yet: a newer frame may be among them.
-    bool more_buffered() const { return pos_ < n_; }
-
-private:
-    std::uint8_t buf_[512];
-    std::size_t n_ = 0, pos_ = 0;
-};
+using Host = fulcrum::test::SerialHost;
 
 fs_configure host_mode() {
     fs_configure c{};
@@ -263,7 +187,7 @@ TEST_CASE("virtual device host mode: the command for sample k is the PWM of samp
     REQUIRE(host.open(device.path()));
     REQUIRE(host.configure(host_mode()));
     std::map<std::uint16_t, std::int16_t> commanded;
-    int matched = 0, mismatched = 0, late = 0;
+    int matched = 0, mismatched = 0, late = 0, sent = 0;
     const auto t0 = steady::now();
     fs_sample s{};
     std::uint16_t seq = 0;
@@ -286,12 +210,22 @@ TEST_CASE("virtual device host mode: the command for sample k is the PWM of samp
         const auto pwm = static_cast<std::int16_t>((seq * 37) % 201 - 100);
         commanded[seq] = pwm;
         REQUIRE(host.command(pwm, seq));
+        ++sent;
     }
     INFO("matched " << matched << ", late " << late);
     CHECK(mismatched == 0);
     CHECK(matched >= 200);
     const auto st = device.stats();
     CHECK(st.missed_commands >= static_cast<std::uint64_t>(late));
+    // The device timed the round trip of every command it took in time (each matched sample
+    // had one), and only of those: one per command at most, each before the next tick.
+    std::vector<float> rtt = device.round_trips_us();
+    CHECK(rtt.size() >= static_cast<std::size_t>(matched));
+    CHECK(rtt.size() <= static_cast<std::size_t>(sent));
+    REQUIRE(!rtt.empty());
+    CHECK(*std::min_element(rtt.begin(), rtt.end()) > 0.0f);
+    std::nth_element(rtt.begin(), rtt.begin() + static_cast<std::ptrdiff_t>(rtt.size() / 2), rtt.end());
+    CHECK(rtt[rtt.size() / 2] < 1000.0f);  // the median within the 1 ms period
 }
 
 TEST_CASE("virtual device: a silent host trips the watchdog within 3 periods, PWM 0", "[drivers][virtual]") {
