@@ -128,7 +128,9 @@ HardwareRigPlan hardware_rig_from_json(const nlohmann::json& req, const core::Pl
         throw RequestError("rig", ex.what(), "value");
     }
     std::shared_ptr<const drivers::LinkStats> stats = serial->stats();
-    plan.rig = std::make_unique<core::SafeRig>(std::move(serial), limits);
+    auto safe = std::make_unique<core::SafeRig>(std::move(serial), limits);
+    std::shared_ptr<const std::atomic<core::SafetyTrip>> trip = safe->shared_trip();
+    plan.rig = std::move(safe);
     plan.id = "serial:" + c.port;
     plan.info = {{"driver", driver},
                  {"port", c.port},
@@ -139,7 +141,7 @@ HardwareRigPlan hardware_rig_from_json(const nlohmann::json& req, const core::Pl
                  {"slew_v_per_s", limits.slew_v_per_s ? nlohmann::json(*limits.slew_v_per_s) : nlohmann::json()},
                  {"link_timeout_s", c.link_timeout_s},
                  {"zero_counts", {{"arm", c.arm_zero}, {"pendulum", c.pendulum_zero}}}};
-    plan.link = [stats] {
+    plan.link = [stats, trip] {
         const auto g = [](const std::atomic<std::uint64_t>& a) { return a.load(std::memory_order_relaxed); };
         return nlohmann::json{{"samples", g(stats->samples)},
                               {"commands", g(stats->commands)},
@@ -156,7 +158,8 @@ HardwareRigPlan hardware_rig_from_json(const nlohmann::json& req, const core::Pl
                               {"turnaround_max_us", stats->turnaround_max_us.load(std::memory_order_relaxed)},
                               {"device_flags", stats->flags.load(std::memory_order_relaxed)},
                               {"firmware_version", stats->firmware_version.load(std::memory_order_relaxed)},
-                              {"stop_confirmed", stats->stop_confirmed.load(std::memory_order_relaxed)}};
+                              {"stop_confirmed", stats->stop_confirmed.load(std::memory_order_relaxed)},
+                              {"safety_trip", core::to_string(trip->load(std::memory_order_relaxed))}};
     };
     return plan;
 }

@@ -45,7 +45,7 @@ SafeRig::SafeRig(std::unique_ptr<Rig> hardware, SafetyLimits limits) : hw_(std::
 
 RigStatus SafeRig::from_hardware(RigStatus s) {
     if (s != RigStatus::ok) {
-        if (trip_ == SafetyTrip::none) trip_ = SafetyTrip::hardware;
+        if (trip() == SafetyTrip::none) trip_->store(SafetyTrip::hardware, std::memory_order_relaxed);
         error_ = hw_->last_error();
     }
     return s;
@@ -53,7 +53,7 @@ RigStatus SafeRig::from_hardware(RigStatus s) {
 
 RigStatus SafeRig::configure() {
     error_.clear();
-    trip_ = SafetyTrip::none;
+    trip_->store(SafetyTrip::none, std::memory_order_relaxed);
     return from_hardware(hw_->configure());
 }
 
@@ -71,7 +71,7 @@ RigStatus SafeRig::read(double t, double period) {
         const EnvelopeLimit& e = limits_.envelope[i];
         const double v = y(envelope_index_[i]);
         if (!(v >= e.min && v <= e.max)) {
-            trip_ = SafetyTrip::envelope;
+            trip_->store(SafetyTrip::envelope, std::memory_order_relaxed);
             error_ = "safety envelope: " + e.channel + " = " + deg(v) + " deg is outside [" + deg(e.min) + ", " +
                      deg(e.max) + "] deg";
             return RigStatus::error;

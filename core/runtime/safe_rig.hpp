@@ -15,6 +15,7 @@
 // It never re-arms anything: whether a tripped rig may run again is the server's latch
 // (server/rig_registry.hpp), not this object's, which lives for one run.
 #include <Eigen/Dense>
+#include <atomic>
 #include <memory>
 #include <optional>
 #include <string>
@@ -57,8 +58,10 @@ public:
     double sample_age_s() const override { return hw_->sample_age_s(); }
     const std::string& last_error() const override { return error_; }
 
-    // What stopped the run, if this layer or the hardware did.
-    SafetyTrip trip() const { return trip_; }
+    // What stopped the run, if this layer or the hardware did. The shared one may be read
+    // from any thread and outlive this rig (the run's live link statistics carry it).
+    SafetyTrip trip() const { return trip_->load(std::memory_order_relaxed); }
+    std::shared_ptr<const std::atomic<SafetyTrip>> shared_trip() const { return trip_; }
     Rig& hardware() { return *hw_; }
     const SafetyLimits& limits() const { return limits_; }
 
@@ -69,7 +72,7 @@ private:
     std::vector<Eigen::Index> envelope_index_;
     Eigen::VectorXd u_, u_last_;
     bool have_last_ = false;
-    SafetyTrip trip_ = SafetyTrip::none;
+    std::shared_ptr<std::atomic<SafetyTrip>> trip_ = std::make_shared<std::atomic<SafetyTrip>>(SafetyTrip::none);
     std::string error_;
 };
 

@@ -155,19 +155,30 @@ TEST_CASE("unplugging mid-run fails the run with its samples kept, latches the r
     }
 }
 
+// A run on a fresh device with these faults, started through a fresh server: its final record.
+json run_with_faults(std::vector<fulcrum::drivers::Fault> faults, double duration_s, json spec_changes = json::object()) {
+    VirtualDevice device(tilted(2.0, std::move(faults)));
+    REQUIRE(device.start());
+    ServeFixture s({"--rig", device.path()});
+    json spec = rig_run(device.path(), duration_s);
+    spec.merge_patch(spec_changes);
+    const Reply started = s.post("/api/runs", spec);
+    REQUIRE(started.status == 201);
+    return s.wait_final(started.json_body()["id"], 30);
+}
+
+fulcrum::drivers::Fault stall_fault(double at_s, double duration_s) {
+    fulcrum::drivers::Fault stall;
+    stall.kind = fulcrum::drivers::FaultKind::stall;
+    stall.at_s = at_s;
+    stall.duration_s = duration_s;
+    return stall;
+}
+
 TEST_CASE("a stalled device trips the run (overruns, or a lost link), and garbage and corrupted frames are survived and counted",
           "[server][rig]") {
     SECTION("a long stall: the link is lost") {
-        fulcrum::drivers::Fault stall;
-        stall.kind = fulcrum::drivers::FaultKind::stall;
-        stall.at_s = 1.0;
-        stall.duration_s = 1.0;
-        VirtualDevice device(tilted(2.0, {stall}));
-        REQUIRE(device.start());
-        ServeFixture s({"--rig", device.path()});
-        const Reply started = s.post("/api/runs", rig_run(device.path(), 5));
-        REQUIRE(started.status == 201);
-        const json done = s.wait_final(started.json_body()["id"], 30);
+        const json done = run_with_faults({stall_fault(1.0, 1.0)}, 5);
         CHECK(done["status"] == "failed");
         CHECK_THAT(done.value("error", ""), Catch::Contains("link is lost"));
         CHECK(done["samples"].get<int>() < 500);
@@ -175,16 +186,7 @@ TEST_CASE("a stalled device trips the run (overruns, or a lost link), and garbag
     SECTION("a short stall: the device's clock says so") {
         // 30 ms without a tick, under the 100 ms link timeout: the next sample's MCU time is
         // about 32 ms after the one before (10 periods of 2 ms are tolerated).
-        fulcrum::drivers::Fault stall;
-        stall.kind = fulcrum::drivers::FaultKind::stall;
-        stall.at_s = 1.0;
-        stall.duration_s = 0.03;
-        VirtualDevice device(tilted(2.0, {stall}));
-        REQUIRE(device.start());
-        ServeFixture s({"--rig", device.path()});
-        const Reply started = s.post("/api/runs", rig_run(device.path(), 5));
-        REQUIRE(started.status == 201);
-        const json done = s.wait_final(started.json_body()["id"], 30);
+        const json done = run_with_faults({stall_fault(1.0, 0.03)}, 5);
         CHECK(done["status"] == "failed");
         CHECK_THAT(done.value("error", ""), Catch::Contains("the device stalled: its clock jumped 3"));
     }
@@ -193,17 +195,27 @@ TEST_CASE("a stalled device trips the run (overruns, or a lost link), and garbag
         std::string why;
         REQUIRE(fulcrum::drivers::parse_fault("corrupt:0.01", faults[0], why));
         REQUIRE(fulcrum::drivers::parse_fault("garbage:0.01", faults[1], why));
-        VirtualDevice device(tilted(2.0, faults));
-        REQUIRE(device.start());
-        ServeFixture s({"--rig", device.path()});
-        const Reply started = s.post("/api/runs", rig_run(device.path(), 3));
-        REQUIRE(started.status == 201);
-        const json done = s.wait_final(started.json_body()["id"], 30);
+        const json done = run_with_faults(faults, 3);
         INFO(done.value("error", ""));
         CHECK(done["status"] == "completed");
         const json& link = done["timing"]["link"];
         CHECK(link["crc_errors"].get<int>() + link["framing_errors"].get<int>() > 0);
         CHECK(link["lost_samples"].get<int>() > 0);
         CHECK(done["metrics"]["max_abs_after_balance"].get<double>() < 0.05);
+        CHECK(link["safety_trip"] == "none");
     }
+}
+
+TEST_CASE("a pendulum falling out of the envelope is stopped by the safety layer, and the stored run says so", "[server][rig]") {
+    // No feedback (K = 0) from a 2 deg tilt: the pendulum falls; the 10 deg envelope, inside
+    // the firmware's own limit (5 deg further out), stops the run.
+    const json done = run_with_faults({}, 5,
+                                      {{"controller", {{"K", json::array({json::array({0, 0, 0, 0})})}}},
+                                       {"rig", {{"envelope_deg", {{"pendulum", 10}}}}}});
+    CHECK(done["status"] == "failed");
+    CHECK_THAT(done.value("error", ""), Catch::Contains("pendulum"));
+    CHECK(done["timing"]["link"]["safety_trip"] == "envelope");
+    CHECK(done["timing"]["link"]["stop_confirmed"] == true);
+    CHECK(done["samples"].get<int>() < 2501);  // stopped before the end
+    CHECK(done["timing"]["rig"]["envelope_deg"]["pendulum"] == 10.0);
 }
