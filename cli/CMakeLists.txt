@@ -1,6 +1,6 @@
 # The `fulcrum` command. Its commands are a library (fulcrum_cli) so that a test program can
 # run the same `serve` with test-only plants registered (tests/support/test_serve_main.cpp).
-add_library(fulcrum_cli STATIC metrics_command.cpp output.cpp serve_command.cpp)
+add_library(fulcrum_cli STATIC args.cpp metrics_command.cpp output.cpp serve_command.cpp)
 target_include_directories(fulcrum_cli PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(fulcrum_cli PUBLIC fulcrum_requests fulcrum_server)
 target_compile_definitions(fulcrum_cli PRIVATE FULCRUM_WEB_DIR="${CMAKE_BINARY_DIR}/web")

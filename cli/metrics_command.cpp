@@ -3,6 +3,7 @@
 // seconds (requests/csv.hpp). Prints one JSON object: the metrics block plus "csv", "samples" and
 // "columns"; bad arguments or files print {"error", "field", "kind"} and exit 2.
 #include "cli/metrics_command.hpp"
+#include "cli/args.hpp"
 #include "cli/output.hpp"
 
 #include <cmath>
@@ -24,17 +25,12 @@ namespace {
 const char* const kMetricsUsage =
     "usage: fulcrum metrics --csv FILE --signal NAME [--band 0.05] [--window 10] [--limit-deg NAME=DEG ...]";
 
-struct ArgError {
-    std::string message, field, kind;
-};
 
 // A finite number > 0, the whole text; else ArgError naming `field`.
 double positive_number(const std::string& text, const std::string& flag, const std::string& field) {
-    char* end = nullptr;
-    const double v = std::strtod(text.c_str(), &end);
-    if (text.empty() || end != text.c_str() + text.size() || !std::isfinite(v) || !(v > 0))
-        throw ArgError{flag + " must be a finite number > 0, got '" + text + "'", field, "value"};
-    return v;
+    const auto v = parse_finite(text);
+    if (!v || !(*v > 0)) throw ArgError{flag + " must be a finite number > 0, got '" + text + "'", field, "value"};
+    return *v;
 }
 
 struct Args {

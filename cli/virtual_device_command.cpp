@@ -18,6 +18,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "cli/args.hpp"
 #include "cli/output.hpp"
 #include "core/control/errors.hpp"
 #include "core/plants/plant_registry.hpp"
@@ -38,35 +39,14 @@ const char* const kUsage =
 // behind Quanser boards (HIL), which no pseudo-terminal stands in for.
 const std::vector<std::string> kSerialPlants = {"furuta"};
 
-struct ArgError {
-    std::string message, field, kind;
-};
-
-std::vector<std::string> split_commas(const std::string& s) {
-    std::vector<std::string> parts(1);
-    for (const char c : s) {
-        if (c == ',') parts.emplace_back();
-        else parts.back() += c;
-    }
-    return parts;
-}
-
 double finite_number(const std::string& text, const std::string& flag, const std::string& what) {
-    char* end = nullptr;
-    const double v = std::strtod(text.c_str(), &end);
-    if (text.empty() || end != text.c_str() + text.size() || !std::isfinite(v))
-        throw ArgError{flag + ": " + what + " must be a finite number, got '" + text + "'", flag, "value"};
-    return v;
+    if (const auto v = parse_finite(text)) return *v;
+    throw ArgError{flag + ": " + what + " must be a finite number, got '" + text + "'", flag, "value"};
 }
 
 unsigned long long whole_number(const std::string& text, const std::string& flag, unsigned long long max) {
-    char* end = nullptr;
-    errno = 0;
-    const unsigned long long v = std::strtoull(text.c_str(), &end, 10);
-    if (text.empty() || text[0] == '-' || end != text.c_str() + text.size() || errno == ERANGE || v > max)
-        throw ArgError{flag + " must be a whole number from 0 to " + std::to_string(max) + ", got '" + text + "'", flag,
-                       "value"};
-    return v;
+    if (const auto v = parse_whole(text, max)) return *v;
+    throw ArgError{flag + " must be a whole number from 0 to " + std::to_string(max) + ", got '" + text + "'", flag, "value"};
 }
 
 struct Args {
