@@ -266,9 +266,9 @@ core::RigStatus SerialRig::use(const Received& r) {
     const std::uint64_t before = bad_at_[used_ % bad_at_.size()];
     bad_at_[used_ % bad_at_.size()] = bad;
     ++used_;
-    if (used_ > 1 && bad - (used_ > bad_at_.size() ? before : 0) > static_cast<std::uint64_t>(c_.crc_burst))
-        return fail(core::RigStatus::error, std::to_string(bad - (used_ > bad_at_.size() ? before : 0)) +
-                                                " bad frames in the last 100 samples (more than " +
+    const std::uint64_t bad_in_window = bad - (used_ > bad_at_.size() ? before : 0);
+    if (used_ > 1 && bad_in_window > static_cast<std::uint64_t>(c_.crc_burst))
+        return fail(core::RigStatus::error, std::to_string(bad_in_window) + " bad frames in the last 100 samples (more than " +
                                                 std::to_string(c_.crc_burst) + "): the line is unreliable (cable, baud?)");
     if (s.flags & FS_FLAG_WATCHDOG)
         return fail(core::RigStatus::error, "the device's watchdog tripped (no command or heartbeat for 3 periods) and "

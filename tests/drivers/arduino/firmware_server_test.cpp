@@ -46,7 +46,7 @@ std::string tilt_arg(double pendulum_deg) {
     return b;
 }
 
-// A trip of the firmware's 3 ms watchdog is the rig's right answer to a host that a loaded
+// A trip of the firmware's 3-period watchdog is the rig's right answer to a host that a loaded
 // machine held off for three periods (a pty's bytes cross a kernel worker): said, and run again
 // on a fresh chip, up to kAttempts times; every other failure is a failure.
 bool watchdog_trip(const json& run, int attempt) {
@@ -60,7 +60,7 @@ bool watchdog_trip(const json& run, int attempt) {
 }
 }  // namespace
 
-TEST_CASE("through the server, the firmware on the emulated ATmega2560 balances seed 001's pendulum from 2 deg, host mode at 1 kHz and onboard at 2 ms, as in simulation",
+TEST_CASE("through the server, the firmware on the emulated ATmega2560 balances seed 001's pendulum from 2 deg in both modes at 2 ms, as in simulation",
           "[firmware][server]") {
     for (const std::string mode : {"host", "onboard"}) {
         INFO("mode " << mode);
