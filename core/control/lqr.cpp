@@ -32,6 +32,38 @@ LqrResult dlqr(const Eigen::Ref<const Eigen::MatrixXd>& A, const Eigen::Ref<cons
     return from_riccati(dare(A, B, Q, R, N));
 }
 
+LqrResult dlqr_delayed(const Eigen::Ref<const Eigen::MatrixXd>& A, const Eigen::Ref<const Eigen::MatrixXd>& B,
+                       const Eigen::Ref<const Eigen::MatrixXd>& Q, const Eigen::Ref<const Eigen::MatrixXd>& R,
+                       const Eigen::Ref<const Eigen::MatrixXd>& N) {
+    check_ab(A, B);
+    const Eigen::Index n = A.rows(), m = B.cols(), k = n + m;
+    require_shape("Q", Q, n, n);
+    require_finite("Q", Q);
+    require_shape("R", R, m, m);
+    require_finite("R", R);
+    // The delayed input is one more state: the command held from the last sample. Its cost is
+    // already counted when it was decided (u'R u at that step), so Q_a has no weight on it;
+    // its mode sits at z = 0, so (A_a, Q_a) stays detectable exactly when (A, Q) is.
+    Eigen::MatrixXd Aa = Eigen::MatrixXd::Zero(k, k), Ba = Eigen::MatrixXd::Zero(k, m);
+    Aa.topLeftCorner(n, n) = A;
+    Aa.topRightCorner(n, m) = B;
+    Ba.bottomRows(m).setIdentity();
+    Eigen::MatrixXd Qa = Eigen::MatrixXd::Zero(k, k);
+    Qa.topLeftCorner(n, n) = Q;
+    Eigen::MatrixXd Na;
+    if (N.size() != 0) {
+        require_shape("N", N, n, m);
+        require_finite("N", N);
+        Na = Eigen::MatrixXd::Zero(k, m);
+        Na.topRows(n) = N;
+    }
+    try {
+        return dlqr(Aa, Ba, Qa, R, Na);
+    } catch (const NotStabilizableError& e) {
+        throw NotStabilizableError("B", std::string(e.what()) + " (in the model augmented with the one-sample input delay)");
+    }
+}
+
 LqrdResult lqrd(const Eigen::Ref<const Eigen::MatrixXd>& A, const Eigen::Ref<const Eigen::MatrixXd>& B,
                 const Eigen::Ref<const Eigen::MatrixXd>& Q, const Eigen::Ref<const Eigen::MatrixXd>& R,
                 const Eigen::Ref<const Eigen::MatrixXd>& N, double Ts) {

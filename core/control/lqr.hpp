@@ -7,6 +7,12 @@
 //   lqi:  integral action on outputs y = C x + D u: the integrator states x_i = int (r - y) dt
 //         are appended, A_a = [A 0; -C 0], B_a = [B; -D], and K = [K_x, K_i] (m x (n + p))
 //         from lqr on the augmented model (seed 003 section 5.3.4: offset-free tracking).
+//   dlqr_delayed: dlqr for a discrete plant whose input acts one sample late, as on a
+//         host-mode serial rig (the command answering sample k is applied from tick k + 1,
+//         docs/protocol.md):  x[k+1] = A x[k] + B u[k-1].  On the augmented state
+//         z[k] = (x[k], u[k-1]):  A_a = [A B; 0 0], B_a = [0; I], Q_a = [Q 0; 0 0],
+//         N_a = [N; 0], and K = [K_x, K_u] (m x (n + m)):  u[k] = -K_x x[k] - K_u u[k-1].
+//         S is (n + m) x (n + m): the cost from z[0] is z[0]' S z[0]; n + m poles (z-plane).
 // Errors as care()/dare() in core/control/riccati.hpp.
 #include <Eigen/Dense>
 
@@ -34,6 +40,10 @@ struct LqrdResult : LqrResult {
 LqrdResult lqrd(const Eigen::Ref<const Eigen::MatrixXd>& A, const Eigen::Ref<const Eigen::MatrixXd>& B,
                 const Eigen::Ref<const Eigen::MatrixXd>& Q, const Eigen::Ref<const Eigen::MatrixXd>& R,
                 const Eigen::Ref<const Eigen::MatrixXd>& N, double Ts);
+
+LqrResult dlqr_delayed(const Eigen::Ref<const Eigen::MatrixXd>& A, const Eigen::Ref<const Eigen::MatrixXd>& B,
+                       const Eigen::Ref<const Eigen::MatrixXd>& Q, const Eigen::Ref<const Eigen::MatrixXd>& R,
+                       const Eigen::Ref<const Eigen::MatrixXd>& N = Eigen::MatrixXd());
 
 // Q is (n + p) x (n + p): states first, then one integrator per row of C. D may be empty (0).
 LqrResult lqi(const Eigen::Ref<const Eigen::MatrixXd>& A, const Eigen::Ref<const Eigen::MatrixXd>& B,

@@ -1,7 +1,6 @@
 #include <catch2/catch.hpp>
 
 #include <cmath>
-#include <unsupported/Eigen/MatrixFunctions>
 
 #include "core/control/analysis.hpp"
 #include "core/control/errors.hpp"
@@ -112,7 +111,7 @@ TEST_CASE("lqrd on the seesaw at long samples: exactly symmetric weights, a stab
         CHECK((r.Qd - r.Qd.transpose()).cwiseAbs().maxCoeff() == 0.0);
         CHECK((r.Rd - r.Rd.transpose()).cwiseAbs().maxCoeff() == 0.0);
         // The discrete closed loop is stable: every pole inside the unit circle.
-        const Eigen::VectorXcd z = (r.Ad - r.Bd * r.K).eigenvalues();
+        const Eigen::VectorXcd z = poles(r.Ad - r.Bd * r.K);
         CHECK(z.cwiseAbs().maxCoeff() < 1.0);
     }
 }
@@ -186,5 +185,79 @@ TEST_CASE("lqi errors: shapes, and a plant with a zero at s = 0 on the integrate
     } catch (const DimensionError& e) {
         CHECK(e.field() == "Q");
         CHECK_THAT(e.what(), Contains("3x3"));
+    }
+}
+
+namespace {
+// The delayed loop x[k+1] = Ad x[k] + Bd u[k-1], u[k] = -Kx x[k] - Ku u[k-1], stepped from
+// (x0, u[-1] = 0) for `steps` samples: the sum of x'Q x + u'R u.
+double delayed_cost(const Eigen::MatrixXd& Ad, const Eigen::MatrixXd& Bd, const Eigen::MatrixXd& Kx, const Eigen::MatrixXd& Ku,
+                    const Eigen::MatrixXd& Q, const Eigen::MatrixXd& R, Eigen::VectorXd x, int steps) {
+    Eigen::VectorXd held = Eigen::VectorXd::Zero(Bd.cols());
+    double J = 0.0;
+    for (int k = 0; k < steps; ++k) {
+        const Eigen::VectorXd u = -Kx * x - Ku * held;
+        J += x.dot(Q * x) + u.dot(R * u);
+        x = Ad * x + Bd * held;
+        held = u;
+    }
+    return J;
+}
+}  // namespace
+
+TEST_CASE("dlqr_delayed: the cost it promises is the cost the delayed loop pays, lower than the plain gain's", "[lqr][seed]") {
+    // Seed 001's pendulum at 100 Hz, its command acting one sample late (a host-mode rig).
+    const auto& f = seed_values()["furuta"];
+    const Eigen::MatrixXd A = to_matrix(f["A"]), B = to_matrix(f["B"]);
+    const double Ts = 0.01;
+    const Eigen::MatrixXd Qc = Eigen::Vector4d(1, 1000, 0, 0).asDiagonal();
+    const auto zoh = lqrd(A, B, Qc, scalar(1), Eigen::MatrixXd(), Ts);
+    const Eigen::MatrixXd Q = Eigen::Vector4d(1, 1000, 0.1, 0.1).asDiagonal(), R = scalar(1);
+    const auto r = dlqr_delayed(zoh.Ad, zoh.Bd, Q, R);
+    REQUIRE(r.K.rows() == 1);
+    REQUIRE(r.K.cols() == 5);
+    REQUIRE(r.S.rows() == 5);
+    const Eigen::MatrixXd Kx = r.K.leftCols(4), Ku = r.K.rightCols(1);
+    CHECK(Ku(0, 0) != 0.0);
+    CHECK(r.residual < 1e-9);
+    // The value function: from z0 = (x0, 0) the loop's summed cost is z0' S z0.
+    const Eigen::Vector4d x0(0, 2 * M_PI / 180, 0, 0);
+    Eigen::VectorXd z0 = Eigen::VectorXd::Zero(5);
+    z0.head(4) = x0;
+    const double promised = z0.dot(r.S * z0);
+    const double paid = delayed_cost(zoh.Ad, zoh.Bd, Kx, Ku, Q, R, x0, 20000);  // 200 s: the tail is < 1e-12
+    CHECK(paid == Approx(promised).epsilon(1e-9));
+    // The gain designed as if there were no delay does worse on the delayed plant.
+    const auto plain = dlqr(zoh.Ad, zoh.Bd, Q, R);
+    const double paid_plain = delayed_cost(zoh.Ad, zoh.Bd, plain.K, Eigen::MatrixXd::Zero(1, 1), Q, R, x0, 20000);
+    INFO("cost: delay-aware " << paid << ", plain " << paid_plain);
+    CHECK(paid < paid_plain);
+    // Its poles are those of the closed loop on (x[k], u[k-1]), all inside the unit circle.
+    Eigen::MatrixXd F = Eigen::MatrixXd::Zero(5, 5);
+    F.topLeftCorner(4, 4) = zoh.Ad;
+    F.topRightCorner(4, 1) = zoh.Bd;
+    F.bottomLeftCorner(1, 4) = -Kx;
+    F(4, 4) = -Ku(0, 0);
+    CHECK(pole_set_rel_error(r.poles, poles(F)) < 1e-9);
+    CHECK(r.poles.cwiseAbs().maxCoeff() < 1.0);
+}
+
+TEST_CASE("dlqr_delayed: a scalar plant with no dynamics of its own needs no K_u", "[lqr]") {
+    // x[k+1] = 0 x[k] + u[k-1]: the held command alone makes the next state, so the cost of
+    // u[k-1] is sunk and the optimum is K_x = 0, K_u = 0 (the cost is q x0^2, nothing more).
+    const auto r = dlqr_delayed(scalar(0), scalar(1), scalar(2), scalar(1));
+    CHECK(std::abs(r.K(0, 0)) < 1e-12);
+    CHECK(std::abs(r.K(0, 1)) < 1e-12);
+    CHECK(r.S(0, 0) == Approx(2.0).epsilon(1e-12));
+}
+
+TEST_CASE("dlqr_delayed refuses bad shapes and an unstabilizable plant, naming the field", "[lqr]") {
+    CHECK_THROWS_AS(dlqr_delayed(scalar(0.5), scalar(1), Eigen::MatrixXd::Identity(2, 2), scalar(1)), DimensionError);
+    CHECK_THROWS_AS(dlqr_delayed(scalar(0.5), scalar(1), scalar(1), Eigen::MatrixXd::Identity(2, 2)), DimensionError);
+    try {
+        dlqr_delayed(scalar(2.0), scalar(0.0), scalar(1), scalar(1));
+        FAIL("accepted");
+    } catch (const NotStabilizableError& e) {
+        CHECK_THAT(e.what(), Contains("one-sample input delay"));
     }
 }
