@@ -17,19 +17,22 @@ double Reference::value(double t) const {
     return 0.0;
 }
 
-
-
 StateFeedback::StateFeedback(StateFeedbackConfig c, std::unique_ptr<StateEstimator> est, double Ts)
     : c_(std::move(c)), est_(std::move(est)), Ts_(Ts), u_(c_.u_op), err_(c_.x_op) {
     if (c_.K.cols() != c_.x_op.size())
         throw DimensionError("controller.K", "K has " + std::to_string(c_.K.cols()) + " columns but the plant has " +
                                                  std::to_string(c_.x_op.size()) + " states");
+    if (c_.K_u.size() != 0 && (c_.K_u.rows() != c_.K.rows() || c_.K_u.cols() != c_.K.rows()))
+        throw DimensionError("controller.K_u", "K_u must be " + std::to_string(c_.K.rows()) + "x" +
+                                                   std::to_string(c_.K.rows()) + " (inputs x inputs)");
+    held_ = Eigen::VectorXd::Zero(c_.K.rows());
 }
 
 void StateFeedback::reset(const Eigen::VectorXd& y0) {
     est_->reset(y0);
     z_ = 0.0;
     mode_ = 1;
+    held_.setZero();  // the rig starts with its output at 0
 }
 
 const Eigen::VectorXd& StateFeedback::update(double t, const Eigen::VectorXd& y, const Eigen::VectorXd& u_prev) {
@@ -51,6 +54,7 @@ void StateFeedback::compute(double t, const Eigen::VectorXd& x) {
     if (!in_catch_range(x)) {
         mode_ = 0;
         u_.setZero();
+        held_.setZero();
         return;
     }
     mode_ = 1;
@@ -60,6 +64,11 @@ void StateFeedback::compute(double t, const Eigen::VectorXd& x) {
         // z' = r - x_i = -err_i; forward Euler at the loop rate (the integrator is slow).
         z_ -= Ts_ * err_(c_.integral_state);
         u_ -= c_.K_i.col(0) * z_;
+    }
+    if (c_.K_u.size() != 0) {
+        // The command of the last sample still acts over this one (dlqr_delayed's z = (x, u[k-1])).
+        u_.noalias() -= c_.K_u * (held_ - c_.u_op);
+        held_ = u_.cwiseMax(-c_.u_limit).cwiseMin(c_.u_limit);
     }
 }
 

@@ -3,10 +3,14 @@
 // applied over the last sample, and return the commanded voltage u[k] (before saturation).
 //   state feedback:  u = u_op - K (x_hat - x_op - r(t)) - K_i z,   z' = r_i(t) - x_hat_i
 //                    (K_i, z: optional integral action on one state, seed 003 section 5.3)
+//   input delay:     with K_u (m x m), u -= K_u (u_held - u_op): u_held is the command sent at
+//                    the sample before (clamped to u_limit), which a rig that acts one sample
+//                    late is still applying (core::dlqr_delayed designs K and K_u)
 //   catch range:     with catch_rad > 0 the feedback acts only while |x_hat[s] - x_op[s]| <=
 //                    catch_rad for the balanced state s, else u = 0 (balance-only mode, 003 5.3.3)
 //   swing-up:        core/runtime/swing_up.hpp
 #include <Eigen/Dense>
+#include <limits>
 #include <memory>
 #include <string>
 #include <vector>
@@ -48,6 +52,8 @@ struct StateFeedbackConfig {
     Eigen::Index balanced_state = 1;
     double catch_rad = 0.0;            // 0: always on
     std::vector<Eigen::Index> wrapped_states;  // angles compared modulo 2 pi
+    Eigen::MatrixXd K_u;               // m x m on the held command; empty: no delay compensation
+    double u_limit = std::numeric_limits<double>::infinity();  // the actuator's |u| limit [V]
 };
 
 
@@ -73,7 +79,7 @@ private:
     StateFeedbackConfig c_;
     std::unique_ptr<StateEstimator> est_;
     double Ts_;
-    Eigen::VectorXd u_, err_, last_x_;
+    Eigen::VectorXd u_, err_, last_x_, held_;
     double z_ = 0.0;
     int mode_ = 1;
 };

@@ -41,6 +41,9 @@ SimulatedRig::SimulatedRig(const Plant& plant, SimulatedRigConfig config, const 
     for (Eigen::Index j = 0; j < plant_->m(); ++j)
         command_channels_.push_back({plant_->m() == 1 ? "u" : "u_" + std::to_string(j), "V"});
     u_applied_ = Eigen::VectorXd::Zero(plant_->m());
+    u_pending_ = Eigen::VectorXd::Zero(plant_->m());
+    if (c_.input_delay_samples < 0 || c_.input_delay_samples > 1)
+        throw ValueError("actuator.delay_samples", "the input delay is 0 or 1 samples, got " + std::to_string(c_.input_delay_samples));
     y_.resize(static_cast<Eigen::Index>(measured_.size()));
     kicked_.assign(c_.disturbances.size(), false);
     for (auto* v : {&k1_, &k2_, &k3_, &k4_, &k5_, &k6_, &k7_, &xt_, &x5_}) v->resize(n);
@@ -69,6 +72,7 @@ RigStatus SimulatedRig::configure() {
 RigStatus SimulatedRig::activate() {
     active_ = true;
     u_applied_.setZero();
+    u_pending_ = Eigen::VectorXd::Zero(u_applied_.size());
     return RigStatus::ok;
 }
 
@@ -116,8 +120,15 @@ RigStatus SimulatedRig::write(double /*t*/, double /*period*/, const Eigen::Vect
         error_ = "write got " + std::to_string(u.size()) + " commands for " + std::to_string(u_applied_.size()) + " inputs";
         return RigStatus::error;
     }
-    u_applied_ = u;
-    if (c_.saturation_v) u_applied_ = u_applied_.cwiseMax(-*c_.saturation_v).cwiseMin(*c_.saturation_v);
+    if (c_.input_delay_samples > 0) {
+        // The rig holds the command until its next tick; the one written last time acts now.
+        u_applied_ = u_pending_;
+        u_pending_ = u;
+        if (c_.saturation_v) u_pending_ = u_pending_.cwiseMax(-*c_.saturation_v).cwiseMin(*c_.saturation_v);
+    } else {
+        u_applied_ = u;
+        if (c_.saturation_v) u_applied_ = u_applied_.cwiseMax(-*c_.saturation_v).cwiseMin(*c_.saturation_v);
+    }
     for (const auto& d : c_.disturbances) {
         const bool on = d.kind == Disturbance::Kind::input_step ? t_ >= d.t_s - 1e-12
                         : d.kind == Disturbance::Kind::input_impulse

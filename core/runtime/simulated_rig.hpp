@@ -47,6 +47,8 @@ struct SimulatedRigConfig {
     unsigned seed = 1;
     std::vector<Disturbance> disturbances;
     Eigen::VectorXd x_op, u_op;            // linear mode: the linearization point
+    int input_delay_samples = 0;           // 1: the command written at sample k acts from k + 1
+                                           // (a host-mode serial rig, docs/protocol.md)
 };
 
 class SimulatedRig final : public Rig {
@@ -89,6 +91,7 @@ private:
     bool active_ = false;
     std::string error_;
     Eigen::VectorXd x_, u_applied_, y_;
+    Eigen::VectorXd u_pending_;  // input_delay_samples = 1: the command that acts from the next sample
     std::vector<Eigen::Index> measured_;
     std::vector<Channel> measured_channels_, command_channels_;
     Eigen::VectorXd q_;

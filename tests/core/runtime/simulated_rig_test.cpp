@@ -1,5 +1,6 @@
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -326,4 +327,54 @@ TEST_CASE("dopri5: a tolerance of zero, negative or NaN is refused when the rig 
             CHECK(e.field() == "integrator.rtol");
         }
     }
+}
+
+TEST_CASE("input_delay_samples = 1: the command of sample k acts from k + 1, and dlqr_delayed's K_u closes that loop exactly",
+          "[simulator]") {
+    // Seed 001's pendulum linearized, at 50 Hz, where the delay matters: the plain dlqr gain on
+    // the delayed plant is unstable, the delay-aware one is not.
+    const auto plant = make_plant("furuta");
+    const double dt = 0.02, T = 3.0;
+    const StateSpace d = c2d(plant->linearize(Eigen::VectorXd::Zero(4), Eigen::VectorXd::Zero(1)), dt);
+    const Eigen::MatrixXd Q = Eigen::Vector4d(1, 1000, 0, 0).asDiagonal(), R = Eigen::MatrixXd::Identity(1, 1);
+    const LqrResult r = dlqr_delayed(d.A, d.B, Q, R);
+    SimulatedRigConfig rc;
+    rc.integrator = Integrator::linear;
+    rc.ideal_sensors = true;
+    rc.saturation_v.reset();
+    rc.input_delay_samples = 1;
+    Eigen::VectorXd x0(4);
+    x0 << 0, 0.035, 0, 0;
+    SimulatedRig rig(*plant, rc, x0, dt);
+    std::vector<Eigen::Index> all = {0, 1, 2, 3}, none = {-1, -1, -1, -1};
+    StateFeedbackConfig c;
+    c.K = r.K.leftCols(4);
+    c.K_u = r.K.rightCols(1);
+    c.x_op = Eigen::VectorXd::Zero(4);
+    c.u_op = Eigen::VectorXd::Zero(1);
+    auto ctl = make_state_feedback(c, make_finite_difference(4, all, none, dt), dt);
+    Recording rec(rig.layout(), sample_count(T, dt));
+    SimulatedClock clock;
+    LoopOptions o;
+    o.duration_s = T;
+    o.dt_s = dt;
+    REQUIRE(run_loop(rig, *ctl, clock, rec, o).reason == StopReason::completed);
+    // The reference, stepped here: x[k+1] = Ad x[k] + Bd u[k-1], u[k] = -K_x x[k] - K_u u[k-1].
+    Eigen::VectorXd x = x0, held = Eigen::VectorXd::Zero(1);
+    double err = 0.0, u_err = 0.0;
+    for (std::int64_t k = 0; k < rec.rows(); ++k) {
+        for (Eigen::Index i = 0; i < 4; ++i) err = std::max(err, std::abs(rec.state(i)(k) - x(i)));
+        // The stored input is what acts from t_k on: the command of the sample before.
+        u_err = std::max(u_err, std::abs(rec.input(0)(k) - held(0)));
+        const Eigen::VectorXd u = -c.K * x - c.K_u * held;
+        x = d.A * x + d.B * held;
+        held = u;
+    }
+    INFO("max deviation " << err << " rad, input " << u_err << " V");
+    CHECK(err < 1e-9);
+    CHECK(u_err < 1e-9);
+    CHECK(rec.input(0)(0) == 0.0);  // the rig's rest: nothing was commanded before t = 0
+    CHECK(std::abs(rec.input(0)(1)) > 0.1);  // the first command, 2 deg of tilt's worth
+    // Balanced: the delay-aware loop is stable.
+    CHECK(std::abs(x(1)) < 1e-3);
 }
