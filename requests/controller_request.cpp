@@ -149,19 +149,35 @@ void choose_gain(const nlohmann::json& c, const core::StateSpace& lin, Eigen::In
     if (c.contains("K")) {
         if (c.contains("method"))
             throw RequestError("controller.method", "give either K or a design method, not both", "value");
+        if (c.contains("input_delay_samples"))
+            throw RequestError("controller.input_delay_samples",
+                               "input_delay_samples designs K and K_u; with a given K, give its K_u (m x m) instead",
+                               "value");
         plan.K = under("controller", [&] { return matrix_from_json(c["K"], "K"); });
         if (plan.K.rows() != m || plan.K.cols() != n)
             throw RequestError("controller.K", "K must be " + std::to_string(m) + "x" + std::to_string(n) + ", got " +
                                                    std::to_string(plan.K.rows()) + "x" + std::to_string(plan.K.cols()),
                                "dimension");
         if (!plan.K.allFinite()) throw RequestError("controller.K", "K must be finite", "non_finite");
+        if (c.contains("K_u")) {
+            plan.K_u = under("controller", [&] { return matrix_from_json(c["K_u"], "K_u"); });
+            if (plan.K_u.rows() != m || plan.K_u.cols() != m)
+                throw RequestError("controller.K_u", "K_u must be " + std::to_string(m) + "x" + std::to_string(m) +
+                                                         " (inputs x inputs), got " + std::to_string(plan.K_u.rows()) +
+                                                         "x" + std::to_string(plan.K_u.cols()),
+                                   "dimension");
+            if (!plan.K_u.allFinite()) throw RequestError("controller.K_u", "K_u must be finite", "non_finite");
+        }
         return;
     }
+    if (c.contains("K_u"))
+        throw RequestError("controller.K_u", "K_u goes with a given K; a design computes its own (input_delay_samples)",
+                           "value");
     // lqrd's Ts is the loop's period: a sample time beyond dt_s's range makes no gain to run.
     if (c.contains("Ts") && !c["Ts"].is_null())
         check_range(number_from_json(c["Ts"], "controller.Ts"), "controller.Ts", kLoopPeriodRange);
     nlohmann::json d = {{"model", model_to_json(lin)}};
-    for (const char* k : {"method", "Q", "Q_diag", "R", "N", "poles", "Ts"})
+    for (const char* k : {"method", "Q", "Q_diag", "R", "N", "poles", "Ts", "input_delay_samples"})
         if (c.contains(k)) d[k] = c[k];
     if (!c.contains("method") && !c.contains("poles") && !c.contains("Q") && !c.contains("Q_diag"))
         throw RequestError("controller", "controller needs \"K\", or \"method\" with Q_diag/R or poles", "missing");
@@ -171,6 +187,12 @@ void choose_gain(const nlohmann::json& c, const core::StateSpace& lin, Eigen::In
     const nlohmann::json designed = under("controller", [&] { return design(d, inner); });
     plan.K = matrix_from_json(designed["K"], "K");
     plan.design = {{"closed_loop_poles", designed["closed_loop_poles"]}, {"method", designed["method"]}};
+    if (designed.contains("K_u")) {
+        plan.K_u = matrix_from_json(designed["K_u"], "K_u");
+        plan.design["K_u"] = designed["K_u"];
+        plan.design["input_delay_samples"] = designed["input_delay_samples"];
+        plan.design["plain_gain_poles_with_delay"] = designed["plain_gain_poles_with_delay"];
+    }
 }
 
 std::vector<core::Reference> references_from(const nlohmann::json& c, const core::Plant& plant) {
@@ -215,9 +237,9 @@ Eigen::VectorXd operating_point_from_json(const nlohmann::json& c, const core::P
 }
 
 ControllerPlan controller_from_json(const nlohmann::json& c, const core::Plant& plant, double dt, bool ideal,
-                                    const Limits& limits) {
+                                    const Limits& limits, double u_limit_v) {
     reject_unknown_keys(c, {"K", "method", "Q", "Q_diag", "R", "N", "poles", "Ts", "operating_point", "estimator",
-                            "catch_deg", "swing_up", "references", "integral_state", "K_i"},
+                            "catch_deg", "swing_up", "references", "integral_state", "K_i", "input_delay_samples", "K_u"},
                         "controller");
     const Eigen::Index n = plant.n(), m = plant.m();
     const core::PlantFacts facts = plant.facts();
@@ -229,8 +251,15 @@ ControllerPlan controller_from_json(const nlohmann::json& c, const core::Plant& 
     Eigen::Index integral_state = -1;
     Eigen::MatrixXd K_i;
     if (c.contains("integral_state")) integral_state = state_index(plant, c["integral_state"], "controller.integral_state");
-    if (string_in(c, "method", "", "controller.method") == "lqi") design_lqi(c, lin, n, integral_state, plan, K_i, limits);
+    const bool lqi = string_in(c, "method", "", "controller.method") == "lqi";
+    if (lqi && (c.contains("input_delay_samples") || c.contains("K_u")))
+        throw RequestError(c.contains("K_u") ? "controller.K_u" : "controller.input_delay_samples",
+                           "the input delay compensation goes with dlqr / lqrd or a given K, not with lqi", "value");
+    if (lqi) design_lqi(c, lin, n, integral_state, plan, K_i, limits);
     else choose_gain(c, lin, n, m, plan, limits);
+    if (plan.K_u.size() != 0 && c.contains("swing_up") && !c["swing_up"].is_null())
+        throw RequestError("controller.swing_up", "the input delay compensation (K_u) balances only: no swing-up with it",
+                           "value");
 
     core::StateFeedbackConfig fb;
     fb.K = plan.K;
@@ -239,6 +268,8 @@ ControllerPlan controller_from_json(const nlohmann::json& c, const core::Plant& 
     fb.balanced_state = state_index(plant, nlohmann::json(plant.balanced_signal()), "signal");
     fb.wrapped_states = facts.wrapped_states;
     fb.catch_rad = number_in(c, "catch_deg", 0.0, "controller.catch_deg", kCatchRange) * kDegree;
+    fb.K_u = plan.K_u;
+    fb.u_limit = u_limit_v;
     if (c.contains("K_i")) {
         if (integral_state < 0) throw RequestError("controller.integral_state", "K_i needs \"integral_state\"", "missing");
         K_i = Eigen::MatrixXd::Constant(m, 1, number_in(c, "K_i", 0.0, "controller.K_i", kGainRange));

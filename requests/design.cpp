@@ -166,10 +166,21 @@ nlohmann::json model_to_json(const core::StateSpace& model) {
 
 namespace {
 
+// The poles of u[k] = -K x[k] on a plant whose input acts one sample late: the closed loop on
+// (x[k], u[k-1]) is [A B; -K 0] (n + m poles, z-plane).
+nlohmann::json poles_with_delay(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B, const Eigen::MatrixXd& K) {
+    const Eigen::Index n = A.rows(), m = B.cols();
+    Eigen::MatrixXd F = Eigen::MatrixXd::Zero(n + m, n + m);
+    F.topLeftCorner(n, n) = A;
+    F.topRightCorner(n, m) = B;
+    F.bottomLeftCorner(m, n) = -K;
+    return poles_to_json(core::poles(F));
+}
+
 nlohmann::json design_checked(const nlohmann::json& req, const Limits& limits) {
     require_object(req, "", " (the design spec)");
     reject_unknown_keys(req, {"model", "plant", "params", "parameter_set", "operating_point", "method", "Q", "Q_diag", "R", "N", "Ts",
-                              "poles", "name", "description"},
+                              "poles", "input_delay_samples", "name", "description"},
                         "");
     check_text(req, "name", "name");
     check_text(req, "description", "description");
@@ -205,6 +216,16 @@ nlohmann::json design_checked(const nlohmann::json& req, const Limits& limits) {
     const std::string method = method_of(req, model);
     const Eigen::Index n = model.n(), m = model.m();
 
+    // A host-mode serial rig applies the command for sample k from tick k + 1 (docs/protocol.md):
+    // 1 designs for that delay (core::dlqr_delayed), on the discrete model only.
+    const int delay = static_cast<int>(number_in(req, "input_delay_samples", 0.0, "input_delay_samples",
+                                                 {0.0, 1.0, false, false, true, " samples"}));
+    if (delay > 0 && method != "dlqr" && method != "lqrd")
+        throw RequestError("input_delay_samples",
+                           "a one-sample input delay is designed on the discrete model: use \"lqrd\" with \"Ts\" (or "
+                           "\"dlqr\" for a discrete model), not \"" + method + "\"",
+                           "value");
+
     nlohmann::json out;
     out["method"] = method;
     if (method == "lqr" || method == "dlqr" || method == "lqrd") {
@@ -230,14 +251,30 @@ nlohmann::json design_checked(const nlohmann::json& req, const Limits& limits) {
             const auto d = relabel(fields, [&] { return core::lqrd(model.A, model.B, w.Q, w.R, w.N, Ts); });
             out["discrete_model"] = {{"A", to_json(d.Ad)}, {"B", to_json(d.Bd)}, {"Ts", Ts}};
             out["discrete_weights"] = {{"Q", to_json(d.Qd)}, {"R", to_json(d.Rd)}, {"N", to_json(d.Nd)}};
-            r = d;
+            // With the delay the input held over sample k is u[k-1], so the sampled cost's
+            // cross weight Nd (O(Ts^2)) would couple x[k] with the state u[k-1] and leave no
+            // semidefinite split: it is left out; Qd and Rd are kept, each command charged
+            // when it is decided.
+            r = delay > 0 ? relabel(fields, [&] { return core::dlqr_delayed(d.Ad, d.Bd, d.Qd, d.Rd); })
+                          : static_cast<core::LqrResult>(d);
+            if (delay > 0) out["plain_gain_poles_with_delay"] = poles_with_delay(d.Ad, d.Bd, d.K);
         } else {
             if (req.contains("Ts")) throw RequestError("Ts", "Ts is for method \"lqrd\"; a model's own sample time "
                                                              "goes in model.Ts", "value");
             r = relabel(fields, [&] {
-                return method == "lqr" ? core::lqr(model.A, model.B, w.Q, w.R, w.N)
+                return method == "lqr"  ? core::lqr(model.A, model.B, w.Q, w.R, w.N)
+                       : delay > 0     ? core::dlqr_delayed(model.A, model.B, w.Q, w.R, w.N)
                                        : core::dlqr(model.A, model.B, w.Q, w.R, w.N);
             });
+            if (delay > 0)
+                out["plain_gain_poles_with_delay"] =
+                    poles_with_delay(model.A, model.B, relabel(fields, [&] { return core::dlqr(model.A, model.B, w.Q, w.R, w.N).K; }));
+        }
+        if (delay > 0) {
+            // K acts on the state, K_u on the command still to be applied (u[k-1]).
+            out["input_delay_samples"] = delay;
+            out["K_u"] = to_json(r.K.rightCols(m));
+            r.K = r.K.leftCols(n).eval();
         }
         out["K"] = to_json(r.K);
         out["S"] = to_json(r.S);

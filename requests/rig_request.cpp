@@ -83,8 +83,11 @@ core::SimulatedRigConfig rig_config_from_json(const nlohmann::json& req, const c
         for (Eigen::Index i = 0; i < rc.noise_std.size(); ++i)
             check_range(rc.noise_std(i), index_field("sensors.noise_std", static_cast<std::size_t>(i)), kNoiseRange);
     }
-    const nlohmann::json a = object_in(req, "actuator", "actuator", " {\"saturation_v\"}");
-    reject_unknown_keys(a, {"saturation_v"}, "actuator");
+    const nlohmann::json a = object_in(req, "actuator", "actuator", " {\"saturation_v\", \"delay_samples\"}");
+    reject_unknown_keys(a, {"saturation_v", "delay_samples"}, "actuator");
+    // 1: the command of sample k acts from sample k + 1, as on a host-mode serial rig.
+    rc.input_delay_samples =
+        static_cast<int>(number_in(a, "delay_samples", 0, "actuator.delay_samples", {0, 1, false, false, true, " samples"}));
     if (!a.contains("saturation_v")) {
         rc.saturation_v = plant.default_saturation_v();
     } else if (!a["saturation_v"].is_null()) {

@@ -90,6 +90,10 @@ void hardware_rig(const nlohmann::json& req, const core::Plant& plant, const Eig
     if (!rc.saturation_v)
         throw RequestError("actuator.saturation_v", "a hardware rig's input is always limited: saturation_v cannot be null",
                            "value");
+    if (rc.input_delay_samples != 0)
+        throw RequestError("actuator.delay_samples", "actuator.delay_samples belongs to the simulator: a rig's delay is its "
+                                                     "own (host mode: one sample)",
+                           "value");
     HardwareRigPlan hw = hardware_rig_from_json(req, plant, run.dt_s, run.K, x_op, run.has_catch, *rc.saturation_v);
     run.hardware = true;
     run.rig_id = hw.id;
@@ -125,13 +129,20 @@ PreparedRun prepare_checked(const nlohmann::json& req, const Limits& limits) {
     const nlohmann::json c = req.contains("controller") ? req["controller"] : nlohmann::json::object();
     const Eigen::VectorXd x_op = operating_point_from_json(c.is_object() ? c : nlohmann::json::object(), plant);
     core::SimulatedRigConfig rc = rig_config_from_json(req, plant, x_op, Eigen::VectorXd::Zero(plant.m()));
-    ControllerPlan plan = controller_from_json(c, plant, run.dt_s, rc.ideal_sensors, limits);
+    ControllerPlan plan = controller_from_json(c, plant, run.dt_s, rc.ideal_sensors, limits,
+                                               rc.saturation_v.value_or(std::numeric_limits<double>::infinity()));
     run.K = plan.K;
+    run.K_u = plan.K_u;
     run.design = plan.design;
     run.has_catch = plan.has_catch;
     run.controller = std::move(plan.controller);
     if (wants_hardware_rig(req)) {
         hardware_rig(req, plant, x_op, rc, run);
+        if (run.K_u.size() != 0 && run.rig_info.value("mode", "") == "onboard")
+            throw RequestError(c.contains("K_u") ? "controller.K_u" : "controller.input_delay_samples",
+                               "onboard mode has no input delay to compensate: the device computes u = -K x and applies it "
+                               "in the same tick (host mode adds the one sample)",
+                               "value");
         metrics_from_json(req, plant, run);
         return run;
     }
@@ -211,6 +222,7 @@ nlohmann::json summarize(const PreparedRun& run, const core::Recording& rec) {
     out["plant"] = plant.id();
     out["states"] = names;
     out["K"] = to_json(run.K);
+    if (run.K_u.size() != 0) out["K_u"] = to_json(run.K_u);
     std::vector<double> final_state(static_cast<std::size_t>(n));
     const double* last = rec.row(N - 1);
     for (Eigen::Index i = 0; i < n; ++i)

@@ -38,6 +38,7 @@ struct PreparedRun {
     double duration_s = 0, dt_s = 0;
     core::RunOptions options;          // realtime, overrun_stop
     Eigen::MatrixXd K;
+    Eigen::MatrixXd K_u;               // input delay compensation (controller.K_u); empty: none
     nlohmann::json design;             // poles etc. when the gain was designed
     RunMetricsOptions metrics;         // parsed and checked by prepare_run; what summarize scores with
     std::string signal;                // the balanced signal (metrics.signal: a state or "u")

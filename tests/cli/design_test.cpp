@@ -1,6 +1,7 @@
 #include <catch2/catch.hpp>
 
 #include <cmath>
+#include <complex>
 
 #include "support/run_cli.hpp"
 #include "support/seed_values.hpp"
@@ -93,6 +94,49 @@ TEST_CASE("fulcrum design: dlqr on a discrete model and lqrd on a continuous one
     CHECK(rel_error(to_matrix(rl.json["discrete_model"]["B"]), to_matrix(d["Bd"])) < 1e-9);
     // At 1 kHz the sampled-cost gain is close to the continuous one (seed 001's K).
     CHECK(rel_error(to_matrix(rl.json["K"]), to_matrix(f["lqr"][0]["K"])) < 0.2);
+}
+
+TEST_CASE("fulcrum design with input_delay_samples 1: K on the state, K_u on the held command, n + 1 poles", "[cli]") {
+    // Seed 001's pendulum at 50 Hz on a rig that applies each command one sample late.
+    const auto& f = seed_values()["furuta"];
+    const json spec = {{"model", {{"A", f["A"]}, {"B", f["B"]}}}, {"method", "lqrd"}, {"Ts", 0.02},
+                       {"Q_diag", {1, 1000, 0, 0}}, {"R", 1}, {"input_delay_samples", 1}};
+    const auto r = run_cli_spec("design", spec);
+    INFO(r.out);
+    REQUIRE(r.exit_code == 0);
+    CHECK(r.json["input_delay_samples"] == 1);
+    const Eigen::MatrixXd K = to_matrix(r.json["K"]), K_u = to_matrix(r.json["K_u"]);
+    REQUIRE(K.cols() == 4);
+    REQUIRE(K_u.size() == 1);
+    // The returned poles are those of the delayed loop on (x[k], u[k-1]) with K and K_u,
+    // computed here from the returned discrete model: the characteristic polynomial
+    // det(zI - [Ad Bd; -K -K_u]) at each returned pole is ~0.
+    const Eigen::MatrixXd Ad = to_matrix(r.json["discrete_model"]["A"]), Bd = to_matrix(r.json["discrete_model"]["B"]);
+    Eigen::MatrixXd F = Eigen::MatrixXd::Zero(5, 5);
+    F.topLeftCorner(4, 4) = Ad;
+    F.topRightCorner(4, 1) = Bd;
+    F.bottomLeftCorner(1, 4) = -K;
+    F(4, 4) = -K_u(0, 0);
+    const auto poles = to_poles(r.json["closed_loop_poles"]);
+    REQUIRE(poles.size() == 5);
+    for (Eigen::Index i = 0; i < poles.size(); ++i) {
+        const Eigen::MatrixXcd M = poles(i) * Eigen::MatrixXcd::Identity(5, 5) - F.cast<std::complex<double>>();
+        CHECK(std::abs(M.determinant()) < 1e-9);
+        CHECK(std::abs(poles(i)) < 1.0);
+    }
+    // The gain designed without the delay is unstable on this plant with it: said beside.
+    const auto plain = to_poles(r.json["plain_gain_poles_with_delay"]);
+    REQUIRE(plain.size() == 5);
+    CHECK(plain.cwiseAbs().maxCoeff() > 1.0);
+    SECTION("only the discrete designs take it, 0 or 1") {
+        json bad = spec;
+        bad["method"] = "lqr";
+        bad.erase("Ts");
+        expect_error(run_cli_spec("design", bad), "input_delay_samples", "lqrd");
+        bad = spec;
+        bad["input_delay_samples"] = 2;
+        expect_error(run_cli_spec("design", bad), "input_delay_samples", "<= 1");
+    }
 }
 
 TEST_CASE("fulcrum c2d reproduces the Arduino pendulum's ZOH model at 1 ms", "[cli]") {

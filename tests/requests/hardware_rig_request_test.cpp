@@ -64,6 +64,25 @@ struct Device {
         return c;
     }
 };
+// The spec run on the serial rig against a fresh virtual device tilted 2 deg. A trip of the
+// firmware's 3-period watchdog is the rig's right answer to a host that a loaded machine held
+// off (a pty's bytes cross a kernel worker): said, and run again on a fresh device, at most 8
+// times; any other failure fails. `dev` is the device of the run that counted.
+std::unique_ptr<fulcrum::requests::Simulation> run_on_fresh_device(const json& spec, const std::string& mode,
+                                                                   std::unique_ptr<Device>& dev) {
+    for (int attempt = 1;; ++attempt) {
+        dev = std::make_unique<Device>(2.0);
+        try {
+            return std::make_unique<fulcrum::requests::Simulation>(simulate(on_rig(spec, dev->device.path(), mode)));
+        } catch (const RequestError& e) {
+            const std::string why = e.what();
+            if (attempt == 8 ||
+                (why.find("watchdog") == std::string::npos && why.find("overran their deadline") == std::string::npos))
+                throw;
+            WARN("attempt " << attempt << ": " << e.what() << " (a loaded machine): again");
+        }
+    }
+}
 }  // namespace
 
 TEST_CASE("a spec's serial rig is checked field by field before anything opens a port", "[requests][rig]") {
@@ -138,24 +157,8 @@ TEST_CASE("seed 001's K balances the pendulum on the serial rig from a 2 deg til
     const double sim_max = sim["metrics"]["max_abs_after_balance"];
     for (const std::string mode : {"host", "onboard"}) {
         INFO("mode " << mode);
-        // A trip of the firmware's 3-period watchdog is the rig's right answer to a host that a
-        // loaded machine held off (a pty's bytes cross a kernel worker): said, and run again on
-        // a fresh device, at most 8 times; any other failure fails.
         std::unique_ptr<Device> dev;
-        std::unique_ptr<fulcrum::requests::Simulation> got;
-        for (int attempt = 1; attempt <= 8 && !got; ++attempt) {
-            dev = std::make_unique<Device>(2.0);
-            try {
-                got = std::make_unique<fulcrum::requests::Simulation>(
-                    simulate(on_rig(furuta_spec(3, kLinkDt), dev->device.path(), mode)));
-            } catch (const RequestError& e) {
-                const std::string why = e.what();
-                if (attempt == 8 || (why.find("watchdog") == std::string::npos &&
-                                     why.find("overran their deadline") == std::string::npos))
-                    throw;
-                WARN("attempt " << attempt << ": " << e.what() << " (a loaded machine): again");
-            }
-        }
+        const std::unique_ptr<fulcrum::requests::Simulation> got = run_on_fresh_device(furuta_spec(3, kLinkDt), mode, dev);
         Device& d = *dev;
         const auto& run = *got;
         const json& r = run.result;
@@ -181,5 +184,40 @@ TEST_CASE("seed 001's K balances the pendulum on the serial rig from a 2 deg til
         const auto stats = d.device.stats();
         CHECK(stats.running == false);  // the rig's deactivate sent STOP and it was acknowledged
         CHECK(stats.pwm == 0);
+    }
+}
+
+TEST_CASE("host mode with a gain designed for its one sample of delay balances as the delayed simulation does",
+          "[requests][rig]") {
+    // lqrd at the link's 2 ms with seed 001's final weights, input_delay_samples 1 (K and K_u);
+    // the reference is the same spec simulated with the rig's delay (actuator.delay_samples).
+    json spec = furuta_spec(3, kLinkDt);
+    spec["controller"] = {{"method", "lqrd"},
+                          {"Ts", kLinkDt},
+                          {"Q_diag", {1200, 2000, 20, 100}},
+                          {"R", 1},
+                          {"input_delay_samples", 1},
+                          {"estimator", {{"type", "finite_difference"}}}};
+    json sim_spec = spec;
+    sim_spec["x0"] = {0, 2 * kDeg, 0, 0};
+    sim_spec["actuator"] = {{"delay_samples", 1}};
+    const json sim = simulate(sim_spec).result;
+    std::unique_ptr<Device> dev;
+    const auto got = run_on_fresh_device(spec, "host", dev);
+    const json& r = got->result;
+    INFO(r["timing"].dump());
+    CHECK(got->outcome.status() == "completed");
+    CHECK(r["K_u"] == sim["K_u"]);
+    CHECK(r["metrics"]["balance_time_s"] == 0.0);
+    CHECK(r["metrics"]["max_abs_after_balance"].get<double>() ==
+          Approx(sim["metrics"]["max_abs_after_balance"].get<double>()).margin(0.2 * kDeg));
+    CHECK(std::abs(r["final_state"][1].get<double>()) < 1.0 * kDeg);
+    // Onboard mode has no host delay: the compensation is refused there, naming the field.
+    try {
+        fulcrum::requests::prepare_run(on_rig(spec, "/dev/ttyACM0", "onboard"));
+        FAIL("accepted");
+    } catch (const RequestError& e) {
+        CHECK(e.field() == "controller.input_delay_samples");
+        CHECK_THAT(e.what(), Contains("onboard mode has no input delay"));
     }
 }

@@ -306,3 +306,46 @@ TEST_CASE("metrics options are checked by prepare_run, not when the run ends", "
     REQUIRE(m["balance_time_s"].is_number());
     CHECK(m["balance_time_s"].get<double>() > 0.0);
 }
+
+TEST_CASE("a rig that acts a sample late: the plain gain falls, the one designed for the delay balances",
+          "[simulate][delay]") {
+    // The nonlinear pendulum at 50 Hz with the host-mode rig's one sample of delay
+    // (actuator.delay_samples), from a 2 deg tilt. The plain lqrd gain's delayed loop has a pole
+    // outside the unit circle (fulcrum design says so); the delay-aware one has none.
+    json spec = {{"plant", "furuta"},
+                 {"duration_s", 10},
+                 {"dt_s", 0.02},
+                 {"x0", {0, 2 * M_PI / 180, 0, 0}},
+                 {"actuator", {{"delay_samples", 1}}},
+                 {"controller", {{"method", "lqrd"}, {"Ts", 0.02}, {"Q_diag", {1, 1000, 0, 0}}, {"R", 1}}}};
+    bool plain_failed = false;
+    try {
+        const json plain = simulate(spec).result;
+        plain_failed = plain["metrics"]["max_abs_after_balance"].is_null() ||
+                       plain["metrics"]["max_abs_after_balance"].get<double>() > 0.3;
+    } catch (const RequestError& e) {
+        plain_failed = std::string(e.what()).find("diverged") != std::string::npos;
+    }
+    CHECK(plain_failed);
+    spec["controller"]["input_delay_samples"] = 1;
+    const json aware = simulate(spec).result;
+    CHECK(aware["design"]["input_delay_samples"] == 1);
+    CHECK(aware["K_u"].is_array());
+    CHECK(aware["metrics"]["balance_time_s"] == 0.0);
+    CHECK(aware["metrics"]["max_abs_after_balance"].get<double>() < 0.04);  // never past the 2 deg start by much
+    CHECK(std::abs(aware["final_state"][1].get<double>()) < 0.5 * M_PI / 180);
+    SECTION("the fields that go with it, checked") {
+        json bad = spec;
+        bad["controller"]["method"] = "lqr";
+        bad["controller"].erase("Ts");
+        expect_field(bad, "controller.input_delay_samples", "lqrd");
+        bad = spec;
+        bad["controller"] = {{"K", {{0, 40, 0, 3}}}, {"K_u", {{1, 2}}}};
+        expect_field(bad, "controller.K_u", "1x1");
+        bad["controller"] = {{"K", {{0, 40, 0, 3}}}, {"input_delay_samples", 1}};
+        expect_field(bad, "controller.input_delay_samples", "give its K_u");
+        bad = spec;
+        bad["actuator"]["delay_samples"] = 2;
+        expect_field(bad, "actuator.delay_samples", "<= 1");
+    }
+}
