@@ -1,3 +1,4 @@
+#include "core/constants.hpp"
 #include "requests/controller_request.hpp"
 
 #include <algorithm>
@@ -17,8 +18,6 @@ namespace fulcrum::requests {
 
 namespace {
 
-constexpr double kDegree = M_PI / 180.0;
-constexpr double kInf = std::numeric_limits<double>::infinity();
 const NumberRange kCutoffRange{0, kInf, true, false, false, " rad/s"};
 const NumberRange kVarianceRange{0, kInf, false, false, false, ""};
 const NumberRange kPositiveVarianceRange{0, kInf, true, false, false, ""};

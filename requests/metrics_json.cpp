@@ -1,3 +1,4 @@
+#include "core/constants.hpp"
 #include "requests/metrics_json.hpp"
 
 #include <cmath>
@@ -9,7 +10,6 @@ namespace fulcrum::requests {
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
 
 // Sets j[key] to the value, or to null with reasons[reason_key] = why.
 void put(nlohmann::json& j, const std::string& key, const core::Metric& m, nlohmann::json& reasons,

@@ -1,3 +1,4 @@
+#include "core/constants.hpp"
 #include "requests/rig_request.hpp"
 
 #include <cmath>
@@ -9,7 +10,6 @@
 namespace fulcrum::requests {
 
 namespace {
-constexpr double kInf = std::numeric_limits<double>::infinity();
 }  // namespace
 
 const NumberRange kSubstepsRange{1, 1000, false, false, true, ""};

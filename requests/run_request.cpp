@@ -1,3 +1,4 @@
+#include "core/constants.hpp"
 #include "requests/run_request.hpp"
 
 #include <algorithm>
@@ -20,7 +21,6 @@ namespace fulcrum::requests {
 
 namespace {
 
-constexpr double kInf = std::numeric_limits<double>::infinity();
 
 // Metrics settings, parsed and checked before the run so a bad field fails first, not after
 // an hour of running. The limit checks default to the plant's own (its "limits.<state>"

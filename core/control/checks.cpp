@@ -11,6 +11,13 @@ std::string shape_string(const Eigen::Ref<const Eigen::MatrixXd>& M) {
     return std::to_string(M.rows()) + "x" + std::to_string(M.cols());
 }
 
+std::string format_number(double x) {
+    std::ostringstream s;
+    s.precision(10);
+    s << x;
+    return s.str();
+}
+
 std::string format_complex(double re, double im) {
     std::ostringstream s;
     s.precision(6);

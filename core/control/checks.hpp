@@ -30,6 +30,8 @@ Eigen::MatrixXd symmetric_part(const Eigen::Ref<const Eigen::MatrixXd>& M);
 
 // "4x4" for error messages.
 std::string shape_string(const Eigen::Ref<const Eigen::MatrixXd>& M);
+// A number with 10 significant digits ("0.001", "1e-05") for error messages.
+std::string format_number(double x);
 // Formats a complex number as "3.14" or "-1.7 + 1.15i" for error messages.
 std::string format_complex(double re, double im);
 

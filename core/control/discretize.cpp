@@ -35,13 +35,6 @@ void check_model(const StateSpace& model) {
         throw ValueError("model.Ts", "model.Ts must be 0 (continuous) or a sample time > 0 in seconds");
 }
 
-std::string num(double x) {
-    std::ostringstream s;
-    s.precision(10);
-    s << x;
-    return s.str();
-}
-
 // Zero-order hold. With u constant over a step, [x; u]' = [[A, B], [0, 0]] [x; u], so
 //   exp([[A, B], [0, 0]] Ts) = [[Ad, Bd], [0, I]],  Ad = e^(A Ts),  Bd = int_0^Ts e^(A s) ds B.
 // Van Loan (1978), "Computing integrals involving the matrix exponential", IEEE TAC 23(3),
@@ -121,7 +114,7 @@ StateSpace c2d_tustin(const StateSpace& sys, double Ts, double prewarp) {
                                     format_complex(nearest.real(), nearest.imag()) +
                                     " at (or numerically at) alpha = " +
                                     (prewarp > 0.0 ? "w/tan(w Ts/2)" : std::string("2/Ts")) + " = " +
-                                    num(alpha) + " rad/s (reciprocal condition " + num(rcond) +
+                                    format_number(alpha) + " rad/s (reciprocal condition " + format_number(rcond) +
                                     "); choose a different " +
                                     (prewarp > 0.0 ? "Ts or prewarp frequency" : std::string("Ts")) +
                                     " or another method");
@@ -159,21 +152,21 @@ StateSpace c2d(const StateSpace& model, double Ts, C2dMethod method, double prew
     require_positive("Ts", Ts);
     check_model(model);
     if (model.is_discrete())
-        throw ValueError("model.Ts", "the model is already discrete (model.Ts = " + num(model.Ts) +
+        throw ValueError("model.Ts", "the model is already discrete (model.Ts = " + format_number(model.Ts) +
                                          " s); c2d needs a continuous model (Ts = 0); use d2c first "
                                          "to resample it");
     if (!std::isfinite(prewarp_rad_s) || prewarp_rad_s < 0.0)
         throw ValueError("prewarp_rad_s", "prewarp_rad_s must be 0 (no prewarp) or a finite frequency "
-                                          "> 0 in rad/s, got " + num(prewarp_rad_s));
+                                          "> 0 in rad/s, got " + format_number(prewarp_rad_s));
     if (prewarp_rad_s > 0.0) {
         if (method != C2dMethod::tustin)
             throw ValueError("prewarp_rad_s", "a prewarp frequency only applies to the tustin method, "
                                               "not " + to_string(method) + "; pass 0 or use tustin");
         // tan(w Ts/2) has its pole at w = pi/Ts, the Nyquist frequency.
         if (prewarp_rad_s * Ts / 2.0 >= kPi / 2.0)
-            throw ValueError("prewarp_rad_s", "prewarp_rad_s = " + num(prewarp_rad_s) +
+            throw ValueError("prewarp_rad_s", "prewarp_rad_s = " + format_number(prewarp_rad_s) +
                                                   " rad/s is at or beyond the Nyquist frequency pi/Ts = " +
-                                                  num(kPi / Ts) + " rad/s; choose a lower frequency or a "
+                                                  format_number(kPi / Ts) + " rad/s; choose a lower frequency or a "
                                                   "smaller Ts");
     }
     switch (method) {

@@ -19,13 +19,6 @@ constexpr double kMaxSamples = 1e7;
 // Relative tolerance on the sample step (uniformity of t, and t's step against a model's Ts).
 constexpr double kStepTol = 1e-9;
 
-std::string num(double x) {
-    std::ostringstream s;
-    s.precision(10);
-    s << x;
-    return s.str();
-}
-
 // The recursion x[k+1] = Ad x[k] + Bd u[k], y[k] = C x[k] + D u[k] on rows (samples).
 // For a continuous model (Ad, Bd) is the ZOH discretization at dt: exact, not an
 // integration scheme, whenever u is held constant over each step (Van Loan 1978; see
@@ -50,7 +43,7 @@ Response simulate(const StateSpace& model, const Eigen::MatrixXd& u, Eigen::Vect
 
 // A StateSpace's members can be assigned after construction; re-run its constructor's checks
 // (DimensionError / NonFiniteError / ValueError naming "A", "B", "C", "D", "Ts").
-void check_model(const StateSpace& model) {
+void check_response_model(const StateSpace& model) {
     (void)StateSpace(model.A, model.B, model.C, model.D, model.Ts);
 }
 
@@ -72,11 +65,11 @@ double sample_step(const StateSpace& model, double dt) {
 // at 4 samples although 0.3/0.1 = 2.9999999999999996 in floating point.
 Eigen::Index sample_count(double t_final, double dt) {
     if (!std::isfinite(t_final) || t_final < 0.0)
-        throw ValueError("t_final", "t_final must be a finite time >= 0 in seconds, got " + num(t_final));
+        throw ValueError("t_final", "t_final must be a finite time >= 0 in seconds, got " + format_number(t_final));
     const double steps = std::floor(t_final / dt + 1e-9);
     if (!(steps + 1.0 <= kMaxSamples))
-        throw ValueError("t_final", "t_final = " + num(t_final) + " s at a step of " + num(dt) +
-                                        " s gives more than " + num(kMaxSamples) +
+        throw ValueError("t_final", "t_final = " + format_number(t_final) + " s at a step of " + format_number(dt) +
+                                        " s gives more than " + format_number(kMaxSamples) +
                                         " samples; shorten t_final or use a larger step");
     return static_cast<Eigen::Index>(steps) + 1;
 }
@@ -91,7 +84,7 @@ Eigen::VectorXd sample_times(Eigen::Index N, double dt) {
 
 Response initial(const StateSpace& model, const Eigen::Ref<const Eigen::VectorXd>& x0, double t_final,
                  double dt) {
-    check_model(model);
+    check_response_model(model);
     check_x0(model, x0);
     const double h = sample_step(model, dt);
     const Eigen::Index N = sample_count(t_final, h);
@@ -99,7 +92,7 @@ Response initial(const StateSpace& model, const Eigen::Ref<const Eigen::VectorXd
 }
 
 Response step(const StateSpace& model, double t_final, double dt, Eigen::Index input) {
-    check_model(model);
+    check_response_model(model);
     if (input < 0 || input >= model.m())
         throw ValueError("input", "input = " + std::to_string(input) + " but the model has " +
                                       std::to_string(model.m()) + " inputs; give a 0-based index from 0 to " +
@@ -113,7 +106,7 @@ Response step(const StateSpace& model, double t_final, double dt, Eigen::Index i
 
 Response lsim(const StateSpace& model, const Eigen::Ref<const Eigen::MatrixXd>& u,
               const Eigen::Ref<const Eigen::VectorXd>& t, const Eigen::Ref<const Eigen::VectorXd>& x0) {
-    check_model(model);
+    check_response_model(model);
     const Eigen::Index N = t.size();
     if (N < 1) throw DimensionError("t", "t is empty; give at least one sample time");
     require_finite("t", t);
@@ -128,8 +121,8 @@ Response lsim(const StateSpace& model, const Eigen::Ref<const Eigen::MatrixXd>& 
     if (N > 1) {
         dt = (t(N - 1) - t(0)) / static_cast<double>(N - 1);
         if (!(dt > 0.0))
-            throw ValueError("t", "t must be increasing, but t goes from " + num(t(0)) + " to " +
-                                      num(t(N - 1)) + " s");
+            throw ValueError("t", "t must be increasing, but t goes from " + format_number(t(0)) + " to " +
+                                      format_number(t(N - 1)) + " s");
         // Each step must equal the mean step to kStepTol relative, with room for the rounding
         // of t itself (a few ulps of the largest |t|).
         const double tmax = std::max(std::abs(t(0)), std::abs(t(N - 1)));
@@ -138,13 +131,13 @@ Response lsim(const StateSpace& model, const Eigen::Ref<const Eigen::MatrixXd>& 
             const double h = t(k + 1) - t(k);
             if (!(std::abs(h - dt) <= tol))
                 throw ValueError("t", "t must be uniform and increasing: step " + std::to_string(k + 1) +
-                                          " (t[" + std::to_string(k) + "] = " + num(t(k)) + " to t[" +
-                                          std::to_string(k + 1) + "] = " + num(t(k + 1)) + ") is " +
-                                          num(h) + " s but the mean step is " + num(dt) + " s");
+                                          " (t[" + std::to_string(k) + "] = " + format_number(t(k)) + " to t[" +
+                                          std::to_string(k + 1) + "] = " + format_number(t(k + 1)) + ") is " +
+                                          format_number(h) + " s but the mean step is " + format_number(dt) + " s");
         }
         if (model.is_discrete() && std::abs(dt - model.Ts) > kStepTol * model.Ts)
-            throw ValueError("t", "t steps by " + num(dt) + " s but the discrete model's sample time is Ts = " +
-                                      num(model.Ts) + " s; sample t at the model's Ts");
+            throw ValueError("t", "t steps by " + format_number(dt) + " s but the discrete model's sample time is Ts = " +
+                                      format_number(model.Ts) + " s; sample t at the model's Ts");
     }
     return simulate(model, u, t, x0, dt);
 }
