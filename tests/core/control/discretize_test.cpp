@@ -21,7 +21,7 @@ namespace {
 using Mat = Eigen::MatrixXd;
 using cd = std::complex<double>;
 
-Mat scalar(double v) { return Mat::Constant(1, 1, v); }
+using fulcrum::test::scalar;
 
 // G(s) = C (sI - A)^-1 B + D at a complex point (s for a continuous model, z for a discrete one).
 Eigen::MatrixXcd freq(const StateSpace& sys, cd s) {

@@ -16,7 +16,7 @@ namespace {
 using Mat = Eigen::MatrixXd;
 using Vec = Eigen::VectorXd;
 
-Mat scalar(double v) { return Mat::Constant(1, 1, v); }
+using fulcrum::test::scalar;
 
 Vec uniform_t(Eigen::Index N, double t0, double dt) {
     Vec t(N);

@@ -2,6 +2,7 @@
 
 #include <cmath>
 
+#include "support/plant_steps.hpp"
 #include "core/control/errors.hpp"
 #include "core/plants/furuta.hpp"
 #include "support/seed_values.hpp"
@@ -12,8 +13,9 @@ using fulcrum::test::seed_values;
 using fulcrum::test::to_matrix;
 using Catch::Matchers::Contains;
 
+using fulcrum::test::u1;
+
 namespace {
-Eigen::VectorXd u1(double u) { return Eigen::VectorXd::Constant(1, u); }
 double volts(const Furuta& f, double u) { return f.actuate(u1(u))(0); }
 }  // namespace
 

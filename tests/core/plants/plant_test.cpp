@@ -2,6 +2,7 @@
 
 #include <cmath>
 
+#include "support/plant_steps.hpp"
 #include "core/control/errors.hpp"
 #include "core/plants/furuta.hpp"
 #include "core/plants/plant.hpp"
@@ -12,18 +13,10 @@
 using namespace fulcrum::core;
 using Catch::Matchers::Contains;
 
+using fulcrum::test::u1;
+using fulcrum::test::rk4_step;
+
 namespace {
-
-Eigen::VectorXd u1(double u) { return Eigen::VectorXd::Constant(1, u); }
-
-// Classical RK4, independent of the simulator's integrator.
-Eigen::VectorXd rk4_step(const Plant& p, const Eigen::VectorXd& x, double u, double dt) {
-    const Eigen::VectorXd k1 = p.derivatives(x, u1(u));
-    const Eigen::VectorXd k2 = p.derivatives(x + 0.5 * dt * k1, u1(u));
-    const Eigen::VectorXd k3 = p.derivatives(x + 0.5 * dt * k2, u1(u));
-    const Eigen::VectorXd k4 = p.derivatives(x + dt * k3, u1(u));
-    return x + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
-}
 
 struct Case {
     std::string label;

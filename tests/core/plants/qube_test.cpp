@@ -2,6 +2,7 @@
 
 #include <cmath>
 
+#include "support/plant_steps.hpp"
 #include "core/control/analysis.hpp"
 #include "core/control/errors.hpp"
 #include "core/plants/qube.hpp"
@@ -11,9 +12,9 @@ using namespace fulcrum::core;
 using fulcrum::test::rel_error;
 using Catch::Matchers::Contains;
 
-namespace {
+using fulcrum::test::u1;
 
-Eigen::VectorXd u1(double u) { return Eigen::VectorXd::Constant(1, u); }
+namespace {
 
 // The generic rotary-pendulum upright linearization (docs/models.md, "Rotary pendulum"),
 // written out from Quanser's published values independently of the plant's code.

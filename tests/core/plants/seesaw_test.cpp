@@ -2,6 +2,7 @@
 
 #include <cmath>
 
+#include "support/plant_steps.hpp"
 #include "core/control/analysis.hpp"
 #include "core/control/errors.hpp"
 #include "core/plants/seesaw.hpp"
@@ -13,6 +14,9 @@ using fulcrum::test::seed_values;
 using fulcrum::test::to_matrix;
 using Catch::Matchers::Contains;
 
+using fulcrum::test::u1;
+using fulcrum::test::rk4_step;
+
 namespace {
 
 Eigen::VectorXd vec(std::initializer_list<double> v) {
@@ -20,16 +24,6 @@ Eigen::VectorXd vec(std::initializer_list<double> v) {
     Eigen::Index i = 0;
     for (double e : v) x(i++) = e;
     return x;
-}
-
-Eigen::VectorXd u1(double u) { return Eigen::VectorXd::Constant(1, u); }
-
-Eigen::VectorXd rk4_step(const Plant& p, const Eigen::VectorXd& x, double u, double dt) {
-    const Eigen::VectorXd k1 = p.derivatives(x, u1(u));
-    const Eigen::VectorXd k2 = p.derivatives(x + 0.5 * dt * k1, u1(u));
-    const Eigen::VectorXd k3 = p.derivatives(x + 0.5 * dt * k2, u1(u));
-    const Eigen::VectorXd k4 = p.derivatives(x + dt * k3, u1(u));
-    return x + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
 }
 
 // Seed 000's a1..a8, b1, b2 (models.md 1.2), written out independently of the plant's code.

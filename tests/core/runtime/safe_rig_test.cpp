@@ -22,11 +22,11 @@ using fulcrum::test::RigJournal;
 namespace {
 constexpr double kDeg = 3.14159265358979323846 / 180.0;
 
-struct Bench {
+struct SafeBench {
     Furuta plant;
     std::shared_ptr<RigJournal> journal = std::make_shared<RigJournal>();
     std::unique_ptr<SafeRig> rig;
-    explicit Bench(SafetyLimits limits, Eigen::Vector4d x0 = Eigen::Vector4d::Zero()) {
+    explicit SafeBench(SafetyLimits limits, Eigen::Vector4d x0 = Eigen::Vector4d::Zero()) {
         SimulatedRigConfig rc;
         rc.saturation_v.reset();
         auto sim = std::make_unique<SimulatedRig>(plant, rc, x0, 0.001);
@@ -50,7 +50,7 @@ TEST_CASE("the safety layer clamps to the saturation and limits the slew, but a 
     SafetyLimits limits;
     limits.saturation_v = 5.0;
     limits.slew_v_per_s = 1000.0;  // 1 V per 1 ms sample
-    Bench b(limits);
+    SafeBench b(limits);
     REQUIRE(b.rig->configure() == RigStatus::ok);
     REQUIRE(b.rig->activate() == RigStatus::ok);
     REQUIRE(b.rig->write(0, 0.001, volts(12)) == RigStatus::ok);
@@ -72,7 +72,7 @@ TEST_CASE("leaving the envelope stops the run with the channel, its angle and th
     limits.saturation_v = 12.0;
     limits.envelope = {{"arm", -90 * kDeg, 90 * kDeg}, {"pendulum", -20 * kDeg, 20 * kDeg}};
     // No controller to speak of (K = 0): the pendulum falls from 5 deg and passes 20 deg.
-    Bench b(limits, Eigen::Vector4d(0, 5 * kDeg, 0, 0));
+    SafeBench b(limits, Eigen::Vector4d(0, 5 * kDeg, 0, 0));
     StateFeedbackConfig fc;
     fc.K = Eigen::RowVector4d::Zero();
     fc.x_op = Eigen::Vector4d::Zero();
@@ -96,8 +96,8 @@ TEST_CASE("leaving the envelope stops the run with the channel, its angle and th
 TEST_CASE("a safety limit on a channel the rig does not measure is refused", "[runtime][safety]") {
     SafetyLimits limits;
     limits.envelope = {{"arm_dot", -1, 1}};
-    CHECK_THROWS_WITH(Bench(limits), Catch::Contains("arm_dot") && Catch::Contains("does not measure"));
+    CHECK_THROWS_WITH(SafeBench(limits), Catch::Contains("arm_dot") && Catch::Contains("does not measure"));
     SafetyLimits bad;
     bad.saturation_v = 0;
-    CHECK_THROWS_WITH(Bench(bad), Catch::Contains("saturation_v"));
+    CHECK_THROWS_WITH(SafeBench(bad), Catch::Contains("saturation_v"));
 }

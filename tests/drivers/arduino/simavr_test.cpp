@@ -32,11 +32,14 @@
 #include <thread>
 #include <vector>
 
+#include "core/constants.hpp"
 #include "drivers/arduino/firmware_core.h"
 #include "drivers/protocol/fulcrum_serial.h"
 #include "drivers/serial/serial_port.hpp"
 #include "support/serial_host.hpp"
 #include "support/simavr_rig_process.hpp"
+
+using fulcrum::kPi;
 
 namespace {
 
@@ -51,7 +54,6 @@ using steady = std::chrono::steady_clock;
 using fulcrum::test::RigProcess;
 using fulcrum::test::read_file;
 
-constexpr double kPi = 3.14159265358979323846;
 constexpr double kRad = 2 * kPi / 16384;  // one count
 // A sample's time is micros() at the tick interrupt's entry, which may wait for a UART
 // interrupt in progress (about 65 cycles, 4 us): periods on the MCU clock are exact to that.

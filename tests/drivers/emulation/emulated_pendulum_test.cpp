@@ -1,5 +1,6 @@
 // drivers/emulation/emulated_pendulum.hpp: the encoder words the firmware reads and the volts
 // the H-bridge applies, against the AS5047 datasheet's word format and the furuta model.
+#include "core/constants.hpp"
 #include "drivers/emulation/emulated_pendulum.hpp"
 
 #include <catch2/catch.hpp>
@@ -11,8 +12,9 @@
 using fulcrum::drivers::as5047_word;
 using fulcrum::drivers::EmulatedPendulum;
 
+using fulcrum::kPi;
+
 namespace {
-constexpr double kPi = 3.14159265358979323846;
 constexpr double kCount = 2 * kPi / 16384;
 }  // namespace
 

@@ -7,6 +7,7 @@
 // Timing assertions are loose on purpose (a loaded 2-core CI machine): rates within 10 %,
 // stall gaps within a few hundred ms; exact checks are on MCU time (t_us) and seqs, which the
 // device's schedule does not change when the machine is late.
+#include "core/constants.hpp"
 #include "drivers/virtual/virtual_device.hpp"
 
 #include <catch2/catch.hpp>
@@ -32,9 +33,10 @@ using fulcrum::drivers::VirtualDevice;
 using fulcrum::drivers::VirtualDeviceConfig;
 using steady = std::chrono::steady_clock;
 
+using fulcrum::kPi;
+
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
 constexpr double kRadPerCount = 2 * kPi / 16384;  // AS5047: 14 bits a turn
 
 // A count's angle from its zero count [rad], wrapped to +-8192 counts (half a turn).
