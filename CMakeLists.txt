@@ -15,6 +15,14 @@ option(FULCRUM_BUILD_BENCH "Build the Google Benchmark programs" ON)
 # Line tables only (enough for the sanitizers' stack traces): full -g made the fuzz build,
 # which the test command runs first, about 50 s longer on 2 cores.
 option(FULCRUM_FUZZ "Build the libFuzzer targets (clang)" OFF)
+# Unity builds: a target's .cpp files compiled 8 to a translation unit, so Eigen's, Beast's,
+# nlohmann-json's and Catch2's templates are parsed and instantiated once per 8 files instead of
+# once per file. On the 2-core CI this is most of the build (measured in the README). A target
+# whose files each define the same helper names opts out (UNITY_BUILD OFF beside it).
+option(FULCRUM_UNITY_BUILD "Compile each target's sources in batches (unity build)" ON)
+set(CMAKE_UNITY_BUILD ${FULCRUM_UNITY_BUILD})
+set(FULCRUM_UNITY_BATCH_SIZE 8 CACHE STRING "Source files per unity translation unit")
+set(CMAKE_UNITY_BUILD_BATCH_SIZE ${FULCRUM_UNITY_BATCH_SIZE})
 
 # Every dependency is a Debian 12 package, found on the system; nothing is downloaded.
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)

@@ -13,3 +13,5 @@ set_target_properties(fulcrum PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINA
 # (drivers/virtual).
 target_sources(fulcrum_cli PRIVATE virtual_device_command.cpp)
 target_link_libraries(fulcrum_cli PUBLIC fulcrum_virtual_device)
+# Each command's file names its own Args and parse_args.
+set_target_properties(fulcrum_cli PROPERTIES UNITY_BUILD OFF)

@@ -17,7 +17,13 @@ while [ $# -gt 0 ]; do
     *) configure+=("$1"); shift ;;
   esac
 done
-cmake -S . -B build -DCMAKE_BUILD_TYPE=Release -DFULCRUM_BUILD_TESTS=ON -DFULCRUM_BUILD_BENCH=ON \
+# Ninja (scripts/install-deps.sh installs it). A ./build made earlier with another generator
+# cannot be reconfigured in place: its cache goes, its objects are rebuilt (./data is not in it).
+if [ -f build/CMakeCache.txt ] && ! grep -q '^CMAKE_GENERATOR:INTERNAL=Ninja$' build/CMakeCache.txt; then
+  echo "build.sh: ./build was made with another generator; reconfiguring it for Ninja" >&2
+  rm -rf build/CMakeCache.txt build/CMakeFiles
+fi
+cmake -G Ninja -S . -B build -DCMAKE_BUILD_TYPE=Release -DFULCRUM_BUILD_TESTS=ON -DFULCRUM_BUILD_BENCH=ON \
       ${configure[@]+"${configure[@]}"} >/dev/null
 if [ ${#targets[@]} -gt 0 ]; then
   cmake --build build -j"$(nproc)" --target "${targets[@]}"

@@ -12,7 +12,10 @@ cd "$(dirname "$0")/.."
 seconds="${1:-30}"
 jobs="${FULCRUM_FUZZ_JOBS:-$(nproc)}"
 build="${FULCRUM_FUZZ_BUILD_DIR:-build-fuzz}"
-cmake -S . -B "$build" -DFULCRUM_FUZZ=ON -DCMAKE_C_COMPILER=clang -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=Debug >/dev/null
+if [ -f "$build/CMakeCache.txt" ] && ! grep -q '^CMAKE_GENERATOR:INTERNAL=Ninja$' "$build/CMakeCache.txt"; then
+  rm -rf "$build/CMakeCache.txt" "$build/CMakeFiles"  # made with another generator: reconfigured for Ninja
+fi
+cmake -G Ninja -S . -B "$build" -DFULCRUM_FUZZ=ON -DCMAKE_C_COMPILER=clang -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=Debug >/dev/null
 cmake --build "$build" -j"$jobs" --target requests_fuzz serial_frame_fuzz firmware_fuzz
 work="$(mktemp -d)"
 serial_work="$(mktemp -d)"

@@ -7,6 +7,7 @@ cd "$(dirname "$0")/.."
 
 packages=(
   build-essential cmake pkg-config
+  ninja-build            # the build's generator: starts a target's compiles before its dependencies link
   libeigen3-dev          # linear algebra
   libboost-dev           # Beast/Asio (server)
   nlohmann-json3-dev     # JSON specs and API

@@ -16,6 +16,9 @@ target_include_directories(core_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(core_tests PRIVATE fulcrum_test_main fulcrum_metrics fulcrum_log Catch2::Catch2
                       nlohmann_json::nlohmann_json ${SLICOT_LIBRARY} ${LAPACK_LIBRARIES})
 target_compile_definitions(core_tests PRIVATE ${FULCRUM_TEST_DEFS})
+# Six a batch: the control tests are the heaviest files of the build (pole placement in long
+# double, matrix exponentials), and two cores finish smaller batches more evenly.
+set_target_properties(core_tests PROPERTIES UNITY_BUILD_BATCH_SIZE 6)
 catch_discover_tests(core_tests TEST_PREFIX "core: " EXTRA_ARGS --warn NoTests)
 
 # The drivers: the serial frame shared with the firmware (drivers/protocol), the serial line
@@ -40,6 +43,7 @@ target_include_directories(cli_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(cli_tests PRIVATE fulcrum_test_main fulcrum_metrics Catch2::Catch2 nlohmann_json::nlohmann_json)
 target_compile_definitions(cli_tests PRIVATE ${FULCRUM_TEST_DEFS} FULCRUM_CLI="$<TARGET_FILE:fulcrum>")
 add_dependencies(cli_tests fulcrum)
+set_target_properties(cli_tests PROPERTIES UNITY_BUILD OFF)  # each file has its own expect_error
 catch_discover_tests(cli_tests TEST_PREFIX "cli: " EXTRA_ARGS --warn NoTests)
 
 file(GLOB FULCRUM_REQUESTS_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/requests/*_test.cpp)
@@ -47,6 +51,7 @@ add_executable(requests_tests support/seed_values.cpp support/test_plant.cpp ${F
 target_include_directories(requests_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(requests_tests PRIVATE fulcrum_test_main fulcrum_requests fulcrum_virtual_device Catch2::Catch2 nlohmann_json::nlohmann_json)
 target_compile_definitions(requests_tests PRIVATE ${FULCRUM_TEST_DEFS})
+set_target_properties(requests_tests PROPERTIES UNITY_BUILD OFF)  # each file has its own expect_field
 catch_discover_tests(requests_tests TEST_PREFIX "requests: " TEST_SPEC "~[rig]" EXTRA_ARGS --warn NoTests)
 catch_discover_tests(requests_tests TEST_PREFIX "requests: " TEST_SPEC "[rig]" EXTRA_ARGS --warn NoTests
                      PROPERTIES ${FULCRUM_SERIAL_TEST_PROPERTIES})
@@ -139,6 +144,7 @@ if(FULCRUM_FIRMWARE_ELF AND SIMAVR_FOUND AND LIBELF_FOUND)
                              FULCRUM_FIRMWARE_ELF="${FULCRUM_FIRMWARE_ELF}" ${FULCRUM_TEST_DEFS}
                              FULCRUM_CLI="$<TARGET_FILE:fulcrum>")
   add_dependencies(simavr_tests fulcrum_simavr_rig fulcrum_firmware fulcrum)
+  set_target_properties(simavr_tests PROPERTIES UNITY_BUILD OFF)  # each file has its own kAttempts
   # Each case paces an emulated chip to the wall clock against a host answering within a period
   # through a pty (whose bytes a kernel worker moves): alone, as the soak, so that the rest of
   # the suite on 2 cores does not make the host 3 periods late and trip the firmware's watchdog.
