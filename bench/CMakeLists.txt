@@ -28,4 +28,6 @@ if(TARGET fulcrum_simavr_rig)
   target_compile_definitions(serial_bench PRIVATE FULCRUM_SIMAVR_RIG="$<TARGET_FILE:fulcrum_simavr_rig>"
                              FULCRUM_FIRMWARE_ELF="${FULCRUM_FIRMWARE_ELF}")
   add_dependencies(serial_bench fulcrum_simavr_rig fulcrum_firmware)
+  # It starts the harness as the simavr tests do (tests/support/spawn_child.hpp).
+  target_include_directories(serial_bench PRIVATE ${PROJECT_SOURCE_DIR}/tests)
 endif()

@@ -19,11 +19,9 @@
 // 20 when allowed (sched_fifo = 1), as the rig driver's loop would run.
 // Run: build/bench/serial_bench (about 40 s: 10,000 samples per case).
 #include <benchmark/benchmark.h>
-#include <fcntl.h>
 #include <pthread.h>
 #include <sched.h>
 #include <signal.h>
-#include <spawn.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -40,8 +38,9 @@
 #include "drivers/protocol/fulcrum_serial.h"
 #include "drivers/serial/serial_port.hpp"
 #include "drivers/virtual/virtual_device.hpp"
-
-extern char** environ;
+#ifdef FULCRUM_SIMAVR_RIG
+#include "support/spawn_child.hpp"
+#endif
 
 namespace {
 
@@ -237,24 +236,11 @@ public:
         dir_ = dir;
         stderr_ = dir_ + "/stderr.txt";
         std::vector<std::string> args = {FULCRUM_SIMAVR_RIG, "--firmware", FULCRUM_FIRMWARE_ELF, "--x0", "0,3.141592653589793,0,0"};
-        std::vector<char*> argv;
-        for (auto& a : args) argv.push_back(a.data());
-        argv.push_back(nullptr);
-        int out[2];
-        if (::pipe(out) != 0) return;
-        posix_spawn_file_actions_t fa;
-        posix_spawn_file_actions_init(&fa);
-        posix_spawn_file_actions_adddup2(&fa, out[1], 1);
-        posix_spawn_file_actions_addclose(&fa, out[0]);
-        posix_spawn_file_actions_addclose(&fa, out[1]);
-        posix_spawn_file_actions_addopen(&fa, 2, stderr_.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-        const int r = posix_spawn(&pid_, argv[0], &fa, nullptr, argv.data(), environ);
-        posix_spawn_file_actions_destroy(&fa);
-        ::close(out[1]);
-        if (r != 0) pid_ = -1;
+        const int out = fulcrum::test::spawn_with_stdout_pipe(args, stderr_, pid_);
+        if (out < 0) return;
         char c = 0;
-        while (pid_ > 0 && ::read(out[0], &c, 1) == 1 && c != '\n') pty_ += c;  // EOF if it refused
-        ::close(out[0]);
+        while (::read(out, &c, 1) == 1 && c != '\n') pty_ += c;  // EOF if it refused
+        ::close(out);
     }
     ~SimavrRig() {
         stop();

@@ -25,7 +25,7 @@
 #include <string>
 #include <vector>
 
-extern char** environ;
+#include "support/spawn_child.hpp"
 
 namespace fulcrum::test {
 
@@ -72,31 +72,18 @@ public:
         std::vector<std::string> argv_s = {FULCRUM_SIMAVR_RIG};
         if (firmware) argv_s.insert(argv_s.end(), {"--firmware", FULCRUM_FIRMWARE_ELF, "--events", events_});
         argv_s.insert(argv_s.end(), args.begin(), args.end());
-        std::vector<char*> argv;
-        for (auto& a : argv_s) argv.push_back(a.data());
-        argv.push_back(nullptr);
-        int out[2];
-        REQUIRE(::pipe(out) == 0);
-        posix_spawn_file_actions_t fa;
-        posix_spawn_file_actions_init(&fa);
-        posix_spawn_file_actions_adddup2(&fa, out[1], 1);
-        posix_spawn_file_actions_addclose(&fa, out[0]);
-        posix_spawn_file_actions_addclose(&fa, out[1]);
-        posix_spawn_file_actions_addopen(&fa, 2, stderr_.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-        const int r = posix_spawn(&pid_, argv[0], &fa, nullptr, argv.data(), environ);
-        posix_spawn_file_actions_destroy(&fa);
-        ::close(out[1]);
-        REQUIRE(r == 0);
+        const int out = spawn_with_stdout_pipe(argv_s, stderr_, pid_);
+        REQUIRE(out >= 0);
         // The first line: the pty path (or nothing, when the rig refused its options).
         const auto t0 = steady::now();
         char c = 0;
         while (rig_seconds_since(t0) < 10) {
-            pollfd p{out[0], POLLIN, 0};
+            pollfd p{out, POLLIN, 0};
             if (::poll(&p, 1, 100) <= 0) continue;
-            if (::read(out[0], &c, 1) != 1 || c == '\n') break;
+            if (::read(out, &c, 1) != 1 || c == '\n') break;
             pty_ += c;
         }
-        stdout_fd_ = out[0];
+        stdout_fd_ = out;
     }
     ~RigProcess() {
         if (pid_ > 0 && status_ < 0) stop();
