@@ -20,10 +20,8 @@
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
 import { spawn } from 'node:child_process';
-import { mkdtempSync, rmSync, symlinkSync, renameSync } from 'node:fs';
-import { tmpdir } from 'node:os';
-import path from 'node:path';
-import { cli, webRoot, launchBrowser, openDashboard, screenshots, seeds, enterLqr, pressDesign } from './support.mjs';
+import { rmSync, symlinkSync, renameSync } from 'node:fs';
+import { cli, startServer, launchBrowser, openDashboard, screenshots, seeds, enterLqr, pressDesign } from './support.mjs';
 
 const LINK = `/dev/shm/fulcrum-web-rig-${process.pid}`;
 const RIG_ID = `serial-${LINK.slice('/dev/'.length).replace(/[^A-Za-z0-9_.]/g, '-')}`;
@@ -31,43 +29,6 @@ const FINAL = seeds.furuta.lqr.find((l) => l.name === 'final');
 const DT = '0.003';  // s: the device's tick, its watchdog 9 ms
 const lab = { server: null, browser: null };
 const devices = [];
-
-// `fulcrum serve --rig LINK` as support.mjs's startServer starts it.
-async function startRigServer() {
-  const dir = mkdtempSync(path.join(tmpdir(), 'fulcrum-web-rig-'));
-  const child = spawn(cli, ['serve', '--host', '127.0.0.1', '--port', '0', '--db', path.join(dir, 'fulcrum.db'), '--web', webRoot,
-    '--rig', LINK], { stdio: ['ignore', 'pipe', 'pipe'] });
-  let out = '';
-  const port = await new Promise((resolve, reject) => {
-    const timer = setTimeout(() => reject(new Error(`fulcrum serve did not start within 10 s:\n${out}`)), 10000);
-    child.stdout.on('data', (chunk) => {
-      out += chunk;
-      const m = out.match(/listening on http:\/\/127\.0\.0\.1:(\d+)/);
-      if (m) {
-        clearTimeout(timer);
-        resolve(Number(m[1]));
-      }
-    });
-    child.stderr.on('data', (c) => { out += c; });
-    child.on('exit', (code) => {
-      clearTimeout(timer);
-      reject(new Error(`fulcrum serve exited with ${code}:\n${out}`));
-    });
-  });
-  return {
-    url: `http://127.0.0.1:${port}`,
-    output: () => out,
-    async stop() {
-      child.removeAllListeners('exit');
-      const exited = new Promise((r) => child.once('exit', r));
-      child.kill('SIGTERM');
-      const t = setTimeout(() => child.kill('SIGKILL'), 5000);
-      await exited;
-      clearTimeout(t);
-      rmSync(dir, { recursive: true, force: true });
-    },
-  };
-}
 
 // `fulcrum virtual-device --plant furuta --x0-deg 0,2,0,0 [args]`: resolves once it printed its
 // pty's path (the first line of stdout); stop() ends it and resolves to its summary line.
@@ -125,7 +86,7 @@ function plug(device) {
 }
 
 before(async () => {
-  lab.server = await startRigServer();
+  lab.server = await startServer({ args: ['--rig', LINK] });
   lab.browser = await launchBrowser();
 });
 after(async () => {

@@ -20,12 +20,13 @@ export const chromiumPath = env('FULCRUM_CHROMIUM', '/usr/bin/chromium');
 export const seeds = JSON.parse(readFileSync(path.join(repo, 'tests', 'data', 'seed-values.json'), 'utf8'));
 
 // Starts the server (`binary serve ...`: FULCRUM_CLI's fulcrum unless another binary with
-// the same command line is given, e.g. FULCRUM_TEST_SERVE's); resolves to {url, port,
-// stop()} once it prints its address.
-export async function startServer({ binary = cli } = {}) {
+// the same command line is given, e.g. FULCRUM_TEST_SERVE's), with `args` after the
+// common ones (e.g. ['--rig', PORT]); resolves to {url, port, stop()} once it prints its
+// address.
+export async function startServer({ binary = cli, args = [] } = {}) {
   const dir = mkdtempSync(path.join(tmpdir(), 'fulcrum-web-test-'));
-  const child = spawn(binary, ['serve', '--host', '127.0.0.1', '--port', '0', '--db', path.join(dir, 'fulcrum.db'), '--web', webRoot],
-    { stdio: ['ignore', 'pipe', 'pipe'] });
+  const child = spawn(binary, ['serve', '--host', '127.0.0.1', '--port', '0', '--db', path.join(dir, 'fulcrum.db'), '--web', webRoot,
+    ...args], { stdio: ['ignore', 'pipe', 'pipe'] });
   let out = '';
   const port = await new Promise((resolve, reject) => {
     const timer = setTimeout(() => reject(new Error(`${binary} serve did not start within 10 s:\n${out}`)), 10000);
