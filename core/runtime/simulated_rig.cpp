@@ -72,7 +72,7 @@ RigStatus SimulatedRig::configure() {
 RigStatus SimulatedRig::activate() {
     active_ = true;
     u_applied_.setZero();
-    u_pending_ = Eigen::VectorXd::Zero(u_applied_.size());
+    u_pending_.setZero();
     return RigStatus::ok;
 }
 
@@ -120,15 +120,11 @@ RigStatus SimulatedRig::write(double /*t*/, double /*period*/, const Eigen::Vect
         error_ = "write got " + std::to_string(u.size()) + " commands for " + std::to_string(u_applied_.size()) + " inputs";
         return RigStatus::error;
     }
-    if (c_.input_delay_samples > 0) {
-        // The rig holds the command until its next tick; the one written last time acts now.
-        u_applied_ = u_pending_;
-        u_pending_ = u;
-        if (c_.saturation_v) u_pending_ = u_pending_.cwiseMax(-*c_.saturation_v).cwiseMin(*c_.saturation_v);
-    } else {
-        u_applied_ = u;
-        if (c_.saturation_v) u_applied_ = u_applied_.cwiseMax(-*c_.saturation_v).cwiseMin(*c_.saturation_v);
-    }
+    // With the delay the command written last time acts now, and this one waits a sample.
+    if (c_.input_delay_samples > 0) u_applied_.swap(u_pending_);
+    Eigen::VectorXd& command = c_.input_delay_samples > 0 ? u_pending_ : u_applied_;
+    command = u;
+    if (c_.saturation_v) command = command.cwiseMax(-*c_.saturation_v).cwiseMin(*c_.saturation_v);
     for (const auto& d : c_.disturbances) {
         const bool on = d.kind == Disturbance::Kind::input_step ? t_ >= d.t_s - 1e-12
                         : d.kind == Disturbance::Kind::input_impulse
