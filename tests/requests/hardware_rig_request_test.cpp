@@ -180,7 +180,12 @@ TEST_CASE("seed 001's K balances the pendulum on the serial rig from a 2 deg til
         CHECK(max_after == Approx(sim_max).margin(0.2 * kDeg));
         CHECK(run.outcome.safe_stop == fulcrum::core::RigStatus::ok);
         CHECK(r["timing"]["link"]["stop_confirmed"] == true);
-        std::this_thread::sleep_for(std::chrono::milliseconds(5));  // the device publishes its stats each tick
+        // The device publishes its stats at its next tick, which a loaded machine can hold off:
+        // wait for a few ticks after the STOP's acknowledgement.
+        const auto ticks = d.device.stats().ticks;
+        const auto waited_from = std::chrono::steady_clock::now();
+        while (d.device.stats().ticks < ticks + 3 && std::chrono::steady_clock::now() - waited_from < std::chrono::seconds(2))
+            std::this_thread::sleep_for(std::chrono::milliseconds(2));
         const auto stats = d.device.stats();
         CHECK(stats.running == false);  // the rig's deactivate sent STOP and it was acknowledged
         CHECK(stats.pwm == 0);

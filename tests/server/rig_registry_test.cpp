@@ -132,8 +132,17 @@ TEST_CASE("unplugging mid-run fails the run with its samples kept, latches the r
         CHECK(stored == done["timing"]["link"]["samples"].get<std::int64_t>() +
                             done["timing"]["link"]["lost_samples"].get<std::int64_t>());
         CHECK(done["metrics"].is_object());
-        // The device, left alone, went to PWM 0 on its watchdog within 3 periods.
-        const auto st = device.stats();
+        // The device, left alone, went to PWM 0 on its watchdog within 3 periods. The server can
+        // store the failed run before the device has ticked those periods (emulated time pauses
+        // when this machine holds the device thread off), so wait for 10 periods past the unplug.
+        const auto waited_from = std::chrono::steady_clock::now();
+        auto st = device.stats();
+        while ((!st.unplugged || st.time_s < st.unplug_time_s + 10 * 0.002) &&
+               std::chrono::steady_clock::now() - waited_from < std::chrono::seconds(5)) {
+            std::this_thread::sleep_for(std::chrono::milliseconds(5));
+            st = device.stats();
+        }
+        INFO("device time " << st.time_s << " s, unplugged at " << st.unplug_time_s << " s");
         CHECK(st.unplugged);
         REQUIRE(st.pwm_zero_after_unplug_ms >= 0);
         CHECK(st.pwm_zero_after_unplug_ms <= 3 * 2.0);  // 3 periods of 2 ms (1 kHz: tests/drivers/virtual)
