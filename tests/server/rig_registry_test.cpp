@@ -165,15 +165,21 @@ TEST_CASE("unplugging mid-run fails the run with its samples kept, latches the r
 }
 
 // A run on a fresh device with these faults, started through a fresh server: its final record.
-json run_with_faults(std::vector<fulcrum::drivers::Fault> faults, double duration_s, json spec_changes = json::object()) {
-    VirtualDevice device(tilted(2.0, std::move(faults)));
-    REQUIRE(device.start());
-    ServeFixture s({"--rig", device.path()});
-    json spec = rig_run(device.path(), duration_s);
-    spec.merge_patch(spec_changes);
-    const Reply started = s.post("/api/runs", spec);
-    REQUIRE(started.status == 201);
-    return s.wait_final(started.json_body()["id"], 30);
+// None of its callers expects the firmware's watchdog, so a trip of it (this VM holding the
+// host off) runs the case again, as above.
+json run_with_faults(const std::vector<fulcrum::drivers::Fault>& faults, double duration_s,
+                     const json& spec_changes = json::object()) {
+    for (int attempt = 1;; ++attempt) {
+        VirtualDevice device(tilted(2.0, faults));
+        REQUIRE(device.start());
+        ServeFixture s({"--rig", device.path()});
+        json spec = rig_run(device.path(), duration_s);
+        spec.merge_patch(spec_changes);
+        const Reply started = s.post("/api/runs", spec);
+        REQUIRE(started.status == 201);
+        const json done = s.wait_final(started.json_body()["id"], 30);
+        if (!watchdog_trip(done, attempt)) return done;
+    }
 }
 
 fulcrum::drivers::Fault stall_fault(double at_s, double duration_s) {
