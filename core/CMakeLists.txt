@@ -4,8 +4,10 @@
 #   <- runtime (rig interface, clocks, the loop, the sample layout, controllers, estimators,
 #               swing-up, the simulated rig, the runner)
 #   <- metrics (t_b, I_p, spreads, limits, step figures, fits)
+#   <- identify (model validation and grey-box estimation from recorded experiments; Ceres)
 add_subdirectory(log)
 add_subdirectory(control)
 add_subdirectory(plants)
 add_subdirectory(runtime)
 add_subdirectory(metrics)
+add_subdirectory(identify)

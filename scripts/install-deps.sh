@@ -15,6 +15,7 @@ packages=(
   catch2                 # unit tests
   libbenchmark-dev       # bench/
   libslicot-dev          # Riccati fallback and cross-checks (SB02OD, SB01BD)
+  libceres-dev           # grey-box identification (core/identify): bounded least squares, covariance
   liblapack-dev libblas-dev gfortran
   curl                   # an independent HTTP client in the server tests
   clang libclang-rt-14-dev  # libFuzzer and the sanitizers for fuzz/

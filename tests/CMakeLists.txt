@@ -13,7 +13,7 @@ set(FULCRUM_TEST_DEFS
 file(GLOB FULCRUM_CORE_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/core/*/*_test.cpp)
 add_executable(core_tests support/seed_values.cpp ${FULCRUM_CORE_TESTS})
 target_include_directories(core_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(core_tests PRIVATE fulcrum_test_main fulcrum_metrics fulcrum_log Catch2::Catch2
+target_link_libraries(core_tests PRIVATE fulcrum_test_main fulcrum_identify fulcrum_metrics fulcrum_log Catch2::Catch2
                       nlohmann_json::nlohmann_json ${SLICOT_LIBRARY} ${LAPACK_LIBRARIES})
 target_compile_definitions(core_tests PRIVATE ${FULCRUM_TEST_DEFS})
 # Six a batch: the control tests are the heaviest files of the build (pole placement in long

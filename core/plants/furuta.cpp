@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <type_traits>
 #include <unsupported/Eigen/AutoDiff>
 
 #include "core/control/checks.hpp"
@@ -22,15 +23,17 @@ struct Terms {
     S M11, M12, M22, tau1, tau2;
 };
 
-template <class S>
-Terms<S> terms(const FurutaParams& p, const S& a, const S& phid, const S& ad, const S& u) {
+// P: FurutaParams, or ParamsOf<Sensitivity> for identification (T is its scalar).
+template <class S, class P>
+Terms<S> terms(const P& p, const S& a, const S& phid, const S& ad, const S& u) {
     using std::cos;
     using std::sin;
+    using T = std::decay_t<decltype(p.l_p)>;
     // Listing 3.2 is reproduced only with J_p about the pendulum's COM (docs/models.md,
     // "Furuta"), so the pivot inertia is J_p + M_p l_p^2; the sin^2 coefficient is that of the
     // full rigid rod, which does not change A or B.
-    const double J_pp = p.J_p + p.m_p * p.l_p * p.l_p;
-    const double c_rl = p.m_p * p.r * p.l_p;
+    const T J_pp = p.J_p + p.m_p * p.l_p * p.l_p;
+    const T c_rl = p.m_p * p.r * p.l_p;
     const S s = sin(a), c = cos(a);
     const S tau_m = p.K_t * (u - p.K_m * phid) / p.R_m;
     Terms<S> t;
@@ -42,14 +45,23 @@ Terms<S> terms(const FurutaParams& p, const S& a, const S& phid, const S& ad, co
     return t;
 }
 
-template <class S>
-Eigen::Matrix<S, 4, 1> dynamics(const FurutaParams& p, const Eigen::Matrix<S, 4, 1>& x, const S& u) {
+template <class S, class P>
+Eigen::Matrix<S, 4, 1> dynamics(const P& p, const Eigen::Matrix<S, 4, 1>& x, const S& u) {
     const Terms<S> t = terms<S>(p, x(1), x(2), x(3), u);
     const S det = t.M11 * t.M22 - t.M12 * t.M12;  // > 0: M is an inertia matrix
     Eigen::Matrix<S, 4, 1> dx;
     dx << x(2), x(3), (t.M22 * t.tau1 - t.M12 * t.tau2) / det, (t.M11 * t.tau2 - t.M12 * t.tau1) / det;
     return dx;
 }
+
+// The dynamics' parameters on the identification scalar, declared in kFields order so that
+// aggregate initialization from theta (parameters() order) puts each where it belongs; the
+// input path's fields (v_supply, pwm_min_offset, pwm_integer_map: the last three) are not in
+// the smooth model. tests/core/plants/sensitivity_test.cpp checks every direction.
+template <class S>
+struct ParamsOf {
+    S m_p, l_p, r, J_eq, J_p, B_eq, B_p, R_m, K_t, K_m, g;
+};
 
 // ---- parameter table
 using plant_support::Domain;
@@ -91,6 +103,15 @@ Eigen::VectorXd Furuta::derivatives(const Eigen::VectorXd& x, const Eigen::Vecto
 void Furuta::derivatives_into(const Eigen::VectorXd& x, const Eigen::VectorXd& u, Eigen::VectorXd& dx) const {
     if (x.size() != 4 || u.size() != 1) plant_support::check_sizes(x, u);
     dx = rates(x, u);
+}
+
+void Furuta::derivatives_sensitive(const Sensitivity* x, const Sensitivity& u, const Sensitivity* theta,
+                                   Sensitivity* dx) const {
+    const ParamsOf<Sensitivity> p{theta[0], theta[1], theta[2], theta[3], theta[4], theta[5],
+                                  theta[6], theta[7], theta[8], theta[9], theta[10]};
+    const Eigen::Matrix<Sensitivity, 4, 1> xs(x[0], x[1], x[2], x[3]);
+    const Eigen::Matrix<Sensitivity, 4, 1> d = dynamics<Sensitivity>(p, xs, u);
+    for (int i = 0; i < 4; ++i) dx[i] = d(i);
 }
 
 Eigen::Vector4d Furuta::rates(const Eigen::VectorXd& x, const Eigen::VectorXd& u) const {

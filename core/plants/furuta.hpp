@@ -84,6 +84,10 @@ public:
 
     PlantFacts facts() const override;
 
+    std::string sensitivity_unsupported() const override { return ""; }
+    void derivatives_sensitive(const Sensitivity* x, const Sensitivity& u, const Sensitivity* theta,
+                               Sensitivity* dx) const override;
+
     std::unique_ptr<Plant> clone() const override { return std::make_unique<Furuta>(*this); }
 
 private:

@@ -18,4 +18,8 @@ std::vector<std::pair<std::string, double>> limit_checks_deg(const PlantFacts& f
     return out;
 }
 
+void Plant::derivatives_sensitive(const Sensitivity*, const Sensitivity&, const Sensitivity*, Sensitivity*) const {
+    throw ValueError("plant", sensitivity_unsupported());
+}
+
 }  // namespace fulcrum::core

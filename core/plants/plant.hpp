@@ -7,6 +7,7 @@
 // wrapped to (-pi, pi].
 #include <Eigen/Dense>
 #include <complex>
+#include <unsupported/Eigen/AutoDiff>
 #include <functional>
 #include <memory>
 #include <string>
@@ -66,6 +67,12 @@ struct PlantFacts {
     std::vector<std::pair<std::string, double>> safety_envelope_deg;
 };
 
+// Identification's scalar (core/identify): a value and its derivatives along up to
+// kMaxSensitivities directions (the estimated parameters and initial states), forward mode,
+// stored inline (no heap in the simulation's inner loop).
+constexpr int kMaxSensitivities = 16;
+using Sensitivity = Eigen::AutoDiffScalar<Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kMaxSensitivities, 1>>;
+
 class Plant {
 public:
     virtual ~Plant() = default;
@@ -119,6 +126,17 @@ public:
     virtual double default_saturation_v() const = 0;
 
     virtual PlantFacts facts() const = 0;
+
+    // Identification (core/identify): dx/dt = f(x, u; theta) of the smooth model on
+    // sensitivities, with theta = every parameter in parameters() order (n() entries in x and
+    // dx). The rig's input path (actuate) and its hard constraints are not part of it. Plants
+    // that offer it return "" from sensitivity_unsupported(); the default says why not and
+    // derivatives_sensitive throws ValueError("plant") with that reason.
+    virtual std::string sensitivity_unsupported() const {
+        return "the " + id() + " model is not written on a differentiable scalar in its parameters";
+    }
+    virtual void derivatives_sensitive(const Sensitivity* x, const Sensitivity& u, const Sensitivity* theta,
+                                       Sensitivity* dx) const;
 
     virtual std::unique_ptr<Plant> clone() const = 0;
 };

@@ -1,6 +1,7 @@
 #include "core/plants/qube.hpp"
 
 #include <cmath>
+#include <type_traits>
 #include <unsupported/Eigen/AutoDiff>
 
 #include "core/control/checks.hpp"
@@ -23,13 +24,15 @@ struct Terms {
     S M11, M12, M22, tau1, tau2;
 };
 
-template <class S>
-Terms<S> terms(const QubeParams& p, const S& a, const S& phid, const S& ad, const S& u) {
+// P: QubeParams, or ParamsOf<Sensitivity> for identification (T is its scalar).
+template <class S, class P>
+Terms<S> terms(const P& p, const S& a, const S& phid, const S& ad, const S& u) {
     using std::cos;
     using std::sin;
-    const double l = 0.5 * p.L_p;
-    const double J_pp = p.J_p + p.m_p * l * l;
-    const double c_rl = p.m_p * p.L_r * l;
+    using T = std::decay_t<decltype(p.L_p)>;
+    const T l = 0.5 * p.L_p;
+    const T J_pp = p.J_p + p.m_p * l * l;
+    const T c_rl = p.m_p * p.L_r * l;
     const S s = sin(a), c = cos(a);
     // DC motor with the voltage as input: seed 003 eq. (10) writes K_m K_u for the back-EMF
     // coefficient; it is k_t k_m / R_m.
@@ -43,14 +46,23 @@ Terms<S> terms(const QubeParams& p, const S& a, const S& phid, const S& ad, cons
     return t;
 }
 
-template <class S>
-Eigen::Matrix<S, 4, 1> dynamics(const QubeParams& p, const Eigen::Matrix<S, 4, 1>& x, const S& u) {
+template <class S, class P>
+Eigen::Matrix<S, 4, 1> dynamics(const P& p, const Eigen::Matrix<S, 4, 1>& x, const S& u) {
     const Terms<S> t = terms<S>(p, x(1), x(2), x(3), u);
     const S det = t.M11 * t.M22 - t.M12 * t.M12;  // > 0: M is an inertia matrix
     Eigen::Matrix<S, 4, 1> dx;
     dx << x(2), x(3), (t.M22 * t.tau1 - t.M12 * t.tau2) / det, (t.M11 * t.tau2 - t.M12 * t.tau1) / det;
     return dx;
 }
+
+// The dynamics' parameters on the identification scalar, declared in kFields order so that
+// aggregate initialization from theta (parameters() order) puts each where it belongs; the
+// dead-zone edges (the input path, the last two fields) are not in the smooth model.
+// tests/core/plants/sensitivity_test.cpp checks every direction against finite differences.
+template <class S>
+struct ParamsOf {
+    S L_r, m_p, L_p, J_r, J_p, b_r, b_p, R_m, k_t, k_m, g;
+};
 
 // ---- parameter table
 using plant_support::Domain;
@@ -102,6 +114,15 @@ Eigen::VectorXd Qube::derivatives(const Eigen::VectorXd& x, const Eigen::VectorX
 void Qube::derivatives_into(const Eigen::VectorXd& x, const Eigen::VectorXd& u, Eigen::VectorXd& dx) const {
     if (x.size() != 4 || u.size() != 1) plant_support::check_sizes(x, u);
     dx = rates(x, u);
+}
+
+void Qube::derivatives_sensitive(const Sensitivity* x, const Sensitivity& u, const Sensitivity* theta,
+                                 Sensitivity* dx) const {
+    const ParamsOf<Sensitivity> p{theta[0], theta[1], theta[2], theta[3], theta[4], theta[5],
+                                  theta[6], theta[7], theta[8], theta[9], theta[10]};
+    const Eigen::Matrix<Sensitivity, 4, 1> xs(x[0], x[1], x[2], x[3]);
+    const Eigen::Matrix<Sensitivity, 4, 1> d = dynamics<Sensitivity>(p, xs, u);
+    for (int i = 0; i < 4; ++i) dx[i] = d(i);
 }
 
 Eigen::Vector4d Qube::rates(const Eigen::VectorXd& x, const Eigen::VectorXd& u) const {

@@ -1,5 +1,6 @@
 // core/runtime/safe_rig.hpp: what reaches the hardware (recorded by a RecordingRig in front of
 // the simulated furuta) and when the layer stops a run.
+#include "core/constants.hpp"
 #include "core/runtime/safe_rig.hpp"
 
 #include <catch2/catch.hpp>
@@ -20,7 +21,6 @@ using fulcrum::test::RecordingRig;
 using fulcrum::test::RigJournal;
 
 namespace {
-constexpr double kDeg = 3.14159265358979323846 / 180.0;
 
 struct SafeBench {
     Furuta plant;
@@ -70,9 +70,9 @@ TEST_CASE("leaving the envelope stops the run with the channel, its angle and th
           "[runtime][safety]") {
     SafetyLimits limits;
     limits.saturation_v = 12.0;
-    limits.envelope = {{"arm", -90 * kDeg, 90 * kDeg}, {"pendulum", -20 * kDeg, 20 * kDeg}};
+    limits.envelope = {{"arm", -90 * fulcrum::kDegree, 90 * fulcrum::kDegree}, {"pendulum", -20 * fulcrum::kDegree, 20 * fulcrum::kDegree}};
     // No controller to speak of (K = 0): the pendulum falls from 5 deg and passes 20 deg.
-    SafeBench b(limits, Eigen::Vector4d(0, 5 * kDeg, 0, 0));
+    SafeBench b(limits, Eigen::Vector4d(0, 5 * fulcrum::kDegree, 0, 0));
     StateFeedbackConfig fc;
     fc.K = Eigen::RowVector4d::Zero();
     fc.x_op = Eigen::Vector4d::Zero();
@@ -87,7 +87,7 @@ TEST_CASE("leaving the envelope stops the run with the channel, its angle and th
     // The run ended at the first sample past 20 deg: the stored pendulum angle is below it,
     // the next one was not stored, the rig's last command was zero and it was deactivated.
     REQUIRE(rec.rows() > 100);
-    CHECK(std::abs(rec.row(rec.rows() - 1)[rec.layout().measurement_col(1)]) < 20 * kDeg);
+    CHECK(std::abs(rec.row(rec.rows() - 1)[rec.layout().measurement_col(1)]) < 20 * fulcrum::kDegree);
     CHECK(rec.rows() < 5001);
     CHECK(b.last_command() == 0.0);
     CHECK(b.journal->deactivations == 1);

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "core/constants.hpp"
 #include "core/runtime/controller.hpp"
 #include "core/control/errors.hpp"
 #include "core/runtime/estimator.hpp"
@@ -13,8 +14,6 @@ using namespace fulcrum::core;
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
-constexpr double kDeg = kPi / 180.0;
 
 SwingUpConfig qube_config(const Qube& q) {
     const QubeParams& p = q.params();
@@ -32,7 +31,7 @@ StateFeedbackConfig balance_config(double catch_deg) {
     b.x_op = Eigen::VectorXd::Zero(4);
     b.u_op = Eigen::VectorXd::Zero(1);
     b.wrapped_states = {1};
-    b.catch_rad = catch_deg * kDeg;
+    b.catch_rad = catch_deg * fulcrum::kDegree;
     return b;
 }
 
@@ -133,12 +132,12 @@ TEST_CASE("swing-up: 003 eq. (47)'s printed sign would drain the energy in Fulcr
 TEST_CASE("swing-up: catch at catch_deg, hold to release_deg, then swing up again", "[swing_up]") {
     const Qube q;
     SwingUpConfig s = qube_config(q);
-    s.release_rad = 30 * kDeg;
+    s.release_rad = 30 * fulcrum::kDegree;
     auto c = exact_swing_up(q, s, 5);
     const Eigen::VectorXd u0 = Eigen::VectorXd::Zero(1);
-    c->reset(state(0, 10 * kDeg, 0, 0));
+    c->reset(state(0, 10 * fulcrum::kDegree, 0, 0));
     auto mode_at = [&](double deg, double pd = 0.0) {
-        c->update(0.0, state(0, deg * kDeg, 0, pd), u0);
+        c->update(0.0, state(0, deg * fulcrum::kDegree, 0, pd), u0);
         return c->mode();
     };
     CHECK(mode_at(10) == 2);   // outside the catch range
@@ -149,28 +148,28 @@ TEST_CASE("swing-up: catch at catch_deg, hold to release_deg, then swing up agai
     CHECK(mode_at(20) == 2);   // not caught again until within 5 deg
     CHECK(mode_at(-3) == 1);
     // Balance mode gives the state feedback's voltage.
-    const Eigen::VectorXd x = state(0.1, 2 * kDeg, 0.3, -0.5);
+    const Eigen::VectorXd x = state(0.1, 2 * fulcrum::kDegree, 0.3, -0.5);
     const double u = c->update(0.0, x, u0)(0);
     CHECK(u == Approx(-(balance_config(5).K * x)(0)));
 
     SECTION("max_catch_speed keeps a fast pass from being caught") {
         s.max_catch_speed = 5.0;
         auto c2 = exact_swing_up(q, s, 5);
-        c2->reset(state(0, 10 * kDeg, 0, 0));
-        c2->update(0.0, state(0, 2 * kDeg, 0, 8.0), u0);
+        c2->reset(state(0, 10 * fulcrum::kDegree, 0, 0));
+        c2->update(0.0, state(0, 2 * fulcrum::kDegree, 0, 8.0), u0);
         CHECK(c2->mode() == 2);
-        c2->update(0.0, state(0, 2 * kDeg, 0, 3.0), u0);
+        c2->update(0.0, state(0, 2 * fulcrum::kDegree, 0, 3.0), u0);
         CHECK(c2->mode() == 1);
     }
     SECTION("release_deg below catch_deg acts as catch_deg") {
-        s.release_rad = 1 * kDeg;
+        s.release_rad = 1 * fulcrum::kDegree;
         auto c3 = exact_swing_up(q, s, 5);
-        c3->reset(state(0, 3 * kDeg, 0, 0));
-        c3->update(0.0, state(0, 3 * kDeg, 0, 0), u0);
+        c3->reset(state(0, 3 * fulcrum::kDegree, 0, 0));
+        c3->update(0.0, state(0, 3 * fulcrum::kDegree, 0, 0), u0);
         CHECK(c3->mode() == 1);
-        c3->update(0.0, state(0, 4.5 * kDeg, 0, 0), u0);
+        c3->update(0.0, state(0, 4.5 * fulcrum::kDegree, 0, 0), u0);
         CHECK(c3->mode() == 1);
-        c3->update(0.0, state(0, 6 * kDeg, 0, 0), u0);
+        c3->update(0.0, state(0, 6 * fulcrum::kDegree, 0, 0), u0);
         CHECK(c3->mode() == 2);
     }
 }
@@ -184,15 +183,15 @@ TEST_CASE("swing-up: the velocity filter does not see the 2 pi jump at the hangi
     auto est = make_high_pass(4, {0, 1}, {2, 3}, Ts, 50.0);
     auto c = make_swing_up(balance_config(5), s, std::move(est), q, Ts);
     Eigen::VectorXd y(2);
-    y << 0.0, wrap_pi(kPi - 0.5);
+    y << 0.0, wrap_pi(fulcrum::kPi - 0.5);
     c->reset(y);
     double worst = 0;
     for (int k = 1; k <= 1000; ++k) {
-        const double p = kPi - 0.5 + w * k * Ts;  // crosses pi at k = 50
+        const double p = fulcrum::kPi - 0.5 + w * k * Ts;  // crosses pi at k = 50
         y << 0.0, wrap_pi(p);
         c->update(k * Ts, y, Eigen::VectorXd::Zero(1));
         if (k > 200) worst = std::max(worst, std::abs(c->estimate()(3) - w));
-        CHECK(std::abs(c->estimate()(1)) <= kPi + 1e-12);  // the estimate is wrapped again
+        CHECK(std::abs(c->estimate()(1)) <= fulcrum::kPi + 1e-12);  // the estimate is wrapped again
     }
     CHECK(worst < 0.01);
 }

@@ -1,0 +1,131 @@
+// core/identify/validation.hpp and model_simulation.hpp: the model's response to a recorded
+// experiment against references computed here (an RK4 of the plant's own derivatives, the
+// metrics' definitions), the wrapped angle compared as a continuous series.
+#include "core/identify/validation.hpp"
+
+#include <catch2/catch.hpp>
+#include <cmath>
+
+#include "core/control/errors.hpp"
+#include "core/identify/model_simulation_impl.hpp"
+#include "core/plants/qube.hpp"
+#include "support/synthetic_qube.hpp"
+
+using namespace fulcrum::core;
+using fulcrum::test::SyntheticQube;
+using fulcrum::test::synthetic_qube;
+
+TEST_CASE("the model simulation is RK4 with the input held, on double and on sensitivities alike", "[identify]") {
+    const Qube qube;
+    SyntheticQube s;
+    s.duration_s = 2.0;
+    const Experiment e = synthetic_qube(qube, s);
+    SimulationOptions o;
+    o.max_step_s = 1e-3;  // 2 substeps of each 2 ms sample
+    REQUIRE(substeps(0.002, o) == 2);
+    const SimulatedOutputs sim = simulate_outputs(qube, e, LoopModel{}, o);
+    REQUIRE(sim.finite == e.t.size());
+    // Reference: the test's own RK4 of the plant's derivatives, the same steps.
+    Eigen::VectorXd x = e.x0;
+    for (Eigen::Index k = 0; k < e.t.size(); ++k) {
+        CHECK(sim.y(k, 0) == Approx(x(0)).margin(1e-12));
+        CHECK(wrap_pi(sim.y(k, 1) - x(1)) == Approx(0.0).margin(1e-12));
+        for (int j = 0; j < 2; ++j) x = fulcrum::test::rk4_step(qube, x, e.u(k), 1e-3);
+    }
+    // The pendulum hangs at pi: the simulated series is continuous across the wrap at +-pi.
+    for (Eigen::Index k = 1; k < e.t.size(); ++k) CHECK(std::abs(sim.y(k, 1) - sim.y(k - 1, 1)) < 0.1);
+    // The sensitivity path gives the same values (the smooth QUBE has no constraints).
+    std::vector<Sensitivity> theta;
+    for (const auto& p : qube.parameters()) theta.emplace_back(p.value);
+    std::vector<Sensitivity> xs;
+    for (int i = 0; i < 4; ++i) xs.emplace_back(e.x0(i));
+    const identify_detail::SensitivityRhs rhs{qube, theta.data()};
+    Eigen::Index visited = 0;
+    identify_detail::simulate<Sensitivity>(rhs, qube, e, LoopModel{}, o, 0, e.t.size() - 1, xs,
+                                           [&](Eigen::Index k, const std::vector<Sensitivity>& v) {
+                                               CHECK(v[0].value() == Approx(sim.y(k, 0)).margin(1e-12));
+                                               CHECK(v[1].value() == Approx(sim.y(k, 1)).margin(1e-12));
+                                               ++visited;
+                                           });
+    CHECK(visited == e.t.size());
+}
+
+TEST_CASE("validation of the true model on quantized data: MSE at the quantization's q^2/12, fits near 100 %",
+          "[identify]") {
+    const Qube truth;
+    const Experiment e = synthetic_qube(truth, SyntheticQube{});
+    const Validation v = validate_model(truth, e, LoopModel{});
+    REQUIRE(v.outputs.size() == 2);
+    CHECK_FALSE(v.diverged);
+    const double q = truth.quantization_steps()(0);
+    for (const auto& f : v.outputs) {
+        INFO(f.output);
+        CHECK(f.unit == "rad");
+        // The residual is the rounding to a count (plus the integrators' difference, far smaller).
+        CHECK(f.mse == Approx(q * q / 12.0).epsilon(0.2));
+        REQUIRE(f.fit_percent.defined());
+        CHECK(*f.fit_percent.value > 98.0);
+    }
+    CHECK(v.outputs[0].output == "arm");
+    // MSE and fit from their definitions on the returned series.
+    const Eigen::VectorXd d = v.measured.col(1) - v.simulated.col(1);
+    CHECK(v.outputs[1].mse == Approx(d.squaredNorm() / static_cast<double>(d.size())).epsilon(1e-12));
+    const Eigen::VectorXd c = v.measured.col(1).array() - v.measured.col(1).mean();
+    CHECK(*v.outputs[1].fit_percent.value == Approx(100.0 * (1.0 - d.norm() / c.norm())).epsilon(1e-12));
+    // The measured pendulum was unwrapped around pi (it crossed +-pi while swinging).
+    CHECK(v.measured.col(1).maxCoeff() > fulcrum::kPi);
+    CHECK(v.measured.col(1).minCoeff() < fulcrum::kPi);
+
+    // A wrong damping fits worse.
+    QubeParams wrong = truth.params();
+    wrong.b_p *= 10;
+    const Validation w = validate_model(Qube(wrong), e, LoopModel{});
+    CHECK(w.outputs[1].mse > 10 * v.outputs[1].mse);
+    CHECK(*w.outputs[1].fit_percent.value < *v.outputs[1].fit_percent.value);
+}
+
+TEST_CASE("a closed-loop validation runs the model's own loop, u = -K x + e, saturated", "[identify]") {
+    // The upright QUBE with a stabilizing gain: open loop it falls, in the model's loop it balances.
+    const Qube qube;
+    Experiment e;
+    e.name = "balance";
+    const Eigen::Index N = 1001;
+    e.t = Eigen::VectorXd::LinSpaced(N, 0.0, 2.0);
+    e.outputs = {0, 1};
+    e.y = Eigen::MatrixXd::Zero(N, 2);
+    e.x0 = Eigen::Vector4d(0.0, 0.05, 0.0, 0.0);
+    LoopModel loop;
+    loop.closed = true;
+    loop.K = Eigen::RowVector4d(-2.0, 30.0, -1.0, 2.5);
+    loop.u_limit_v = 10.0;
+    const SimulatedOutputs sim = simulate_outputs(qube, e, loop);
+    REQUIRE(sim.finite == N);
+    CHECK(std::abs(sim.y(N - 1, 1)) < 0.01);
+    // Reference: the same loop stepped here.
+    Eigen::VectorXd x = e.x0;
+    for (Eigen::Index k = 0; k + 1 < N; ++k) {
+        const double u = std::clamp(-(loop.K * x)(0), -10.0, 10.0);
+        for (int j = 0; j < 2; ++j) x = fulcrum::test::rk4_step(qube, x, u, 1e-3);
+    }
+    CHECK(sim.y(N - 1, 0) == Approx(x(0)).margin(1e-10));
+    // Without the loop (u = 0 recorded) the model falls.
+    LoopModel open;
+    e.u = Eigen::VectorXd::Zero(N);
+    const SimulatedOutputs fall = simulate_outputs(qube, e, open);
+    CHECK(std::abs(fall.y(N - 1, 1)) > 1.0);
+}
+
+TEST_CASE("an experiment with a bad field is refused naming it", "[identify]") {
+    const Qube qube;
+    SyntheticQube s;
+    s.duration_s = 0.1;
+    Experiment e = synthetic_qube(qube, s);
+    e.u.resize(3);
+    try {
+        validate_model(qube, e, LoopModel{});
+        FAIL("no error");
+    } catch (const DimensionError& err) {
+        CHECK(err.field() == "synthetic.u");
+        CHECK_THAT(err.what(), Catch::Contains("3 input samples for 51 times"));
+    }
+}
