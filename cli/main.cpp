@@ -7,6 +7,7 @@
 #include <cerrno>
 #include <cstring>
 #include <fstream>
+#include <functional>
 #include <iostream>
 #include <sstream>
 #include <string>
@@ -17,6 +18,7 @@
 #include "cli/virtual_device_command.hpp"
 #include "core/log/logger.hpp"
 #include "requests/design.hpp"
+#include "requests/identify_request.hpp"
 #include "requests/run_request.hpp"
 #include "requests/json_parse.hpp"
 
@@ -34,6 +36,10 @@ commands:
   simulate SPEC.json [--csv OUT.csv]
                      run an experiment on a simulated rig, print its metrics
   c2d SPEC.json      discretize a continuous model (zoh, foh, tustin)
+  identify SPEC.json [--progress]
+                     grey-box estimation of plant parameters from recorded runs (CSV), or
+                     the validation of a model against them (MSE, FitPercent); --progress
+                     prints each iteration's cost on stderr
   metrics --csv FILE --signal NAME [--band 0.05] [--window 10]
                      balance time, deviation index and spreads of a recorded run
   serve [--host H] [--port 8080] [--db FILE] [--web DIR] [--token T]  the lab server
@@ -135,6 +141,36 @@ int simulate_command(int argc, char** argv) {
 }
 
 
+// fulcrum identify SPEC.json [--progress]
+int identify_command(int argc, char** argv) {
+    std::string spec_path;
+    bool progress = false;
+    const char* usage = "usage: fulcrum identify SPEC.json [--progress]";
+    for (int i = 2; i < argc; ++i) {
+        const std::string a = argv[i];
+        if (a == "--progress") progress = true;
+        else if (spec_path.empty()) spec_path = a;
+        else return print_error(usage, "SPEC", "usage", 2);
+    }
+    if (spec_path.empty()) return print_error(usage, "SPEC", "usage", 2);
+    return guarded([&] {
+        const nlohmann::json spec = parse_spec(read_spec(spec_path), spec_path);
+        // Relative CSV paths are the spec file's neighbours.
+        const std::size_t slash = spec_path.find_last_of('/');
+        const std::string dir = slash == std::string::npos ? std::string(".") : spec_path.substr(0, slash == 0 ? 1 : slash);
+        auto prepared = fulcrum::requests::prepare_identification(spec, fulcrum::requests::csv_files_in(dir));
+        std::function<bool(const fulcrum::core::GreyBoxIteration&)> report;
+        if (progress)
+            report = [](const fulcrum::core::GreyBoxIteration& it) {
+                std::cerr << nlohmann::json{{"iteration", it.iteration}, {"cost", it.cost}, {"gradient_norm", it.gradient_norm}}.dump()
+                          << "\n";
+                return true;
+            };
+        std::cout << readable(fulcrum::requests::identify(prepared, report)) << "\n";
+        return 0;
+    });
+}
+
 template <class F>
 int run_spec_command(int argc, char** argv, F command) {
     if (argc != 3)
@@ -174,6 +210,7 @@ int main(int argc, char** argv) {
     if (cmd == "c2d")
         return run_spec_command(argc, argv, [](const nlohmann::json& s) { return fulcrum::requests::c2d(s); });
     if (cmd == "metrics") return fulcrum::cli::metrics_command(argc, argv);
+    if (cmd == "identify") return identify_command(argc, argv);
     if (cmd == "simulate") return simulate_command(argc, argv);
     if (cmd == "serve") return fulcrum::cli::serve_command(argc, argv);
     if (cmd == "virtual-device") return fulcrum::cli::virtual_device_command(argc, argv);

@@ -5,12 +5,48 @@
 
 #include "core/control/errors.hpp"
 #include "core/control/checks.hpp"
+#include "core/identify/model_simulation.hpp"
+#include "core/plants/plant.hpp"
 
 namespace fulcrum::core {
 
 namespace {
 std::string num(double v) { return format_number(v); }
+
+// The rate of output column `col` at sample k: the linear term of a least-squares quadratic
+// y = a + b (t - t_k) + c (t - t_k)^2 over samples k .. k + w. A straight line's slope would be
+// biased by the acceleration (half the velocity gained over the window, when a run starts
+// from rest with its input on); the quadratic's b is not, to first order.
+double rate_at(const Experiment& e, Eigen::Index col, Eigen::Index k, Eigen::Index w, bool wrapped) {
+    const Eigen::Index last = std::min<Eigen::Index>(e.t.size() - 1, k + w);
+    const Eigen::Index m = last - k + 1;
+    if (m < 2) return 0.0;
+    Eigen::VectorXd y = e.y.col(col).segment(k, m);
+    if (wrapped) unwrap_in_place(y);
+    const Eigen::VectorXd tau = e.t.segment(k, m).array() - e.t(k);
+    Eigen::MatrixXd V(m, m >= 3 ? 3 : 2);
+    V.col(0).setOnes();
+    V.col(1) = tau;
+    if (m >= 3) V.col(2) = tau.array().square();
+    return V.colPivHouseholderQr().solve(y)(1);
+}
 }  // namespace
+
+Eigen::VectorXd start_state_from_data(const Plant& plant, const Experiment& e, Eigen::Index k) {
+    const Eigen::Index n = plant.n();
+    const auto names = plant.state_names();
+    const auto facts = plant.facts();
+    Eigen::VectorXd x = Eigen::VectorXd::Zero(n);
+    for (std::size_t j = 0; j < e.outputs.size(); ++j) {
+        const Eigen::Index s = e.outputs[j];
+        x(s) = e.y(k, static_cast<Eigen::Index>(j));
+        const bool wrapped = std::find(facts.wrapped_states.begin(), facts.wrapped_states.end(), s) != facts.wrapped_states.end();
+        for (Eigen::Index v = 0; v < n; ++v)
+            if (names[static_cast<std::size_t>(v)] == names[static_cast<std::size_t>(s)] + "_dot")
+                x(v) = rate_at(e, static_cast<Eigen::Index>(j), k, 20, wrapped);
+    }
+    return x;
+}
 
 void check_experiment(const Experiment& e, Eigen::Index n, const LoopModel& loop) {
     const std::string at = e.name.empty() ? std::string("data") : e.name;

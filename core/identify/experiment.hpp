@@ -30,6 +30,14 @@ struct LoopModel {
     double u_limit_v = std::numeric_limits<double>::infinity();  // |u| limit [V]
 };
 
+class Plant;
+
+// A start state read from the data at sample k: each measured state its output's value; a
+// state named "<output>_dot" (the team's naming: arm_dot, theta_dot) the output's rate at
+// sample k, the linear term of a least-squares quadratic over the next 20 samples; every
+// other state 0.
+Eigen::VectorXd start_state_from_data(const Plant& plant, const Experiment& e, Eigen::Index k = 0);
+
 // Throws ValueError / NonFiniteError / DimensionError naming "<name>.t", "<name>.u",
 // "<name>.y", "<name>.outputs", "<name>.x0", "loop.K", ... : sizes agree, t strictly increasing,
 // every value finite, at least 2 samples, outputs are distinct states of an n-state plant.

@@ -142,18 +142,6 @@ std::string names_of(const std::vector<std::string>& names) {
     return out;
 }
 
-// The slope of y over samples k .. k + w by least squares (a velocity start guess).
-double slope(const Experiment& e, Eigen::Index col, Eigen::Index k, Eigen::Index w, bool wrapped) {
-    const Eigen::Index last = std::min<Eigen::Index>(e.t.size() - 1, k + w);
-    if (last <= k) return 0.0;
-    Eigen::VectorXd y = e.y.col(col).segment(k, last - k + 1);
-    if (wrapped) unwrap_in_place(y);
-    const Eigen::VectorXd t = e.t.segment(k, last - k + 1).array() - e.t(k);
-    const double tm = t.mean(), ym = y.mean();
-    const double den = (t.array() - tm).square().sum();
-    return den > 0 ? ((t.array() - tm) * (y.array() - ym)).sum() / den : 0.0;
-}
-
 }  // namespace
 
 GreyBoxResult estimate_grey_box(const Plant& plant, const std::vector<Experiment>& experiments, const LoopModel& loop,
@@ -254,7 +242,6 @@ GreyBoxResult estimate_grey_box(const Plant& plant, const std::vector<Experiment
     }
     std::vector<bool> wrapped(static_cast<std::size_t>(n), false);
     for (Eigen::Index w : plant.facts().wrapped_states) wrapped[static_cast<std::size_t>(w)] = true;
-    const std::vector<std::string> state_names = plant.state_names();
 
     // ---- the problem: z, then the segments with their start states
     std::vector<double> z(static_cast<std::size_t>(p));
@@ -284,19 +271,8 @@ GreyBoxResult estimate_grey_box(const Plant& plant, const std::vector<Experiment
             const Eigen::Index k1 = std::min(N - 1, k0 + L - 1);
             if (k1 - k0 < 1 && k0 > 0) break;  // a last single sample joins nothing: left out
             const bool free = k0 > 0 || options.estimate_x0;
-            Eigen::VectorXd guess = e.x0;
-            if (k0 > 0) {
-                // Later segments start from the measurements at k0; a velocity state named
-                // "<output>_dot" from the output's slope over the next 20 samples; others 0.
-                guess.setZero();
-                for (std::size_t j = 0; j < e.outputs.size(); ++j) {
-                    const Eigen::Index s = e.outputs[j];
-                    guess(s) = e.y(k0, static_cast<Eigen::Index>(j));
-                    for (Eigen::Index v = 0; v < n; ++v)
-                        if (state_names[static_cast<std::size_t>(v)] == state_names[static_cast<std::size_t>(s)] + "_dot")
-                            guess(v) = slope(e, static_cast<Eigen::Index>(j), k0, 20, wrapped[static_cast<std::size_t>(s)]);
-                }
-            }
+            // Later segments start from the data at k0 (start_state_from_data).
+            const Eigen::VectorXd guess = k0 > 0 ? start_state_from_data(plant, e, k0) : e.x0;
             auto* cost = new SegmentResiduals(plant, e, loop, options.simulation, base, est, k0, k1, free, guess, weights, wrapped);
             double* x0 = nullptr;
             if (free) {

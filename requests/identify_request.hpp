@@ -1,0 +1,57 @@
+#pragma once
+// An identification request, as `fulcrum identify SPEC.json` and POST /api/identify take it
+// (docs/cli.md, "identify"):
+//   {"plant": "qube", "parameter_set": "default", "params": {...},
+//    "data": [{"csv": "run.csv", "name": "..."}],             estimation experiments
+//    "validation": [{"csv": "other.csv"}],                    compared with the estimate only
+//    "columns": {"t": "t", "outputs": {"arm": "arm_meas", ...}, "input": "u", "excitation": "e"},
+//    "units": {"<column>": "deg" | "rad" | "rev" | "s" | "ms" | "us" | "m" | "cm" | "mm" | "V" | "mV"},
+//    "loop": "open" | "closed", "controller": {"K": [[...]], "u_limit_v": 10},
+//    "x0": "estimate" | "first_sample" | [...],
+//    "estimate": {"b_r": {"initial": 0.003, "min": 1e-5, "max": 0.1, "tied": ["k_t"]}, ...},
+//    "options": {"segment_s": 0, "max_step_s": 0.001, "max_iterations": 100,
+//                "output_weights": {"arm": 1, "pendulum": 1}}}
+// "estimate": {} (nothing to estimate) is the model validation of the given parameters.
+// Every error is a RequestError naming the field (a CSV's errors name the file, the line and
+// the column); a set the data cannot identify is RequestError("estimate", ..., "not_identifiable").
+#include <functional>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "core/identify/experiment.hpp"
+#include "core/identify/grey_box.hpp"
+#include "core/plants/plant.hpp"
+#include "requests/csv_reader.hpp"
+
+namespace fulcrum::requests {
+
+// Where a data entry's samples come from: {"csv": path} here; the server adds {"run_id": N}.
+// Returns the table and a name for messages; RequestError for what it cannot read.
+using DataSource = std::function<CsvTable(const nlohmann::json& entry, const std::string& field, std::string& name)>;
+// {"csv": "path"} read from the file system, a relative path as it stands (from the working
+// directory).
+CsvTable csv_file_source(const nlohmann::json& entry, const std::string& field, std::string& name);
+// The same with a relative path taken from `dir` (the CLI: the spec file's directory, so a
+// spec and its data move together).
+DataSource csv_files_in(const std::string& dir);
+
+struct PreparedIdentification {
+    std::unique_ptr<core::Plant> plant;
+    std::vector<core::Experiment> data, validation;
+    core::LoopModel loop;
+    std::vector<core::ParameterGuess> estimate;
+    core::GreyBoxOptions options;
+    bool estimate_x0 = false;
+};
+
+// Everything checked before anything is fitted.
+PreparedIdentification prepare_identification(const nlohmann::json& request, const DataSource& source = csv_file_source);
+
+// The fit (or, with nothing to estimate, the validation) and its report (docs/cli.md).
+// on_iteration as GreyBoxOptions::on_iteration (null: none).
+nlohmann::json identify(PreparedIdentification& prepared,
+                        const std::function<bool(const core::GreyBoxIteration&)>& on_iteration = nullptr);
+
+}  // namespace fulcrum::requests
