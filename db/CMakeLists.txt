@@ -2,6 +2,6 @@
 #   sqlite/     fulcrum_sqlite: connection, statements, transactions, errors, migrations
 #   fulcrum_db: the file lock, the sample blob codec and the run repository on top of it
 add_subdirectory(sqlite)
-add_library(fulcrum_db run_store.cpp file_lock.cpp sample_blob.cpp)
+add_library(fulcrum_db run_store.cpp identification_rows.cpp file_lock.cpp sample_blob.cpp)
 target_include_directories(fulcrum_db PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(fulcrum_db PUBLIC fulcrum_sqlite nlohmann_json::nlohmann_json)

@@ -55,6 +55,27 @@ ALTER TABLE runs ADD COLUMN layout TEXT;
     R"sql(
 ALTER TABLE runs ADD COLUMN deleting INTEGER NOT NULL DEFAULT 0;
 )sql",
+    // 3 -> 4: identifications (fulcrum identify / POST /api/identify): the spec, the result,
+    // and the stored runs each used (db/identification_rows.cpp). A run's row may be deleted
+    // later; the link stays, naming the run the result came from.
+    R"sql(
+CREATE TABLE identifications(
+  id       INTEGER PRIMARY KEY AUTOINCREMENT,
+  created  TEXT NOT NULL,
+  name     TEXT NOT NULL DEFAULT '',
+  status   TEXT NOT NULL CHECK(status IN ('running','completed','cancelled','failed','interrupted')),
+  plant    TEXT NOT NULL,
+  spec     TEXT NOT NULL,
+  result   TEXT,
+  error    TEXT NOT NULL DEFAULT '',
+  finished TEXT);
+CREATE TABLE identification_runs(
+  identification_id INTEGER NOT NULL REFERENCES identifications(id) ON DELETE CASCADE,
+  run_id            INTEGER NOT NULL,
+  role              TEXT NOT NULL CHECK(role IN ('estimation','validation')),
+  PRIMARY KEY(identification_id, role, run_id));
+CREATE INDEX identification_runs_by_run ON identification_runs(run_id);
+)sql",
 };
 constexpr int kMigrationCount = static_cast<int>(sizeof kMigrations / sizeof kMigrations[0]);
 static_assert(kMigrationCount == RunStore::kSchemaVersion, "one migration per schema version");
@@ -303,6 +324,12 @@ void RunStore::mark_interrupted() {
                      "mark interrupted runs");
         while (st.step()) interrupted_.push_back(st.int64(0));
     }
+    // An identification the process died in never finished: its result is lost, its spec kept.
+    Statement(db_,
+              "UPDATE identifications SET status='interrupted', finished=" FULCRUM_NOW ", "
+              "error='the process ended while the identification was running' WHERE status='running'",
+              "mark interrupted identifications")
+        .run();
     if (!interrupted_.empty()) {
         Statement(db_,
                   "UPDATE runs SET status='interrupted', finished=" FULCRUM_NOW ", "

@@ -11,7 +11,8 @@
 // synchronous=NORMAL and a 200 ms busy timeout (kBusyTimeoutMs). Every statement is prepared once and bound; no
 // SQL is built from values.
 //
-// Schema (version 3 = version 1 + runs.layout (v2) + runs.deleting (v3)); the file runs with
+// Schema (version 4 = version 1 + runs.layout (v2) + runs.deleting (v3) + the
+// identifications (v4), below); the file runs with
 // auto_vacuum=INCREMENTAL (an older file is vacuumed once, on open, to get it):
 //
 //   CREATE TABLE runs(
@@ -42,6 +43,16 @@
 //     cols        INTEGER NOT NULL,
 //     data        BLOB NOT NULL,      -- row_count * cols little-endian IEEE float64, row-major
 //     PRIMARY KEY(run_id, first_index));
+//   CREATE TABLE identifications(            -- v4: fulcrum identify / POST /api/identify
+//     id INTEGER PRIMARY KEY AUTOINCREMENT, created TEXT NOT NULL, name TEXT NOT NULL DEFAULT '',
+//     status TEXT NOT NULL CHECK(status IN ('running','completed','cancelled','failed','interrupted')),
+//     plant TEXT NOT NULL, spec TEXT NOT NULL,  -- the identify spec, JSON
+//     result TEXT,                              -- JSON, the report (NULL until it ends)
+//     error TEXT NOT NULL DEFAULT '', finished TEXT);
+//   CREATE TABLE identification_runs(        -- the stored runs it used, by role
+//     identification_id INTEGER NOT NULL REFERENCES identifications(id) ON DELETE CASCADE,
+//     run_id INTEGER NOT NULL, role TEXT NOT NULL CHECK(role IN ('estimation','validation')),
+//     PRIMARY KEY(identification_id, role, run_id));
 //
 // Samples are written as chunks, one transaction per append_samples() call (the server
 // batches ~100-1000 rows per call). Chunks are contiguous: a chunk must start at the run's
@@ -88,6 +99,17 @@ bool is_valid_status(const std::string& status);
 // completed, stopped, failed, interrupted: the run is over (sets `finished`).
 bool is_final_status(const std::string& status);
 
+// An identification's row (db/identification_rows.cpp).
+struct IdentificationRow {
+    std::int64_t id = 0;
+    std::string created, name, status, plant;   // status: running, completed, cancelled, failed, interrupted
+    nlohmann::json spec;                        // the identify spec
+    nlohmann::json result;                      // null until it ends
+    std::string error;
+    std::optional<std::string> finished;
+    std::vector<std::int64_t> estimation_runs, validation_runs;  // stored runs it used
+};
+
 struct RunRow {
     std::int64_t id = 0;
     std::string created;  // UTC ISO 8601 with milliseconds
@@ -108,7 +130,7 @@ struct RunRow {
 
 class RunStore {
 public:
-    static constexpr int kSchemaVersion = 3;
+    static constexpr int kSchemaVersion = 4;
     // How long a write waits for another connection's lock before failing with a transient
     // Error (SQLITE_BUSY): short, since the store's mutex is held meanwhile.
     static constexpr int kBusyTimeoutMs = 200;
@@ -205,6 +227,20 @@ public:
     // Throws std::invalid_argument when from_index < 0.
     std::int64_t read_rows(std::int64_t id, std::int64_t from_index, std::int64_t max_rows,
                            const ChunkFn& fn);
+
+    // ---- identifications (db/identification_rows.cpp) -----------------------------------
+    // A new one, status running, with the stored runs it reads; returns its id.
+    std::int64_t create_identification(const std::string& name, const std::string& plant, const nlohmann::json& spec,
+                                       const std::vector<std::int64_t>& estimation_runs,
+                                       const std::vector<std::int64_t>& validation_runs);
+    // Its end: completed (with the result), cancelled (with the result so far, or null),
+    // failed (with the error). std::invalid_argument on another status; false: no such id.
+    bool finish_identification(std::int64_t id, const std::string& status, const nlohmann::json& result,
+                               const std::string& error = "");
+    std::optional<IdentificationRow> get_identification(std::int64_t id);
+    // Newest first, without their results' residual detail (the caller trims); limit <= 0: all.
+    std::vector<IdentificationRow> list_identifications(std::int64_t limit = 50, std::int64_t offset = 0);
+    std::int64_t count_identifications();
 
 private:
     void mark_interrupted();
