@@ -1,6 +1,7 @@
 find_package(benchmark REQUIRED)
 file(GLOB FULCRUM_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_bench.cpp)
-list(REMOVE_ITEM FULCRUM_BENCH_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/server_bench.cpp)
+list(REMOVE_ITEM FULCRUM_BENCH_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/server_bench.cpp
+     ${CMAKE_CURRENT_SOURCE_DIR}/identify_bench.cpp)
 if(FULCRUM_BENCH_SOURCES)
   add_executable(core_bench ${FULCRUM_BENCH_SOURCES})
   # runtime_bench runs whole requests (prepare_run, summarize) on the tree's examples/.
@@ -11,6 +12,12 @@ endif()
 # The server under load: its own program, it takes about a minute.
 add_executable(server_bench server_bench.cpp)
 target_link_libraries(server_bench PRIVATE fulcrum_server benchmark::benchmark benchmark::benchmark_main)
+
+# Grey-box identification: a few seconds a fit, so its own program. Its data are the tests'
+# synthetic QUBE (tests/support/synthetic_qube.hpp).
+add_executable(identify_bench identify_bench.cpp)
+target_link_libraries(identify_bench PRIVATE fulcrum_identify benchmark::benchmark benchmark::benchmark_main)
+target_include_directories(identify_bench PRIVATE ${PROJECT_SOURCE_DIR}/tests)
 
 # The serial round trip at 1 kHz over a pty with the virtual device (drivers/virtual) and, when
 # the tests built it (gcc-avr, libsimavr), with the firmware on simavr (fulcrum_simavr_rig, run

@@ -15,110 +15,51 @@ namespace {
 
 using nlohmann::json;
 
-// Units a column may be given in, by the unit of what it is read into: factor to SI.
-struct UnitTable {
-    const char* si;
-    std::map<std::string, double> factors;
-};
-const UnitTable kUnits[] = {
-    {"rad", {{"rad", 1.0}, {"deg", 3.14159265358979323846 / 180.0}, {"rev", 2.0 * 3.14159265358979323846}}},
-    {"rad/s", {{"rad/s", 1.0}, {"deg/s", 3.14159265358979323846 / 180.0}, {"rpm", 2.0 * 3.14159265358979323846 / 60.0}}},
-    {"m", {{"m", 1.0}, {"cm", 0.01}, {"mm", 0.001}}},
-    {"m/s", {{"m/s", 1.0}, {"cm/s", 0.01}, {"mm/s", 0.001}}},
-    {"s", {{"s", 1.0}, {"ms", 1e-3}, {"us", 1e-6}}},
-    {"V", {{"V", 1.0}, {"mV", 1e-3}}},
-};
-
-std::string join(const std::vector<std::string>& v) {
-    std::string out;
-    for (const auto& s : v) out += (out.empty() ? "" : ", ") + s;
-    return out;
-}
-
-// The factor from the unit the spec gives `column` in to `si`; 1 when none is given.
-double unit_factor(const json& units, const std::string& column, const std::string& si) {
-    if (!units.contains(column)) return 1.0;
-    const std::string field = "units." + column;
-    if (!units[column].is_string()) throw RequestError(field, field + " must be a unit name, got " + json_type(units[column]), "value");
-    const std::string unit = units[column].get<std::string>();
-    for (const UnitTable& t : kUnits) {
-        if (si != t.si) continue;
-        const auto it = t.factors.find(unit);
-        if (it != t.factors.end()) return it->second;
-        std::vector<std::string> names;
-        for (const auto& f : t.factors) names.push_back(f.first);
-        throw RequestError(field, "column \"" + column + "\" is read as " + si + ": its unit must be one of " + join(names) +
-                                      ", got \"" + unit + "\"", "value");
-    }
-    if (unit == si) return 1.0;
-    throw RequestError(field, "column \"" + column + "\" is read as " + si + " and cannot be converted from \"" + unit + "\"", "value");
-}
-
-struct Columns {
-    std::string t = "t", input = "u", excitation;
-    std::vector<std::pair<Eigen::Index, std::string>> outputs;  // state, column ("" = default)
-};
-
-const std::vector<double>& column_of(const CsvTable& table, const std::string& column, const std::string& field,
-                                     const std::string& name) {
-    const int c = table.find(column);
-    if (c < 0)
-        throw RequestError(field, name + " has no column \"" + column + "\"; its columns: " + table.names_list(), "value");
-    return table.columns[static_cast<std::size_t>(c)];
-}
-
-core::Experiment experiment_from(const core::Plant& plant, const CsvTable& table, const std::string& name,
-                                 const std::string& field, const Columns& cols, const json& units, const core::LoopModel& loop) {
-    const auto names = plant.state_names();
-    const auto state_units = plant.state_units();
+core::Experiment experiment_from(const core::Plant& plant, const DataTable& data, const std::string& field,
+                                 const ColumnMapping& top, const core::LoopModel& loop) {
+    const Eigen::Index N = static_cast<Eigen::Index>(data.table.rows());
+    if (N < 2) throw RequestError(field, data.name + " has " + std::to_string(N) + " data rows; a fit needs at least 2", "value");
+    // A stored run has the store's own names in SI units (t, <state>_meas, u): the spec's
+    // mapping is for files.
+    const ColumnMapping mapping = data.stored ? column_mapping_from_json(json::object(), plant, false) : top;
+    MappedRun m = map_columns(plant, data.table, data.name, mapping, !loop.closed);
     core::Experiment e;
-    e.name = name;
-    const Eigen::Index N = static_cast<Eigen::Index>(table.rows());
-    if (N < 2) throw RequestError(field, name + " has " + std::to_string(N) + " data rows; a fit needs at least 2", "value");
-    const auto& t = column_of(table, cols.t, "columns.t", name);
-    const double ft = unit_factor(units, cols.t, "s");
-    e.t.resize(N);
-    for (Eigen::Index k = 0; k < N; ++k) e.t(k) = t[static_cast<std::size_t>(k)] * ft;
-    for (Eigen::Index k = 1; k < N; ++k)
-        if (!(e.t(k) > e.t(k - 1)))
-            throw RequestError("columns.t", name + ": time column \"" + cols.t + "\" is not increasing at data row " +
-                                                std::to_string(k + 1) + " (line " + std::to_string(k + 2) + ": " +
-                                                core::format_number(t[static_cast<std::size_t>(k)]) + " after " +
-                                                core::format_number(t[static_cast<std::size_t>(k - 1)]) + ")",
-                               "value");
-    if (!loop.closed || table.find(cols.input) >= 0) {
-        const auto& u = column_of(table, cols.input, "columns.input", name);
-        const double fu = unit_factor(units, cols.input, "V");
-        e.u = Eigen::Map<const Eigen::VectorXd>(u.data(), N) * fu;
-    }
-    if (!cols.excitation.empty()) {
-        const auto& x = column_of(table, cols.excitation, "columns.excitation", name);
-        e.excitation = Eigen::Map<const Eigen::VectorXd>(x.data(), N) * unit_factor(units, cols.excitation, "V");
-    }
-    e.y.resize(N, static_cast<Eigen::Index>(cols.outputs.size()));
-    for (std::size_t j = 0; j < cols.outputs.size(); ++j) {
-        const Eigen::Index s = cols.outputs[j].first;
-        const std::string& sname = names[static_cast<std::size_t>(s)];
-        std::string column = cols.outputs[j].second;
-        if (column.empty()) column = table.find(sname + "_meas") >= 0 ? sname + "_meas" : sname;
-        const auto& y = column_of(table, column, "columns.outputs." + sname, name);
-        const double f = unit_factor(units, column, state_units[static_cast<std::size_t>(s)]);
-        e.y.col(static_cast<Eigen::Index>(j)) = Eigen::Map<const Eigen::VectorXd>(y.data(), N) * f;
-        e.outputs.push_back(s);
-    }
+    e.name = data.name;
+    e.t = std::move(m.t);
+    e.u = std::move(m.u);
+    e.excitation = std::move(m.excitation);
+    e.outputs = std::move(m.outputs);
+    e.y = std::move(m.y);
     return e;
 }
 
-json fit_json(const core::Validation& v, const std::string& name) {
+// The overlay's series, at most kSeriesPoints a series (every k-th sample): enough for a
+// plot, a bounded answer whatever the run's length.
+constexpr Eigen::Index kSeriesPoints = 1000;
+
+json fit_json(const core::Validation& v, const core::Experiment& e) {
     json outputs = json::object();
-    for (const auto& f : v.outputs) {
+    const Eigen::Index N = e.t.size();
+    const Eigen::Index step = std::max<Eigen::Index>(1, (N + kSeriesPoints - 1) / kSeriesPoints);
+    std::vector<double> t;
+    for (Eigen::Index k = 0; k < N; k += step) t.push_back(e.t(k));
+    json series = {{"t", t}};
+    for (std::size_t j = 0; j < v.outputs.size(); ++j) {
+        const auto& f = v.outputs[j];
         json o = {{"unit", f.unit}, {"mse", std::isfinite(f.mse) ? json(f.mse) : json(nullptr)}};
         o["fit_percent"] = f.fit_percent.defined() ? json(*f.fit_percent.value) : json(nullptr);
         o["fit_percent_seed003"] = f.fit_percent_seed003.defined() ? json(*f.fit_percent_seed003.value) : json(nullptr);
         if (!f.fit_percent.defined()) o["reason"] = f.fit_percent.reason;
         outputs[f.output] = o;
+        json measured = json::array(), simulated = json::array();
+        const Eigen::Index c = static_cast<Eigen::Index>(j);
+        for (Eigen::Index k = 0; k < N; k += step) {
+            measured.push_back(std::isfinite(v.measured(k, c)) ? json(v.measured(k, c)) : json(nullptr));
+            simulated.push_back(std::isfinite(v.simulated(k, c)) ? json(v.simulated(k, c)) : json(nullptr));
+        }
+        series[f.output] = {{"measured", measured}, {"simulated", simulated}};
     }
-    json out = {{"data", name}, {"outputs", outputs}, {"diverged", v.diverged}};
+    json out = {{"data", e.name}, {"outputs", outputs}, {"diverged", v.diverged}, {"series", series}};
     if (v.diverged) out["diverged_at_s"] = v.diverged_at_s;
     return out;
 }
@@ -126,17 +67,19 @@ json fit_json(const core::Validation& v, const std::string& name) {
 }  // namespace
 
 namespace {
-CsvTable csv_source(const json& entry, const std::string& field, std::string& name, const std::string& dir) {
+DataTable csv_source(const json& entry, const std::string& field, const std::string& dir) {
     require_object(entry, field, " ({\"csv\": \"run.csv\"})");
     reject_unknown_keys(entry, {"csv", "name"}, field);
     if (!entry.contains("csv") || !entry["csv"].is_string())
         throw RequestError(field + ".csv", field + " needs \"csv\": the path of a CSV file (a stored run's \"run_id\" is read "
                                                    "through the server)", "value");
     const std::string given = entry["csv"].get<std::string>();
-    name = string_in(entry, "name", given, field + ".name");
+    DataTable d;
+    d.name = string_in(entry, "name", given, field + ".name");
     const std::string path = dir.empty() || given.empty() || given[0] == '/' ? given : dir + "/" + given;
     try {
-        return read_csv(path);
+        d.table = read_csv(path);
+        return d;
     } catch (const RequestError& e) {
         // The reader names the file, the line and the column in its message; the field is
         // the spec's entry that named the file.
@@ -145,12 +88,10 @@ CsvTable csv_source(const json& entry, const std::string& field, std::string& na
 }
 }  // namespace
 
-CsvTable csv_file_source(const json& entry, const std::string& field, std::string& name) {
-    return csv_source(entry, field, name, "");
-}
+DataTable csv_file_source(const json& entry, const std::string& field) { return csv_source(entry, field, ""); }
 
 DataSource csv_files_in(const std::string& dir) {
-    return [dir](const json& entry, const std::string& field, std::string& name) { return csv_source(entry, field, name, dir); };
+    return [dir](const json& entry, const std::string& field) { return csv_source(entry, field, dir); };
 }
 
 PreparedIdentification prepare_identification(const json& request, const DataSource& source) {
@@ -173,52 +114,23 @@ PreparedIdentification prepare_identification(const json& request, const DataSou
         p.loop.closed = loop == "closed";
         const json controller = object_in(request, "controller", "controller");
         reject_unknown_keys(controller, {"K", "u_limit_v"}, "controller");
-        if (p.loop.closed) {
-            if (!controller.contains("K"))
-                throw RequestError("controller.K", "a closed-loop fit needs the gain the data were recorded with: controller.K "
-                                                   "(1 x " + std::to_string(n) + ", u = -K x)", "value");
-            p.loop.K = matrix_from_json(controller["K"], "controller.K", false, 64);
-            if (p.loop.K.rows() != 1 || p.loop.K.cols() != n)
-                throw RequestError("controller.K", "controller.K must be 1 x " + std::to_string(n) + ", got " +
-                                                       std::to_string(p.loop.K.rows()) + " x " + std::to_string(p.loop.K.cols()),
-                                   "dimension");
-            if (!p.loop.K.allFinite()) throw RequestError("controller.K", "controller.K must be finite", "non_finite");
-        } else if (controller.contains("K")) {
+        if (!p.loop.closed && controller.contains("K"))
             throw RequestError("controller.K", "controller.K is for \"loop\": \"closed\"; an open-loop fit uses the recorded input", "value");
-        }
         NumberRange positive;
         positive.min = 0;
         positive.min_open = true;
         positive.unit = " V";
         p.loop.u_limit_v = number_in(controller, "u_limit_v", plant.default_saturation_v(), "controller.u_limit_v", positive);
 
-        // ---- columns and units
-        const json columns = object_in(request, "columns", "columns");
-        reject_unknown_keys(columns, {"t", "outputs", "input", "excitation"}, "columns");
-        Columns cols;
-        cols.t = string_in(columns, "t", "t", "columns.t");
-        cols.input = string_in(columns, "input", "u", "columns.input");
-        cols.excitation = string_in(columns, "excitation", "", "columns.excitation");
+        // ---- columns and units (of CSV files; a stored run's are its own)
+        const ColumnMapping cols = column_mapping_from_json(request, plant, true);
         if (!cols.excitation.empty() && !p.loop.closed)
             throw RequestError("columns.excitation", "an excitation column is added to the model's own loop: it needs \"loop\": \"closed\"",
                                "value");
-        const json outputs = object_in(columns, "outputs", "columns.outputs");
-        if (outputs.empty()) {
-            for (Eigen::Index s : plant.measured_states()) cols.outputs.push_back({s, ""});
-        } else {
-            for (const auto& [state, col] : outputs.items()) {
-                const std::string field = "columns.outputs." + state;
-                const auto it = std::find(names.begin(), names.end(), state);
-                if (it == names.end())
-                    throw RequestError(field, "\"" + state + "\" is not a state of " + plant.id() + "; its states: " + join(names), "value");
-                if (!col.is_string()) throw RequestError(field, field + " must be a column name, got " + json_type(col), "value");
-                cols.outputs.push_back({static_cast<Eigen::Index>(it - names.begin()), col.get<std::string>()});
-            }
-        }
-        const json units = object_in(request, "units", "units");
 
         // ---- the data
         std::vector<std::pair<const core::Experiment*, std::string>> checked;  // each experiment, its field
+        json recorded_K;  // the first stored estimation run's gain
         const auto read_list = [&](const std::string& key, bool required) {
             std::vector<core::Experiment> out;
             if (!request.contains(key)) {
@@ -231,9 +143,10 @@ PreparedIdentification prepare_identification(const json& request, const DataSou
             if (list.size() > 16) throw RequestError(key, key + " lists " + std::to_string(list.size()) + " runs; at most 16", "too_large");
             for (std::size_t i = 0; i < list.size(); ++i) {
                 const std::string field = index_field(key, i);
-                std::string name;
-                const CsvTable table = source(list[i], field, name);
-                out.push_back(experiment_from(plant, table, name, field, cols, units, p.loop));
+                DataTable data = source(list[i], field);
+                if (data.run_id >= 0) (key == "data" ? p.estimation_runs : p.validation_runs).push_back(data.run_id);
+                if (key == "data" && !data.K.is_null() && recorded_K.is_null()) recorded_K = data.K;
+                out.push_back(experiment_from(plant, data, field, cols, p.loop));
             }
             return out;
         };
@@ -241,6 +154,28 @@ PreparedIdentification prepare_identification(const json& request, const DataSou
         p.validation = read_list("validation", false);
         for (std::size_t i = 0; i < p.data.size(); ++i) checked.push_back({&p.data[i], index_field("data", i)});
         for (std::size_t i = 0; i < p.validation.size(); ++i) checked.push_back({&p.validation[i], index_field("validation", i)});
+
+        // ---- the gain of a closed loop: the spec's, else the stored run's own
+        if (p.loop.closed) {
+            std::string kfield = "controller.K";
+            json K;
+            if (controller.contains("K")) {
+                K = controller["K"];
+            } else if (!recorded_K.is_null()) {
+                K = recorded_K;
+                kfield = "data[0]";
+            } else {
+                throw RequestError("controller.K", "a closed-loop fit needs the gain the data were recorded with: controller.K "
+                                                   "(1 x " + std::to_string(n) + ", u = -K x), or a stored run's (\"run_id\")",
+                                   "value");
+            }
+            p.loop.K = matrix_from_json(K, kfield, false, 64);
+            if (p.loop.K.rows() != 1 || p.loop.K.cols() != n)
+                throw RequestError(kfield, kfield + (kfield == "controller.K" ? "" : "'s gain") + " must be 1 x " + std::to_string(n) +
+                                               ", got " + std::to_string(p.loop.K.rows()) + " x " + std::to_string(p.loop.K.cols()),
+                                   "dimension");
+            if (!p.loop.K.allFinite()) throw RequestError(kfield, kfield + " must be finite", "non_finite");
+        }
 
         // ---- what to estimate
         const json estimate = object_in(request, "estimate", "estimate", " ({\"b_r\": {\"initial\": 0.003}})");
@@ -263,6 +198,12 @@ PreparedIdentification prepare_identification(const json& request, const DataSou
             }
             p.estimate.push_back(guess);
         }
+
+        // Names, bounds and the model's support now, not when the fit starts.
+        if (!p.estimate.empty() && !plant.sensitivity_unsupported().empty())
+            throw RequestError("plant", "cannot estimate " + plant.id() + " parameters: " + plant.sensitivity_unsupported() +
+                                            "; a validation (\"estimate\": {}) works", "value");
+        core::check_guesses(plant, p.estimate);
 
         // ---- start states
         const json x0 = request.contains("x0") ? request["x0"] : json(p.estimate.empty() ? "first_sample" : "estimate");
@@ -390,9 +331,9 @@ json identify_report(PreparedIdentification& p, const std::function<bool(const c
     for (std::size_t i = 0; i < p.data.size(); ++i) {
         core::Experiment e = p.data[i];
         e.x0 = starts[i];
-        est.push_back(fit_json(core::validate_model(*model, e, p.loop, p.options.simulation), e.name));
+        est.push_back(fit_json(core::validate_model(*model, e, p.loop, p.options.simulation), e));
     }
-    for (const auto& e : p.validation) val.push_back(fit_json(core::validate_model(*model, e, p.loop, p.options.simulation), e.name));
+    for (const auto& e : p.validation) val.push_back(fit_json(core::validate_model(*model, e, p.loop, p.options.simulation), e));
     out["fit"] = {{"estimation", est}, {"validation", val}, {"normalization", "fit_percent = 100 (1 - ||y - y_hat|| / ||y - mean(y)||) "
                                                                               "(MATLAB's compare); fit_percent_seed003 divides the RMS error "
                                                                               "by |mean(y)| (seed 003 eq. 21)"}};

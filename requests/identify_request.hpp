@@ -23,16 +23,25 @@
 #include "core/identify/experiment.hpp"
 #include "core/identify/grey_box.hpp"
 #include "core/plants/plant.hpp"
+#include "requests/column_mapping.hpp"
 #include "requests/csv_reader.hpp"
 
 namespace fulcrum::requests {
 
+// A data entry's samples and where they came from.
+struct DataTable {
+    CsvTable table;
+    std::string name;              // for messages and the report
+    bool stored = false;           // a stored run: the store's names (t, <state>_meas, u), SI units
+    std::int64_t run_id = -1;      // a stored run's id
+    nlohmann::json K;              // a stored run's gain (null: none), the closed loop's default
+};
 // Where a data entry's samples come from: {"csv": path} here; the server adds {"run_id": N}.
-// Returns the table and a name for messages; RequestError for what it cannot read.
-using DataSource = std::function<CsvTable(const nlohmann::json& entry, const std::string& field, std::string& name)>;
+// RequestError naming `field` for what it cannot read.
+using DataSource = std::function<DataTable(const nlohmann::json& entry, const std::string& field)>;
 // {"csv": "path"} read from the file system, a relative path as it stands (from the working
 // directory).
-CsvTable csv_file_source(const nlohmann::json& entry, const std::string& field, std::string& name);
+DataTable csv_file_source(const nlohmann::json& entry, const std::string& field);
 // The same with a relative path taken from `dir` (the CLI: the spec file's directory, so a
 // spec and its data move together).
 DataSource csv_files_in(const std::string& dir);
@@ -44,6 +53,7 @@ struct PreparedIdentification {
     std::vector<core::ParameterGuess> estimate;
     core::GreyBoxOptions options;
     bool estimate_x0 = false;
+    std::vector<std::int64_t> estimation_runs, validation_runs;  // the stored runs read
 };
 
 // Everything checked before anything is fitted.

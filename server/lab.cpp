@@ -14,6 +14,9 @@
 #include "requests/design.hpp"
 #include "requests/json_io.hpp"
 #include "requests/limits.hpp"
+#include "server/identify_jobs.hpp"
+#include "server/route_params.hpp"
+#include "server/run_import.hpp"
 #include "server/store_janitor.hpp"
 
 namespace fulcrum::server {
@@ -25,44 +28,7 @@ std::string topic(std::int64_t id) { return "run:" + std::to_string(id); }
 // Rows per replayed frame: 1 s at 1 kHz, about 250 KB of JSON.
 constexpr std::int64_t kReplayRows = 1000;
 
-std::int64_t run_id(const Params& p) {
-    const std::string& s = p.at("id");
-    std::int64_t v = 0;
-    for (char c : s) {
-        if (c < '0' || c > '9' || s.size() > 15) throw HttpError{404, "no run \"" + s + "\"", "id", "not_found"};
-        v = v * 10 + (c - '0');
-    }
-    return v;
-}
-
-// ?a=1&b=x -> {a: 1, b: x}; no percent-decoding beyond what the values here need.
-std::map<std::string, std::string> query_of(const std::string& target) {
-    std::map<std::string, std::string> q;
-    const auto qpos = target.find('?');
-    if (qpos == std::string::npos) return q;
-    std::istringstream in(target.substr(qpos + 1));
-    std::string kv;
-    while (std::getline(in, kv, '&')) {
-        const auto eq = kv.find('=');
-        std::string k = kv.substr(0, eq), v = eq == std::string::npos ? "" : kv.substr(eq + 1), dk, dv;
-        if (percent_decode(k, dk) && percent_decode(v, dv)) q[dk] = dv;
-    }
-    return q;
-}
-
-std::int64_t int_param(const std::map<std::string, std::string>& q, const std::string& key, std::int64_t fallback,
-                       std::int64_t lo, std::int64_t hi) {
-    const auto it = q.find(key);
-    if (it == q.end()) return fallback;
-    // from_chars: no exceptions, no locale, the whole text must be the number.
-    long long v = 0;
-    const char* first = it->second.data();
-    const char* last = first + it->second.size();
-    const auto [end, ec] = std::from_chars(first, last, v);
-    if (ec == std::errc() && end == last && v >= lo && v <= hi) return v;
-    throw HttpError{400, key + " must be a whole number in " + std::to_string(lo) + ".." + std::to_string(hi), key,
-                    "value"};
-}
+std::int64_t run_id(const Params& p) { return id_param(p, "run"); }
 
 // One WebSocket "samples" message: the column meta, then t and each column as arrays.
 std::string samples_message(const nlohmann::json& layout, const std::vector<std::string>& columns, std::int64_t first,
@@ -177,11 +143,13 @@ Lab::Lab(Server& server, const std::string& db_path)
     // Recovery and purges run in the background: the server listens at once.
     janitor_ = std::make_unique<StoreJanitor>(
         *store_, [this](std::int64_t id) { return manager_->running(id); }, server_.config().max_samples_per_run);
+    identify_ = std::make_unique<IdentifyJobs>(server_, *store_);
     add_routes();
 }
 
 Lab::~Lab() {
     stop_all();
+    identify_.reset();  // cancels and joins its jobs, which read the store
     janitor_.reset();
 }
 
@@ -189,6 +157,7 @@ bool Lab::maintenance_idle(double timeout_s) { return janitor_->idle(timeout_s);
 
 void Lab::stop_all() {
     if (manager_) manager_->stop_all();
+    if (identify_) identify_->cancel_all();
 }
 
 void Lab::on_started(std::int64_t id) {
@@ -269,6 +238,12 @@ nlohmann::json Lab::row_json(const db::RunRow& r) const {
                         {"columns", r.columns}, {"K", r.K},             {"timing", r.timing},
                         {"metrics", r.metrics}, {"spec", r.spec},
                         {"layout", r.layout.is_null() ? requests::layout_json(core::SampleLayout::from_names(r.columns)) : r.layout}};
+    // Where the samples came from: the simulator, a rig (its driver), or an imported file.
+    j["source"] = r.spec.is_object() && r.spec.contains("source") ? r.spec["source"]
+                  : r.spec.is_object() && r.spec.contains("rig") && r.spec["rig"].is_object() &&
+                          r.spec["rig"].value("driver", std::string("simulated")) != "simulated"
+                      ? nlohmann::json(r.spec["rig"]["driver"])
+                      : nlohmann::json("simulated");
     if (!r.error.empty()) j["error"] = r.error;
     if (r.started) j["started"] = *r.started;
     if (r.finished) j["finished"] = *r.finished;
@@ -277,6 +252,8 @@ nlohmann::json Lab::row_json(const db::RunRow& r) const {
 
 void Lab::add_routes() {
     Router& router = server_.router();
+    add_import_route(router, *store_, server_.config());
+    identify_->add_routes();
     router.add("POST", "/api/runs", guarded([this](const Request& req, const Params&) {
         nlohmann::json body = parse_json_body(req.body, server_.config().max_json_depth);
         if (!body.is_object()) throw HttpError{400, "the run spec must be a JSON object", "body", "value"};

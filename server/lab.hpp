@@ -12,6 +12,8 @@
 //                                        running or fault, the live link statistics
 //   GET    /api/rigs/{id}                one of them
 //   POST   /api/rigs/{id}/reset          clears a latched fault (409 while a run holds it)
+//   POST   /api/runs/import             a measured run from CSV (server/run_import.hpp)
+//   ...    /api/identify, /ws/identify   identification jobs (server/identify_jobs.hpp)
 //   WS     /ws/runs/{id}[?from=start|now]
 //          {"type": "samples", "first_index": k, "layout": [{name, unit, role}], "t": [...],
 //           "<column>": [...]} batches, then
@@ -72,6 +74,7 @@ private:
     std::unique_ptr<db::RunStore> store_;
     std::unique_ptr<RunManager> manager_;
     std::unique_ptr<class StoreJanitor> janitor_;
+    std::unique_ptr<class IdentifyJobs> identify_;
     RigRegistry rigs_;
     std::mutex admit_mutex_;  // admission and start, as one step
     // What the fan-out needs of a run while it is in the manager: its column meta.

@@ -142,32 +142,10 @@ std::string names_of(const std::vector<std::string>& names) {
     return out;
 }
 
-}  // namespace
-
-GreyBoxResult estimate_grey_box(const Plant& plant, const std::vector<Experiment>& experiments, const LoopModel& loop,
-                                const std::vector<ParameterGuess>& guesses, const GreyBoxOptions& options) {
-    quiet_ceres();
-    const std::string unsupported = plant.sensitivity_unsupported();
-    if (!unsupported.empty()) throw ValueError("plant", "cannot estimate parameters: " + unsupported);
-    if (experiments.empty()) throw ValueError("data", "no experiment to estimate from");
-    const Eigen::Index n = plant.n();
-    for (const Experiment& e : experiments) check_experiment(e, n, loop);
-    if (guesses.empty()) throw ValueError("estimate", "nothing to estimate: name at least one parameter");
-    if (!(options.segment_s >= 0.0) || !std::isfinite(options.segment_s))
-        throw ValueError("segment_s", "segment_s must be 0 (one segment) or a positive length in seconds");
-    if (options.state_weights.size() != 0 && options.state_weights.size() != n)
-        throw DimensionError("output_weights", "one weight per state is needed");
-
-    // ---- the parameters: names, guesses, bounds, log form
-    const std::vector<PlantParameter> params = plant.parameters();
-    std::vector<double> base;
-    std::vector<std::string> known;
-    for (const auto& p : params) {
-        base.push_back(p.value);
-        known.push_back(p.name);
-    }
-    std::vector<Estimated> est;
-    GreyBoxResult result;
+// The guesses resolved against the plant's parameters: indices, log form, ties, and the
+// report's entries; throws ValueError / NonFiniteError naming "estimate.<name>[.initial|.tied]".
+void resolve_guesses(const Plant& plant, const std::vector<ParameterGuess>& guesses, const std::vector<PlantParameter>& params,
+                     const std::vector<std::string>& known, std::vector<Estimated>& est, GreyBoxResult& result) {
     std::unique_ptr<Plant> probe = plant.clone();
     for (const ParameterGuess& g : guesses) {
         const std::string field = "estimate." + g.name;
@@ -227,6 +205,44 @@ GreyBoxResult estimate_grey_box(const Plant& plant, const std::vector<Experiment
                 if (b.index == t)
                     throw ValueError("estimate." + known[t], known[t] + " is estimated and tied to " + known[a.index] +
                                                                   " at once: name it in one place");
+}
+
+}  // namespace
+
+void check_guesses(const Plant& plant, const std::vector<ParameterGuess>& guesses) {
+    const std::vector<PlantParameter> params = plant.parameters();
+    std::vector<std::string> known;
+    for (const auto& p : params) known.push_back(p.name);
+    std::vector<Estimated> est;
+    GreyBoxResult result;
+    resolve_guesses(plant, guesses, params, known, est, result);
+}
+
+GreyBoxResult estimate_grey_box(const Plant& plant, const std::vector<Experiment>& experiments, const LoopModel& loop,
+                                const std::vector<ParameterGuess>& guesses, const GreyBoxOptions& options) {
+    quiet_ceres();
+    const std::string unsupported = plant.sensitivity_unsupported();
+    if (!unsupported.empty()) throw ValueError("plant", "cannot estimate parameters: " + unsupported);
+    if (experiments.empty()) throw ValueError("data", "no experiment to estimate from");
+    const Eigen::Index n = plant.n();
+    for (const Experiment& e : experiments) check_experiment(e, n, loop);
+    if (guesses.empty()) throw ValueError("estimate", "nothing to estimate: name at least one parameter");
+    if (!(options.segment_s >= 0.0) || !std::isfinite(options.segment_s))
+        throw ValueError("segment_s", "segment_s must be 0 (one segment) or a positive length in seconds");
+    if (options.state_weights.size() != 0 && options.state_weights.size() != n)
+        throw DimensionError("output_weights", "one weight per state is needed");
+
+    // ---- the parameters: names, guesses, bounds, log form
+    const std::vector<PlantParameter> params = plant.parameters();
+    std::vector<double> base;
+    std::vector<std::string> known;
+    for (const auto& p : params) {
+        base.push_back(p.value);
+        known.push_back(p.name);
+    }
+    std::vector<Estimated> est;
+    GreyBoxResult result;
+    resolve_guesses(plant, guesses, params, known, est, result);
     const int p = static_cast<int>(est.size());
     const int D = p + (options.estimate_x0 || options.segment_s > 0 ? static_cast<int>(n) : 0);
     if (D > kMaxSensitivities)

@@ -90,6 +90,10 @@ struct GreyBoxResult {
 // a value the plant refuses, a tie to an unknown or estimated parameter), "plant" (no sensitivity model), "<experiment>.<field>"
 // (check_experiment), "estimate" (more unknown directions than kMaxSensitivities, nothing to
 // estimate), "segment_s" (negative, or shorter than 2 samples).
+// The checks estimate_grey_box makes of the guesses, alone (before a job is queued): names,
+// bounds, the guess inside them, ties. Throws as estimate_grey_box.
+void check_guesses(const Plant& plant, const std::vector<ParameterGuess>& guesses);
+
 GreyBoxResult estimate_grey_box(const Plant& plant, const std::vector<Experiment>& experiments, const LoopModel& loop,
                                 const std::vector<ParameterGuess>& guesses, const GreyBoxOptions& options = {});
 

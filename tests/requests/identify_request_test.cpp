@@ -65,7 +65,7 @@ struct Files {
 
 }  // namespace
 
-TEST_CASE("identify request: b_r, b_p, k_m (k_t tied) from CSV in ms and degrees, within 2 % of the truth; "
+TEST_CASE("identify request: b_r, b_p, k_m (k_t tied) from CSV in ms and degrees, within 2 % of the truth, "
           "a validation run and the report's fields",
           "[identify]") {
     const fulcrum::core::Qube truth;

@@ -1,0 +1,286 @@
+#include "server/identify_jobs.hpp"
+
+#include <chrono>
+
+#include "core/log/logger.hpp"
+#include "requests/design.hpp"
+#include "requests/identify_request.hpp"
+#include "server/route_params.hpp"
+#include "server/shared_state.hpp"
+
+namespace fulcrum::server {
+
+namespace {
+
+std::string job_topic(std::int64_t id) { return "identify:" + std::to_string(id); }
+
+Frame iteration_frame(const nlohmann::json& message, std::int64_t index) {
+    Frame f;
+    // Numbered like a run's rows, so the session's replay-then-live hand-over sends each
+    // iteration once, in order (websocket_session).
+    f.kind = Frame::Kind::samples;
+    f.first_index = index;
+    f.end_index = index + 1;
+    f.text = std::make_shared<const std::string>(json_body(message));
+    return f;
+}
+
+Frame job_done_frame(const std::string& status, const nlohmann::json& result, const std::string& error) {
+    nlohmann::json done = {{"type", "done"}, {"status", status}};
+    if (!result.is_null()) done["result"] = result;
+    if (!error.empty()) done["error"] = error;
+    Frame f;
+    f.kind = Frame::Kind::done;
+    f.text = std::make_shared<const std::string>(json_body(done));
+    return f;
+}
+
+// {"run_id": N}: a stored run's samples as a table under its own column names (SI units).
+requests::DataSource stored_runs(db::RunStore& store) {
+    return [&store](const nlohmann::json& entry, const std::string& field) {
+        if (!entry.is_object())
+            throw requests::RequestError(field, field + " must be {\"run_id\": N}, a stored run", "value");
+        for (const auto& [key, value] : entry.items())
+            if (key != "run_id" && key != "name")
+                throw requests::RequestError(field + "." + key, "unknown field \"" + key + "\" in " + field + " (run_id, name)" +
+                                                                    (key == "csv" ? "; the server reads no files: import it "
+                                                                                    "first with POST /api/runs/import" : ""),
+                                             "value");
+        if (!entry.contains("run_id"))
+            throw requests::RequestError(field + ".run_id", field + " needs \"run_id\": a stored run (import a CSV file first: "
+                                                                 "POST /api/runs/import)", "value");
+        const nlohmann::json& id = entry["run_id"];
+        if (!id.is_number_integer() || id.get<std::int64_t>() < 1)
+            throw requests::RequestError(field + ".run_id", field + ".run_id must be a run's id (a whole number >= 1)", "value");
+        const std::int64_t run = id.get<std::int64_t>();
+        const auto row = store.get(run);
+        if (!row) throw requests::RequestError(field + ".run_id", "no run " + std::to_string(run), "not_found");
+        if (row->status == "running" || row->status == "queued")
+            throw requests::RequestError(field + ".run_id", "run " + std::to_string(run) + " is still " + row->status +
+                                                                "; identify from it when it has ended", "value");
+        requests::DataTable d;
+        d.stored = true;
+        d.run_id = run;
+        d.K = row->K;
+        d.name = entry.contains("name") && entry["name"].is_string() ? entry["name"].get<std::string>()
+                                                                      : "run " + std::to_string(run) + (row->name.empty() ? "" : " (" + row->name + ")");
+        d.table.names = row->columns;
+        d.table.columns.assign(row->columns.size(), {});
+        for (auto& c : d.table.columns) c.reserve(static_cast<std::size_t>(row->sample_count));
+        store.for_each_chunk(run, [&](std::int64_t, const double* data, std::int64_t rows, int cols) {
+            for (std::int64_t r = 0; r < rows; ++r)
+                for (int c = 0; c < cols && static_cast<std::size_t>(c) < d.table.columns.size(); ++c)
+                    d.table.columns[static_cast<std::size_t>(c)].push_back(data[r * cols + c]);
+        });
+        return d;
+    };
+}
+
+}  // namespace
+
+struct PreparedJob {
+    requests::PreparedIdentification prepared;
+};
+
+IdentifyJobs::IdentifyJobs(Server& server, db::RunStore& store) : server_(server), store_(store) {}
+
+IdentifyJobs::~IdentifyJobs() {
+    cancel_all();
+    std::lock_guard<std::mutex> lock(jobs_mutex_);
+    for (auto& [id, job] : jobs_)
+        if (job->thread.joinable()) job->thread.join();
+}
+
+void IdentifyJobs::cancel_all() {
+    std::lock_guard<std::mutex> lock(jobs_mutex_);
+    for (auto& [id, job] : jobs_) job->cancel = true;
+}
+
+void IdentifyJobs::reap_finished() {
+    for (auto it = jobs_.begin(); it != jobs_.end();) {
+        if (it->second->finished) {
+            if (it->second->thread.joinable()) it->second->thread.join();
+            it = jobs_.erase(it);
+        } else {
+            ++it;
+        }
+    }
+}
+
+nlohmann::json IdentifyJobs::row_json(const db::IdentificationRow& r, bool with_result) const {
+    nlohmann::json j = {{"id", r.id},
+                        {"created", r.created},
+                        {"name", r.name},
+                        {"status", r.status},
+                        {"plant", r.plant},
+                        {"runs", {{"estimation", r.estimation_runs}, {"validation", r.validation_runs}}}};
+    if (r.finished) j["finished"] = *r.finished;
+    if (!r.error.empty()) j["error"] = r.error;
+    if (with_result) {
+        j["spec"] = r.spec;
+        j["result"] = r.result;
+    } else if (r.result.is_object()) {
+        // The list's summary: what was found, not the fit series.
+        nlohmann::json s;
+        for (const char* k : {"parameters", "iterations", "converged", "identifiable"})
+            if (r.result.contains(k)) s[k] = r.result[k];
+        j["summary"] = s;
+    }
+    return j;
+}
+
+void IdentifyJobs::run(std::shared_ptr<Job> job, std::shared_ptr<PreparedJob> p) {
+    const auto t0 = std::chrono::steady_clock::now();
+    std::string status = "completed", error;
+    nlohmann::json result;
+    try {
+        result = requests::identify(p->prepared, [this, job](const core::GreyBoxIteration& it) {
+            const nlohmann::json m = {{"type", "iteration"}, {"iteration", it.iteration}, {"cost", it.cost},
+                                      {"gradient_norm", it.gradient_norm}};
+            std::int64_t index;
+            {
+                std::lock_guard<std::mutex> lock(job->mutex);
+                index = static_cast<std::int64_t>(job->iterations.size());
+                job->iterations.push_back(m);
+            }
+            server_.state().send(job_topic(job->id), iteration_frame(m, index));
+            return !job->cancel.load();
+        });
+        if (result.value("cancelled", false)) status = "cancelled";
+    } catch (const requests::RequestError& e) {
+        // What only the fit can find (a set the data cannot identify, a model that diverges
+        // from the guesses): the job fails with the field named.
+        status = "failed";
+        error = e.what();
+        result = {{"field", e.field()}, {"kind", e.kind()}};
+    } catch (const std::exception& e) {
+        status = "failed";
+        error = std::string("internal error (please report it): ") + e.what();
+        log::error("identify", error, {0, job->id});
+    }
+    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    if (result.is_object() && status != "failed") result["wall_s"] = seconds;
+    try {
+        store_.finish_identification(job->id, status, result, error);
+    } catch (const std::exception& e) {
+        log::error("identify", std::string("the result could not be stored: ") + e.what(), {0, job->id});
+        error += (error.empty() ? "" : "; ") + std::string("the result could not be stored: ") + e.what();
+    }
+    log::info("identify", "identification " + status + " in " + std::to_string(seconds) + " s" + (error.empty() ? "" : ": " + error),
+              {0, job->id});
+    job->finished = true;
+    server_.state().send(job_topic(job->id), job_done_frame(status, result, error));
+}
+
+void IdentifyJobs::add_routes() {
+    Router& router = server_.router();
+    router.add("POST", "/api/identify", [this](const Request& req, const Params&) {
+        const nlohmann::json body = parse_json_body(req.body, server_.config().max_json_depth);
+        if (!body.is_object()) throw HttpError{400, "the identify spec must be a JSON object (docs/cli.md, \"identify\")", "body", "value"};
+        std::string name;
+        if (body.contains("name")) {
+            if (!body["name"].is_string()) throw HttpError{400, "name must be a string", "name", "value"};
+            name = body["name"].get<std::string>();
+            if (name.size() > server_.config().max_name_bytes)
+                throw HttpError{400, "name is " + std::to_string(name.size()) + " bytes; at most " +
+                                         std::to_string(server_.config().max_name_bytes) + " (limit max_name_bytes)",
+                                "name", "too_large"};
+        }
+        auto prepared = std::make_shared<PreparedJob>();
+        prepared->prepared = requests::prepare_identification(body, stored_runs(store_));  // every bad field: a 400
+        std::lock_guard<std::mutex> lock(jobs_mutex_);
+        reap_finished();
+        if (jobs_.size() >= server_.config().max_identify_jobs)
+            throw HttpError{429, std::to_string(jobs_.size()) + " identification(s) running, the most at once (limit "
+                                     "max_identify_jobs): wait for it to end or cancel it",
+                            "", "busy"};
+        auto job = std::make_shared<Job>();
+        job->id = store_.create_identification(name, prepared->prepared.plant->id(), body, prepared->prepared.estimation_runs,
+                                               prepared->prepared.validation_runs);
+        jobs_[job->id] = job;
+        job->thread = std::thread([this, job, prepared] { run(job, prepared); });
+        log::info("identify", "identification of " + std::to_string(prepared->prepared.estimate.size()) + " " +
+                                  prepared->prepared.plant->id() + " parameter(s) from " +
+                                  std::to_string(prepared->prepared.data.size()) + " run(s) started",
+                  {0, job->id});
+        return json_response(202, {{"id", job->id}, {"status", "running"}});
+    }, true);
+    router.add("GET", "/api/identify", [this](const Request& req, const Params&) {
+        const auto q = query_of(req.target);
+        const auto limit = int_param(q, "limit", 50, 1, 1000), offset = int_param(q, "offset", 0, 0, 1LL << 40);
+        nlohmann::json list = nlohmann::json::array();
+        for (const auto& r : store_.list_identifications(limit, offset)) list.push_back(row_json(r, false));
+        return json_response(200, {{"identifications", list}, {"total", store_.count_identifications()}, {"limit", limit},
+                                   {"offset", offset}});
+    });
+    router.add("GET", "/api/identify/{id}", [this](const Request&, const Params& p) {
+        const std::int64_t id = id_param(p, "identification");
+        const auto row = store_.get_identification(id);
+        if (!row) throw HttpError{404, "no identification " + p.at("id"), "id", "not_found"};
+        nlohmann::json j = row_json(*row, true);
+        std::shared_ptr<Job> job;
+        {
+            std::lock_guard<std::mutex> lock(jobs_mutex_);
+            const auto it = jobs_.find(id);
+            if (it != jobs_.end()) job = it->second;
+        }
+        if (job && row->status == "running") {
+            std::lock_guard<std::mutex> lock(job->mutex);
+            nlohmann::json cost = nlohmann::json::array();
+            for (const auto& m : job->iterations) cost.push_back(m["cost"]);
+            j["progress"] = {{"iterations", job->iterations.size()}, {"cost", cost}, {"cancelling", job->cancel.load()}};
+        }
+        return json_response(200, j);
+    });
+    router.add("POST", "/api/identify/{id}/cancel", [this](const Request&, const Params& p) {
+        const std::int64_t id = id_param(p, "identification");
+        std::lock_guard<std::mutex> lock(jobs_mutex_);
+        const auto it = jobs_.find(id);
+        if (it == jobs_.end() || it->second->finished) {
+            const auto row = store_.get_identification(id);
+            if (!row) throw HttpError{404, "no identification " + p.at("id"), "id", "not_found"};
+            throw HttpError{409, "identification " + p.at("id") + " is not running (status " + row->status + ")", "id", "conflict"};
+        }
+        it->second->cancel = true;
+        log::info("identify", "identification cancelled by the user: it ends after the iteration in progress", {0, id});
+        return json_response(202, {{"id", id}, {"status", "cancelling"}});
+    });
+    router.add_websocket("/ws/identify/{id}", [this](const Request&, const Params& p) {
+        const std::int64_t id = id_param(p, "identification");
+        if (!store_.get_identification(id)) throw HttpError{404, "no identification " + p.at("id"), "id", "not_found"};
+        WebSocketRoute route;
+        route.topic = job_topic(id);
+        route.replay = [this, id](std::int64_t from) {
+            ReplayPiece piece;
+            piece.next = from;
+            // The row first: a job over at this moment has all its iterations in its result.
+            const auto row = store_.get_identification(id);
+            std::vector<nlohmann::json> its;
+            std::shared_ptr<Job> job;
+            {
+                std::lock_guard<std::mutex> lock(jobs_mutex_);
+                const auto it = jobs_.find(id);
+                if (it != jobs_.end()) job = it->second;
+            }
+            const bool over = !row || row->status != "running";
+            if (job) {
+                std::lock_guard<std::mutex> lock(job->mutex);
+                its = job->iterations;
+            } else if (row && row->result.is_object() && row->result.contains("cost")) {
+                // An ended job the server no longer holds: its cost series, one message each.
+                const auto& cost = row->result["cost"];
+                for (std::size_t k = 0; k < cost.size(); ++k)
+                    its.push_back({{"type", "iteration"}, {"iteration", k}, {"cost", cost[k]}});
+            }
+            for (std::int64_t k = from; k < static_cast<std::int64_t>(its.size()); ++k)
+                piece.frames.push_back(iteration_frame(its[static_cast<std::size_t>(k)], k));
+            piece.next = std::max<std::int64_t>(from, static_cast<std::int64_t>(its.size()));
+            piece.caught_up = true;
+            if (over && row) piece.frames.push_back(job_done_frame(row->status, row->result, row->error));
+            return piece;
+        };
+        return route;
+    });
+}
+
+}  // namespace fulcrum::server
