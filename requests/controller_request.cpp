@@ -11,6 +11,7 @@
 #include "core/runtime/swing_up.hpp"
 #include "requests/design.hpp"
 #include "requests/json_io.hpp"
+#include "requests/signal_request.hpp"
 #include "requests/rig_request.hpp"
 #include "requests/swing_up_spec.hpp"
 
@@ -21,8 +22,6 @@ namespace {
 const NumberRange kCutoffRange{0, kInf, true, false, false, " rad/s"};
 const NumberRange kVarianceRange{0, kInf, false, false, false, ""};
 const NumberRange kPositiveVarianceRange{0, kInf, true, false, false, ""};
-const NumberRange kStartRange{0, kInf, false, false, false, " s"};
-const NumberRange kPeriodRange{0, kInf, true, false, false, " s"};
 const NumberRange kCatchRange{0, 180, false, false, false, " deg"};
 const NumberRange kGainRange{-kMaxEntry, kMaxEntry, false, false, false, ""};
 const NumberRange kLoopPeriodRange{0, 0.1, true, false, false, " s"};  // as dt_s
@@ -206,19 +205,10 @@ std::vector<core::Reference> references_from(const nlohmann::json& c, const core
         const auto& rj = c["references"][i];
         const std::string f = "controller.references[" + std::to_string(i) + "]";
         if (!rj.is_object()) throw RequestError(f, f + " must be an object", "value");
-        reject_unknown_keys(rj, {"state", "shape", "amplitude", "offset", "t_start_s", "period_s"}, f);
         core::Reference r;
         if (!rj.contains("state")) throw RequestError(f + ".state", "a reference names its state", "missing");
         r.state = state_index(plant, rj["state"], f + ".state");
-        const std::string shape = string_in(rj, "shape", "step", f + ".shape");
-        r.shape = shape == "square" ? core::Reference::Shape::square
-                  : shape == "sine" ? core::Reference::Shape::sine
-                  : shape == "step" ? core::Reference::Shape::step
-                                    : throw RequestError(f + ".shape", "shape must be step, square or sine", "value");
-        r.amplitude = number_in(rj, "amplitude", 0, f + ".amplitude");
-        r.offset = number_in(rj, "offset", 0, f + ".offset");
-        r.t_start_s = number_in(rj, "t_start_s", 0, f + ".t_start_s", kStartRange);
-        r.period_s = number_in(rj, "period_s", 1, f + ".period_s", kPeriodRange);
+        r.signal = signal_from_json(rj, f, {"state"}, "step", true);
         out.push_back(r);
     }
     return out;
@@ -238,7 +228,8 @@ Eigen::VectorXd operating_point_from_json(const nlohmann::json& c, const core::P
 ControllerPlan controller_from_json(const nlohmann::json& c, const core::Plant& plant, double dt, bool ideal,
                                     const Limits& limits, double u_limit_v) {
     reject_unknown_keys(c, {"K", "method", "Q", "Q_diag", "R", "N", "poles", "Ts", "operating_point", "estimator",
-                            "catch_deg", "swing_up", "references", "integral_state", "K_i", "input_delay_samples", "K_u"},
+                            "catch_deg", "swing_up", "references", "excitation", "integral_state", "K_i", "input_delay_samples",
+                            "K_u"},
                         "controller");
     const Eigen::Index n = plant.n(), m = plant.m();
     const core::PlantFacts facts = plant.facts();
@@ -280,6 +271,12 @@ ControllerPlan controller_from_json(const nlohmann::json& c, const core::Plant& 
         fb.K_i = K_i;
     }
     fb.references = references_from(c, plant);
+    if (c.contains("excitation") && !c["excitation"].is_null()) {
+        if (m != 1)
+            throw RequestError("controller.excitation", "an input excitation is for a plant with one input", "value");
+        fb.excitations.push_back({0, signal_from_json(c["excitation"], "controller.excitation", {}, "prbs", false)});
+        plan.design["excitation"] = signal_json(fb.excitations.back().signal);
+    }
     auto estimator = estimator_from(c, plant, lin, plan.x_op, plan.u_op, dt, ideal);
     const bool swing = c.contains("swing_up") && !c["swing_up"].is_null();
     if (swing) {

@@ -21,7 +21,9 @@ core::Experiment experiment_from(const core::Plant& plant, const DataTable& data
     if (N < 2) throw RequestError(field, data.name + " has " + std::to_string(N) + " data rows; a fit needs at least 2", "value");
     // A stored run has the store's own names in SI units (t, <state>_meas, u): the spec's
     // mapping is for files.
-    const ColumnMapping mapping = data.stored ? column_mapping_from_json(json::object(), plant, false) : top;
+    ColumnMapping mapping = data.stored ? column_mapping_from_json(json::object(), plant, false) : top;
+    // A stored run's excitation (regenerated from its spec by the server) joins its loop.
+    if (data.stored && loop.closed && data.table.find("excitation") >= 0) mapping.excitation = "excitation";
     MappedRun m = map_columns(plant, data.table, data.name, mapping, !loop.closed);
     core::Experiment e;
     e.name = data.name;

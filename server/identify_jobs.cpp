@@ -5,6 +5,7 @@
 #include "core/log/logger.hpp"
 #include "requests/design.hpp"
 #include "requests/identify_request.hpp"
+#include "requests/signal_request.hpp"
 #include "server/route_params.hpp"
 #include "server/shared_state.hpp"
 
@@ -72,6 +73,22 @@ requests::DataSource stored_runs(db::RunStore& store) {
                 for (int c = 0; c < cols && static_cast<std::size_t>(c) < d.table.columns.size(); ++c)
                     d.table.columns[static_cast<std::size_t>(c)].push_back(data[r * cols + c]);
         });
+        // A run driven with controller.excitation: the signal again, from its spec (it is
+        // deterministic), so a closed-loop fit adds it to the model's command as the run did.
+        const nlohmann::json& spec = row->spec;
+        if (spec.is_object() && spec.contains("controller") && spec["controller"].is_object() &&
+            spec["controller"].contains("excitation") && !spec["controller"]["excitation"].is_null()) {
+            const int tc = d.table.find("t");
+            if (tc >= 0) {
+                const core::Excitation e =
+                    requests::signal_from_json(spec["controller"]["excitation"], field + ".run_id", {}, "prbs", false);
+                std::vector<double> values;
+                values.reserve(d.table.columns[static_cast<std::size_t>(tc)].size());
+                for (double t : d.table.columns[static_cast<std::size_t>(tc)]) values.push_back(e.value(t));
+                d.table.names.push_back("excitation");
+                d.table.columns.push_back(std::move(values));
+            }
+        }
         return d;
     };
 }

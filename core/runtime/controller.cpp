@@ -6,17 +6,6 @@
 
 namespace fulcrum::core {
 
-double Reference::value(double t) const {
-    if (t < t_start_s) return 0.0;
-    const double tau = t - t_start_s;
-    switch (shape) {
-        case Shape::step: return offset + amplitude;
-        case Shape::square: return offset + (std::fmod(tau, period_s) < 0.5 * period_s ? amplitude : -amplitude);
-        case Shape::sine: return offset + amplitude * std::sin(2.0 * M_PI * tau / period_s);
-    }
-    return 0.0;
-}
-
 StateFeedback::StateFeedback(StateFeedbackConfig c, std::unique_ptr<StateEstimator> est, double Ts)
     : c_(std::move(c)), est_(std::move(est)), Ts_(Ts), u_(c_.u_op), err_(c_.x_op) {
     if (c_.K.cols() != c_.x_op.size())
@@ -65,6 +54,7 @@ void StateFeedback::compute(double t, const Eigen::VectorXd& x) {
         z_ -= Ts_ * err_(c_.integral_state);
         u_ -= c_.K_i.col(0) * z_;
     }
+    for (const auto& e : c_.excitations) u_(e.input) += e.signal.value(t);
     if (c_.K_u.size() != 0) {
         // The command of the last sample still acts over this one (dlqr_delayed's z = (x, u[k-1])).
         u_.noalias() -= c_.K_u * (held_ - c_.u_op);

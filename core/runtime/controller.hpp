@@ -16,20 +16,25 @@
 #include <vector>
 
 #include "core/runtime/estimator.hpp"
+#include "core/runtime/excitation.hpp"
 #include "core/plants/plant.hpp"
 
 namespace fulcrum::core {
 
-// A reference signal on one state: step, square or sine, in the state's units.
+// A reference signal on one state, in the state's units (core/runtime/excitation.hpp: step,
+// square, sine, chirp, PRBS).
 struct Reference {
-    enum class Shape { step, square, sine };
     Eigen::Index state = 0;
-    Shape shape = Shape::step;
-    double amplitude = 0.0;   // step height, or square/sine amplitude
-    double offset = 0.0;      // added to the shape
-    double t_start_s = 0.0;   // 0 before this time
-    double period_s = 1.0;    // square and sine
-    double value(double t) const;
+    Excitation signal;
+    double value(double t) const { return signal.value(t); }
+};
+
+// An identification input added to one input's command while the feedback is on (mode 1):
+// u_j = u_op - K (x - x_op - r) + e(t), before the actuator's limit. With K = 0 it is the
+// input of an open-loop run.
+struct InputExcitation {
+    Eigen::Index input = 0;
+    Excitation signal;  // [V]
 };
 
 class Controller {
@@ -47,6 +52,7 @@ struct StateFeedbackConfig {
     Eigen::MatrixXd K;                 // m x n
     Eigen::VectorXd x_op, u_op;        // operating point the gain was designed at
     std::vector<Reference> references;
+    std::vector<InputExcitation> excitations;
     Eigen::Index integral_state = -1;  // state with integral action (-1: none)
     Eigen::MatrixXd K_i;               // m x 1 gain on the integrator
     Eigen::Index balanced_state = 1;

@@ -191,3 +191,40 @@ TEST_CASE("fulcrum identify errors: exit 2 with the field, the line and the colu
     CHECK(r.json["field"] == "SPEC");
     std::remove(csv.c_str());
 }
+
+TEST_CASE("fulcrum simulate with a PRBS input (open loop, K = 0) then fulcrum identify: the QUBE's b_r, b_p, k_m within 2 %",
+          "[cli][identify][excitation]") {
+    // The simulator's own QUBE (encoders quantized, its default parameters: b_r 0.0027,
+    // b_p 4.3e-5, k_m = k_t 0.042, seed 003 Table 4.6), hanging, driven by a 1 V PRBS in the
+    // band 0.2-5 Hz for 10 s; the guesses 2x, 0.5x, 2x off.
+    const std::string csv = tmp("prbs.csv");
+    const json run = {{"plant", "qube"}, {"duration_s", 10}, {"dt_s", 0.002}, {"x0", {0, kPiCli, 0, 0}},
+                      {"controller", {{"K", {{0, 0, 0, 0}}},
+                                      {"excitation", {{"shape", "prbs"}, {"amplitude", 1.0}, {"band_hz", {0.2, 5}}}}}}};
+    const std::string run_path = tmp("prbs-run.json");
+    std::ofstream(run_path) << run.dump();
+    const auto sim = run_cli("simulate " + run_path + " --csv " + csv);
+    INFO(sim.out);
+    REQUIRE(sim.exit_code == 0);
+    // The design says what the PRBS is: clock 0.443 / 5 Hz, the shortest register spanning 5 s.
+    CHECK(sim.json["design"]["excitation"]["clock_s"].get<double>() == Approx(0.0886));
+    CHECK(sim.json["design"]["excitation"]["order"] == 6);
+    // The recorded input is the PRBS: +/- 1 V only.
+    const Table t = read_table(csv);
+    const std::size_t u = t.col("u");
+    for (const auto& row : t.rows) CHECK(std::abs(std::abs(row[u]) - 1.0) < 1e-12);
+
+    const json spec = {{"plant", "qube"},
+                       {"data", {{{"csv", csv}}}},
+                       {"loop", "open"},
+                       {"estimate", {{"b_r", {{"initial", 0.0054}, {"min", 1e-5}, {"max", 0.1}}},
+                                     {"b_p", {{"initial", 2.15e-5}}},
+                                     {"k_m", {{"initial", 0.084}, {"tied", {"k_t"}}}}}}};
+    const auto r = run_cli_spec("identify", spec);
+    INFO(r.out);
+    REQUIRE(r.exit_code == 0);
+    CHECK(std::abs(r.json["parameters"]["b_r"]["value"].get<double>() / 0.0027 - 1) < 0.02);
+    CHECK(std::abs(r.json["parameters"]["b_p"]["value"].get<double>() / 4.3e-5 - 1) < 0.02);
+    CHECK(std::abs(r.json["parameters"]["k_m"]["value"].get<double>() / 0.042 - 1) < 0.02);
+    for (const auto& p : {csv, run_path}) std::remove(p.c_str());
+}

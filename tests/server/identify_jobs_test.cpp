@@ -293,3 +293,43 @@ TEST_CASE("identify over the API: cancelled mid-search, one job at a time (429),
         CHECK(f.post("/api/identify/12345/cancel", nlohmann::json::object()).status == 404);
     }
 }
+
+TEST_CASE("identify over the API, closed loop: a balancing QUBE run with a PRBS excitation, its stored gain and excitation "
+          "in the model's loop, b_r and k_m within 2 %",
+          "[server][identify][excitation]") {
+    IdentifyLab f;
+    // Upright, LQR, a 0.5 V PRBS (0.2-8 Hz) on the command; the sensors ideal so that the
+    // recorded loop is the model's (u = -K x + e); fast, not real time.
+    const nlohmann::json run = {{"plant", "qube"}, {"duration_s", 8}, {"dt_s", 0.002}, {"x0", {0, 0.05, 0, 0}},
+                                {"realtime", false}, {"sensors", {{"ideal", true}}},
+                                {"controller", {{"method", "lqr"}, {"Q_diag", {5, 1, 0, 0}}, {"R", 1},
+                                                {"excitation", {{"shape", "prbs"}, {"amplitude", 0.5}, {"band_hz", {0.2, 8}}}}}}};
+    const auto started = f.post("/api/runs", run);
+    INFO(started.body);
+    REQUIRE(started.status == 201);
+    const std::int64_t id = started.json_body().at("id");
+    for (int i = 0; i < 500 && f.get_json("/api/runs/" + std::to_string(id)).at("metrics").is_null(); ++i)
+        std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    const nlohmann::json stored = f.get_json("/api/runs/" + std::to_string(id));
+    REQUIRE(stored.at("status") == "completed");
+    CHECK(stored.at("source") == "simulated");
+
+    const fulcrum::core::Qube truth;
+    nlohmann::json estimate = three_parameters(truth.params());
+    estimate.erase("b_p");
+    const nlohmann::json spec = {{"plant", "qube"}, {"data", {{{"run_id", id}}}}, {"loop", "closed"}, {"estimate", estimate}};
+    const auto job = f.post("/api/identify", spec);
+    INFO(job.body);
+    REQUIRE(job.status == 202);
+    const nlohmann::json j = f.wait_identification(job.json_body().at("id"));
+    INFO(j.dump());
+    REQUIRE(j.at("status") == "completed");
+    const nlohmann::json& params = j.at("result").at("parameters");
+    CHECK(std::abs(params.at("b_r").at("value").get<double>() / truth.params().b_r - 1) < 0.02);
+    CHECK(std::abs(params.at("k_m").at("value").get<double>() / truth.params().k_m - 1) < 0.02);
+    CHECK(j.at("result").at("loop") == "closed");
+    // Once the initial tilt has settled, the run moves only because of the PRBS: a model loop
+    // without the stored run's excitation would sit still and fit well under 99 %.
+    for (const char* out : {"arm", "pendulum"})
+        CHECK(j.at("result").at("fit").at("estimation").at(0).at("outputs").at(out).at("fit_percent").get<double>() > 99.0);
+}
