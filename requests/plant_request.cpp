@@ -123,6 +123,13 @@ nlohmann::json plant_json(const core::Plant& p) {
                           {"checks", checks},
                           {"default", p.id() == core::default_plant_id()}};
     if (!f.schematic.empty()) out["schematic"] = f.schematic;
+    // What an identification can use: the measured states (an import's outputs), and whether
+    // parameters can be fitted (a sensitivity model) or only validated.
+    nlohmann::json measured = nlohmann::json::array();
+    for (Eigen::Index s : p.measured_states()) measured.push_back(names[static_cast<std::size_t>(s)]);
+    out["measured"] = measured;
+    const std::string no_fit = p.sensitivity_unsupported();
+    out["identification"] = {{"fit", no_fit.empty()}, {"reason", no_fit}};
     // The rigs a run of this plant may use besides the simulator, and their safety envelope.
     nlohmann::json envelope = nlohmann::json::object();
     for (const auto& [state, deg] : f.safety_envelope_deg) envelope[state] = deg;

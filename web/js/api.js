@@ -136,6 +136,18 @@ export const api = {
   rig: (id) => request('GET', `/api/rigs/${encodeURIComponent(id)}`),
   // Clears a rig's latched fault (409 while a run holds it).
   resetRig: (id) => request('POST', `/api/rigs/${encodeURIComponent(id)}/reset`),
+  // A measured run from CSV: {plant, name, file, csv (the text), columns, units} -> {id, samples, ...}.
+  importRun: (body) => request('POST', '/api/runs/import', body),
+  // Identification jobs (docs/api.md): start -> {id}, one, the list, cancel.
+  identify: (spec) => request('POST', '/api/identify', spec),
+  identification: (id) => request('GET', `/api/identify/${id}`),
+  identifications: () => request('GET', '/api/identify?limit=20'),
+  cancelIdentify: (id) => request('POST', `/api/identify/${id}/cancel`),
+  identifyStreamUrl: (id) => {
+    const proto = location.protocol === 'https:' ? 'wss:' : 'ws:';
+    const auth = token ? `?token=${encodeURIComponent(token)}` : '';
+    return `${proto}//${location.host}/ws/identify/${id}${auth}`;
+  },
   // The CSV's address: a plain link works only without a token (a link cannot send the
   // Authorization header); with one, use csvBlob.
   csvUrl: (id) => `/api/runs/${id}/samples.csv`,

@@ -7,6 +7,7 @@ import { state, bus } from './state.js';
 import { initDesign } from './design.js';
 import { initRun } from './run.js';
 import { initHistory } from './history.js';
+import { initIdentify } from './identify.js';
 import { el } from './dom.js';
 
 let panelsStarted = false;  // the panels' init* ran (they cannot run twice)
@@ -85,6 +86,7 @@ async function start() {
     panelsStarted = true;
     initRun(document.getElementById('run-panel'));
     initHistory(document.getElementById('history-panel'));
+    initIdentify(document.getElementById('identify-panel'));
     await initDesign(document.getElementById('design-panel'));
   }
   document.body.dataset.ready = 'true';  // the end-to-end tests wait for this

@@ -5,7 +5,8 @@
 // the Run panel calls through state.js:
 //   state.controllerSpec()  the run spec's "controller" for what the editor holds now
 //   state.paramsReady()     the parameter overrides a run may use (see state.js)
-// Events (state.js's bus): plant-changed, design-changed, design-cleared.
+// Events (state.js's bus): plant-changed, design-changed, design-cleared; it takes
+// apply-params (identified parameters into the table, for the plant shown).
 import { state, bus } from './state.js';
 import { el as h } from './dom.js';
 import { FieldError, panelSection, setInvalid, guard } from './design/fields.js';
@@ -121,6 +122,13 @@ export async function initDesign(root) {
   const controllerSection = panelSection('Controller', 'dp-controller', editorRoot, request.row, request.error);
   root.classList.add('design');
   root.append(picker.section, params.section, summary.section, controllerSection, view.section);
+  // Identified parameters (the identification panel's "Use these parameters"): into the
+  // table when they are for the plant shown; the panel is opened so the student sees them.
+  bus.on('apply-params', guard(report, ({ plant, params: values }) => {
+    if (!state.plant || plant !== state.plant.id) return;
+    params.apply(values);
+    params.section.open = true;
+  }));
   state.controllerSpec = controllerSpec;
   state.paramsReady = () => params.ready(settle);
   if (!state.plants.length) {

@@ -10,6 +10,7 @@
 //   runs-changed    {}                  a run was added, renamed or deleted: history reloads
 //   open-run        {id}                show a stored run in the plots and metrics
 //   overlay         {ids}               draw these stored runs on the same axes
+//   apply-params    {plant, params}     identified parameters into the design panel's table
 
 const target = new EventTarget();
 

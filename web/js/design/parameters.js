@@ -234,9 +234,31 @@ export function createParameters({ plantId, edited, summary, onModel, reportUnex
     modelPending = update();
   }));
 
+  // Puts `values` ({name: number}, SI) into the table, as if typed, and updates the model
+  // now; names the table does not have are returned (nothing else changes for them).
+  function apply(values) {
+    const unknown = [];
+    for (const [name, v] of Object.entries(values)) {
+      const field = input(name);
+      if (!field || typeof v !== 'number' || !Number.isFinite(v)) {
+        unknown.push(name);
+        continue;
+      }
+      field.value = paramText(v);
+      field.removeAttribute('aria-invalid');
+    }
+    updateEditedMarks();
+    edited(PARAMS_CHANGED);
+    clearTimeout(modelTimer);
+    modelTimer = null;
+    modelPending = update();
+    return unknown;
+  }
+
   return {
     section,
     body,
+    apply,
     reset: reset_,
     read,
     input,
