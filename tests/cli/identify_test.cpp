@@ -228,3 +228,22 @@ TEST_CASE("fulcrum simulate with a PRBS input (open loop, K = 0) then fulcrum id
     CHECK(std::abs(r.json["parameters"]["k_m"]["value"].get<double>() / 0.042 - 1) < 0.02);
     for (const auto& p : {csv, run_path}) std::remove(p.c_str());
 }
+
+TEST_CASE("the shipped examples: examples/qube_prbs_run.json's CSV beside examples/qube_identify.json identifies the QUBE",
+          "[cli][identify][examples]") {
+    // The README's two commands, in a scratch folder: the CSV next to a copy of the spec, as
+    // the spec's relative "csv" expects.
+    const std::string examples = std::string(FULCRUM_TEST_DATA_DIR) + "/../../examples";
+    const std::string dir = tmp("examples");
+    REQUIRE(std::system(("mkdir -p " + dir + " && cp " + examples + "/qube_identify.json " + dir + "/").c_str()) == 0);
+    const auto sim = run_cli("simulate " + examples + "/qube_prbs_run.json --csv " + dir + "/qube_prbs.csv");
+    INFO(sim.out);
+    REQUIRE(sim.exit_code == 0);
+    const auto r = run_cli("identify " + dir + "/qube_identify.json");
+    INFO(r.out);
+    REQUIRE(r.exit_code == 0);
+    CHECK(std::abs(r.json["parameters"]["b_r"]["value"].get<double>() / 0.0027 - 1) < 0.02);
+    CHECK(std::abs(r.json["parameters"]["k_m"]["value"].get<double>() / 0.042 - 1) < 0.02);
+    CHECK(r.json["fit"]["estimation"][0]["data"] == "PRBS 0.2-5 Hz");
+    REQUIRE(std::system(("rm -rf " + dir).c_str()) == 0);
+}
