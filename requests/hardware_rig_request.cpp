@@ -116,6 +116,17 @@ HardwareRigPlan hardware_rig_from_json(const nlohmann::json& req, const core::Pl
                                "value");
         if (K.rows() != 1 || K.cols() != 4)
             throw RequestError("controller", "onboard mode needs a state-feedback gain K (1 x 4)", "value");
+        // The device runs u = -K (x - x_op) alone: what the host's controller would add to it
+        // cannot reach the motor, so it is refused rather than left out.
+        const nlohmann::json ctl = req.contains("controller") && req["controller"].is_object() ? req["controller"]
+                                                                                                       : nlohmann::json::object();
+        for (const char* key : {"excitation", "references"})
+            if (ctl.contains(key) && !ctl[key].is_null() && !(ctl[key].is_array() && ctl[key].empty()))
+                throw RequestError(std::string("controller.") + key,
+                                   std::string("onboard mode runs u = -K x on the device, without the host's ") +
+                                       (std::string(key) == "excitation" ? "input excitation" : "references") +
+                                       ": use \"mode\": \"host\"",
+                                   "value");
         c.K = K.row(0);
         c.x_op = x_op.head<4>();
     }

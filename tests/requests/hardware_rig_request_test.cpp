@@ -134,6 +134,17 @@ TEST_CASE("a spec's serial rig is checked field by field before anything opens a
     j = on_rig(furuta_spec(1), "/dev/ttyACM0", "onboard");
     j["controller"]["catch_deg"] = 20;
     expect_field(j, "rig.mode", "needs \"mode\": \"host\"");
+    // What the host's controller adds cannot reach the motor in onboard mode: refused by name.
+    j = on_rig(furuta_spec(1), "/dev/ttyACM0", "onboard");
+    j["controller"]["excitation"] = {{"shape", "prbs"}, {"amplitude", 0.5}, {"band_hz", {0.5, 5}}};
+    expect_field(j, "controller.excitation", "use \"mode\": \"host\"");
+    j = on_rig(furuta_spec(1), "/dev/ttyACM0", "onboard");
+    j["controller"]["references"] = {{{"state", "arm"}, {"amplitude", 0.1}}};
+    expect_field(j, "controller.references", "without the host's references");
+    // In host mode the excitation is the host controller's: accepted.
+    j = on_rig(furuta_spec(1), "/dev/ttyACM0", "host");
+    j["controller"]["excitation"] = {{"shape", "chirp"}, {"amplitude", 0.5}, {"f0_hz", 0.5}, {"f1_hz", 5}};
+    CHECK_NOTHROW(fulcrum::requests::prepare_run(j));
     // A good one: the defaults a student gets.
     const auto run = fulcrum::requests::prepare_run(ok);
     CHECK(run.hardware);
