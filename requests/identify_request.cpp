@@ -208,14 +208,15 @@ PreparedIdentification prepare_identification(const json& request, const DataSou
         core::check_guesses(plant, p.estimate);
 
         // ---- start states
-        const json x0 = request.contains("x0") ? request["x0"] : json(p.estimate.empty() ? "first_sample" : "estimate");
+        // "estimate" (the default, as MATLAB's compare): fitted with the parameters, or alone
+        // (core::estimate_start_state) when nothing else is estimated; the data's own first
+        // sample is where the search starts.
+        const json x0 = request.contains("x0") ? request["x0"] : json("estimate");
+        bool x0_given = false;
         if (x0.is_string()) {
             const std::string how = x0.get<std::string>();
             if (how != "estimate" && how != "first_sample")
                 throw RequestError("x0", "x0 must be \"estimate\", \"first_sample\" or a state vector, got \"" + how + "\"", "value");
-            if (how == "estimate" && p.estimate.empty())
-                throw RequestError("x0", "x0 \"estimate\" needs a parameter to estimate; a validation starts from \"first_sample\" "
-                                         "or a given state", "value");
             p.estimate_x0 = how == "estimate";
             for (auto* list : {&p.data, &p.validation})
                 for (core::Experiment& e : *list) e.x0 = core::start_state_from_data(plant, e, 0);
@@ -226,12 +227,22 @@ PreparedIdentification prepare_identification(const json& request, const DataSou
                                              std::to_string(n) + " states (" + join(names) + ")", "dimension");
             for (auto* list : {&p.data, &p.validation})
                 for (core::Experiment& e : *list) e.x0 = given;
+            x0_given = true;
         }
         p.options.estimate_x0 = p.estimate_x0;
 
         // ---- options
         const json options = object_in(request, "options", "options");
-        reject_unknown_keys(options, {"segment_s", "max_step_s", "max_iterations", "output_weights"}, "options");
+        reject_unknown_keys(options, {"segment_s", "max_step_s", "max_iterations", "output_weights", "validation_x0"}, "options");
+        // The validation runs' start: fitted to their own outputs with the estimated model
+        // (default), their first sample, or the given x0.
+        const std::string vx0 = string_in(options, "validation_x0", x0_given ? "given" : "estimate", "options.validation_x0");
+        if (vx0 != "estimate" && vx0 != "first_sample" && !(vx0 == "given" && x0_given))
+            throw RequestError("options.validation_x0", "options.validation_x0 must be \"estimate\" or \"first_sample\", got \"" +
+                                                           vx0.substr(0, 40) + "\"", "value");
+        p.estimate_validation_x0 = vx0 == "estimate";
+        if (vx0 == "first_sample")
+            for (core::Experiment& e : p.validation) e.x0 = core::start_state_from_data(plant, e, 0);
         NumberRange seg;
         seg.min = 0;
         seg.unit = " s";
@@ -323,6 +334,10 @@ json identify_report(PreparedIdentification& p, const std::function<bool(const c
         starts = r.x0;
     } else {
         out["warnings"] = json::array();
+        // A validation with "x0": "estimate": each run's start fitted alone.
+        if (p.estimate_x0)
+            for (std::size_t i = 0; i < p.data.size(); ++i)
+                starts[i] = core::estimate_start_state(*model, p.data[i], p.loop, p.options.simulation).x0;
     }
     out["parameters"] = parameters;
     json x0s = json::array();
@@ -335,7 +350,13 @@ json identify_report(PreparedIdentification& p, const std::function<bool(const c
         e.x0 = starts[i];
         est.push_back(fit_json(core::validate_model(*model, e, p.loop, p.options.simulation), e));
     }
-    for (const auto& e : p.validation) val.push_back(fit_json(core::validate_model(*model, e, p.loop, p.options.simulation), e));
+    json vx0s = json::array();
+    for (core::Experiment e : p.validation) {
+        if (p.estimate_validation_x0) e.x0 = core::estimate_start_state(*model, e, p.loop, p.options.simulation).x0;
+        vx0s.push_back(std::vector<double>(e.x0.data(), e.x0.data() + e.x0.size()));
+        val.push_back(fit_json(core::validate_model(*model, e, p.loop, p.options.simulation), e));
+    }
+    out["validation_x0"] = vx0s;
     out["fit"] = {{"estimation", est}, {"validation", val}, {"normalization", "fit_percent = 100 (1 - ||y - y_hat|| / ||y - mean(y)||) "
                                                                               "(MATLAB's compare); fit_percent_seed003 divides the RMS error "
                                                                               "by |mean(y)| (seed 003 eq. 21)"}};

@@ -7,7 +7,8 @@
 //    "columns": {"t": "t", "outputs": {"arm": "arm_meas", ...}, "input": "u", "excitation": "e"},
 //    "units": {"<column>": "deg" | "rad" | "rev" | "s" | "ms" | "us" | "m" | "cm" | "mm" | "V" | "mV"},
 //    "loop": "open" | "closed", "controller": {"K": [[...]], "u_limit_v": 10},
-//    "x0": "estimate" | "first_sample" | [...],
+//    "x0": "estimate" | "first_sample" | [...],               the estimation runs' start
+//    (options.validation_x0: "estimate" | "first_sample", the validation runs')
 //    "estimate": {"b_r": {"initial": 0.003, "min": 1e-5, "max": 0.1, "tied": ["k_t"]}, ...},
 //    "options": {"segment_s": 0, "max_step_s": 0.001, "max_iterations": 100,
 //                "output_weights": {"arm": 1, "pendulum": 1}}}
@@ -52,7 +53,8 @@ struct PreparedIdentification {
     core::LoopModel loop;
     std::vector<core::ParameterGuess> estimate;
     core::GreyBoxOptions options;
-    bool estimate_x0 = false;
+    bool estimate_x0 = false;             // the estimation runs' starts: fitted
+    bool estimate_validation_x0 = true;   // the validation runs' starts: fitted with the estimated model
     std::vector<std::int64_t> estimation_runs, validation_runs;  // the stored runs read
 };
 

@@ -3,6 +3,8 @@
 #include <cmath>
 
 #include "core/constants.hpp"
+#include "core/control/checks.hpp"
+#include "core/control/errors.hpp"
 
 namespace fulcrum::core {
 
@@ -45,6 +47,101 @@ Validation validate_model(const Plant& plant, const Experiment& e, const LoopMod
         v.outputs.push_back(f);
     }
     return v;
+}
+
+namespace {
+
+// The window's output errors for start x0, flattened; false when the model diverges in it.
+// The wrapped outputs compared on the measured branch, as validate_model does.
+bool window_residuals(const Plant& plant, const Experiment& w, const Eigen::MatrixXd& measured, const std::vector<bool>& wrapped,
+                      const LoopModel& loop, const SimulationOptions& options, const Eigen::VectorXd& x0, Eigen::VectorXd& r) {
+    Experiment e = w;
+    e.x0 = x0;
+    const SimulatedOutputs sim = simulate_outputs(plant, e, loop, options);
+    const Eigen::Index N = w.t.size(), m = measured.cols();
+    if (sim.finite < N) return false;
+    r.resize(N * m);
+    for (Eigen::Index c = 0; c < m; ++c) {
+        double shift = 0.0;
+        if (wrapped[static_cast<std::size_t>(c)]) shift = 2.0 * kPi * std::round((measured(0, c) - sim.y(0, c)) / (2.0 * kPi));
+        r.segment(c * N, N) = sim.y.col(c).array() + shift - measured.col(c).array();
+    }
+    return r.allFinite();
+}
+
+}  // namespace
+
+StartStateFit estimate_start_state(const Plant& plant, const Experiment& e, const LoopModel& loop,
+                                   const SimulationOptions& options, double window_s) {
+    const Eigen::Index n = plant.n();
+    check_experiment(e, n, loop);
+    Eigen::Index N = e.t.size();
+    if (window_s > 0.0) {
+        Eigen::Index k = 0;
+        while (k < N && e.t(k) - e.t(0) <= window_s + 1e-12) ++k;
+        N = std::max<Eigen::Index>(std::min<Eigen::Index>(e.t.size(), 2), k);
+    }
+    Experiment w;
+    w.name = e.name;
+    w.t = e.t.head(N);
+    if (e.u.size()) w.u = e.u.head(N);
+    if (e.excitation.size()) w.excitation = e.excitation.head(N);
+    w.outputs = e.outputs;
+    w.y = e.y.topRows(N);
+    Eigen::MatrixXd measured = w.y;
+    std::vector<bool> wrapped(e.outputs.size(), false);
+    const auto facts = plant.facts();
+    for (std::size_t j = 0; j < e.outputs.size(); ++j) {
+        for (Eigen::Index s : facts.wrapped_states) wrapped[j] = wrapped[j] || s == e.outputs[j];
+        if (wrapped[j]) unwrap_in_place(measured.col(static_cast<Eigen::Index>(j)));
+    }
+    StartStateFit fit;
+    fit.x0 = e.x0;
+    Eigen::VectorXd r, trial_r;
+    if (!window_residuals(plant, w, measured, wrapped, loop, options, fit.x0, r))
+        throw ValueError("x0", e.name + ": the model diverges from its start state " + format_number(fit.x0(0)) +
+                                   ", ... within the first " + format_number(w.t(N - 1) - w.t(0)) + " s");
+    fit.cost_start = fit.cost = r.squaredNorm();
+    double lambda = 1e-3;
+    Eigen::MatrixXd J(r.size(), n);
+    for (int it = 0; it < 50; ++it) {
+        // Forward differences, a step relative to each state's size.
+        for (Eigen::Index i = 0; i < n; ++i) {
+            Eigen::VectorXd x = fit.x0;
+            const double h = 1e-6 * std::max(1.0, std::abs(x(i)));
+            x(i) += h;
+            Eigen::VectorXd ri;
+            if (!window_residuals(plant, w, measured, wrapped, loop, options, x, ri)) {
+                J.col(i).setZero();
+                continue;
+            }
+            J.col(i) = (ri - r) / h;
+        }
+        const Eigen::MatrixXd JtJ = J.transpose() * J;
+        const Eigen::VectorXd g = J.transpose() * r;
+        bool improved = false;
+        for (int tries = 0; tries < 12 && !improved; ++tries) {
+            Eigen::MatrixXd A = JtJ;
+            A.diagonal() += lambda * JtJ.diagonal() + Eigen::VectorXd::Constant(n, 1e-12 * (1.0 + JtJ.diagonal().maxCoeff()));
+            const Eigen::VectorXd dx = -A.ldlt().solve(g);
+            const Eigen::VectorXd x = fit.x0 + dx;
+            if (dx.allFinite() && window_residuals(plant, w, measured, wrapped, loop, options, x, trial_r) &&
+                trial_r.squaredNorm() < fit.cost) {
+                const double before = fit.cost;
+                fit.x0 = x;
+                r = trial_r;
+                fit.cost = r.squaredNorm();
+                lambda = std::max(1e-9, lambda / 3.0);
+                improved = true;
+                fit.iterations = it + 1;
+                if (before - fit.cost <= 1e-12 * before) return fit;
+            } else {
+                lambda *= 4.0;
+            }
+        }
+        if (!improved) break;
+    }
+    return fit;
 }
 
 }  // namespace fulcrum::core

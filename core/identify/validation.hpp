@@ -37,4 +37,19 @@ struct Validation {
 Validation validate_model(const Plant& plant, const Experiment& e, const LoopModel& loop,
                           const SimulationOptions& options = {});
 
+// The start state that best explains the measured outputs of e (MATLAB compare's estimated
+// initial condition): min over x0 of sum_k ||y_k - y_hat_k(x0)||^2 over the samples within
+// window_s of the start (0: all of them), by Levenberg-Marquardt on forward differences of the
+// double path; it starts from e.x0 (start_state_from_data's, typically). For a validation run,
+// so that a start read from noisy data does not count against the model. Parameters stay as
+// the plant has them. Throws as check_experiment; ValueError("x0") when the model diverges
+// from e.x0 within the window.
+struct StartStateFit {
+    Eigen::VectorXd x0;
+    int iterations = 0;
+    double cost_start = 0.0, cost = 0.0;  // sums of squared output errors over the window
+};
+StartStateFit estimate_start_state(const Plant& plant, const Experiment& e, const LoopModel& loop,
+                                   const SimulationOptions& options = {}, double window_s = 0.0);
+
 }  // namespace fulcrum::core

@@ -128,6 +128,9 @@ TEST_CASE("identify request: b_r, b_p, k_m (k_t tied) from CSV in ms and degrees
         CHECK(r["fit"]["estimation"][0]["outputs"][out]["unit"] == "rad");
     }
     CHECK(r["fit"]["estimation"][0]["data"] == "sweep");
+    // The validation run's start was fitted to its own outputs (the default), and reported.
+    REQUIRE(r["validation_x0"].size() == 1);
+    CHECK(r["validation_x0"][0].size() == 4);
     // The estimate predicts the validation run as well as the truth does: the truth's own
     // validation (nothing estimated, the same start state read from the data) is the reference.
     json truth_spec = base_spec(val);
@@ -241,8 +244,11 @@ TEST_CASE("identify request: bad inputs name the field", "[identify][errors]") {
         s = base_spec(good);
         s["x0"] = {0, 0};
         expect_field(s, "x0", "x0 has 2 entries, qube has 4 states");
-        s["x0"] = "estimate";
-        expect_field(s, "x0", "needs a parameter to estimate");
+        s["x0"] = "sideways";
+        expect_field(s, "x0", "\"estimate\", \"first_sample\" or a state vector");
+        s = base_spec(good);
+        s["options"] = {{"validation_x0", "given"}};
+        expect_field(s, "options.validation_x0", "\"estimate\" or \"first_sample\"");
         s = base_spec(good);
         s["options"] = {{"max_iterations", 0}};
         expect_field(s, "options.max_iterations", "");

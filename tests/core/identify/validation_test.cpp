@@ -129,3 +129,48 @@ TEST_CASE("an experiment with a bad field is refused naming it", "[identify]") {
         CHECK_THAT(err.what(), Catch::Contains("3 input samples for 51 times"));
     }
 }
+
+TEST_CASE("estimate_start_state: a run cut mid-motion, noisy, its start state recovered and the validation at the noise floor",
+          "[identify]") {
+    const Qube truth;
+    SyntheticQube s;
+    s.duration_s = 6.0;
+    s.noise_rad = 0.002;
+    s.seed = 11;
+    const Experiment full = synthetic_qube(truth, s);
+    // From 1 s on: the arm and the pendulum are moving there.
+    const Eigen::Index k0 = 500, N = full.t.size() - k0;
+    Experiment e;
+    e.name = "cut";
+    e.t = full.t.tail(N);
+    e.u = full.u.tail(N);
+    e.outputs = full.outputs;
+    e.y = full.y.bottomRows(N);
+    // The truth's state at the cut, by the generator's own steps (0.1 ms RK4).
+    Eigen::VectorXd x(4);
+    x << 0.0, fulcrum::kPi, 0.0, 0.0;
+    for (Eigen::Index k = 0; k < k0; ++k)
+        for (int j = 0; j < 20; ++j) x = fulcrum::test::rk4_step(truth, x, full.u(k), 1e-4);
+    REQUIRE(std::abs(x(2)) > 0.05);  // really mid-motion
+    e.x0 = start_state_from_data(truth, e, 0);
+    const StartStateFit f = estimate_start_state(truth, e, LoopModel{});
+    CHECK(f.cost < f.cost_start);
+    CHECK(std::abs(f.x0(0) - x(0)) < 2e-3);
+    CHECK(std::abs(wrap_pi(f.x0(1) - x(1))) < 2e-3);
+    CHECK(std::abs(f.x0(2) - x(2)) < 0.02);
+    CHECK(std::abs(f.x0(3) - x(3)) < 0.02);
+    // From it the true model's validation is at the floor: noise variance plus the
+    // quantization's q^2 / 12; from the data's own start it is worse.
+    Experiment from_fit = e;
+    from_fit.x0 = f.x0;
+    const Validation v_fit = validate_model(truth, from_fit, LoopModel{});
+    const Validation v_data = validate_model(truth, e, LoopModel{});
+    for (int j = 0; j < 2; ++j) {
+        const double q = truth.quantization_steps()(j);
+        const double floor = 0.002 * 0.002 + q * q / 12.0;
+        INFO("output " << j);
+        CHECK(v_fit.outputs[static_cast<std::size_t>(j)].mse < 1.2 * floor);
+        CHECK(v_fit.outputs[static_cast<std::size_t>(j)].mse > 0.8 * floor);
+        CHECK(v_fit.outputs[static_cast<std::size_t>(j)].mse <= v_data.outputs[static_cast<std::size_t>(j)].mse);
+    }
+}
