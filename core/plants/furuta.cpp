@@ -58,10 +58,13 @@ Eigen::Matrix<S, 4, 1> dynamics(const P& p, const Eigen::Matrix<S, 4, 1>& x, con
 // aggregate initialization from theta (parameters() order) puts each where it belongs; the
 // input path's fields (v_supply, pwm_min_offset, pwm_integer_map: the last three) are not in
 // the smooth model. tests/core/plants/sensitivity_test.cpp checks every direction.
+// How many of kFields the smooth model has (kFields minus the input path: the last three fields).
+constexpr std::size_t kSmoothFields = 11;
 template <class S>
 struct ParamsOf {
     S m_p, l_p, r, J_eq, J_p, B_eq, B_p, R_m, K_t, K_m, g;
 };
+static_assert(sizeof(ParamsOf<double>) == kSmoothFields * sizeof(double), "kSmoothFields counts ParamsOf's fields");
 
 // ---- parameter table
 using plant_support::Domain;
@@ -107,11 +110,8 @@ void Furuta::derivatives_into(const Eigen::VectorXd& x, const Eigen::VectorXd& u
 
 void Furuta::derivatives_sensitive(const Sensitivity* x, const Sensitivity& u, const Sensitivity* theta,
                                    Sensitivity* dx) const {
-    const ParamsOf<Sensitivity> p{theta[0], theta[1], theta[2], theta[3], theta[4], theta[5],
-                                  theta[6], theta[7], theta[8], theta[9], theta[10]};
-    const Eigen::Matrix<Sensitivity, 4, 1> xs(x[0], x[1], x[2], x[3]);
-    const Eigen::Matrix<Sensitivity, 4, 1> d = dynamics<Sensitivity>(p, xs, u);
-    for (int i = 0; i < 4; ++i) dx[i] = d(i);
+    plant_support::sensitive_rates<ParamsOf<Sensitivity>, kSmoothFields>(
+        x, u, theta, dx, [](const auto& p, const auto& xs, const auto& us) { return dynamics<Sensitivity>(p, xs, us); });
 }
 
 Eigen::Vector4d Furuta::rates(const Eigen::VectorXd& x, const Eigen::VectorXd& u) const {

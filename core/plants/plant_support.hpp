@@ -4,6 +4,7 @@
 // forward-mode automatic differentiation of a 4-state, 1-input model. Internal to core/.
 #include <Eigen/Dense>
 #include <string>
+#include <utility>
 #include <unsupported/Eigen/AutoDiff>
 #include <vector>
 
@@ -54,6 +55,22 @@ void set(const Field<P> (&fields)[N], P& p, const std::string& name, double valu
         known += (known.empty() ? "" : ", ") + std::string(f.name);
     }
     throw ValueError("params." + name, "unknown " + plant + " parameter \"" + name + "\"; known: " + known);
+}
+
+// derivatives_sensitive of a 4-state, 1-input plant whose dynamics<S>(params, x, u) is a
+// template: the parameters aggregate P built from theta in its fields' order (N of them,
+// parameters() order), then dx = dynamics(P, x, u).
+template <class P, std::size_t N, class Dynamics, std::size_t... I>
+void sensitive_rates_impl(const Sensitivity* x, const Sensitivity& u, const Sensitivity* theta, Sensitivity* dx,
+                          Dynamics&& dynamics, std::index_sequence<I...>) {
+    const P p{theta[I]...};
+    const Eigen::Matrix<Sensitivity, 4, 1> xs(x[0], x[1], x[2], x[3]);
+    const Eigen::Matrix<Sensitivity, 4, 1> d = dynamics(p, xs, u);
+    for (int i = 0; i < 4; ++i) dx[i] = d(i);
+}
+template <class P, std::size_t N, class Dynamics>
+void sensitive_rates(const Sensitivity* x, const Sensitivity& u, const Sensitivity* theta, Sensitivity* dx, Dynamics&& dynamics) {
+    sensitive_rates_impl<P, N>(x, u, theta, dx, dynamics, std::make_index_sequence<N>{});
 }
 
 // x has 4 finite entries and u 1, else DimensionError / NonFiniteError naming "x" or "u".

@@ -59,10 +59,13 @@ Eigen::Matrix<S, 4, 1> dynamics(const P& p, const Eigen::Matrix<S, 4, 1>& x, con
 // aggregate initialization from theta (parameters() order) puts each where it belongs; the
 // dead-zone edges (the input path, the last two fields) are not in the smooth model.
 // tests/core/plants/sensitivity_test.cpp checks every direction against finite differences.
+// How many of kFields the smooth model has (kFields minus the dead-zone edges: the last two fields).
+constexpr std::size_t kSmoothFields = 11;
 template <class S>
 struct ParamsOf {
     S L_r, m_p, L_p, J_r, J_p, b_r, b_p, R_m, k_t, k_m, g;
 };
+static_assert(sizeof(ParamsOf<double>) == kSmoothFields * sizeof(double), "kSmoothFields counts ParamsOf's fields");
 
 // ---- parameter table
 using plant_support::Domain;
@@ -118,11 +121,8 @@ void Qube::derivatives_into(const Eigen::VectorXd& x, const Eigen::VectorXd& u, 
 
 void Qube::derivatives_sensitive(const Sensitivity* x, const Sensitivity& u, const Sensitivity* theta,
                                  Sensitivity* dx) const {
-    const ParamsOf<Sensitivity> p{theta[0], theta[1], theta[2], theta[3], theta[4], theta[5],
-                                  theta[6], theta[7], theta[8], theta[9], theta[10]};
-    const Eigen::Matrix<Sensitivity, 4, 1> xs(x[0], x[1], x[2], x[3]);
-    const Eigen::Matrix<Sensitivity, 4, 1> d = dynamics<Sensitivity>(p, xs, u);
-    for (int i = 0; i < 4; ++i) dx[i] = d(i);
+    plant_support::sensitive_rates<ParamsOf<Sensitivity>, kSmoothFields>(
+        x, u, theta, dx, [](const auto& p, const auto& xs, const auto& us) { return dynamics<Sensitivity>(p, xs, us); });
 }
 
 Eigen::Vector4d Qube::rates(const Eigen::VectorXd& x, const Eigen::VectorXd& u) const {
