@@ -28,7 +28,7 @@ const char* const kServeUsage =
     "  --rig PORT: a serial rig (the Arduino pendulum's firmware) runs may name as rig.port, e.g. /dev/ttyACM0\n"
     "  the token may also come from the environment: FULCRUM_TOKEN (--token is visible to every user in ps)\n"
     "  limits (docs/api.md): max_json_depth, max_states, max_connections, worker_threads, max_queued_heavy,\n"
-    "  max_name_bytes, max_runs, max_realtime_runs, max_identify_jobs, min_realtime_dt_s, max_samples_per_run,\n"
+    "  max_name_bytes, max_runs, max_realtime_runs, max_identify_jobs, max_identify_samples, min_realtime_dt_s, max_samples_per_run,\n"
     "  max_recording_bytes, disk_reserve_bytes, max_db_bytes, body_limit, ws_queue_bytes";
 
 // --limit NAME=VALUE onto the config; false (with `why`) for an unknown name or a bad value.
@@ -64,6 +64,7 @@ bool set_limit(server::Config& c, const std::string& arg, std::string& why) {
     if (name == "max_runs") return whole(c.max_runs, 1);
     if (name == "max_realtime_runs") return whole(c.max_realtime_runs, 0);
     if (name == "max_identify_jobs") return whole(c.max_identify_jobs, 1);
+    if (name == "max_identify_samples") return whole(c.max_identify_samples, 2);
     if (name == "max_samples_per_run") return whole(c.max_samples_per_run, 1);
     if (name == "max_recording_bytes") return whole(c.max_recording_bytes, 0);
     if (name == "disk_reserve_bytes") return whole(c.disk_reserve_bytes, 0);

@@ -37,8 +37,9 @@ Frame job_done_frame(const std::string& status, const nlohmann::json& result, co
 }
 
 // {"run_id": N}: a stored run's samples as a table under its own column names (SI units).
-requests::DataSource stored_runs(db::RunStore& store) {
-    return [&store](const nlohmann::json& entry, const std::string& field) {
+// `budget` counts down the samples the job may still read (Config::max_identify_samples).
+requests::DataSource stored_runs(db::RunStore& store, std::shared_ptr<std::int64_t> budget, std::int64_t limit) {
+    return [&store, budget, limit](const nlohmann::json& entry, const std::string& field) {
         if (!entry.is_object())
             throw requests::RequestError(field, field + " must be {\"run_id\": N}, a stored run", "value");
         for (const auto& [key, value] : entry.items())
@@ -59,6 +60,12 @@ requests::DataSource stored_runs(db::RunStore& store) {
         if (row->status == "running" || row->status == "queued")
             throw requests::RequestError(field + ".run_id", "run " + std::to_string(run) + " is still " + row->status +
                                                                 "; identify from it when it has ended", "value");
+        if (row->sample_count > *budget)
+            throw requests::RequestError(field + ".run_id", "run " + std::to_string(run) + " has " + std::to_string(row->sample_count) +
+                                                                " samples; one identification reads at most " + std::to_string(limit) +
+                                                                " from all its runs (limit max_identify_samples): choose shorter runs",
+                                         "too_large");
+        *budget -= row->sample_count;
         requests::DataTable d;
         d.stored = true;
         d.run_id = run;
@@ -204,7 +211,9 @@ void IdentifyJobs::add_routes() {
                                 "name", "too_large"};
         }
         auto prepared = std::make_shared<PreparedJob>();
-        prepared->prepared = requests::prepare_identification(body, stored_runs(store_));  // every bad field: a 400
+        const std::int64_t limit = server_.config().max_identify_samples;
+        prepared->prepared =
+            requests::prepare_identification(body, stored_runs(store_, std::make_shared<std::int64_t>(limit), limit));  // a 400 for any bad field
         std::lock_guard<std::mutex> lock(jobs_mutex_);
         reap_finished();
         if (jobs_.size() >= server_.config().max_identify_jobs)

@@ -44,6 +44,9 @@ struct Config {
     std::size_t max_runs = 8;
     std::size_t max_realtime_runs = 0;
     std::size_t max_identify_jobs = 1;    // identifications at once (each takes both cores); past it: 429
+    // Samples one identification may read from the store, all its runs together (each sample
+    // costs the fit about 2 outputs x (parameters + states) x 8 bytes of Jacobian): 400 past it.
+    std::int64_t max_identify_samples = 400'000;
     double min_realtime_dt_s = 1e-4;      // 10 kHz: a real-time run's shortest sample period
     std::int64_t max_samples_per_run = 4'000'000;  // rows a run may record (4,000 s at 1 kHz)
     // Memory for the recordings of the runs in progress (each holds its run's rows until it

@@ -18,13 +18,14 @@
 namespace {
 
 struct IdentifyLab {
-    IdentifyLab() {
+    explicit IdentifyLab(std::int64_t max_identify_samples = 400'000) {
         base = fulcrum::test::fs::temp_directory_path() / ("fulcrum-identify-lab-" + std::to_string(::getpid()));
         fulcrum::test::fs::remove_all(base);
         fulcrum::test::fs::create_directories(base);
         fulcrum::server::Config c;
         c.host = "127.0.0.1";
         c.port = 0;
+        c.max_identify_samples = max_identify_samples;
         server = std::make_unique<fulcrum::server::Server>(c);
         lab = std::make_unique<fulcrum::server::Lab>(*server, (base / "fulcrum.db").string());
         server->start();
@@ -292,6 +293,26 @@ TEST_CASE("identify over the API: cancelled mid-search, one job at a time (429),
         CHECK(again.status == 409);
         CHECK(f.post("/api/identify/12345/cancel", nlohmann::json::object()).status == 404);
     }
+}
+
+TEST_CASE("identify over the API: runs longer than max_identify_samples together are a 400 naming the run", "[server][identify][errors]") {
+    IdentifyLab f(3000);
+    const fulcrum::core::Qube truth;
+    fulcrum::test::SyntheticQube o;
+    o.duration_s = 4.0;  // 2001 samples
+    const std::string csv = csv_text(fulcrum::test::synthetic_qube(truth, o));
+    const std::int64_t a = f.post("/api/runs/import", import_body(csv)).json_body().at("id");
+    const std::int64_t b = f.post("/api/runs/import", import_body(csv)).json_body().at("id");
+    const nlohmann::json one = {{"plant", "qube"}, {"data", {{{"run_id", a}}}}, {"estimate", three_parameters(truth.params())}};
+    CHECK(f.post("/api/identify", one).status == 202);
+    f.wait_identification(1);
+    nlohmann::json two = one;
+    two["data"].push_back({{"run_id", b}});
+    const auto r = f.post("/api/identify", two);
+    CHECK(r.status == 400);
+    CHECK(r.json_body().at("field") == "data[1].run_id");
+    CHECK(r.json_body().at("kind") == "too_large");
+    CHECK_THAT(r.json_body().at("error").get<std::string>(), Catch::Contains("max_identify_samples"));
 }
 
 TEST_CASE("identify over the API, closed loop: a balancing QUBE run with a PRBS excitation, its stored gain and excitation "
