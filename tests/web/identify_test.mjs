@@ -143,6 +143,13 @@ test('import a CSV, fit b_r, b_p, k_m, see the cost and the overlay, use the est
     }
     await page.waitForFunction(() => document.querySelector('#params-table tr[data-name="b_r"]').classList.contains('edited'));
     await shot(page, 'applied');
+
+    // The identification is stored: chosen again from the list, its result comes back.
+    await page.waitForSelector('#identify-history option[value="1"]', { state: 'attached' });
+    await page.evaluate(() => { document.getElementById('identify-results').replaceChildren(); });
+    await page.selectOption('#identify-history', '1');
+    await page.waitForSelector('#identify-estimates tr[data-param="b_r"]');
+    assert.match(await page.textContent('#identify-status'), /identification 1 completed/);
     assert.deepEqual(problems, []);
   } finally {
     rmSync(dir, { recursive: true, force: true });

@@ -17,8 +17,27 @@ export function initIdentify(section) {
   const start = h('button', { type: 'button', id: 'identify-button', class: 'primary', text: 'Identify' });
   const cancel = h('button', { type: 'button', id: 'identify-cancel', text: 'Cancel', disabled: true });
   const error = h('div', { id: 'identify-error', class: 'error', role: 'alert' });
+  // The stored identifications, newest first: choosing one shows its result again.
+  const past = h('select', { id: 'identify-history', 'aria-label': 'Earlier identifications' },
+    h('option', { value: '', text: 'earlier identifications…' }));
   section.classList.add('identify-panel');
-  section.append(importForm.box, form.box, h('div', { class: 'row' }, start, cancel), error, view.box);
+  section.append(importForm.box, form.box, h('div', { class: 'row' }, start, cancel, past), error, view.box);
+
+  async function loadPast() {
+    const r = await api.identifications();
+    const keep = past.value;
+    past.replaceChildren(h('option', { value: '', text: `earlier identifications (${r.total})…` }),
+      ...r.identifications.map((j) => h('option', {
+        value: String(j.id),
+        text: `#${j.id} ${j.name || j.plant}: ${j.status}${j.summary && j.summary.parameters ? ` (${Object.keys(j.summary.parameters).join(', ') || 'validation'})` : ''}`,
+      })));
+    past.value = keep;
+  }
+  past.addEventListener('change', () => {
+    if (!past.value || running !== null) return;
+    view.reset(`identification ${past.value}…`);
+    view.finish(Number(past.value)).catch(report);
+  });
 
   let running = null;
 
@@ -62,6 +81,7 @@ export function initIdentify(section) {
       running = null;
       start.disabled = false;
       cancel.disabled = true;
+      loadPast().catch(report);
     }
   });
 
@@ -88,4 +108,5 @@ export function initIdentify(section) {
   bus.on('runs-changed', () => form.loadRuns().catch(report));
   bus.on('run-finished', () => form.loadRuns().catch(report));
   view.reset('Choose runs and the parameters to estimate, then Identify.');
+  loadPast().catch(report);
 }
