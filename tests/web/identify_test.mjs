@@ -5,8 +5,9 @@
 // 0.0027, b_p 4.3e-5, k_m = k_t 0.042) with their standard errors, the overlay of measured and
 // simulated outputs, and "Use these parameters" putting them into the design panel's table.
 // The errors a student meets say what is wrong: no run chosen, a bad cell in the file (its line).
-// The "measurement" is the simulator's own open-loop run under a PRBS input
-// (controller.excitation), made through the API. Screenshots in build/web-artifacts/identify/.
+// The "measurement" is the simulator's own open-loop run under a PRBS input, made in the run
+// panel (K = 0, the Excitation fieldset: controller.excitation). Screenshots in
+// build/web-artifacts/identify/.
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import { mkdtempSync, writeFileSync, rmSync } from 'node:fs';
@@ -27,19 +28,32 @@ async function api(method, p, body) {
   return { status: res.status, text, json: () => JSON.parse(text) };
 }
 
-// The simulator's QUBE, hanging, under a 1 V PRBS (0.2-5 Hz) for 8 s at 2 ms, as a logger's CSV.
-async function loggerCsv(dir) {
-  const started = await api('POST', '/api/runs', {
-    plant: 'qube', duration_s: 8, dt_s: 0.002, realtime: false, name: 'PRBS source', x0: [0, Math.PI, 0, 0],
-    controller: { K: [[0, 0, 0, 0]], excitation: { shape: 'prbs', amplitude: 1, band_hz: [0.2, 5] } },
-  });
-  assert.equal(started.status, 201, started.text);
-  const { id } = started.json();
-  for (let i = 0; i < 500; i += 1) {
-    const r = (await api('GET', `/api/runs/${id}`)).json();
-    if (r.status === 'completed' && r.metrics) break;
-    await new Promise((res) => setTimeout(res, 20));
-  }
+// The simulator's QUBE, hanging, under a 1 V PRBS (0.2-5 Hz) for 8 s at 2 ms, made in the run
+// panel (K = 0 entered directly, the Excitation fieldset), then written as a logger's CSV.
+async function prbsRunThroughThePage(page) {
+  await page.selectOption('#method-select', 'K');
+  for (const input of await page.$$('input[data-k]')) await input.fill('0');
+  if (await page.isChecked('#realtime-checkbox')) await page.uncheck('#realtime-checkbox');
+  await page.fill('#duration-input', '8');
+  await page.fill('#dt-input', '0.002');
+  for (const [i, v] of [0, Math.PI, 0, 0].entries()) await page.fill(`#x0-input-${i}`, String(v));
+  await page.selectOption('#excitation-shape', 'prbs');
+  await page.fill('#excitation-amplitude', '1');
+  await page.fill('#excitation-f-low', '0.2');
+  await page.fill('#excitation-f-high', '5');
+  await page.fill('#run-name', 'PRBS source');
+  const created = page.waitForResponse((r) => r.url().endsWith('/api/runs') && r.request().method() === 'POST');
+  await page.click('#run-button');
+  const res = await created;
+  assert.equal(res.status(), 201, await res.text());
+  const sent = JSON.parse(res.request().postData());
+  assert.deepEqual(sent.controller.excitation, { shape: 'prbs', amplitude: 1, band_hz: [0.2, 5] });
+  const { id } = await res.json();
+  await page.waitForSelector('#run-status[data-status="completed"]', { timeout: 60000 });
+  return id;
+}
+
+async function loggerCsv(id, dir) {
   const csv = (await api('GET', `/api/runs/${id}/samples.csv`)).text.trim().split('\n');
   const head = csv[0].split(',');
   const col = (n) => head.indexOf(n);
@@ -48,6 +62,8 @@ async function loggerCsv(dir) {
     const c = line.split(',').map(Number);
     lines.push(`${c[col('t')] * 1000},${c[col('arm_meas')] * 180 / Math.PI},${c[col('pendulum_meas')]},${c[col('u')]}`);
   }
+  // The input is the PRBS: +/- 1 V only.
+  for (const line of csv.slice(1)) assert.equal(Math.abs(Number(line.split(',')[col('u')])), 1);
   const file = path.join(dir, 'qube-logger.csv');
   writeFileSync(file, `${lines.join('\n')}\n`);
   const bad = path.join(dir, 'bad.csv');
@@ -59,10 +75,11 @@ test('import a CSV, fit b_r, b_p, k_m, see the cost and the overlay, use the est
   const dir = mkdtempSync(path.join(tmpdir(), 'fulcrum-web-identify-'));
   try {
     const shot = screenshots('identify');
-    const { file, bad, rows } = await loggerCsv(dir);
     const { page, problems } = await openDashboard(lab.browser.context, lab.server.url);
     await page.selectOption('#plant-select', 'qube');
     await page.waitForSelector('#identify-params tr[data-name="b_r"]');
+    const source = await prbsRunThroughThePage(page);
+    const { file, bad, rows } = await loggerCsv(source, dir);
 
     // A bad cell: the server's refusal names the line and the column.
     await page.click('#import-box summary');

@@ -1,6 +1,7 @@
 // The run panel's settings form: where the run happens (rig_choice.js: the simulator or a
 // physical rig, and its mode), duration, dt, x0 (one input per state of the chosen plant,
-// with its presets), saturation, sensor noise, a disturbance, realtime and a name; and the
+// with its presets), saturation, sensor noise, a disturbance, an excitation (an identification
+// input added to the command: PRBS, chirp, square or sine), realtime and a name; and the
 // run spec they make (POST /api/runs, docs/cli.md), each number parsed strictly, an error
 // naming the spec field. On a rig the simulator's settings (x0, noise, disturbance) are
 // hidden and not sent, realtime is always on, and the spec has the `rig` block.
@@ -64,6 +65,17 @@ export function createSettings({ actions }) {
     el('option', { value: 'input_impulse', text: 'input impulse' }));
   const distTime = decimalInput({ id: 'disturbance-time', value: '5', title: 'When the disturbance starts, s' });
   const distMag = decimalInput({ id: 'disturbance-magnitude', value: '1', title: 'Added to the input voltage, V (impulse: for one control period)' });
+  // An identification input on the command (controller.excitation, docs/cli.md): with K = 0
+  // in the design panel, the input of an open-loop run.
+  const excShape = el('select', { id: 'excitation-shape', title: 'A test signal added to the controller\'s command (seed 003 section 4.2)' },
+    el('option', { value: 'none', text: 'none' }),
+    el('option', { value: 'prbs', text: 'PRBS' }),
+    el('option', { value: 'chirp', text: 'chirp' }),
+    el('option', { value: 'square', text: 'square' }),
+    el('option', { value: 'sine', text: 'sine' }));
+  const excAmp = decimalInput({ id: 'excitation-amplitude', value: '1', title: 'Amplitude, V' });
+  const excLow = decimalInput({ id: 'excitation-f-low', value: '0.2', title: 'PRBS: the band\'s low edge; chirp: the start; square and sine: the frequency, Hz' });
+  const excHigh = decimalInput({ id: 'excitation-f-high', value: '5', title: 'PRBS: the band\'s high edge; chirp: the end (swept over the run), Hz' });
   const realtime = el('input', { type: 'checkbox', id: 'realtime-checkbox', checked: true,
     title: 'Checked: paced at wall clock (1 kHz in real time); unchecked: as fast as possible' });
   const name = el('input', { type: 'text', id: 'run-name', maxlength: '200', placeholder: 'optional', autocomplete: 'off' });
@@ -84,6 +96,11 @@ export function createSettings({ actions }) {
     field('Type', distType),
     field('at t (s)', distTime, 'narrow'),
     field('Magnitude (V)', distMag, 'narrow'));
+  const excGroup = el('fieldset', { class: 'dist-group exc-group' }, el('legend', { text: 'Excitation' }),
+    field('Signal', excShape),
+    field('Amplitude (V)', excAmp, 'narrow'),
+    field('f low (Hz)', excLow, 'narrow'),
+    field('f high (Hz)', excHigh, 'narrow'));
   const rigNote = el('p', { id: 'rig-sim-note', class: 'hint rig-sim-note', hidden: true,
     text: 'On a rig the run starts where the rig is and measures what it does: no start state, sensor noise or disturbance; always in real time.' });
   const realtimeTitle = realtime.title;
@@ -98,6 +115,7 @@ export function createSettings({ actions }) {
       field('Saturation (V)', sat, 'narrow'),
       noiseField,
       distGroup,
+      excGroup,
       el('div', { class: 'field check-field' },
         el('span', { class: 'field-spacer', 'aria-hidden': 'true', text: ' ' }),
         el('label', { class: 'check', for: 'realtime-checkbox' }, realtime, document.createTextNode(' Realtime'))),
@@ -131,6 +149,14 @@ export function createSettings({ actions }) {
   };
   distType.addEventListener('change', syncDisturbance);
   syncDisturbance();
+  const syncExcitation = () => {
+    const k = excShape.value;
+    excAmp.disabled = k === 'none';
+    excLow.disabled = k === 'none';
+    excHigh.disabled = k !== 'prbs' && k !== 'chirp';
+  };
+  excShape.addEventListener('change', syncExcitation);
+  syncExcitation();
   form.addEventListener('input', (e) => {
     if (e.target && e.target.removeAttribute) e.target.removeAttribute('aria-invalid');
   });
@@ -184,6 +210,20 @@ export function createSettings({ actions }) {
       err.controller = true;
       throw err;
     }
+    if (excShape.value !== 'none') {
+      const k = excShape.value;
+      const e = { shape: k, amplitude: num(excAmp, 'controller.excitation.amplitude') };
+      const lo = num(excLow, 'controller.excitation.f_low', { positive: true });
+      if (k === 'prbs' || k === 'chirp') {
+        const hi = num(excHigh, 'controller.excitation.f_high', { positive: true });
+        if (!(hi > lo)) throw new FieldError('controller.excitation.band_hz', `controller.excitation: f high (${hi} Hz) must be above f low (${lo} Hz)`);
+        if (k === 'prbs') e.band_hz = [lo, hi];
+        else Object.assign(e, { f0_hz: lo, f1_hz: hi, sweep_s: s.duration_s });
+      } else {
+        e.period_s = 1 / lo;
+      }
+      s.controller.excitation = e;
+    }
     s.actuator = { saturation_v: num(sat, 'actuator.saturation_v', { optional: true, min: 0 }) };
     const std = hardware ? null : num(noise, 'sensors.noise_std', { optional: true, min: 0 });
     if (std !== null) s.sensors = { noise_std: measuredOf(plant).map(() => std) };
@@ -216,6 +256,13 @@ export function createSettings({ actions }) {
       if (m[2] === 't_s') return [distTime];
       if (m[2] === 'magnitude') return [distMag];
       return [distType];
+    }
+    m = f.match(/^controller\.excitation\.?(\w+)?/);
+    if (m) {
+      if (m[1] === 'amplitude') return [excAmp];
+      if (m[1] === 'f_low' || m[1] === 'f0_hz' || m[1] === 'period_s') return [excLow];
+      if (m[1] === 'f_high' || m[1] === 'f1_hz' || m[1] === 'band_hz') return [excHigh];
+      return [excShape];
     }
     if (/^realtime/.test(f)) return [realtime];
     if (/^rig\b/.test(f)) return rig.inputFor(f);
