@@ -151,6 +151,13 @@ test('import a CSV, fit b_r, b_p, k_m, see the cost and the overlay, use the est
     await page.$eval('#identify-panel', (e) => e.scrollIntoView());
     await shot(page, 'identified');
 
+    // As a params file for fulcrum design / simulate: the estimates and the tied k_t.
+    const href = await page.getAttribute('#identify-download', 'href');
+    const fragment = JSON.parse(decodeURIComponent(href.slice(href.indexOf(',') + 1)));
+    assert.equal(fragment.plant, 'qube');
+    assert.deepEqual(Object.keys(fragment.params).sort(), ['b_p', 'b_r', 'k_m', 'k_t']);
+    assert.equal(fragment.params.k_t, fragment.params.k_m);
+
     // Into the design panel's table.
     await page.click('#identify-apply');
     await page.waitForFunction(() => document.getElementById('identify-apply-note').textContent.includes('parameter table'));

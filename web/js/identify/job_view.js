@@ -25,9 +25,11 @@ export function createJobView() {
   const overlay = h('div', { id: 'identify-overlay', class: 'id-overlay' });
   const apply = h('button', { type: 'button', id: 'identify-apply', text: 'Use these parameters', hidden: true });
   const applyNote = h('span', { id: 'identify-apply-note', class: 'hint', 'aria-live': 'polite' });
+  // The estimates as a spec fragment ({"plant", "params"}) for fulcrum design / simulate.
+  const download = h('a', { id: 'identify-download', class: 'button-link', hidden: true, text: 'Download as params JSON' });
   const box = h('div', { class: 'id-section id-view' }, status,
     h('figure', { class: 'id-cost' }, h('figcaption', { text: 'Cost (1/2 SSR) per iteration' }), cost),
-    results, h('div', { class: 'row' }, apply, applyNote), overlay);
+    results, h('div', { class: 'row' }, apply, download, applyNote), overlay);
 
   let costs = [];
   let socket = null;
@@ -63,6 +65,7 @@ export function createJobView() {
     clearCharts();
     results.replaceChildren();
     apply.hidden = true;
+    download.hidden = true;
     applyNote.textContent = '';
     status.textContent = message || '';
     status.dataset.status = '';
@@ -128,6 +131,15 @@ export function createJobView() {
     }
     shown = { id: j.id, plant: j.plant, params: r.params || null, estimated: names };
     apply.hidden = !(j.status === 'completed' && names.length && r.params);
+    download.hidden = apply.hidden;
+    if (!apply.hidden) {
+      const estimated = {};
+      for (const n of names) estimated[n] = r.params[n];
+      for (const p of Object.values(params)) for (const t of p.tied || []) estimated[t] = r.params[t];
+      const text = JSON.stringify({ plant: j.plant, params: estimated }, null, 2);
+      download.href = `data:application/json;charset=utf-8,${encodeURIComponent(text)}`;
+      download.download = `${j.plant}-identification-${j.id}.json`;
+    }
   }
 
   async function finish(id) {
