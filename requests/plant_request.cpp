@@ -135,6 +135,11 @@ nlohmann::json plant_json(const core::Plant& p) {
     for (const auto& [state, deg] : f.safety_envelope_deg) envelope[state] = deg;
     out["drivers"] = f.drivers;
     out["safety_envelope_deg"] = envelope;
+    // Where each state may start (a start outside is refused naming x0[i]).
+    nlohmann::json ranges = nlohmann::json::array();
+    for (const auto& r : f.start_ranges)
+        ranges.push_back({{"state", names[static_cast<std::size_t>(r.state)]}, {"min", r.min}, {"max", r.max}, {"what", r.what}});
+    out["start_ranges"] = ranges;
     return out;
 }
 

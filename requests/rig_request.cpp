@@ -1,9 +1,11 @@
 #include "core/constants.hpp"
 #include "requests/rig_request.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
+#include "core/control/checks.hpp"
 #include "requests/design.hpp"
 #include "requests/json_io.hpp"
 
@@ -120,6 +122,21 @@ Eigen::VectorXd x0_from_json(const nlohmann::json& req, const core::Plant& plant
         if (!std::isfinite(x0(i)))
             throw RequestError("x0", index_field("x0", static_cast<std::size_t>(i)) + " is infinite or NaN: x0 must be finite",
                                "non_finite");
+    // A start the rig cannot be in is refused by name: the simulator would clamp it to the stop
+    // without a word (a cart "at 5 m" starting at 0.407 m). A rounding's worth past the stop
+    // is the stop itself (the seed's start rests on it).
+    const auto names = plant.state_names();
+    const auto units = plant.state_units();
+    for (const core::StateRange& r : plant.facts().start_ranges) {
+        const double v = x0(r.state), slack = 1e-9 * std::max(1.0, std::max(std::abs(r.min), std::abs(r.max)));
+        if (v >= r.min - slack && v <= r.max + slack) continue;
+        const std::string& name = names[static_cast<std::size_t>(r.state)];
+        const std::string& unit = units[static_cast<std::size_t>(r.state)];
+        throw RequestError(index_field("x0", static_cast<std::size_t>(r.state)),
+                           "the start " + name + " = " + core::format_number(v) + " " + unit + " is outside " + r.what + ": " +
+                               core::format_number(r.min) + " to " + core::format_number(r.max) + " " + unit,
+                           "value");
+    }
     return x0;
 }
 

@@ -47,6 +47,15 @@ struct SuccessCheck {
 
 // What the rest of the product needs to know about a plant, declared by the plant itself so
 // that no other layer (request parsing, server, browser) branches on its id.
+// Where a state can start: outside [min, max] the rig cannot be (an end stop, the ground). A
+// start state outside is refused, not clamped (the simulator would otherwise start it at the
+// stop without a word).
+struct StateRange {
+    Eigen::Index state = 0;
+    double min = 0.0, max = 0.0;  // in the state's unit
+    std::string what;             // "the cart's travel between its end stops"
+};
+
 struct PlantFacts {
     std::vector<Eigen::Index> wrapped_states;  // angles wrapped to (-pi, pi] (controller errors too)
     bool catch_applies = false;                // balance near upright only (rotary rigs)
@@ -65,6 +74,7 @@ struct PlantFacts {
     // {measured state, |limit| in deg}.
     std::vector<std::string> drivers;
     std::vector<std::pair<std::string, double>> safety_envelope_deg;
+    std::vector<StateRange> start_ranges;      // none: any finite start
 };
 
 // Identification's scalar (core/identify): a value and its derivatives along up to

@@ -258,6 +258,8 @@ PlantFacts Seesaw::facts() const {
         {"deviation_index", "I_p < 0.02 rad", "deviation_index", 0.02, "rad", "seed 000 specification"},
     };
     f.schematic = "seesaw";
+    f.start_ranges = {{0, -p_.x_lim, p_.x_lim, "the cart's travel between its end stops (x_lim)"},
+                      {1, -p_.theta_lim, p_.theta_lim, "the seesaw's tilt between its ground stops (theta_lim)"}};
     return f;
 }
 

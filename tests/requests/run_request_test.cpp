@@ -270,6 +270,15 @@ TEST_CASE("numeric options are range-checked before anything runs, naming the ra
     expect_refused({{"controller", {{"references", {{{"state", "x_c"}, {"t_start_s", -1}}}}}}},
                    "controller.references[0].t_start_s", ">= 0 s");
     expect_refused({{"x0", {0, 0, 0, std::numeric_limits<double>::quiet_NaN()}}}, "x0", "x0[3]");
+    // A start past the rig's stops is refused, not clamped to them (issue 13): the cart's end
+    // stops at +-x_lim = 0.407 m, the ground at +-theta_lim = 12.16 deg.
+    expect_refused({{"x0", {5, 0, 0, 0}}}, "x0[0]", "the start x_c = 5 m is outside the cart's travel between its end stops (x_lim): -0.407 to 0.407 m");
+    expect_refused({{"x0", {0, -0.3, 0, 0}}}, "x0[1]", "the start theta = -0.3 rad is outside the seesaw's tilt");
+    {
+        json at_stop = lqr1_run();
+        at_stop["x0"] = {-0.407, 0.212232037043, 0, 0};  // on both stops, the seed's rounding included
+        CHECK_NOTHROW(fulcrum::requests::prepare_run(at_stop));
+    }
 }
 
 TEST_CASE("metrics options are checked by prepare_run, not when the run ends", "[simulate][errors][metrics]") {

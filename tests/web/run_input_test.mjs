@@ -55,6 +55,28 @@ test('a comma in a number field is an error naming it; nothing starts', async ()
   assert.deepEqual(problems, []);
 });
 
+test('a start the rig cannot be in (the cart at 5 m, past its 0.407 m stop) is refused at its field, not clamped', async () => {
+  // Issue 13: the seesaw's cart "at 5 m" used to start silently at the end stop, and the run
+  // then passed. The server refuses it naming x0[0] and the range; the page marks the input.
+  const { page, problems } = await openDashboard(lab.browser.context, lab.server.url);
+  await designSeesawLqr1(page);
+  const before = await runsTotal();
+  await page.click('#x0-preset-seed');
+  await page.fill('#x0-input-0', '5');
+  await page.click('#run-button');
+  const err = await runError(page);
+  assert.match(err, /x_c = 5 m is outside the cart's travel/);
+  assert.match(err, /-0\.407 to 0\.407 m/);
+  assert.equal(await page.getAttribute('#x0-input-0', 'aria-invalid'), 'true');
+  await page.waitForTimeout(300);
+  assert.equal(await runsTotal(), before, 'no run was started');
+  // The seed's own start rests on the ground stop (12.16 deg) and is accepted.
+  await page.click('#x0-preset-seed');
+  const plant = await (await fetch(`${lab.server.url}/api/plants/seesaw`)).json();
+  assert.deepEqual(plant.start_ranges.map((r) => r.state), ['x_c', 'theta']);
+  assert.deepEqual(problems, []);
+});
+
 test('the live run stays stoppable while a stored run is shown', async () => {
   const shot = screenshots('run-live');
   // A stored run to open meanwhile.
