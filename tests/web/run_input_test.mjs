@@ -77,6 +77,34 @@ test('a start the rig cannot be in (the cart at 5 m, past its 0.407 m stop) is r
   assert.deepEqual(problems, []);
 });
 
+test('a run that never balances: its spreads say why once, and their caption names where the definitions come from', async () => {
+  // Issue 13: the same long "undefined" reason filled all 15 cells of the spreads table, and a
+  // seesaw's spreads were captioned "(seed 001, 6.2)" as if they were that seed's numbers.
+  const { page, problems } = await openDashboard(lab.browser.context, lab.server.url);
+  await designSeesawLqr1(page);
+  if (await page.isChecked('#realtime-checkbox')) await page.uncheck('#realtime-checkbox');
+  await page.fill('#duration-input', '0.3');
+  await page.fill('#dt-input', '0.001');
+  await page.click('#x0-preset-seed');
+  await page.click('#run-button');
+  await page.waitForSelector('#run-status[data-status="completed"]', { timeout: 60000 });
+  await page.waitForSelector('.spread-table');
+  const reasons = await page.$$eval('.spread-table .metric-reason', (els) => els.map((e) => e.textContent));
+  assert.equal(reasons.length, 1, `reasons shown: ${reasons.length}`);
+  assert.match(reasons[0], /t_b|balance/);
+  // Every cell still says it is undefined, with the reason in its title.
+  const cells = await page.$$eval('.spread-table [data-metric^="spread."]', (els) => els.map((e) => [e.textContent, e.dataset.reason]));
+  assert.equal(cells.length, 15);
+  for (const [text, reason] of cells) {
+    assert.equal(text, 'undefined');
+    assert.equal(reason, reasons[0]);
+  }
+  const caption = await page.textContent('.spread-table caption');
+  assert.doesNotMatch(caption, /\(seed 001, 6\.2\)$/);
+  assert.match(caption, /definitions from seed 001, section 6\.2/);
+  assert.deepEqual(problems, []);
+});
+
 test('the live run stays stoppable while a stored run is shown', async () => {
   const shot = screenshots('run-live');
   // A stored run to open meanwhile.

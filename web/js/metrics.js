@@ -180,7 +180,9 @@ function spreadTable(metrics, plant) {
   });
   const win = Array.isArray(metrics.spread_window_s) ? metrics.spread_window_s : null;
   const wrap = el('div', { class: 'spread-wrap' });
-  const caption = el('caption', { text: `Spreads over ${win ? `[${fmt(win[0])}, ${fmt(win[1])}] s` : 't_b to the end'} (seed 001, 6.2)` });
+  // The definitions are seed 001's (section 6.2) for every rig: said as the source of the
+  // definitions, not as if the numbers were that seed's.
+  const caption = el('caption', { text: `Spreads over ${win ? `[${fmt(win[0])}, ${fmt(win[1])}] s` : 't_b to the end'}: mean, RMS-4, RMS-6 (definitions from seed 001, section 6.2)` });
   const table = el('table', { class: 'data spread-table' }, caption);
   const kinds = ['mean', 'rms4', 'rms6'];
   table.append(el('thead', {}, el('tr', {}, el('th', { scope: 'col', text: 'signal' }), ...kinds.map((k) => el('th', { scope: 'col', class: 'num', text: k })))));
@@ -189,20 +191,33 @@ function spreadTable(metrics, plant) {
     const reason = reasonOf(metrics, 'spread') || 'no spreads (the run never balanced)';
     body.append(el('tr', {}, el('td', { colSpan: 4, class: 'hint', text: reason })));
   }
-  for (const name of names) {
+  // A reason shared by every undefined cell is said once: for the table when every cell has
+  // it (a run that never balanced), else once per signal whose three cells share it.
+  const cells = names.map((name) => kinds.map((k) => {
+    const key = `spread.${name}.${k}`;
     const s = spread[name];
+    const value = s && typeof s === 'object' ? s[k] : null;
+    const reason = reasonOf(metrics, key) || reasonOf(metrics, `spread.${name}`) || reasonOf(metrics, 'spread') || 'not computed';
+    return { key, value, reason, defined: typeof value === 'number' };
+  }));
+  const flat = cells.flat();
+  const shared = flat.length > 0 && flat.every((c) => !c.defined && c.reason === flat[0].reason) ? flat[0].reason : null;
+  if (shared) {
+    body.append(el('tr', { class: 'spread-undefined' }, el('td', { colSpan: 4, class: 'hint' }, el('span', { class: 'metric-reason', text: shared }))));
+  }
+  names.forEach((name, i) => {
     const unit = unitOf(plant, name);
     const tr = el('tr', {}, el('th', { scope: 'row', text: unit ? `${name} (${unit})` : name }));
-    for (const k of kinds) {
-      const key = `spread.${name}.${k}`;
-      const value = s && typeof s === 'object' ? s[k] : null;
-      const reason = reasonOf(metrics, key) || reasonOf(metrics, `spread.${name}`) || reasonOf(metrics, 'spread');
-      const td = el('td', { class: 'num' }, metricValue(key, value, '', reason));
-      if (!(typeof value === 'number')) td.append(el('span', { class: 'metric-reason', text: reason || 'not computed' }));
+    const row = cells[i];
+    const rowShared = !shared && row.every((c) => !c.defined && c.reason === row[0].reason) ? row[0].reason : null;
+    row.forEach((c, k) => {
+      const td = el('td', { class: 'num' }, metricValue(c.key, c.value, '', c.reason));
+      // The reason under the cell it explains; a row's shared reason under its first cell only.
+      if (!c.defined && !shared && (!rowShared || k === 0)) td.append(el('span', { class: 'metric-reason', text: c.reason }));
       tr.append(td);
-    }
+    });
     body.append(tr);
-  }
+  });
   table.append(body);
   wrap.append(table);
   return wrap;
