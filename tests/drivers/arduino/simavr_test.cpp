@@ -339,6 +339,13 @@ TEST_CASE("simavr: SAMPLEs every period on the MCU clock with consecutive seqs a
 // happened is run again, up to 3 times; the last one is checked whatever happened.
 constexpr int kAttempts = 3;
 constexpr double kHostLate_us = 2000;
+// Onboard, the chip counts a HEARTBEAT when its main loop takes it out of the UART ring, and the
+// control law keeps that loop 70 % busy: a heartbeat can wait there part of a period, so a gap a
+// little under 2 periods between two frames reaching the chip can leave 3 ticks without a
+// counted one, the third latching (a clean-clone run tripped after a 1,950 us gap, every PWM
+// otherwise exact and the pendulum upright). A host that keeps its period (p99 1,150 us there)
+// never comes near 1.5 periods.
+constexpr double kOnboardHostLate_us = 1500;
 
 bool again(int attempt, bool tripped, const json& summary, const char* what) {
     const double gap = summary["host_frame_gap_us"].value("max", 0.0);
@@ -590,7 +597,7 @@ TEST_CASE("simavr: onboard mode with seed 001's final K balances from 2 deg for 
         }
         const double gap = summary["host_frame_gap_us"].value("max", 0.0);
         // A host late long enough for the pendulum to go (re-armed too late) is run again.
-        if ((fell || off) && b.rearms && gap > kHostLate_us && attempt < kAttempts) {
+        if ((fell || off) && b.rearms && gap > kOnboardHostLate_us && attempt < kAttempts) {
             WARN("onboard balance: attempt " << attempt << ": fell after " << b.rearms << " re-arms, the host "
                                              << gap << " us without a frame (a loaded machine), again");
             continue;
@@ -603,7 +610,7 @@ TEST_CASE("simavr: onboard mode with seed 001's final K balances from 2 deg for 
         // the host kept up.)
         if (!b.rearms) CHECK(bad_dt == 0);
         CHECK(flagged == 0);
-        if (b.rearms) CHECK(gap > kHostLate_us);  // the watchdog trips only for a host late 2 periods and more
+        if (b.rearms) CHECK(gap > kOnboardHostLate_us);  // the watchdog trips only for a host late (see kOnboardHostLate_us)
         CHECK(fell == 0);
         CHECK(checked >= 0.75 * static_cast<double>(got.size()));  // all but the latched and a few after
         CHECK(exact + off_by_one == checked);
