@@ -120,6 +120,12 @@ void IdentifyJobs::cancel_all() {
     for (auto& [id, job] : jobs_) job->cancel = true;
 }
 
+std::shared_ptr<IdentifyJobs::Job> IdentifyJobs::find_job(std::int64_t id) {
+    std::lock_guard<std::mutex> lock(jobs_mutex_);
+    const auto it = jobs_.find(id);
+    return it == jobs_.end() ? nullptr : it->second;
+}
+
 void IdentifyJobs::reap_finished() {
     for (auto it = jobs_.begin(); it != jobs_.end();) {
         if (it->second->finished) {
@@ -205,10 +211,7 @@ void IdentifyJobs::add_routes() {
         if (body.contains("name")) {
             if (!body["name"].is_string()) throw HttpError{400, "name must be a string", "name", "value"};
             name = body["name"].get<std::string>();
-            if (name.size() > server_.config().max_name_bytes)
-                throw HttpError{400, "name is " + std::to_string(name.size()) + " bytes; at most " +
-                                         std::to_string(server_.config().max_name_bytes) + " (limit max_name_bytes)",
-                                "name", "too_large"};
+            check_name(name, server_.config().max_name_bytes);
         }
         auto prepared = std::make_shared<PreparedJob>();
         const std::int64_t limit = server_.config().max_identify_samples;
@@ -244,12 +247,7 @@ void IdentifyJobs::add_routes() {
         const auto row = store_.get_identification(id);
         if (!row) throw HttpError{404, "no identification " + p.at("id"), "id", "not_found"};
         nlohmann::json j = row_json(*row, true);
-        std::shared_ptr<Job> job;
-        {
-            std::lock_guard<std::mutex> lock(jobs_mutex_);
-            const auto it = jobs_.find(id);
-            if (it != jobs_.end()) job = it->second;
-        }
+        const std::shared_ptr<Job> job = find_job(id);
         if (job && row->status == "running") {
             std::lock_guard<std::mutex> lock(job->mutex);
             nlohmann::json cost = nlohmann::json::array();
@@ -282,12 +280,7 @@ void IdentifyJobs::add_routes() {
             // The row first: a job over at this moment has all its iterations in its result.
             const auto row = store_.get_identification(id);
             std::vector<nlohmann::json> its;
-            std::shared_ptr<Job> job;
-            {
-                std::lock_guard<std::mutex> lock(jobs_mutex_);
-                const auto it = jobs_.find(id);
-                if (it != jobs_.end()) job = it->second;
-            }
+            const std::shared_ptr<Job> job = find_job(id);
             const bool over = !row || row->status != "running";
             if (job) {
                 std::lock_guard<std::mutex> lock(job->mutex);

@@ -48,6 +48,7 @@ private:
     };
     nlohmann::json row_json(const db::IdentificationRow& row, bool with_result) const;
     void reap_finished();  // joins the threads of jobs that ended (under jobs_mutex_)
+    std::shared_ptr<Job> find_job(std::int64_t id);  // running or not yet joined; null: none
     void run(std::shared_ptr<Job> job, std::shared_ptr<struct PreparedJob> prepared);
 
     Server& server_;

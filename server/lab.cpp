@@ -69,12 +69,13 @@ Handler guarded(Handler h) {
     };
 }
 
-// A run's name, on POST and PATCH alike.
-void check_name(const std::string& name, std::size_t max_bytes) {
-    if (name.size() > max_bytes)
-        throw HttpError{400, "name is " + std::to_string(name.size()) + " bytes; at most " + std::to_string(max_bytes) +
-                                 " (limit max_name_bytes)",
-                        "name", "too_large"};
+// Where a run's samples came from, by its spec: an imported file ("source"), a rig (its
+// driver), else the simulator.
+std::string source_of(const nlohmann::json& spec) {
+    if (!spec.is_object()) return "simulated";
+    if (spec.contains("source") && spec["source"].is_string()) return spec["source"].get<std::string>();
+    if (spec.contains("rig") && spec["rig"].is_object()) return spec["rig"].value("driver", std::string("simulated"));
+    return "simulated";
 }
 
 std::string mib(double bytes) {
@@ -238,12 +239,7 @@ nlohmann::json Lab::row_json(const db::RunRow& r) const {
                         {"columns", r.columns}, {"K", r.K},             {"timing", r.timing},
                         {"metrics", r.metrics}, {"spec", r.spec},
                         {"layout", r.layout.is_null() ? requests::layout_json(core::SampleLayout::from_names(r.columns)) : r.layout}};
-    // Where the samples came from: the simulator, a rig (its driver), or an imported file.
-    j["source"] = r.spec.is_object() && r.spec.contains("source") ? r.spec["source"]
-                  : r.spec.is_object() && r.spec.contains("rig") && r.spec["rig"].is_object() &&
-                          r.spec["rig"].value("driver", std::string("simulated")) != "simulated"
-                      ? nlohmann::json(r.spec["rig"]["driver"])
-                      : nlohmann::json("simulated");
+    j["source"] = source_of(r.spec);
     if (!r.error.empty()) j["error"] = r.error;
     if (r.started) j["started"] = *r.started;
     if (r.finished) j["finished"] = *r.finished;

@@ -43,4 +43,11 @@ std::int64_t int_param(const std::map<std::string, std::string>& q, const std::s
                     "value"};
 }
 
+void check_name(const std::string& name, std::size_t max_bytes) {
+    if (name.size() > max_bytes)
+        throw HttpError{400, "name is " + std::to_string(name.size()) + " bytes; at most " + std::to_string(max_bytes) +
+                                 " (limit max_name_bytes)",
+                        "name", "too_large"};
+}
+
 }  // namespace fulcrum::server

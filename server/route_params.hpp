@@ -16,4 +16,7 @@ std::map<std::string, std::string> query_of(const std::string& target);
 std::int64_t int_param(const std::map<std::string, std::string>& q, const std::string& key, std::int64_t fallback,
                        std::int64_t lo, std::int64_t hi);
 
+// A run's or an identification's name: a 400 naming "name" past max_bytes (limit max_name_bytes).
+void check_name(const std::string& name, std::size_t max_bytes);
+
 }  // namespace fulcrum::server

@@ -3,6 +3,7 @@
 #include "core/log/logger.hpp"
 #include "requests/import_request.hpp"
 #include "requests/run_request.hpp"
+#include "server/route_params.hpp"
 
 namespace fulcrum::server {
 
@@ -14,10 +15,9 @@ constexpr std::int64_t kImportChunkRows = 10000;
 void add_import_route(Router& router, db::RunStore& store, const Config& config) {
     router.add("POST", "/api/runs/import", [&store, &config](const Request& req, const Params&) {
         const nlohmann::json body = parse_json_body(req.body, config.max_json_depth);
-        if (body.is_object() && body.contains("name") && body["name"].is_string() &&
-            body["name"].get<std::string>().size() > config.max_name_bytes)
-            throw HttpError{400, "name is longer than " + std::to_string(config.max_name_bytes) + " bytes (limit max_name_bytes)",
-                            "name", "too_large"};
+        // Before the file is read (its text can be most of the body).
+        if (body.is_object() && body.contains("name") && body["name"].is_string())
+            check_name(body["name"].get<std::string>(), config.max_name_bytes);
         requests::PreparedImport run = requests::prepare_import(body, config.max_samples_per_run);  // a 400 for any bad field
         const std::int64_t id = store.create_run(run.name, run.plant->id(), run.spec, requests::layout_json(run.layout));
         const int cols = static_cast<int>(run.layout.width());

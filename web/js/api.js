@@ -104,6 +104,16 @@ async function request(method, path, body) {
   }
 }
 
+// A WebSocket URL on this server: the query, then the token (browsers cannot set headers on a
+// WebSocket, so it goes in the query).
+function wsUrl(path, query = {}) {
+  const proto = location.protocol === 'https:' ? 'wss:' : 'ws:';
+  const pairs = Object.entries(query);
+  if (token) pairs.push(['token', token]);
+  const s = pairs.map(([k, v]) => `${k}=${encodeURIComponent(v)}`).join('&');
+  return `${proto}//${location.host}${path}${s ? `?${s}` : ''}`;
+}
+
 export const api = {
   // The access token: '' when none is known.
   token: () => token,
@@ -143,11 +153,7 @@ export const api = {
   identification: (id) => request('GET', `/api/identify/${id}`),
   identifications: () => request('GET', '/api/identify?limit=20'),
   cancelIdentify: (id) => request('POST', `/api/identify/${id}/cancel`),
-  identifyStreamUrl: (id) => {
-    const proto = location.protocol === 'https:' ? 'wss:' : 'ws:';
-    const auth = token ? `?token=${encodeURIComponent(token)}` : '';
-    return `${proto}//${location.host}/ws/identify/${id}${auth}`;
-  },
+  identifyStreamUrl: (id) => wsUrl(`/ws/identify/${id}`),
   // The CSV's address: a plain link works only without a token (a link cannot send the
   // Authorization header); with one, use csvBlob.
   csvUrl: (id) => `/api/runs/${id}/samples.csv`,
@@ -160,9 +166,5 @@ export const api = {
   },
   // WebSocket URL of a run's stream; from: 'start' (replay, then live) or 'now'. Browsers
   // cannot set headers on a WebSocket, so the token goes in the query.
-  streamUrl: (id, from = 'start') => {
-    const proto = location.protocol === 'https:' ? 'wss:' : 'ws:';
-    const auth = token ? `&token=${encodeURIComponent(token)}` : '';
-    return `${proto}//${location.host}/ws/runs/${id}?from=${encodeURIComponent(from)}${auth}`;
-  },
+  streamUrl: (id, from = 'start') => wsUrl(`/ws/runs/${id}`, { from }),
 };
