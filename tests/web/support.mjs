@@ -148,10 +148,13 @@ export async function enterLqr(page, qDiag, r) {
   await page.fill('#r-input', String(r));
 }
 
-// Presses Design and waits for K or an inline error.
+// Presses Design and waits for its answer: the button enabled again (it is disabled while a
+// design runs), then K or an inline error. Without the first, an earlier design's K satisfied
+// the wait before the new answer (an error) came.
 export async function pressDesign(page) {
   await page.click('#design-button');
   await page.waitForFunction(() => {
+    if (document.getElementById('design-button').disabled) return false;
     const e = document.getElementById('design-error');
     return (e && e.textContent.trim() !== '') || document.querySelector('#k-result [data-k="0,0"]');
   });
