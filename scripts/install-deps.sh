@@ -22,6 +22,7 @@ packages=(
   chromium               # the dashboard's end-to-end tests (driven by playwright-core)
   gcc-avr avr-libc       # the Arduino pendulum's firmware (drivers/arduino/), for the atmega2560
   simavr libsimavr-dev libelf-dev  # the firmware run on an emulated ATmega2560 in the tests (test-only, GPL-3)
+  octave octave-control  # the dashboard's "Copy as MATLAB" snippet is run in GNU Octave in the tests (test-only, GPL-3)
 )
 
 # Node.js 18 or newer (Debian 12's is 18.20; playwright-core is pinned to a release that runs on

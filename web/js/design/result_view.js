@@ -7,6 +7,7 @@ import { el as h } from '../dom.js';
 import { panelSection, inputName } from './fields.js';
 import { poleItems, linearizationOf } from './model_summary.js';
 import { dtOrDefault } from './controller_editor.js';
+import { createCopySnippets } from './copy_snippets.js';
 
 // deps: current() (the last result {request, response, discrete, Ts, fresh}, or null),
 // isDiscrete() (the editor is set to a discrete design).
@@ -16,11 +17,20 @@ export function createResultView({ current, isDiscrete }) {
   const kResult = h('table', { id: 'k-result', class: 'matrix k-table' });
   const closedPoles = h('ul', { id: 'closed-loop-poles', class: 'pole-list' });
   const meta = h('p', { class: 'hint', id: 'design-meta' });
+  // The model of a K entered directly (no server answer): the plant's linearization.
+  const snippets = createCopySnippets({
+    current,
+    fallback: () => {
+      const lin = linearizationOf(state.plant);
+      return lin && { A: lin.A, B: lin.B, states: state.plant.states, plant: state.plant.id };
+    },
+  });
   const result = h('div', { id: 'design-result', hidden: true },
     stale,
     h('div', { class: 'result-k' }, h('span', { class: 'label-inline', text: 'Gain K (u = −K x)' }), kResult),
     h('div', { class: 'poles-line' }, h('span', { class: 'label-inline', text: 'Closed-loop poles' }), closedPoles),
-    meta);
+    meta,
+    snippets.el);
   const plot = document.createElementNS('http://www.w3.org/2000/svg', 'svg');
   plot.id = 'pole-plot';
   plot.classList.add('pole-plot');
@@ -76,6 +86,7 @@ export function createResultView({ current, isDiscrete }) {
     result.classList.remove('stale');
     result.hidden = false;
     empty.hidden = true;
+    snippets.enable(true);
     redrawPoles();
   }
 
@@ -84,6 +95,7 @@ export function createResultView({ current, isDiscrete }) {
     stale.textContent = reason;
     stale.hidden = false;
     result.classList.add('stale');
+    snippets.enable(false);
     redrawPoles();
   }
 
@@ -93,6 +105,7 @@ export function createResultView({ current, isDiscrete }) {
     empty.hidden = false;
     result.classList.remove('stale');
     stale.hidden = true;
+    snippets.enable(false);
     redrawPoles();
   }
 
