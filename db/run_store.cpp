@@ -448,25 +448,31 @@ std::optional<RunRow> RunStore::get(std::int64_t id) {
     return read_row(st);
 }
 
+namespace {
+// The list's filter: ?1 plant, ?2 status, ?5 verdict ('' = any). The verdict lives in the
+// metrics JSON (SQLite's JSON functions); a run without one counts as 'none'.
+const char* const kRunFilter =
+    " FROM runs WHERE deleting=0 AND (?1='' OR plant=?1) AND (?2='' OR status=?2) AND "
+    "(?5='' OR COALESCE(CASE WHEN json_valid(metrics) THEN json_extract(metrics, '$.verdict.result') END, 'none')=?5)";
+}  // namespace
+
 std::vector<RunRow> RunStore::list(std::int64_t limit, std::int64_t offset, const std::string& plant,
-                                   const std::string& status) {
-    static const std::string sql = std::string("SELECT ") + kRunColumns +
-                                   " FROM runs WHERE deleting=0 AND (?1='' OR plant=?1) AND (?2='' OR status=?2) "
-                                   "ORDER BY id DESC LIMIT ?3 OFFSET ?4";
+                                   const std::string& status, const std::string& verdict) {
+    static const std::string sql = std::string("SELECT ") + kRunColumns + kRunFilter + " ORDER BY id DESC LIMIT ?3 OFFSET ?4";
     std::lock_guard<std::mutex> lock(mutex_);
     Statement st(db_, sql.c_str(), "list runs");
     st.bind(1, plant).bind(2, status).bind(3, limit > 0 ? limit : std::int64_t{-1});
-    st.bind(4, std::max<std::int64_t>(offset, 0));
+    st.bind(4, std::max<std::int64_t>(offset, 0)).bind(5, verdict);
     std::vector<RunRow> rows;
     while (st.step()) rows.push_back(read_row(st));
     return rows;
 }
 
-std::int64_t RunStore::count(const std::string& plant, const std::string& status) {
+std::int64_t RunStore::count(const std::string& plant, const std::string& status, const std::string& verdict) {
+    static const std::string sql = std::string("SELECT COUNT(*)") + kRunFilter;
     std::lock_guard<std::mutex> lock(mutex_);
-    Statement st(db_, "SELECT COUNT(*) FROM runs WHERE deleting=0 AND (?1='' OR plant=?1) AND (?2='' OR status=?2)",
-                 "count runs");
-    st.bind(1, plant).bind(2, status);
+    Statement st(db_, sql.c_str(), "count runs");
+    st.bind(1, plant).bind(2, status).bind(5, verdict);
     return st.step() ? st.int64(0) : 0;
 }
 

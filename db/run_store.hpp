@@ -175,10 +175,13 @@ public:
                         std::int64_t row_count, int cols);
 
     std::optional<RunRow> get(std::int64_t id);
-    // Newest first; empty plant / status means any. limit <= 0 means no limit.
-    std::vector<RunRow> list(std::int64_t limit = 50, std::int64_t offset = 0,
-                             const std::string& plant = "", const std::string& status = "");
-    std::int64_t count(const std::string& plant = "", const std::string& status = "");
+    // Newest first; empty plant / status / verdict means any. limit <= 0 means no limit.
+    // verdict is the server's overall verdict, metrics.verdict.result: "pass", "fail", or
+    // "none" (no verdict: still running, failed before its metrics, imported, stored before
+    // verdicts existed).
+    std::vector<RunRow> list(std::int64_t limit = 50, std::int64_t offset = 0, const std::string& plant = "",
+                             const std::string& status = "", const std::string& verdict = "");
+    std::int64_t count(const std::string& plant = "", const std::string& status = "", const std::string& verdict = "");
     // Deletes the run and its samples now, in steps of purge_step(); false when it did not
     // exist. A server deletes with mark_deleting() and purges in the background instead.
     bool remove(std::int64_t id);

@@ -69,6 +69,27 @@ nlohmann::json run_metrics_json(const core::SignalRef& t, const std::map<std::st
     const std::string no_tb = "no balance time: " + t_b.reason;
     put(out, "max_abs_after_balance", t_b.defined() ? core::max_abs(t, y, *t_b.value) : core::Metric::undefined(no_tb),
         reasons, "max_abs_after_balance");
+    // Whether the balanced signal stayed in the band after t_b (t_b alone is a first entry:
+    // a seesaw swinging through level onto its other stop has one too).
+    nlohmann::json stay = nlohmann::json::object();
+    if (t_b.defined()) {
+        const core::BandStay bs = core::band_stay(t, y, options.band, *t_b.value);
+        put(stay, "time_out_of_band_s", bs.time_out_s, reasons, "after_balance.time_out_of_band_s");
+        put(stay, "longest_out_of_band_s", bs.longest_out_s, reasons, "after_balance.longest_out_of_band_s");
+        stay["first_exit_s"] = bs.first_exit_s.defined() ? nlohmann::json(*bs.first_exit_s.value) : nlohmann::json();
+        stay["exits"] = bs.exits;
+        stay["in_band_at_end"] = bs.in_band_at_end ? nlohmann::json(*bs.in_band_at_end) : nlohmann::json();
+        stay["duration_s"] = bs.duration_s;
+    } else {
+        const core::Metric u = core::Metric::undefined(no_tb);
+        put(stay, "time_out_of_band_s", u, reasons, "after_balance.time_out_of_band_s");
+        put(stay, "longest_out_of_band_s", u, reasons, "after_balance.longest_out_of_band_s");
+        stay["first_exit_s"] = nullptr;
+        stay["exits"] = nullptr;
+        stay["in_band_at_end"] = nullptr;
+        stay["duration_s"] = nullptr;
+    }
+    out["after_balance"] = stay;
     out["spread_window_s"] = t_b.defined() ? nlohmann::json::array({*t_b.value, t_end}) : nlohmann::json(nullptr);
 
     nlohmann::json spread = nlohmann::json::object();

@@ -216,7 +216,11 @@ nlohmann::json summarize(const PreparedRun& run, const core::Recording& rec) {
     } catch (const core::Error& e) {
         throw RequestError(e.field().empty() ? "metrics" : "metrics." + e.field(), e.what(), error_kind(e));
     }
+    const auto units = plant.state_units();
+    for (std::size_t i = 0; i < names.size(); ++i)
+        if (names[i] == run.signal) metrics["signal_unit"] = units[i];
     metrics["checks"] = evaluate_checks(run.checks, metrics);
+    metrics["verdict"] = verdict_json(metrics["checks"]);
     out["metrics"] = metrics;
     out["samples"] = N;
     out["plant"] = plant.id();

@@ -320,13 +320,16 @@ void Lab::add_routes() {
         const std::string plant = q.count("plant") ? q.at("plant") : "", status = q.count("status") ? q.at("status") : "";
         if (!status.empty() && !db::is_valid_status(status))
             throw HttpError{400, "unknown status \"" + status + "\"", "status", "value"};
+        const std::string verdict = q.count("verdict") ? q.at("verdict") : "";
+        if (!verdict.empty() && verdict != "pass" && verdict != "fail" && verdict != "none")
+            throw HttpError{400, "unknown verdict \"" + verdict + "\": pass, fail or none", "verdict", "value"};
         nlohmann::json runs = nlohmann::json::array();
-        for (const auto& r : store_->list(limit, offset, plant, status)) {
+        for (const auto& r : store_->list(limit, offset, plant, status, verdict)) {
             nlohmann::json j = row_json(r);
             j.erase("spec");  // the list stays light; GET /api/runs/{id} has it
             runs.push_back(std::move(j));
         }
-        return json_response(200, {{"runs", runs}, {"total", store_->count(plant, status)}, {"limit", limit},
+        return json_response(200, {{"runs", runs}, {"total", store_->count(plant, status, verdict)}, {"limit", limit},
                                    {"offset", offset}});
     }));
     router.add("GET", "/api/runs/{id}", guarded([this](const Request&, const Params& p) {

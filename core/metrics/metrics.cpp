@@ -230,6 +230,80 @@ Metric max_abs(const SignalRef& t, const SignalRef& y, double t_from) {
     return Metric::of(y.segment(lo, n - lo).cwiseAbs().maxCoeff());
 }
 
+BandStay band_stay(const SignalRef& t, const SignalRef& y, double band, double t_from) {
+    validate_signal(t, y);
+    require_positive_scalar("band", band);
+    if (std::isnan(t_from)) throw NonFiniteError("t_from", "t_from is NaN");
+    BandStay s;
+    const Eigen::Index n = t.size(), lo = first_at(t, t_from);
+    if (lo == n) {
+        const std::string why = "no samples at or after t = " + num(t_from) + " s (the run ends at t = " + num(t(n - 1)) + " s)";
+        s.time_out_s = s.longest_out_s = s.first_exit_s = Metric::undefined(why);
+        return s;
+    }
+    // Walk the piecewise-linear signal from t_from (or the first sample after it) to the end;
+    // an excursion starts where |y| crosses the band upward and ends where it crosses back.
+    const double t0 = std::max(t_from, t(0));
+    double y_prev = lo > 0 ? interp(t, y, t0) : y(lo);
+    double t_prev = t0;
+    bool out = std::abs(y_prev) > band;
+    double total = 0.0, longest = 0.0, since = t0;
+    std::optional<double> first_exit;
+    if (out) {
+        s.exits = 1;
+        first_exit = t0;
+    }
+    // Where the segment from (ta, ya) to (tb, yb) crosses |y| = band (the side it crosses).
+    auto crossing = [&](double ta, double ya, double tb, double yb) {
+        const double level = (ya > band || yb > band) ? band : -band;
+        const double d = yb - ya;
+        const double f = d == 0.0 ? 0.0 : std::clamp((level - ya) / d, 0.0, 1.0);
+        return ta + f * (tb - ta);
+    };
+    for (Eigen::Index i = lo; i < n; ++i) {
+        const double ti = t(i), yi = y(i);
+        if (ti <= t_prev) {
+            y_prev = yi;
+            continue;
+        }
+        const bool now_out = std::abs(yi) > band;
+        if (out && !now_out) {
+            const double tc = crossing(t_prev, y_prev, ti, yi);
+            total += tc - since;
+            longest = std::max(longest, tc - since);
+        } else if (!out && now_out) {
+            since = crossing(t_prev, y_prev, ti, yi);
+            ++s.exits;
+            if (!first_exit) first_exit = since;
+        } else if (out && now_out && (y_prev > band) != (yi > band)) {
+            // Through the band from one side to the other within one sample interval: the
+            // time inside (between the two crossings) is not out.
+            const double slope = (yi - y_prev) / (ti - t_prev);
+            const double in_from = t_prev + (std::copysign(band, y_prev) - y_prev) / slope;
+            const double in_to = t_prev + (std::copysign(band, yi) - y_prev) / slope;
+            total += in_from - since;
+            longest = std::max(longest, in_from - since);
+            since = in_to;
+            ++s.exits;
+        }
+        out = now_out;
+        t_prev = ti;
+        y_prev = yi;
+    }
+    const double t_end = t(n - 1);
+    if (out) {
+        total += t_end - since;
+        longest = std::max(longest, t_end - since);
+    }
+    s.time_out_s = Metric::of(total);
+    s.longest_out_s = Metric::of(longest);
+    s.first_exit_s = first_exit ? Metric::of(*first_exit)
+                                : Metric::undefined("never left the +-" + num(band) + " band after t = " + num(t0) + " s");
+    s.in_band_at_end = !out;
+    s.duration_s = t_end - t0;
+    return s;
+}
+
 LimitCheck within_limit(const SignalRef& t, const SignalRef& y, double limit, double t_from) {
     require_positive_scalar("limit", limit);
     LimitCheck c;

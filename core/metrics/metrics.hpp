@@ -67,6 +67,26 @@ Spreads spreads(const SignalRef& t, const SignalRef& y, double t_from,
 // max |y| over the samples with t >= t_from; undefined when there are none.
 Metric max_abs(const SignalRef& t, const SignalRef& y, double t_from = -std::numeric_limits<double>::infinity());
 
+// Whether y stayed balanced after t_from (normally t_b): the time it spent outside the band
+// |y| <= band from t_from to the run's last sample. Between two samples y is taken as linear,
+// so an exit or re-entry between them is placed at the interpolated crossing:
+//   time_out_s     total time with |y| > band                                    [s]
+//   longest_out_s  the longest single excursion                                  [s]
+//   first_exit_s   when y first left the band after t_from (undefined: never)    [s]
+//   exits          how many times it left
+//   in_band_at_end |y| <= band at the last sample
+//   duration_s     t_end - t_from                                                [s]
+// A seesaw that enters the band at t_b = 0.25 s and swings on through level onto its other
+// stop has time_out_s of nearly the whole run; a balanced one 0. Undefined (time_out_s,
+// longest_out_s, in_band_at_end) when t_from is after the last sample. band > 0.
+struct BandStay {
+    Metric time_out_s, longest_out_s, first_exit_s;
+    Eigen::Index exits = 0;
+    std::optional<bool> in_band_at_end;
+    double duration_s = 0.0;
+};
+BandStay band_stay(const SignalRef& t, const SignalRef& y, double band, double t_from);
+
 // Pass/fail of max |y| (t >= t_from) <= limit (seed 001: arm within 30 deg, pendulum within
 // 3 deg). limit > 0 (ValueError "limit"). pass is nullopt when max_abs is undefined.
 struct LimitCheck {

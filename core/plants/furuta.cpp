@@ -182,6 +182,14 @@ PlantFacts Furuta::facts() const {
     f.default_R = 1.0;
     f.default_observer_poles = {{-60, 0}, {-70, 0}, {-80, 0}, {-90, 0}};
     f.schematic = "furuta";
+    // Seed 001, chapter 7: the runs succeed with steady-state spreads "well within the required
+    // bounds (theta_spread < 60 deg, alpha_spread < 6 deg)", theta the arm and alpha the
+    // pendulum; its numbers (section 6.3: 28.79 and 5.52 deg in run 1) meet them as RMS-4
+    // spreads, the measure it calls the one that "captures the steady state spread".
+    f.checks.push_back({"spread.arm", "RMS-4 spread of the arm < 60 deg", "spread.arm.rms4", 60.0, "deg",
+                        "seed 001, chapter 7 (spreads of section 6.2)"});
+    f.checks.push_back({"spread.pendulum", "RMS-4 spread of the pendulum < 6 deg", "spread.pendulum.rms4", 6.0, "deg",
+                        "seed 001, chapter 7 (spreads of section 6.2)"});
     // Seed 001's rig is the Arduino Mega over USB serial. Its envelope: past 20 deg the
     // pendulum cannot be caught with 12 V, and the arm's cable allows about a quarter turn.
     f.drivers = {"serial"};

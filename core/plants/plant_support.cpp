@@ -42,6 +42,16 @@ void check_sizes(const Eigen::VectorXd& x, const Eigen::VectorXd& u) {
     require_finite("u", u);
 }
 
+SuccessCheck stays_balanced_check(const std::string& signal) {
+    // t_b (seed 000) is the first entry into the band and says nothing of what follows: a
+    // seesaw that swings through level onto its other stop has one. This check asks that the
+    // balanced signal stay in the band after it. The allowance (0.5 s in all) lets a loop
+    // overshoot out of the band once after its first entry, as seed 000's balanced runs
+    // settle; a rig that falls over stays out for the rest of the run.
+    return {"stays_balanced", "|" + signal + "| stays in the balance band after t_b (out of it 0.5 s at most, in it at the end)",
+            "stays_balanced", kStaysBalancedAllowanceS, "s", "t_b's band (seed 000), held after t_b"};
+}
+
 PlantFacts rotary_facts(const Plant& plant) {
     PlantFacts f;
     f.wrapped_states = {1};
@@ -58,10 +68,7 @@ PlantFacts rotary_facts(const Plant& plant) {
          plant.operating_point("downright")},
         {"zero", "Zero", "The upright operating point: every state 0 (nothing to correct)", plant.operating_point("upright")},
     };
-    f.checks = {
-        {"limits.arm", "|arm| < 30 deg after t_b", "limits.arm", 30.0, "deg", "seed 001, section 6.2"},
-        {"limits.pendulum", "|pendulum| < 3 deg after t_b", "limits.pendulum", 3.0, "deg", "seed 001, section 6.2"},
-    };
+    f.checks = {stays_balanced_check("pendulum")};
     return f;
 }
 

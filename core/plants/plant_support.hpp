@@ -80,9 +80,14 @@ void check_sizes(const Eigen::VectorXd& x, const Eigen::VectorXd& u);
 // rest; ValueError("operating_point") naming `plant` otherwise.
 Eigen::VectorXd rotary_operating_point(const std::string& name, const std::string& plant);
 
+// The check every rig's run is judged by beside its own: the balanced signal stays in the
+// t_b band after t_b, out of it kStaysBalancedAllowanceS at most in all and in it at the end
+// (metric "stays_balanced", requests/checks_json.hpp).
+inline constexpr double kStaysBalancedAllowanceS = 0.5;
+SuccessCheck stays_balanced_check(const std::string& signal);
+
 // What the two rotary pendulums share: the pendulum angle wrapped, catch-range switching
-// (20 deg offered with swing-up), seed 001 section 6.2's limits (|arm| < 30 deg, |pendulum| <
-// 3 deg after t_b), and the presets "tilt" (0.1 rad from upright: the default, a balance
+// (20 deg offered with swing-up), the stays-balanced check on the pendulum, and the presets "tilt" (0.1 rad from upright: the default, a balance
 // controller takes it), "down" (hanging, operating point "downright": needs swing-up) and
 // "zero". The caller adds its poles, weights and swing-up support.
 PlantFacts rotary_facts(const Plant& plant);

@@ -183,6 +183,8 @@ PlantFacts Qube::facts() const {
     f.default_R = 5e12;
     f.default_observer_poles = {{-80, 0}, {-90, 0}, {-100, 0}, {-110, 0}};
     f.schematic = "qube";
+    // Seed 003 sets no balance requirement (its t_s = 2 s, t_r = 0.5 s and 5 % overshoot are
+    // for the arm's step, section 5.3.1): a QUBE run is judged by the stays-balanced check alone.
     return f;
 }
 

@@ -256,6 +256,7 @@ PlantFacts Seesaw::facts() const {
     f.checks = {
         {"balance_time", "t_b < 5 s", "balance_time_s", 5.0, "s", "seed 000 specification"},
         {"deviation_index", "I_p < 0.02 rad", "deviation_index", 0.02, "rad", "seed 000 specification"},
+        plant_support::stays_balanced_check("theta"),
     };
     f.schematic = "seesaw";
     f.start_ranges = {{0, -p_.x_lim, p_.x_lim, "the cart's travel between its end stops (x_lim)"},

@@ -3,7 +3,9 @@
 #include <catch2/catch.hpp>
 #include <cmath>
 
+#include "core/constants.hpp"
 #include "core/plants/plant_registry.hpp"
+#include "core/plants/plant_support.hpp"
 #include "requests/checks_json.hpp"
 #include "requests/design.hpp"
 #include "requests/run_request.hpp"
@@ -12,6 +14,7 @@
 using fulcrum::requests::RequestError;
 using nlohmann::json;
 using Catch::Matchers::Contains;
+using Catch::Matchers::EndsWith;
 
 TEST_CASE("GET /api/plants' facts: each rig declares its checks, presets and defaults", "[plants]") {
     const json seesaw = fulcrum::requests::plant_json(*fulcrum::core::make_plant("seesaw"));
@@ -28,12 +31,20 @@ TEST_CASE("GET /api/plants' facts: each rig declares its checks, presets and def
     CHECK(qube["default"] == false);
     CHECK(qube["wrapped_states"] == json({"pendulum"}));
     CHECK(qube["swing_up"]["available"] == true);
-    CHECK(qube["checks"][1]["metric"] == "limits.pendulum");
-    CHECK(qube["checks"][1]["threshold"] == 3.0);  // seed 001, 6.2
+    CHECK(seesaw["checks"][2]["metric"] == "stays_balanced");
+    // Seed 003 states no balance requirement: the QUBE is judged by staying balanced alone,
+    // not by the Arduino rig's seed 001 bounds.
+    REQUIRE(qube["checks"].size() == 1);
+    CHECK(qube["checks"][0]["metric"] == "stays_balanced");
     const json furuta = fulcrum::requests::plant_json(*fulcrum::core::make_plant("furuta"));
     CHECK_THAT(furuta["swing_up"]["reason"].get<std::string>(), Contains("L_r"));
-    CHECK(fulcrum::requests::check_limits_deg(*fulcrum::core::make_plant("furuta")) ==
-          std::map<std::string, double>{{"arm", 30.0}, {"pendulum", 3.0}});
+    // Seed 001, chapter 7: theta_spread < 60 deg, alpha_spread < 6 deg.
+    REQUIRE(furuta["checks"].size() == 3);
+    CHECK(furuta["checks"][1]["metric"] == "spread.arm.rms4");
+    CHECK(furuta["checks"][1]["threshold"] == 60.0);
+    CHECK(furuta["checks"][2]["metric"] == "spread.pendulum.rms4");
+    CHECK(furuta["checks"][2]["threshold"] == 6.0);
+    CHECK(fulcrum::requests::check_limits_deg(*fulcrum::core::make_plant("furuta")).empty());
 }
 
 TEST_CASE("swing-up is refused by what the plant declares, with its reason", "[plants]") {
@@ -104,4 +115,54 @@ TEST_CASE("a check on an undefined metric fails with the metric's reason", "[pla
     CHECK(ok[1]["detail"] == "max |arm| = 12.5 deg");
     // At the threshold is not below it.
     CHECK(fulcrum::requests::evaluate_checks(checks, {{"balance_time_s", 5.0}})[0]["pass"] == false);
+}
+
+TEST_CASE("seed 001's spread checks read the RMS-4 spreads in degrees: its run 1 passes, a spread over 6 deg fails", "[plants]") {
+    const auto checks = fulcrum::core::make_plant("furuta")->facts().checks;
+    const double deg = fulcrum::kDegree;
+    // Seed 001, section 6.3, run 1: RMS-4 spreads theta (arm) 28.79 deg, alpha (pendulum) 5.52
+    // deg, well within its bounds; its RMS-6 of alpha (6.09 deg) would not be.
+    auto metrics = [&](double arm_deg, double pendulum_deg) {
+        return json{{"band", 0.05}, {"signal_unit", "rad"},
+                    {"after_balance", {{"time_out_of_band_s", 0.0}, {"exits", 0}, {"in_band_at_end", true}, {"duration_s", 10.0}}},
+                    {"spread", {{"arm", {{"rms4", arm_deg * deg}}}, {"pendulum", {{"rms4", pendulum_deg * deg}}}}}};
+    };
+    const json run1 = fulcrum::requests::evaluate_checks(checks, metrics(28.79, 5.52));
+    CHECK(run1[1]["pass"] == true);
+    CHECK(run1[1]["value"].get<double>() == Approx(28.79));
+    CHECK(run1[1]["detail"] == "RMS-4 spread of arm = 28.79 deg");
+    CHECK(run1[2]["pass"] == true);
+    CHECK(fulcrum::requests::verdict_json(run1)["result"] == "pass");
+    const json wide = fulcrum::requests::evaluate_checks(checks, metrics(28.79, 6.09));
+    CHECK(wide[2]["pass"] == false);
+    const json v = fulcrum::requests::verdict_json(wide);
+    CHECK(v["result"] == "fail");
+    CHECK(v["failed"] == json({"spread.pendulum"}));
+    CHECK_THAT(v["text"].get<std::string>(), Contains("1 of 3 checks fail") && Contains("6.09 deg"));
+    CHECK(fulcrum::requests::verdict_json(json::array())["result"] == "none");
+}
+
+TEST_CASE("the stays-balanced check: within its allowance and in the band at the end, or it fails saying how long the rig was out", "[plants]") {
+    const std::vector<fulcrum::core::SuccessCheck> checks = {fulcrum::core::plant_support::stays_balanced_check("theta")};
+    auto metrics = [](double out_s, int exits, bool at_end) {
+        return json{{"band", 0.05}, {"signal_unit", "rad"},
+                    {"after_balance", {{"time_out_of_band_s", out_s}, {"exits", exits}, {"first_exit_s", exits ? json(0.32) : json()},
+                                       {"in_band_at_end", at_end}, {"duration_s", 5.75}}}};
+    };
+    const json never = fulcrum::requests::evaluate_checks(checks, metrics(0.0, 0, true));
+    CHECK(never[0]["pass"] == true);
+    CHECK(never[0]["detail"] == "never left the +-0.05 rad band of the 5.75 s after t_b");
+    CHECK(fulcrum::requests::evaluate_checks(checks, metrics(0.5, 1, true))[0]["pass"] == true);  // at the allowance
+    const json out = fulcrum::requests::evaluate_checks(checks, metrics(1.45, 1, true));
+    CHECK(out[0]["pass"] == false);
+    CHECK(out[0]["detail"] == "out of the +-0.05 rad band for 1.45 s of the 5.75 s after t_b (first left at t = 0.32 s, 1 time)");
+    const json falling = fulcrum::requests::evaluate_checks(checks, metrics(0.1, 1, false));
+    CHECK(falling[0]["pass"] == false);
+    CHECK_THAT(falling[0]["detail"].get<std::string>(), EndsWith("outside the band at the end of the run"));
+    // No t_b: the check fails with t_b's reason.
+    const json none = fulcrum::requests::evaluate_checks(
+        checks, {{"after_balance", {{"time_out_of_band_s", nullptr}}},
+                 {"reasons", {{"after_balance.time_out_of_band_s", "no balance time: never within +-0.05 of zero"}}}});
+    CHECK(none[0]["pass"] == false);
+    CHECK(none[0]["detail"] == "undefined: no balance time: never within +-0.05 of zero");
 }

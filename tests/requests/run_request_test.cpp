@@ -57,6 +57,8 @@ TEST_CASE("each of the seed's seven gains balances the nonlinear seesaw from its
         CHECK(Ip < 0.02);
         CHECK(std::abs(tb - tb_seed) <= 0.25 * tb_seed);  // within 25 % of the measured run
         CHECK(sim.result["max_abs_u_v"].get<double>() <= 6.0 + 1e-12);
+        CHECK(m["after_balance"]["time_out_of_band_s"] == 0.0);  // balanced once in the band
+        CHECK(m["verdict"]["result"] == "pass");
         WARN(name << ": t_b = " << tb << " s (Table 6: " << tb_seed << " s), I_p = " << Ip << " rad (Table 6: "
                   << measured["I_p"].get<double>() << ")");
     }
@@ -189,13 +191,17 @@ TEST_CASE("integral action (lqi) removes the offset a constant input disturbance
     }
 }
 
-TEST_CASE("rotary plants are scored against seed 001's limits by default, parameter sets by name", "[simulate]") {
+TEST_CASE("the QUBE is judged by staying balanced, not by the Arduino rig's seed 001 bounds; parameter sets by name", "[simulate]") {
     const json spec = {{"plant", "qube"}, {"parameter_set", "quanser"}, {"duration_s", 3}, {"x0", {0, 0.02, 0, 0}},
                        {"controller", {{"method", "lqr"}, {"Q_diag", {5, 50, 0.1, 0.1}}, {"R", 1}}}};
     const auto sim = simulate(spec);
-    const auto& lim = sim.result["metrics"]["limits"];
-    CHECK(lim["arm"]["limit_deg"] == 30.0);
-    CHECK(lim["pendulum"]["limit_deg"] == 3.0);
+    const auto& m = sim.result["metrics"];
+    INFO(m.dump());
+    CHECK_FALSE(m.contains("limits"));  // no limits unless the spec asks for them
+    REQUIRE(m["checks"].size() == 1);
+    CHECK(m["checks"][0]["id"] == "stays_balanced");
+    CHECK(m["checks"][0]["pass"] == true);  // 0.02 rad starts inside the band and stays there
+    CHECK(m["verdict"]["result"] == "pass");
     json bad = spec;
     bad["parameter_set"] = "lab7";
     try {
@@ -357,4 +363,36 @@ TEST_CASE("a rig that acts a sample late: the plain gain falls, the one designed
         bad["actuator"]["delay_samples"] = 2;
         expect_field(bad, "actuator.delay_samples", "<= 1");
     }
+}
+
+TEST_CASE("a seesaw that enters the band and swings through level onto its other stop fails its verdict, not t_b", "[simulate][verdict]") {
+    // The issue's case: the cart at its end stop (x_lim = 0.407 m) on the seed's side, the
+    // seesaw on its ground stop. LQR1 brings theta into the band at once (t_b = 0.25 s) and the
+    // arm swings on through level: t_b < 5 s holds, the rig did not stay balanced.
+    const json spec = {{"plant", "seesaw"}, {"duration_s", 6}, {"x0", {0.407, 0.212232037043, 0, 0}},
+                       {"controller", {{"method", "lqr"}, {"Q_diag", {2000, 6000, 0, 0}}, {"R", 10}}},
+                       {"actuator", {{"saturation_v", 6}}}};
+    const auto sim = simulate(spec);
+    const json& m = sim.result["metrics"];
+    INFO(m.dump());
+    const double tb = m["balance_time_s"];
+    CHECK(tb < 0.5);
+    CHECK(m["checks"][0]["pass"] == true);  // t_b < 5 s, as the page showed "PASS"
+    const json& stay = m["checks"][2];
+    CHECK(stay["id"] == "stays_balanced");
+    CHECK(stay["pass"] == false);
+    CHECK(m["verdict"]["result"] == "fail");
+    CHECK(m["verdict"]["failed"].size() == 2);  // I_p is undefined too: a 6 s run has no 10 s window
+    // The time out of the band against a count of the recording's own samples: those after t_b
+    // with |theta| > 0.05 rad, each standing for its sample interval (the crossings are
+    // interpolated, so the two differ by less than a sample per crossing).
+    const Eigen::VectorXd t = sim.recording->time(), theta = sim.recording->state(1);
+    double counted = 0.0;
+    for (Eigen::Index k = 0; k + 1 < t.size(); ++k)
+        if (t(k) >= tb && std::abs(theta(k)) > 0.05) counted += t(k + 1) - t(k);
+    const double out = m["after_balance"]["time_out_of_band_s"];
+    CHECK(out == Approx(counted).margin(2 * 0.001 * m["after_balance"]["exits"].get<double>()));
+    CHECK(out > 1.0);
+    // It went over to the other side: theta below -0.05 rad at some time after t_b.
+    CHECK(theta.minCoeff() < -0.1);
 }

@@ -115,6 +115,33 @@ TEST_CASE("a seesaw LQR1 run through the API scores as fulcrum simulate, its CSV
     CHECK(get(f.port, "/api/runs/" + std::to_string(id)).status == 404);
 }
 
+TEST_CASE("the run list filters by the server's verdict: a balanced run passes, a seesaw that swings over fails", "[server][lab]") {
+    LabFixture f;
+    json good = lqr1_run(false, 12);
+    json over = lqr1_run(false, 6);
+    over["x0"] = {0.407, 0.212232037043, 0, 0};  // the cart at its end stop: t_b 0.25 s, then over level
+    std::vector<std::int64_t> ids;
+    for (const json& spec : {good, over}) {
+        const Reply created = call(f.port, http::verb::post, "/api/runs", spec.dump());
+        INFO(created.body);
+        REQUIRE(created.status == 201);
+        ids.push_back(created.json_body().at("id"));
+        REQUIRE(f.wait_final(ids.back()).at("status") == "completed");  // both ran to their end
+    }
+    CHECK(f.run_json(ids[0]).at("metrics").at("verdict").at("result") == "pass");
+    CHECK(f.run_json(ids[1]).at("metrics").at("verdict").at("result") == "fail");
+    const json pass = get(f.port, "/api/runs?verdict=pass").json_body();
+    REQUIRE(pass.at("total") == 1);
+    CHECK(pass.at("runs").at(0).at("id") == ids[0]);
+    const json fail = get(f.port, "/api/runs?verdict=fail&plant=seesaw").json_body();
+    REQUIRE(fail.at("total") == 1);
+    CHECK(fail.at("runs").at(0).at("id") == ids[1]);
+    CHECK(get(f.port, "/api/runs?verdict=none").json_body().at("total") == 0);
+    const Reply bad = get(f.port, "/api/runs?verdict=maybe");
+    CHECK(bad.status == 400);
+    CHECK(bad.json_body().at("field") == "verdict");
+}
+
 TEST_CASE("curl gets samples.csv streamed chunked (no Content-Length), equal to fulcrum simulate --csv",
           "[server][lab]") {
     if (std::system("which curl > /dev/null 2>&1") != 0) {

@@ -278,3 +278,45 @@ TEST_CASE("bad inputs name the field", "[metrics]") {
     tnan(3) = std::nan("");
     expect_throw_field<NonFiniteError>([&] { step_response(tnan, y, 0.0, 1.0, 0.0); }, "t");
 }
+
+TEST_CASE("band_stay of a sinusoid: out of the band 1 - (2/pi) asin(band/A) of the time", "[metrics]") {
+    // y = A sin(2 pi t) over 5 whole periods: |y| > b for the fraction 1 - (2/pi) asin(b/A) of
+    // each period, in two excursions a period (one each side).
+    const double A = 0.2, b = 0.05;
+    const Trace tr = sample(0.0, 1e-4, 50001, [&](double t) { return A * std::sin(2 * kPi * t); });
+    const BandStay s = band_stay(tr.t, tr.y, b, 0.0);
+    const double fraction = 1.0 - 2.0 / kPi * std::asin(b / A);
+    REQUIRE(s.time_out_s.defined());
+    CHECK(*s.time_out_s.value == Approx(5.0 * fraction).epsilon(1e-6));
+    CHECK(*s.longest_out_s.value == Approx(0.5 * fraction).epsilon(1e-6));
+    CHECK(s.exits == 10);
+    CHECK(*s.first_exit_s.value == Approx(std::asin(b / A) / (2 * kPi)).epsilon(1e-6));
+    CHECK(s.in_band_at_end == true);  // sin(10 pi) = 0
+    CHECK(s.duration_s == Approx(5.0));
+}
+
+TEST_CASE("band_stay: a swing through the band within one sample, a run ending outside, one that never leaves", "[metrics]") {
+    // A straight line from +0.2 to -0.2 in one sample of 1 s, band 0.05: out for 0.375 s on
+    // each side of the crossing, inside for the 0.25 s between (linear interpolation).
+    const Eigen::Vector3d t(0.0, 1.0, 2.0), y(0.2, -0.2, -0.2);
+    const BandStay through = band_stay(t, y, 0.05, 0.0);
+    CHECK(*through.time_out_s.value == Approx(2.0 - 0.25));
+    CHECK(*through.longest_out_s.value == Approx(1.375));
+    CHECK(through.exits == 2);
+    CHECK(*through.first_exit_s.value == 0.0);
+    CHECK(through.in_band_at_end == false);
+    // From t_from inside a sample interval: y interpolated there.
+    const Eigen::Vector3d t2(0.0, 1.0, 2.0), y2(0.0, 0.1, 0.1);  // crosses 0.05 at t = 0.5
+    const BandStay late = band_stay(t2, y2, 0.05, 0.25);
+    CHECK(*late.first_exit_s.value == Approx(0.5));
+    CHECK(*late.time_out_s.value == Approx(1.5));
+    CHECK(late.duration_s == Approx(1.75));
+    const Trace calm = sample(0.0, 0.01, 101, [](double t) { return 0.01 * std::cos(t); });
+    const BandStay in = band_stay(calm.t, calm.y, 0.05, 0.3);
+    CHECK(*in.time_out_s.value == 0.0);
+    CHECK(in.exits == 0);
+    CHECK_FALSE(in.first_exit_s.defined());
+    CHECK_THAT(in.first_exit_s.reason, Contains("never left"));
+    CHECK_FALSE(band_stay(calm.t, calm.y, 0.05, 5.0).time_out_s.defined());  // after the last sample
+    expect_throw_field<ValueError>([&] { band_stay(calm.t, calm.y, 0.0, 0.0); }, "band");
+}

@@ -113,7 +113,10 @@ TEST_CASE("through the server, the firmware on the emulated ATmega2560 balances 
             CHECK(m["spread"]["pendulum"]["rms4"].get<double>() ==
                   Approx(ms["spread"]["pendulum"]["rms4"].get<double>()).margin(0.025));
             CHECK(std::abs(m["spread"]["arm"]["mean"].get<double>()) < 10 * kDeg);
-            CHECK(m["checks"][1]["pass"] == true);  // seed 001: |pendulum| < 3 deg after t_b
+            CHECK(m["checks"][0]["id"] == "stays_balanced");
+            CHECK(m["checks"][0]["pass"] == true);
+            CHECK(m["checks"][2]["pass"] == true);  // seed 001: RMS-4 spread of the pendulum < 6 deg
+            CHECK(m["verdict"]["result"] == "pass");
             break;
         }
     }
