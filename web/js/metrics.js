@@ -5,6 +5,7 @@
 import { fmt } from './state.js';
 import { api } from './api.js';
 import { el } from './dom.js';
+import { helpButton } from './help.js';
 
 function unitOf(plant, name) {
   if (!plant) return '';
@@ -39,7 +40,7 @@ export function storedChecks(metrics) {
   return metrics && Array.isArray(metrics.checks) ? metrics.checks : null;
 }
 
-function checksList(checks) {
+function checksList(checks, plantId = '') {
   if (!checks) {
     return el('p', { class: 'checks checks-none hint', 'data-checks': 'none',
       text: 'Checks: no verdict stored (the run was stored before the server judged runs).' });
@@ -52,7 +53,8 @@ function checksList(checks) {
     el('span', { class: 'check-mark', 'aria-hidden': 'true', text: pass ? '✓' : '✗' }),
     el('span', { class: 'check-label', text: c.label || String(c.id) }),
     el('span', { class: 'check-verdict', text: pass ? 'pass' : 'fail' }),
-    el('span', { class: 'check-detail', text: c.detail || '' })));
+    el('span', { class: 'check-detail', text: c.detail || '' }),
+    helpButton(`check:${plantId}:${c.id}`, c.label || String(c.id))));
   }
   if (!checks.length) list.append(el('li', { class: 'check none hint', text: 'no checks for this rig' }));
   return list;
@@ -116,7 +118,7 @@ export function renderMetrics(panel, { run, metrics, plant, final = true }) {
     const signal = metrics.signal || (plant && plant.balanced_signal) || '';
     const sUnit = unitOf(plant, signal);
     const card = (label, key, value, unit, help) => el('div', { class: 'metric-card' },
-      el('div', { class: 'metric-label', title: help, text: label }),
+      el('div', { class: 'metric-label' }, el('span', { title: help, text: label }), helpButton(key, label)),
       metricValue(key, value, unit, reasonOf(metrics, key)),
       typeof value === 'number' ? null : el('div', { class: 'metric-reason', text: reasonOf(metrics, key) || 'not computed' }));
     const cards = el('div', { class: 'metric-cards' },
@@ -125,7 +127,7 @@ export function renderMetrics(panel, { run, metrics, plant, final = true }) {
       card('I_p deviation index', 'deviation_index', metrics.deviation_index, sUnit,
         `mean |${signal}| over ${metrics.window_s ?? 10} s from t_b`),
       card(`max |${signal}| after t_b`, 'max_abs_after_balance', metrics.max_abs_after_balance, sUnit, 'largest deviation from t_b to the end'));
-    const top = el('div', { class: 'metrics-top' }, cards, checksList(storedChecks(metrics)));
+    const top = el('div', { class: 'metrics-top' }, cards, checksList(storedChecks(metrics), (plant && plant.id) || (run && run.plant) || ''));
     panel.append(top);
   }
   const lower = el('div', { class: 'metrics-lower' });
@@ -185,7 +187,7 @@ function spreadTable(metrics, plant) {
   const caption = el('caption', { text: `Spreads over ${win ? `[${fmt(win[0])}, ${fmt(win[1])}] s` : 't_b to the end'}: mean, RMS-4, RMS-6 (definitions from seed 001, section 6.2)` });
   const table = el('table', { class: 'data spread-table' }, caption);
   const kinds = ['mean', 'rms4', 'rms6'];
-  table.append(el('thead', {}, el('tr', {}, el('th', { scope: 'col', text: 'signal' }), ...kinds.map((k) => el('th', { scope: 'col', class: 'num', text: k })))));
+  table.append(el('thead', {}, el('tr', {}, el('th', { scope: 'col', text: 'signal' }), ...kinds.map((k) => el('th', { scope: 'col', class: 'num' }, k, helpButton(`spread.${k}`, `the ${k} spread`))))));
   const body = el('tbody');
   if (!names.length) {
     const reason = reasonOf(metrics, 'spread') || 'no spreads (the run never balanced)';
