@@ -261,11 +261,34 @@ export function drawPolePlot(svg, opts) {
   svg.append(el('text', { x: 11, y: PAD.top + ph / 2, 'text-anchor': 'middle', class: 'axis-label',
     transform: `rotate(-90 11 ${PAD.top + ph / 2})` }, discrete ? 'Im z' : 'Im s (rad/s)'));
 
-  // Legend, top left inside the frame.
-  const legend = el('g', { class: 'legend', transform: `translate(${PAD.left + 6} ${PAD.top + 6})` });
+  // Legend: in the first corner of the frame (top left, top right, bottom left, bottom
+  // right) where it covers no pole and no region label, else under the plot (the picture
+  // grows by its height). It never hides a pole.
   const rows = [['open', 'open loop'], ...(closed ? [['closed', stale ? 'closed loop (stale)' : 'closed loop']] : [])];
-  const lw = 128, lh = 8 + rows.length * 15 + (note ? 13 : 0);
-  legend.append(el('rect', { x: 0, y: 0, width: note ? Math.max(lw, note.length * 5.6 + 12) : lw, height: lh, rx: 3, class: 'legend-box' }));
+  const lh = 8 + rows.length * 15 + (note ? 13 : 0);
+  const lw = note ? Math.max(128, note.length * 5.6 + 12) : 128;
+  const reach = r + 3;  // a pole mark's half size, with a little air
+  const obstacles = [...open, ...(closed || [])].filter((p) => Number.isFinite(p[0]) && Number.isFinite(p[1]))
+    .map((p) => { const px = X(p[0]), py = Y(p[1]); return [px - reach, py - reach, px + reach, py + reach]; });
+  if (!discrete) {
+    const yl = PAD.top + ph - 5;
+    obstacles.push([X(0) - 44, yl - 11, X(0) + 60, yl + 2]);
+  }
+  const free = (x, y) => obstacles.every(([a, b, c, d]) => c < x || a > x + lw || d < y || b > y + lh);
+  const corners = [
+    ['top-left', PAD.left + 6, PAD.top + 6],
+    ['top-right', PAD.left + pw - 6 - lw, PAD.top + 6],
+    ['bottom-left', PAD.left + 6, PAD.top + ph - 6 - lh],
+    ['bottom-right', PAD.left + pw - 6 - lw, PAD.top + ph - 6 - lh],
+  ];
+  let place = corners.find(([, x, y]) => x >= PAD.left && free(x, y));
+  if (!place) {
+    place = ['below', PAD.left, H + 2];
+    svg.setAttribute('viewBox', `0 0 ${W} ${H + lh + 6}`);
+  }
+  svg.dataset.legend = place[0];
+  const legend = el('g', { class: 'legend', transform: `translate(${place[1]} ${place[2]})` });
+  legend.append(el('rect', { x: 0, y: 0, width: lw, height: lh, rx: 3, class: 'legend-box' }));
   rows.forEach(([kind, text], i) => {
     const y = 12 + i * 15;
     if (kind === 'open') legend.append(el('path', { d: `M6,${y - 4} L14,${y + 4} M6,${y + 4} L14,${y - 4}`, class: 'legend-open' }));
