@@ -1,9 +1,17 @@
 // Live plots of a run (web/js/run.js): the samples of one or more runs as they stream in,
 // one uPlot chart per signal group. RunData (run/run_data.js) keeps every received row;
 // RunPlots draws at most every DRAW_MS in an animation frame, the balance band and the t_b
-// markers included.
+// markers included (a run's t_b marker only on the plot of its own balanced signal). The
+// scope on top (scope/*): y zoom and pan, autoscale, zero-aligned twin y-axes
+// (scope/y_ranges.js), cursors A and B with their readouts (scope/cursors.js), a checkbox
+// per signal, PNG and SVG export (scope/export_plot.js) and angles in rad or deg
+// (scope/angle_units.js).
 
 import { RunData, DRAW_CAP } from './run/run_data.js';
+import { autoRanges, viewStep } from './scope/y_ranges.js';
+import { exportPng, exportSvg } from './scope/export_plot.js';
+import { angleUnit, onAngleUnit, angleUnitControl, displayUnit, displayFactor } from './scope/angle_units.js';
+import { Cursors, CURSOR_COLORS } from './scope/cursors.js';
 
 export { RunData, DRAW_CAP };
 
@@ -89,13 +97,17 @@ const AXIS = {
 };
 
 // The charts in #plots. show() builds them for a set of runs: [{key, label, color, data,
-// tb, fallback}] (one run: colours per signal; several: one colour per run, dashes per
+// tb, fallback, plant}] (one run: colours per signal; several: one colour per run, dashes per
 // signal). A run's `fallback` (estimateFallback()) draws those states from their estimates,
-// solid, the legend and the title saying so.
+// solid, the legend and the title saying so. A run's t_b marker is drawn only on the plot of
+// its plant's balanced signal, and only when that run has a series there.
+const YZOOM = 2;       // one zoom step of the y buttons and keys
+const PAN = 0.1;       // one pan step: a tenth of the view
+
 export class RunPlots {
   constructor(container) {
     this.el = container;
-    this.charts = [];      // {group, u, el, series: [{run, col}]}
+    this.charts = [];      // {group, u, el, refs: [{run, col, factor, unit, label}], keys, yView}
     this.runs = [];
     this.band = 0.05;
     this.xMax = null;
@@ -103,6 +115,17 @@ export class RunPlots {
     this.pending = false;
     this.lastDraw = 0;
     this.syncing = false;
+    this.cursors = new Cursors(this);
+    this.bar = document.createElement('div');
+    this.bar.className = 'scope-bar';
+    this.bar.id = 'scope-bar';
+    this.bar.setAttribute('role', 'group');
+    this.bar.setAttribute('aria-label', 'Scope: cursors and angle unit');
+    const hint = el('span', 'hint scope-hint',
+      'Wheel over a plot: y zoom (Shift: pan). Focus a plot: a / b cursor, arrows step it, + / − zoom, PageUp / PageDown pan, 0 autoscale.');
+    this.bar.append(angleUnitControl(), this.cursors.controls, hint);
+    if (container.parentNode) container.before(this.bar);
+    onAngleUnit(() => this.rebuild());
     this.resizer = new ResizeObserver(() => this.resize());
     this.resizer.observe(this.el);
   }
@@ -120,11 +143,26 @@ export class RunPlots {
       p.textContent = message;
       this.el.append(p);
     }
+    this.cursors.update();
+  }
+
+  // Draws the same runs again (the angle unit changed): cursors, time zoom and the hidden
+  // signals stay; the y views are autoscaled in the new unit.
+  rebuild() {
+    if (!this.last) return;
+    this.show(this.last);
   }
 
   // groups: signalGroups(); runs: [{key, label, color, data: RunData, tb: null}]
-  show({ groups, runs, xMax, band }) {
+  show(args) {
+    const { groups, runs, xMax, band } = args;
+    const sameRuns = this.last && this.last.runs.length === runs.length && this.last.runs.every((r, i) => r.id === runs[i].id);
+    const keep = sameRuns ? { zoom: this.zoom, hidden: this.hiddenKeys() } : null;
+    this.last = args;
     this.clear();
+    if (keep) this.zoom = keep.zoom;
+    else this.cursors.t = { A: null, B: null };
+    const hidden = keep ? keep.hidden : new Set();
     this.el.classList.toggle('empty', false);
     this.groups = groups;
     this.runs = runs;
@@ -132,15 +170,19 @@ export class RunPlots {
     this.band = band > 0 ? band : 0.05;
     const overlay = runs.length > 1;
     this.overlay = overlay;
+    const pref = angleUnit();
     const width = this.cellWidth();
-    groups.forEach((group, gi) => {
+    groups.forEach((group) => {
       const cell = document.createElement('figure');
       cell.className = 'plot';
       cell.dataset.signal = group.signal;
       cell.dataset.signals = group.cols.map((c) => c.name).join(' ');
       cell.dataset.points = '0';
       cell.setAttribute('role', 'group');
-      const units = [...new Set(group.cols.map((c) => c.unit))];
+      const shownUnit = (c) => displayUnit(c.unit, pref);
+      const units = [...new Set(group.cols.map(shownUnit))];
+      const head = document.createElement('div');
+      head.className = 'plot-head';
       const cap = document.createElement('figcaption');
       cap.className = 'plot-title';
       cap.textContent = group.title;
@@ -148,12 +190,14 @@ export class RunPlots {
         const key = group.cols.map((c, ci) => `${c.name} ${['solid', 'dashed', 'dotted', 'dash-dot'][ci % 4]}`).join(', ');
         cap.append(el('span', 'plot-key', ` — ${key}`));
       }
-      cell.setAttribute('aria-label', `${group.title}: ${group.cols.map((c) => `${c.name}${c.unit ? ` (${c.unit})` : ''}`).join(', ')} against t (s)`);
-      cell.append(cap);
+      cell.setAttribute('aria-label', `${group.title}: ${group.cols.map((c) => `${c.name}${c.unit ? ` (${shownUnit(c)})` : ''}`).join(', ')} against t (s)`);
+      head.append(cap);
+      cell.append(head);
       this.el.append(cell);
 
       const series = [{ label: 't (s)', value: (u, v) => (v == null ? '—' : v.toFixed(3)) }];
       const refs = [];
+      const meta = [];
       const fromEstimates = new Set();  // the states of this group drawn from their estimates
       runs.forEach((run, ri) => {
         const fb = run.fallback instanceof Map ? run.fallback : new Map();
@@ -175,17 +219,21 @@ export class RunPlots {
           }
           if (!run.data.index.has(col)) return;
           const color = overlay ? run.color : c.color;
+          const dash = overlay ? DASHES[ci % DASHES.length] : DASHES[estimate ? 1 : 0];
+          const unit = shownUnit(c);
           series.push({
             label,
-            scale: c.unit || '_',
+            scale: unit || '_',
             stroke: color,
             width: estimate ? 1 : 1.25,
-            dash: overlay ? DASHES[ci % DASHES.length] : DASHES[estimate ? 1 : 0],
+            dash,
             spanGaps: overlay,
             points: { show: false },
+            show: !hidden.has(`${ri}:${col}`),
             value: (u, v) => (v == null ? '—' : fmtTick(v)),
           });
-          refs.push({ run: ri, col });
+          refs.push({ run: ri, col, factor: displayFactor(c.unit, pref), unit, label });
+          meta.push({ label, color, dash, width: estimate ? 1 : 1.25 });
         });
       });
       cell.dataset.series = refs.map((r) => r.col).join(' ');
@@ -196,26 +244,35 @@ export class RunPlots {
         cap.title = why;
         cell.setAttribute('aria-label', `${cell.getAttribute('aria-label')}; ${why}`);
       }
+      const keys = units.map((unit) => unit || '_');
+      // The balance band is in the balanced signal's unit, shown as that unit is.
+      const balancedCol = group.balanced ? group.cols.find((c) => c.name === group.signal) : null;
+      const bandFactor = balancedCol ? displayFactor(balancedCol.unit, pref) : 1;
+      const chart = { group, u: null, el: cell, refs, keys, yView: null, meta, bandFactor, auto: null };
       const scales = { x: { time: false, range: (u, min, max) => this.xRange(min, max) } };
       const axes = [{ ...AXIS, label: 't (s)', labelSize: 16, size: 30, values: (u, vals) => vals.map(fmtTick) }];
+      const axisMeta = [];
       units.forEach((unit, k) => {
         const key = unit || '_';
         scales[key] = {
           auto: true,
-          range: (u, min, max) => this.yRange(min, max, group.balanced && k === 0),
+          range: (u) => this.yRange(chart, u, key),
         };
-        const names = group.cols.filter((c) => c.unit === unit && !c.estimate).map((c) => c.name);
+        const names = group.cols.filter((c) => shownUnit(c) === unit && !c.estimate).map((c) => c.name);
+        const label = `${names.length > 1 ? (group.axisName || names[0]) : names[0]}${unit ? ` (${unit})` : ''}`;
+        axisMeta.push({ scale: key, label, side: k === 0 ? 'left' : 'right' });
         axes.push({
           ...AXIS,
           scale: key,
           side: k === 0 ? 3 : 1,
           grid: k === 0 ? AXIS.grid : { show: false },
-          label: `${names.length > 1 ? (group.axisName || names[0]) : names[0]}${unit ? ` (${unit})` : ''}`,
+          label,
           labelSize: 16,
           size: 52,
           values: (u, vals) => vals.map(fmtTick),
         });
       });
+      chart.axes = axisMeta;
       const opts = {
         width,
         height: 168,
@@ -230,17 +287,154 @@ export class RunPlots {
           points: { size: 5 },
         },
         hooks: {
-          drawClear: group.balanced ? [(u) => this.drawBand(u)] : [],
-          draw: group.balanced ? [(u) => this.drawMarkers(u)] : [],
+          drawClear: group.balanced ? [(u) => this.drawBand(u, chart)] : [],
+          draw: [(u) => this.drawMarkers(u, chart), (u) => this.cursors.draw(u)],
           setSelect: [(u) => this.onSelect(u)],
+          setSeries: [() => this.seriesChanged(chart)],
         },
       };
       const data = [new Float64Array(0), ...refs.map(() => new Float64Array(0))];
       const u = new uPlot(opts, data, cell);
+      chart.u = u;
       u.over.addEventListener('dblclick', () => this.setZoom(null));
-      this.charts.push({ group, u, el: cell, refs });
+      this.scopeControls(chart, head);
+      chart.readout = el('div', 'scope-readout', '');
+      chart.readout.hidden = true;
+      cell.append(chart.readout);
+      this.charts.push(chart);
     });
     this.drawNow();
+    this.cursors.update();
+  }
+
+  // `run:column` of every hidden series.
+  hiddenKeys() {
+    const out = new Set();
+    for (const c of this.charts) c.refs.forEach((r, j) => { if (c.u.series[j + 1] && !c.u.series[j + 1].show) out.add(`${r.run}:${r.col}`); });
+    return out;
+  }
+
+  // The toolbar of a plot (y zoom, pan, autoscale, PNG, SVG), its signal checkboxes, and the
+  // wheel and keys over its plotting area.
+  scopeControls(chart, head) {
+    const { u, group } = chart;
+    const name = group.title;
+    const button = (action, text, label, fn) => {
+      const b = el('button', 'small scope-button', text);
+      b.type = 'button';
+      b.dataset.scope = action;
+      b.setAttribute('aria-label', `${label}: ${name}`);
+      b.title = label;
+      b.addEventListener('click', fn);
+      return b;
+    };
+    const tools = el('div', 'plot-tools', '');
+    tools.setAttribute('role', 'group');
+    tools.setAttribute('aria-label', `Scope controls of ${name}`);
+    tools.append(
+      button('zoom-in', '+', 'Zoom in y', () => this.yStep(chart, { factor: YZOOM })),
+      button('zoom-out', '−', 'Zoom out y', () => this.yStep(chart, { factor: 1 / YZOOM })),
+      button('pan-up', '↑', 'Pan up (show higher values)', () => this.yStep(chart, { shift: PAN })),
+      button('pan-down', '↓', 'Pan down (show lower values)', () => this.yStep(chart, { shift: -PAN })),
+      button('autoscale', 'Auto', 'Autoscale y', () => this.autoscale(chart)),
+      button('png', 'PNG', 'Export as PNG', () => this.exportPng(chart)),
+      button('svg', 'SVG', 'Export as SVG', () => this.exportSvg(chart)));
+    head.append(tools);
+
+    const toggles = el('div', 'plot-signals', '');
+    toggles.setAttribute('role', 'group');
+    toggles.setAttribute('aria-label', `Signals shown in ${name}`);
+    chart.toggles = chart.refs.map((ref, j) => {
+      const box = document.createElement('input');
+      box.type = 'checkbox';
+      box.checked = u.series[j + 1].show;
+      box.dataset.toggle = ref.col;
+      box.dataset.run = String(this.runs[ref.run].id ?? ref.run);
+      box.addEventListener('change', () => u.setSeries(j + 1, { show: box.checked }));
+      const lab = el('label', 'plot-signal', '');
+      const sw = el('span', 'swatch', '');
+      sw.style.background = chart.meta[j].color;
+      sw.setAttribute('aria-hidden', 'true');
+      lab.append(box, sw, document.createTextNode(ref.label));
+      lab.title = `Show or hide ${ref.label}`;
+      toggles.append(lab);
+      return box;
+    });
+    head.after(toggles);
+
+    const over = u.over;
+    over.tabIndex = 0;
+    over.setAttribute('role', 'application');
+    over.setAttribute('aria-label', `${name} plot: a or b picks a cursor, arrows move it, plus and minus zoom y, page up and page down pan, 0 autoscales`);
+    over.addEventListener('wheel', (e) => {
+      e.preventDefault();
+      const rect = over.getBoundingClientRect();
+      const at = 1 - (e.clientY - rect.top) / rect.height;
+      if (e.shiftKey) this.yStep(chart, { shift: (e.deltaY < 0 ? 1 : -1) * PAN });
+      else this.yStep(chart, { factor: e.deltaY < 0 ? 1.25 : 1 / 1.25, at });
+    }, { passive: false });
+    over.addEventListener('keydown', (e) => {
+      let done = true;
+      if (e.key === '+' || e.key === '=') this.yStep(chart, { factor: YZOOM });
+      else if (e.key === '-' || e.key === '_') this.yStep(chart, { factor: 1 / YZOOM });
+      else if (e.key === 'PageUp' || e.key === 'ArrowUp') this.yStep(chart, { shift: PAN });
+      else if (e.key === 'PageDown' || e.key === 'ArrowDown') this.yStep(chart, { shift: -PAN });
+      else if (e.key === '0') this.autoscale(chart);
+      else done = this.cursors.key(e);
+      if (done) e.preventDefault();
+    });
+    this.cursors.attach(chart);
+  }
+
+  seriesChanged(chart) {
+    chart.refs.forEach((r, j) => {
+      const box = chart.toggles && chart.toggles[j];
+      if (box) box.checked = chart.u.series[j + 1].show;
+    });
+    chart.el.dataset.hidden = chart.refs.filter((r, j) => !chart.u.series[j + 1].show).map((r) => r.col).join(' ');
+    this.cursors.updateChart(chart);
+  }
+
+  // The plot's y ranges now: Map key -> [min, max].
+  yRanges(chart) {
+    return new Map(chart.keys.map((k) => [k, [chart.u.scales[k].min, chart.u.scales[k].max]]));
+  }
+
+  yStep(chart, step) {
+    chart.yView = viewStep(this.yRanges(chart), step);
+    for (const [k, [min, max]] of chart.yView) chart.u.setScale(k, { min, max });
+  }
+
+  autoscale(chart) {
+    chart.yView = null;
+    const x = chart.u.scales.x;
+    chart.u.setScale('x', { min: x.min, max: x.max });
+  }
+
+  fileName(chart, ext) {
+    const ids = this.runs.map((r) => r.id).filter((id) => id !== undefined && id !== null);
+    return `fulcrum-run-${ids.join('-') || 'plot'}-${chart.group.signal}.${ext}`;
+  }
+
+  exportPng(chart) {
+    return exportPng(chart.u, this.fileName(chart, 'png'));
+  }
+
+  svgMeta(chart) {
+    const band = chart.group.balanced ? { scale: chart.keys[0], b: this.band * chart.bandFactor } : null;
+    return {
+      title: chart.group.title,
+      fmt: fmtTick,
+      series: chart.meta,
+      axes: chart.axes,
+      band,
+      marks: this.marksOf(chart).map((m) => ({ t: m.tb, color: m.color, text: `t_b = ${m.tb.toFixed(3)} s` })),
+      cursors: ['A', 'B'].filter((n) => this.cursors.t[n] !== null).map((n) => ({ name: n, t: this.cursors.t[n], color: CURSOR_COLORS[n] })),
+    };
+  }
+
+  exportSvg(chart) {
+    return exportSvg(chart.u, this.svgMeta(chart), this.fileName(chart, 'svg'));
   }
 
   xRange(min, max) {
@@ -249,19 +443,13 @@ export class RunPlots {
     return [0, hi];
   }
 
-  yRange(min, max, withBand) {
-    let lo = Number.isFinite(min) ? min : -1;
-    let hi = Number.isFinite(max) ? max : 1;
-    if (withBand) {
-      lo = Math.min(lo, -1.6 * this.band);
-      hi = Math.max(hi, 1.6 * this.band);
-    }
-    if (hi - lo < 1e-9) {
-      const d = Math.abs(hi) * 0.1 || 0.1;
-      lo -= d;
-      hi += d;
-    }
-    return uPlot.rangeNum(lo, hi, 0.08, true);
+  // A y scale's range: the plot's y view when zoomed or panned, else autoscaled from its
+  // shown series (all the plot's axes at once: their zeros aligned).
+  yRange(chart, u, key) {
+    if (chart.yView && chart.yView.has(key)) return chart.yView.get(key);
+    const band = chart.group.balanced ? this.band * chart.bandFactor : 0;
+    const ranges = autoRanges(u, chart.keys, band);
+    return ranges.get(key) || [-1, 1];
   }
 
   onSelect(u) {
@@ -279,15 +467,16 @@ export class RunPlots {
       const [min, max] = this.xRange(0, this.dataMaxT());
       c.u.setScale('x', { min, max });
     }
+    this.cursors.update();
   }
 
   dataMaxT() {
     return Math.max(0, ...this.runs.map((r) => r.data.lastT()));
   }
 
-  drawBand(u) {
-    const b = this.band;
-    const key = u.series[1] ? u.series[1].scale : null;
+  drawBand(u, chart) {
+    const b = this.band * chart.bandFactor;
+    const key = chart.keys[0];
     if (!key || !u.scales[key] || u.scales[key].min == null) return;
     const ctx = u.ctx;
     const { left, top, width, height } = u.bbox;
@@ -312,9 +501,21 @@ export class RunPlots {
     ctx.restore();
   }
 
-  drawMarkers(u) {
-    const marks = this.runs.map((r) => ({ tb: r.tb, color: this.overlay ? r.color : '#1b1f24', label: r.label }))
-      .filter((m) => Number.isFinite(m.tb));
+  // The t_b markers a plot carries: a run's own, on the plot of its plant's balanced signal
+  // (or the estimate drawn in its place), when that run has a series there.
+  marksOf(chart) {
+    return this.runs.map((r, ri) => {
+      const balanced = (r.plant && r.plant.balanced_signal) || chart.group.signal;
+      const own = chart.group.signal === balanced
+        && chart.refs.some((ref) => ref.run === ri && (ref.col === balanced || ref.col === `${balanced}_hat`));
+      return own && Number.isFinite(r.tb) ? { id: r.id, tb: r.tb, color: this.overlay ? r.color : '#1b1f24', label: r.label } : null;
+    }).filter(Boolean);
+  }
+
+  drawMarkers(u, chart) {
+    const marks = this.marksOf(chart);
+    const ids = marks.map((m) => String(m.id)).join(' ');
+    if (chart.el.dataset.tbRuns !== ids) chart.el.dataset.tbRuns = ids;
     if (!marks.length) return;
     const ctx = u.ctx;
     const px = uPlot.pxRatio;
@@ -364,11 +565,17 @@ export class RunPlots {
     this.lastDraw = performance.now();
     if (!this.charts.length) return;
     const shown = this.runs.map((r) => r.data.display());
+    const scaled = (arr, f) => {
+      if (f === 1) return arr;
+      const out = new Float64Array(arr.length);
+      for (let i = 0; i < arr.length; i += 1) out[i] = arr[i] * f;
+      return out;
+    };
     for (const chart of this.charts) {
       let data;
       if (this.runs.length === 1) {
         const d = shown[0];
-        data = [d.t, ...chart.refs.map((ref) => d.cols[ref.col])];
+        data = [d.t, ...chart.refs.map((ref) => scaled(d.cols[ref.col], ref.factor))];
       } else {
         // One table per run, joined on t (runs of other lengths or steps leave gaps).
         const tables = [];
@@ -377,7 +584,7 @@ export class RunPlots {
           const refs = chart.refs.filter((ref) => ref.run === ri);
           if (!refs.length) return;
           const d = shown[ri];
-          tables.push([Array.from(d.t), ...refs.map((ref) => Array.from(d.cols[ref.col]))]);
+          tables.push([Array.from(d.t), ...refs.map((ref) => Array.from(scaled(d.cols[ref.col], ref.factor)))]);
           order.push(...refs);
         });
         data = tables.length ? uPlot.join(tables) : [[], ...chart.refs.map(() => [])];
@@ -386,6 +593,7 @@ export class RunPlots {
       const points = this.runs.reduce((s, r, ri) => s + (chart.refs.some((ref) => ref.run === ri) ? r.data.n : 0), 0);
       chart.el.dataset.points = String(points);
     }
+    if (this.cursors.t.A !== null || this.cursors.t.B !== null) this.cursors.update();
   }
 
   cellWidth() {
