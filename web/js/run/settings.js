@@ -5,11 +5,14 @@
 // run spec they make (POST /api/runs, docs/cli.md), each number parsed strictly, an error
 // naming the spec field. On a rig the simulator's settings (x0, noise, disturbance) are
 // hidden and not sent, realtime is always on, and the spec has the `rig` block.
+// An angle of x0 is shown and typed in the angle unit chosen (scope/angle_units.js: rad or
+// deg) and always sent in radians; a preset's value is sent exactly as the plant gives it.
 import { state } from '../state.js';
 import { el } from '../dom.js';
 import { DECIMAL } from '../numbers.js';
 import { createX0Presets } from './x0_presets.js';
 import { createRigChoice } from './rig_choice.js';
+import { angleUnit, onAngleUnit, displayUnit, toDisplay, fromDisplay } from '../scope/angle_units.js';
 
 let uid = 0;
 
@@ -81,10 +84,22 @@ export function createSettings({ actions }) {
   const name = el('input', { type: 'text', id: 'run-name', maxlength: '200', placeholder: 'optional', autocomplete: 'off' });
 
   let x0Inputs = [];
+  let x0Units = [];   // the SI unit of each x0 input's state
+  // An x0 input shows its state in the angle unit chosen (scope/angle_units.js); the value
+  // set from a preset keeps its exact SI value (data-si) until the student types.
+  const showX0 = (input, i, si) => {
+    input.value = String(toDisplay(si, x0Units[i]));
+    input.dataset.si = String(si);
+    input.dataset.shown = input.value;
+  };
   const applyX0 = (x0) => x0Inputs.forEach((input, i) => {
-    input.value = String(x0[i] ?? 0);
+    showX0(input, i, Number(x0[i] ?? 0));
     input.removeAttribute('aria-invalid');
   });
+  const x0Label = (s, unit) => {
+    const shown = displayUnit(unit, angleUnit());
+    return shown ? `${s} (${shown})` : s;
+  };
   const presets = createX0Presets({ apply: applyX0 });
   const rig = createRigChoice({ onChange: () => syncRig() });
 
@@ -176,11 +191,15 @@ export function createSettings({ actions }) {
       presets.build(null);
       return;
     }
+    x0Units = [];
     plant.states.forEach((s, i) => {
       const unit = plant.units && plant.units[i] ? plant.units[i] : '';
-      const input = decimalInput({ 'data-x0': String(i), id: `x0-input-${i}` });
+      const input = decimalInput({ 'data-x0': String(i), id: `x0-input-${i}`, 'data-unit': unit });
       x0Inputs.push(input);
-      x0Box.append(field(unit ? `${s} (${unit})` : s, input, 'narrow x0-field'));
+      x0Units.push(unit);
+      const f = field(x0Label(s, unit), input, 'narrow x0-field');
+      f.dataset.state = s;
+      x0Box.append(f);
     });
     const start = presets.build(plant);
     applyX0(start ? start.x0 : plant.states.map(() => 0));
@@ -188,6 +207,28 @@ export function createSettings({ actions }) {
     sat.value = limit === null ? '' : String(limit);
     noise.title = `Gaussian sensor noise std, applied to every measured state (${measuredOf(plant).join(', ')}) in its unit; blank = none`;
   }
+
+  // An x0 input's value in SI: the preset's exact value while the text is what was shown,
+  // else the typed number in the unit shown.
+  function x0Value(input, i) {
+    const v = num(input, `x0[${i}]`);
+    if (input.dataset.si !== undefined && input.value === input.dataset.shown) return Number(input.dataset.si);
+    return fromDisplay(v, x0Units[i], angleUnit());
+  }
+
+  // The angle unit changed: each x0 input shows its SI value in the new unit.
+  onAngleUnit((next) => {
+    const prev = next === 'deg' ? 'rad' : 'deg';
+    x0Inputs.forEach((input, i) => {
+      const label = input.parentNode && input.parentNode.querySelector('label');
+      if (label && input.parentNode.dataset.state) label.textContent = x0Label(input.parentNode.dataset.state, x0Units[i]);
+      const raw = input.value.trim();
+      let si = null;
+      if (input.dataset.si !== undefined && input.value === input.dataset.shown) si = Number(input.dataset.si);
+      else if (DECIMAL.test(raw) && Number.isFinite(Number(raw))) si = fromDisplay(Number(raw), x0Units[i], prev);
+      if (si !== null) showX0(input, i, si);
+    });
+  });
 
   // The run spec for `plant`; params: the design panel's checked parameter overrides
   // (state.paramsReady()). Throws FieldError naming the field.
@@ -201,7 +242,7 @@ export function createSettings({ actions }) {
     s.dt_s = num(dt, 'dt_s', { positive: true, max: 0.1 });
     if (s.dt_s > s.duration_s) throw new FieldError('dt_s', `dt_s (${s.dt_s} s) must not exceed duration_s (${s.duration_s} s)`);
     const hardware = rig.block();
-    if (!hardware) s.x0 = x0Inputs.map((input, i) => num(input, `x0[${i}]`));
+    if (!hardware) s.x0 = x0Inputs.map((input, i) => x0Value(input, i));
     try {
       s.controller = state.controllerSpec();
     } catch (e) {
