@@ -18,6 +18,11 @@ import { createEstimatorEditor } from './design/estimator_editor.js';
 import { createCatchSwingUp } from './design/catch_swing_up.js';
 import { createDesignRequest } from './design/design_request.js';
 import { createResultView } from './design/result_view.js';
+import { OP } from './design/model_summary.js';
+
+// The controller fields a stored run's spec may have that the design panel (or, for
+// excitation, the Run panel) has inputs for.
+const LOADABLE = new Set(['method', 'Q_diag', 'Q', 'R', 'poles', 'K', 'Ts', 'estimator', 'catch_deg', 'swing_up', 'excitation', 'operating_point']);
 
 export async function initDesign(root) {
   // The parts refer to each other through these, filled in below in dependency order.
@@ -108,6 +113,26 @@ export async function initDesign(root) {
     }
   }
 
+  // state.loadDesign: a stored run's spec (its plant, params and controller) into the panel,
+  // as if typed (the plant switched first); resolves to the fields it could not take.
+  async function loadSpec(spec) {
+    if (!state.plants.some((p) => p.id === spec.plant)) throw new Error(`this server has no plant "${spec.plant}"`);
+    await settle();
+    if (picker.id() !== spec.plant) await picker.load(spec.plant);
+    await settle();
+    if (picker.id() !== spec.plant) throw new Error(`the plant "${spec.plant}" could not be loaded`);
+    const skipped = [];
+    if (spec.parameter_set !== undefined) skipped.push(`parameter_set ${spec.parameter_set}`);
+    skipped.push(...params.load(spec.params || {}).map((name) => `params.${name}`));
+    const c = spec.controller || {};
+    if (c.operating_point !== undefined && c.operating_point !== OP) skipped.push(`controller.operating_point ${c.operating_point} (the panel designs at ${OP})`);
+    if (c.method === 'lqrd' && c.Ts !== undefined && c.Ts !== spec.dt_s)
+      skipped.push(`controller.Ts ${c.Ts} s (the panel's discrete design is at the run's dt, ${spec.dt_s} s)`);
+    for (const k of Object.keys(c)) if (!LOADABLE.has(k)) skipped.push(`controller.${k}`);
+    skipped.push(...gain.load(c), ...estimator.load(c.estimator), ...swing.load(c));
+    return skipped;
+  }
+
   // Enter in any editor field (parameters included) designs.
   const onEnter = (e) => {
     if (e.key !== 'Enter' || e.isComposing) return;
@@ -130,6 +155,7 @@ export async function initDesign(root) {
     params.section.open = true;
   }));
   state.controllerSpec = controllerSpec;
+  state.loadDesign = loadSpec;
   state.paramsReady = () => params.ready(settle);
   if (!state.plants.length) {
     picker.showError('The server lists no plants.');

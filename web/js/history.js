@@ -2,6 +2,7 @@
 // /api/runs), one page of 50 at a time, filtered by plant and status on the server and by
 // name here (toolbar.js), sorted here over the loaded page. Per row (rows.js): pick for an
 // overlay, Open, Rename inline (rename.js), Delete with an inline confirmation (delete.js).
+// Below the table, the opened run's settings and "Load these settings" (run_settings.js).
 // Rows are kept by id between reloads, so polling (every 2 s while a run goes, every 5 s
 // otherwise, for runs started elsewhere) neither moves the focus nor throws away a rename
 // being typed.
@@ -13,6 +14,7 @@ import { createToolbar } from './history/toolbar.js';
 import { createRows } from './history/rows.js';
 import { createRename } from './history/rename.js';
 import { createDelete } from './history/delete.js';
+import { createRunSettings } from './history/run_settings.js';
 
 export function initHistory(section) {
   const errorBox = el('div', { id: 'history-error', role: 'alert', class: 'error' });
@@ -71,7 +73,10 @@ export function initHistory(section) {
   const scroller = el('div', { class: 'history-scroll', role: 'region', 'aria-label': 'run history table', tabindex: '0' }, table);
 
   section.classList.add('history');
-  section.append(hist.toolbar.filters, errorBox, hist.toolbar.overlayBar, scroller, empty, hist.toolbar.pager, hist.toolbar.statusLine);
+  // The opened run's settings, K and start state, and "Load these settings".
+  hist.runSettings = createRunSettings();
+  section.append(hist.toolbar.filters, errorBox, hist.toolbar.overlayBar, scroller, empty, hist.toolbar.pager, hist.toolbar.statusLine,
+    hist.runSettings.box);
 
   // ---- loading ----------------------------------------------------------------------------
   let loadSeq = 0;

@@ -7,7 +7,7 @@
 //
 // The parts share one object, `p` below, each reading the others from it when it needs
 // them. The panel talks to the other panels only through state.js's bus (events listed there).
-import { bus } from './state.js';
+import { state, bus } from './state.js';
 import { RunPlots } from './plots.js';
 import { renderEmpty } from './metrics.js';
 import { el } from './dom.js';
@@ -47,6 +47,12 @@ export function initRun(section) {
   p.settings.form.addEventListener('submit', (ev) => p.controls.submit(ev));
   bus.on('plant-changed', () => p.settings.build(chosenPlant()));
   p.settings.build(chosenPlant());
+  // "Load this run's settings" (the history): the run settings of a stored spec, once the
+  // design panel has switched to its plant (the x0 inputs are that plant's).
+  state.loadRunSettings = (spec) => {
+    p.settings.build(chosenPlant());
+    return p.settings.load(spec);
+  };
   // The rig box reads the rig's state again when a run starts or ends.
   bus.on('run-started', () => p.settings.rig.poke());
   bus.on('run-finished', () => p.settings.rig.poke());

@@ -41,6 +41,12 @@ export const state = {
   // overrides the parameter table holds and the server accepted, a copy to put in the run
   // spec) or {ok: false, field: 'params.<name>', message} (the message shown inline).
   paramsReady: async () => ({ ok: true, params: {} }),
+  // "Load this run's settings" (the history): a stored run's spec back into the panels, as if
+  // typed, so that Run repeats it. Set by the design panel (plant, params, controller; it
+  // switches the plant first) and by the Run panel (duration, dt, x0, saturation, noise,
+  // disturbance, excitation, realtime); each resolves to the spec fields it could not take.
+  loadDesign: async () => ['the design panel is not ready'],
+  loadRunSettings: () => ['the Run panel is not ready'],
 };
 
 // Formats a number for display: 4 significant digits, SI; full precision stays in data-value.

@@ -94,6 +94,27 @@ export function createCatchSwingUp() {
     return out;
   }
 
+  // A stored run's controller.swing_up and controller.catch_deg into the fields, as if typed.
+  // Returns the fields it could not take.
+  function load(c) {
+    const skipped = [];
+    if (!shown) {
+      if (c.swing_up !== undefined) skipped.push('controller.swing_up (this plant has none)');
+      if (c.catch_deg !== undefined) skipped.push('controller.catch_deg (this plant has no catch range)');
+      return skipped;
+    }
+    const su = c.swing_up && typeof c.swing_up === 'object' ? c.swing_up : null;
+    if (su && !available) skipped.push('controller.swing_up (not available on this plant)');
+    for (const f of SWINGUP_FIELDS) inputs[f.key].value = su && typeof su[f.key] === 'number' ? String(su[f.key]) : '';
+    if (su) for (const k of Object.keys(su)) if (!SWINGUP_FIELDS.some((f) => f.key === k)) skipped.push(`controller.swing_up.${k}`);
+    catchDeg.value = typeof c.catch_deg === 'number' ? String(c.catch_deg) : '';
+    autoCatch = false;
+    enabled.checked = Boolean(su) && available;
+    for (const input of [catchDeg, enabled, ...Object.values(inputs)]) input.removeAttribute('aria-invalid');
+    for (const input of Object.values(inputs)) input.disabled = !enabled.checked;
+    return skipped;
+  }
+
   // The inputs of an API field swing_up[.name] or catch_deg (without "controller."), or null.
   function inputsFor(f) {
     if (f === 'catch_deg') return [catchDeg];
@@ -102,5 +123,5 @@ export function createCatchSwingUp() {
     return [m[1] && inputs[m[1]] ? inputs[m[1]] : enabled];
   }
 
-  return { box, build, read, inputsFor };
+  return { box, build, read, load, inputsFor };
 }

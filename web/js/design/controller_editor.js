@@ -112,6 +112,45 @@ export function createControllerEditor({ edited, redrawPoles, lastK, report }) {
     };
   }
 
+  // A stored run's gain (its spec's controller: K, or method place with poles, or lqr / lqrd
+  // with Q_diag or Q and R) into the editor, as if typed; lqrd is the discrete domain (at the
+  // Run panel's dt). Returns the fields it could not take, with why.
+  function load(c) {
+    const n = plant.states.length, nu = plant.inputs.length;
+    const isM = (M, rows, cols) => Array.isArray(M) && M.length === rows &&
+      M.every((row) => Array.isArray(row) && row.length === cols && row.every(Number.isFinite));
+    const skipped = [];
+    let chosen = null;
+    if (c.K !== undefined) {
+      if (isM(c.K, nu, n)) {
+        editors.K.set(c.K);
+        chosen = 'K';
+      } else skipped.push(`controller.K (not ${nu} x ${n})`);
+    } else if (c.method === 'place' || (c.method === undefined && c.poles !== undefined)) {
+      if (Array.isArray(c.poles) && c.poles.length === n) {
+        editors.place.set(c.poles);
+        chosen = 'place';
+      } else skipped.push(`controller.poles (not ${n} poles)`);
+    } else if (c.method === undefined || c.method === 'lqr' || c.method === 'lqrd') {
+      // R: a number, or a multiple of the identity (the editor's R x I).
+      let R = typeof c.R === 'number' ? c.R : null;
+      if (R === null && isM(c.R, nu, nu) && c.R.every((row, i) => row.every((v, j) => v === (i === j ? c.R[0][0] : 0)))) R = c.R[0][0];
+      const Q = isM(c.Q, n, n) ? { Q: c.Q } : Array.isArray(c.Q_diag) && c.Q_diag.length === n ? { Q_diag: c.Q_diag } : null;
+      if (Q && R !== null) {
+        editors.lqr.set({ ...Q, R });
+        chosen = 'lqr';
+      } else skipped.push('controller.Q / R (the editor takes Q_diag or an n x n Q, and R times the identity)');
+    } else {
+      skipped.push(`controller.method ${c.method} (the design panel has LQR, lqrd, pole placement and K)`);
+    }
+    if (!chosen) return skipped;
+    method.value = chosen;
+    domain.value = chosen === 'lqr' && c.method === 'lqrd' ? 'discrete' : 'continuous';
+    showMethod();
+    edited();
+    return skipped;
+  }
+
   // The inputs an API error's field (without "controller.") names; the message helps when
   // the field has no index. null: not a field of this editor.
   function inputsFor(f, message = '') {
@@ -171,6 +210,7 @@ export function createControllerEditor({ edited, redrawPoles, lastK, report }) {
     build,
     syncDomain,
     readGainSpec,
+    load,
     inputsFor,
     isDiscrete,
     ready: () => Boolean(editors.lqr),

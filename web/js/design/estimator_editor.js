@@ -78,6 +78,27 @@ export function createEstimatorEditor() {
     return e;
   }
 
+  // A stored run's controller.estimator (absent: the default high-pass) into the editor, as
+  // if typed. Returns the fields it could not take.
+  function load(e) {
+    const skipped = [];
+    const est = e || { type: 'high_pass' };
+    if (!fields[est.type]) return [`controller.estimator.type ${est.type}`];
+    select.value = est.type;
+    if (est.type === 'high_pass') cutoff.value = String(est.cutoff_rad_s ?? DEFAULT_CUTOFF);
+    if (est.type === 'luenberger' && Array.isArray(est.poles))
+      poles.value = est.poles.map((p) => poleText(Array.isArray(p) ? p : [p, 0])).join(', ');
+    if (est.type === 'kalman') {
+      qn.value = Array.isArray(est.Qn_diag) ? est.Qn_diag.join(', ') : '';
+      rn.value = Array.isArray(est.Rn_diag) ? est.Rn_diag.join(', ') : '';
+    }
+    const known = { high_pass: ['cutoff_rad_s'], finite_difference: [], luenberger: ['poles'], kalman: ['Qn_diag', 'Rn_diag'] }[est.type];
+    for (const k of Object.keys(est)) if (k !== 'type' && !known.includes(k)) skipped.push(`controller.estimator.${k}`);
+    for (const input of [select, cutoff, poles, qn, rn]) input.removeAttribute('aria-invalid');
+    sync();
+    return skipped;
+  }
+
   // The inputs of an API field "estimator[.name]" (without "controller."), or null.
   function inputsFor(f) {
     const m = /^estimator(?:\.(\w+))?/.exec(f);
@@ -86,5 +107,5 @@ export function createEstimatorEditor() {
     return [m[1] && map[m[1]] ? map[m[1]] : select];
   }
 
-  return { box, build, read, inputsFor };
+  return { box, build, read, load, inputsFor };
 }

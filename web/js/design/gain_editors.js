@@ -57,7 +57,23 @@ export function buildLqr(plant, init) {
     hintQ,
     h('div', { class: 'row' }, h('label', { for: 'r-input', text: 'R' }), r,
       h('span', { class: 'hint', text: `input weight (× I, ${plant.inputs.length} input${plant.inputs.length > 1 ? 's' : ''}); cost ∫ xᵀQx + uᵀRu dt` })));
-  return { el, q, diagOnly, r };
+  // A stored design's weights into the editor: {Q_diag} or a full {Q}, and R (a number).
+  function set({ Q_diag, Q, R }) {
+    const full = Array.isArray(Q);
+    if (diagOnly.checked === full) {
+      diagOnly.checked = !full;
+      diagOnly.dispatchEvent(new Event('change'));
+    }
+    for (let i = 0; i < n; i++)
+      for (let j = 0; j < n; j++) {
+        if (full) q[i][j].value = String(Q[i][j]);
+        else if (i === j) q[i][j].value = String(Q_diag[i]);
+        q[i][j].removeAttribute('aria-invalid');
+      }
+    r.value = String(R);
+    r.removeAttribute('aria-invalid');
+  }
+  return { el, q, diagOnly, r, set };
 }
 
 function negText(s) {
@@ -114,7 +130,18 @@ export function buildPlace(plant, init) {
   const el = h('div', { class: 'method-place' },
     table,
     h('p', { class: 'hint', text: 's-plane poles (the continuous model). Complex poles come in conjugate pairs: a non-zero Im fills the next row with its conjugate.' }));
-  return { el, re, im, followers };
+  // Stored poles (n of them, each a number or [re, im]) into the editor.
+  function set(list) {
+    list.forEach((p, k) => {
+      const [a, b] = Array.isArray(p) ? p : [p, 0];
+      re[k].value = String(a);
+      im[k].value = String(b ?? 0);
+      re[k].removeAttribute('aria-invalid');
+      im[k].removeAttribute('aria-invalid');
+    });
+    refresh(-1);
+  }
+  return { el, re, im, followers, set };
 }
 
 // copyLast(k): fills the editor with the last designed K (the copy button's action).
@@ -142,7 +169,12 @@ export function buildK(plant, copyLast) {
     h('div', { class: 'qgrid-scroll' }, table),
     h('div', { class: 'row' }, copy),
     h('p', { class: 'hint', text: 'u = −K x in SI units (V per m, rad, m/s, rad/s). Design shows K and the closed-loop poles eig(A − BK), computed in the browser.' }));
-  return { el, k, copy };
+  // A stored gain (m x n) into the editor.
+  const set = (K) => k.forEach((row, i) => row.forEach((input, j) => {
+    input.value = String(K[i][j]);
+    input.removeAttribute('aria-invalid');
+  }));
+  return { el, k, copy, set };
 }
 
 export function readLqr(ed, names) {

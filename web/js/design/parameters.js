@@ -255,10 +255,29 @@ export function createParameters({ plantId, edited, summary, onModel, reportUnex
     return unknown;
   }
 
+  // A stored run's params (its overrides) into the table: those values, every other
+  // parameter at its default, and the model updated now. The text is the exact value when the
+  // short one would not read back to it. Returns the names the table does not have.
+  function load(values = {}) {
+    const unknown = Object.keys(values).filter((name) => !input(name) || typeof values[name] !== 'number');
+    for (const field of body.querySelectorAll('input[data-param]')) {
+      const v = values[field.dataset.param];
+      field.value = typeof v === 'number' ? (decimal(paramText(v)) === v ? paramText(v) : String(v)) : defaultText[field.dataset.param];
+      field.removeAttribute('aria-invalid');
+    }
+    updateEditedMarks();
+    edited(PARAMS_CHANGED);
+    clearTimeout(modelTimer);
+    modelTimer = null;
+    modelPending = update();
+    return unknown;
+  }
+
   return {
     section,
     body,
     apply,
+    load,
     reset: reset_,
     read,
     input,

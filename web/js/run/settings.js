@@ -282,6 +282,71 @@ export function createSettings({ actions }) {
     return s;
   }
 
+  // "Load this run's settings": a stored run's spec into the form, as if typed (the x0 inputs
+  // are those of its plant, which the design panel switched to first). Returns the spec fields
+  // the form has no input for.
+  function load(s) {
+    const skipped = [];
+    const put = (input, v) => {
+      input.value = v;
+      input.removeAttribute('aria-invalid');
+    };
+    const known = ['plant', 'params', 'parameter_set', 'duration_s', 'dt_s', 'x0', 'controller', 'actuator', 'sensors', 'disturbances', 'realtime', 'name', 'rig'];
+    for (const k of Object.keys(s)) if (!known.includes(k)) skipped.push(k);
+    if (s.rig) skipped.push('rig (choose it in "Run on")');
+    put(duration, String(s.duration_s ?? 20));
+    put(dt, String(s.dt_s ?? 0.001));
+    if (Array.isArray(s.x0) && s.x0.length === x0Inputs.length) applyX0(s.x0);
+    else if (s.x0 !== undefined) skipped.push('x0');
+    const act = s.actuator || {};
+    const plantSat = state.plant && state.plant.limits ? state.plant.limits.saturation_v : null;
+    const satV = act.saturation_v !== undefined ? act.saturation_v : plantSat;
+    put(sat, typeof satV === 'number' ? String(satV) : '');
+    for (const k of Object.keys(act)) if (k !== 'saturation_v') skipped.push(`actuator.${k}`);
+    const sens = s.sensors || {};
+    const std = sens.noise_std;
+    const oneStd = Array.isArray(std) && std.length > 0 && std.every((v) => v === std[0]);
+    put(noise, oneStd ? String(std[0]) : '');
+    if (std !== undefined && !oneStd) skipped.push('sensors.noise_std (not one value for every measured state)');
+    for (const k of Object.keys(sens)) if (k !== 'noise_std') skipped.push(`sensors.${k}`);
+    const dist = Array.isArray(s.disturbances) ? s.disturbances : [];
+    const d0 = dist[0];
+    if (dist.length === 1 && (d0.type === 'input_step' || d0.type === 'input_impulse')) {
+      distType.value = d0.type;
+      put(distTime, String(d0.t_s));
+      put(distMag, String(d0.magnitude));
+    } else {
+      distType.value = 'none';
+      if (dist.length) skipped.push('disturbances (the form has one input step or impulse)');
+    }
+    syncDisturbance();
+    const e = s.controller && s.controller.excitation;
+    excShape.value = 'none';
+    if (e && ['prbs', 'chirp', 'square', 'sine'].includes(e.shape)) {
+      excShape.value = e.shape;
+      put(excAmp, String(e.amplitude ?? 1));
+      const extra = { prbs: ['band_hz'], chirp: ['f0_hz', 'f1_hz', 'sweep_s'], square: ['period_s'], sine: ['period_s'] }[e.shape];
+      if (e.shape === 'prbs' && Array.isArray(e.band_hz)) {
+        put(excLow, String(e.band_hz[0]));
+        put(excHigh, String(e.band_hz[1]));
+      } else if (e.shape === 'chirp') {
+        put(excLow, String(e.f0_hz));
+        put(excHigh, String(e.f1_hz));
+        if (e.sweep_s !== undefined && e.sweep_s !== s.duration_s) skipped.push('controller.excitation.sweep_s (the form sweeps over the run)');
+      } else if (typeof e.period_s === 'number') {
+        put(excLow, String(1 / e.period_s));
+      }
+      for (const k of Object.keys(e)) if (k !== 'shape' && k !== 'amplitude' && !extra.includes(k)) skipped.push(`controller.excitation.${k}`);
+    } else if (e) {
+      skipped.push('controller.excitation');
+    }
+    syncExcitation();
+    if (!rig.chosen()) realtime.checked = s.realtime !== false;
+    // The design panel's discrete design follows the run's dt.
+    dt.dispatchEvent(new Event('input', { bubbles: true }));
+    return skipped;
+  }
+
   // The run inputs a spec field names, if any.
   function inputFor(f) {
     if (!f) return [];
@@ -311,5 +376,5 @@ export function createSettings({ actions }) {
     return [];
   }
 
-  return { form, build, spec, inputFor, rig };
+  return { form, build, spec, load, inputFor, rig };
 }
