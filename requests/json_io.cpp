@@ -26,7 +26,7 @@ std::string number_text(double v) {
 double entry(const nlohmann::json& j, const std::string& field) {
     const double v = number_from_json(j, field);
     if (std::isfinite(v) && std::abs(v) > kMaxEntry)
-        throw RequestError(field, field + " must be at most 1e12 in magnitude, got " + number_text(v), "value");
+        throw RequestError(field, field + " must be at most 1e15 in magnitude, got " + number_text(v), "value");
     return v;
 }
 

@@ -16,9 +16,9 @@ namespace fulcrum::requests {
 
 inline constexpr std::size_t kNoLimit = std::numeric_limits<std::size_t>::max();
 // The largest magnitude of an entry of a matrix, vector or pole list (model, weights, gains,
-// poles, x0, noise): far beyond any lab model, and far enough below the double range that the
-// numerics' products cannot overflow. Infinite entries pass, for the core's own checks.
-inline constexpr double kMaxEntry = 1e12;
+// poles, x0, noise): beyond any lab model (seed 003 weighs the QUBE with R = 5e12), and far
+// enough below the double range that the numerics' products cannot overflow. Infinite entries pass, for the core's own checks.
+inline constexpr double kMaxEntry = 1e15;
 
 // Field paths: join_field("controller", "R") == "controller.R", join_field("", "x0") == "x0";
 // index_field("poles", 2) == "poles[2]".

@@ -1,6 +1,7 @@
 #include "core/plants/plant_support.hpp"
 
 #include <cmath>
+#include <cstdio>
 
 #include "core/control/checks.hpp"
 
@@ -9,7 +10,9 @@ namespace fulcrum::core::plant_support {
 void check_value(const char* name, Domain domain, double v) {
     const std::string field = std::string("params.") + name;
     auto fail = [&](const char* rule) {
-        throw ValueError(field, field + " must be " + rule + ", got " + std::to_string(v));
+        char got[32];
+        std::snprintf(got, sizeof got, "%.6g", v);  // -1, not -1.000000
+        throw ValueError(field, field + " must be " + rule + ", got " + got);
     };
     if (!std::isfinite(v)) throw ValueError(field, field + " must be a finite number");
     switch (domain) {

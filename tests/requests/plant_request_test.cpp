@@ -166,3 +166,18 @@ TEST_CASE("the stays-balanced check: within its allowance and in the band at the
     CHECK(none[0]["pass"] == false);
     CHECK(none[0]["detail"] == "undefined: no balance time: never within +-0.05 of zero");
 }
+
+TEST_CASE("every rig's own default design (the editors' start) is accepted and designs: the QUBE's seed 003 R = 5e12 too", "[plants][design]") {
+    // The entry-magnitude cap once refused the QUBE's default R, so its page opened on a
+    // design that failed ("R must be at most 1e12 in magnitude").
+    for (const std::string& id : fulcrum::core::plant_ids()) {
+        INFO(id);
+        const json p = fulcrum::requests::plant_json(*fulcrum::core::make_plant(id));
+        const json& d = p.at("default_design");
+        const json lqr = fulcrum::requests::design({{"plant", id}, {"method", "lqr"}, {"Q_diag", d.at("Q_diag")}, {"R", d.at("R")}});
+        CHECK(lqr.at("K").size() == 1);
+        for (const auto& s : lqr.at("closed_loop_poles")) CHECK(s.at(0).get<double>() < 0.0);  // [re, im], stable
+        const json place = fulcrum::requests::design({{"plant", id}, {"method", "place"}, {"poles", d.at("poles")}});
+        CHECK(place.at("K").size() == 1);
+    }
+}
