@@ -336,7 +336,7 @@ export class RunPlots {
       button('zoom-out', '−', 'Zoom out y', () => this.yStep(chart, { factor: 1 / YZOOM })),
       button('pan-up', '↑', 'Pan up (show higher values)', () => this.yStep(chart, { shift: PAN })),
       button('pan-down', '↓', 'Pan down (show lower values)', () => this.yStep(chart, { shift: -PAN })),
-      button('autoscale', 'Auto', 'Autoscale y', () => this.autoscale(chart)),
+      button('autoscale', 'Auto', 'Auto scale y', () => this.autoscale(chart)),
       button('png', 'PNG', 'Export as PNG', () => this.exportPng(chart)),
       button('svg', 'SVG', 'Export as SVG', () => this.exportSvg(chart)));
     head.append(tools);

@@ -30,7 +30,7 @@ export function createToolbar(hist) {
   const clearPicks = el('button', { type: 'button', class: 'history-clear-picks', text: 'Clear picks', hidden: true });
   const overlayBar = el('div', { class: 'history-overlay-bar' }, overlayButton, pickedInfo, clearPicks);
 
-  const prevButton = el('button', { type: 'button', class: 'history-prev', text: '‹ Prev', disabled: true, 'aria-label': 'previous page' });
+  const prevButton = el('button', { type: 'button', class: 'history-prev', text: '‹ Prev', disabled: true, 'aria-label': 'Prev: previous page' });
   const nextButton = el('button', { type: 'button', class: 'history-next', text: 'Next ›', disabled: true, 'aria-label': 'next page' });
   const totalText = el('span', { class: 'history-total', id: 'history-total' });
   const pageText = el('span', { class: 'history-page hint' });
