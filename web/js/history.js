@@ -26,6 +26,7 @@ export function initHistory(section) {
       offset: 0,
       plant: '',
       status: '',
+      verdict: '',
       search: '',
       sortKey: 'created',
       sortDir: 'desc',
@@ -104,7 +105,7 @@ export function initHistory(section) {
     section.setAttribute('aria-busy', 'true');
     loading = (async () => {
       try {
-        const res = await api.runs({ limit: PAGE, offset: view.offset, plant: view.plant, status: view.status });
+        const res = await api.runs({ limit: PAGE, offset: view.offset, plant: view.plant, status: view.status, verdict: view.verdict });
         if (seq !== loadSeq) return;
         const list = Array.isArray(res && res.runs) ? res.runs : [];
         view.total = Number.isFinite(res && res.total) ? res.total : list.length;
@@ -115,7 +116,7 @@ export function initHistory(section) {
         }
         view.runs = list;
         view.loaded = true;
-        if (view.total === 0 && !view.plant && !view.status) view.picked.clear(); // nothing left to pick
+        if (view.total === 0 && !view.plant && !view.status && !view.verdict) view.picked.clear(); // nothing left to pick
         hist.setError('');
       } catch (e) {
         if (seq !== loadSeq) return;
@@ -201,7 +202,7 @@ export function initHistory(section) {
     // Empty states.
     let emptyText = '';
     if (view.loaded && list.length === 0) {
-      if (view.total === 0 && !view.plant && !view.status) emptyText = 'No runs yet. Start one in the Run panel; it appears here.';
+      if (view.total === 0 && !view.plant && !view.status && !view.verdict) emptyText = 'No runs yet. Start one in the Run panel; it appears here.';
       else if (view.runs.length === 0) emptyText = 'No runs match these filters.';
       else emptyText = `No run on this page has a name containing “${view.search.trim()}”.`;
     }

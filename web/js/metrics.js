@@ -60,6 +60,19 @@ function checksList(checks, plantId = '') {
   return list;
 }
 
+// The run's one verdict (metrics.verdict, the server's) beside its status: a run can complete
+// and fail (the rig fell over), or stop early and still have passed what it measured.
+function verdictLine(run, metrics) {
+  const v = metrics && metrics.verdict;
+  const result = v && ['pass', 'fail', 'none'].includes(v.result) ? v.result : 'none';
+  const status = run && run.status ? run.status : '';
+  const text = v ? v.text || '' : 'no verdict stored (the run was stored before the server judged runs)';
+  return el('div', { id: 'run-verdict', class: `run-verdict verdict-${result}`, 'data-verdict': result, role: 'status' },
+    el('span', { class: 'verdict-badge', text: result === 'pass' ? 'PASS' : result === 'fail' ? 'FAIL' : 'NOT JUDGED' }),
+    el('span', { class: 'verdict-text', text }),
+    status ? el('span', { class: 'run-status-chip', 'data-status': status, title: 'whether the run ran to its end', text: `run ${status}` }) : null);
+}
+
 export function timingText(run) {
   const t = run && run.timing;
   if (!t) return 'Timing: not recorded';
@@ -128,7 +141,7 @@ export function renderMetrics(panel, { run, metrics, plant, final = true }) {
         `mean |${signal}| over ${metrics.window_s ?? 10} s from t_b`),
       card(`max |${signal}| after t_b`, 'max_abs_after_balance', metrics.max_abs_after_balance, sUnit, 'largest deviation from t_b to the end'));
     const top = el('div', { class: 'metrics-top' }, cards, checksList(storedChecks(metrics), (plant && plant.id) || (run && run.plant) || ''));
-    panel.append(top);
+    panel.append(verdictLine(run, metrics), top);
   }
   const lower = el('div', { class: 'metrics-lower' });
   if (metrics) lower.append(spreadTable(metrics, plant));

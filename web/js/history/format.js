@@ -25,12 +25,21 @@ export const COLUMNS = [
   { key: 'id', label: 'ID', value: (r) => r.id, num: true },
   { key: 'name', label: 'Name', value: (r) => (r.name || '').toLowerCase() },
   { key: 'plant', label: 'Plant', value: (r) => r.plant || '' },
-  { key: 'status', label: 'Status', value: (r) => r.status || '' },
+  { key: 'status', label: 'Status', title: 'whether the run ran to its end (completed, stopped, failed, ...)', value: (r) => r.status || '' },
+  { key: 'verdict', label: 'Verdict', title: "the server's verdict on the run: its rig's checks all pass, or not", value: (r) => verdictOf(r) },
   { key: 'created', label: 'Created', value: (r) => timeOf(r.created), num: true, left: true },
   { key: 'samples', label: 'Samples', title: 'stored samples, and the wall time the run took', value: (r) => r.samples, num: true },
   { key: 'balance_time_s', label: 't_b', unit: 's', title: 'balance time t_b (metrics.balance_time_s)', value: (r) => metric(r, 'balance_time_s'), num: true },
   { key: 'deviation_index', label: 'I_p', title: 'deviation index I_p (metrics.deviation_index)', value: (r) => metric(r, 'deviation_index'), num: true },
 ];
+
+// The server's one verdict on a run (metrics.verdict.result): 'pass', 'fail', or 'none'
+// (still going, no metrics, or stored before the server judged runs).
+export const VERDICTS = ['pass', 'fail', 'none'];
+export function verdictOf(run) {
+  const v = run && run.metrics && run.metrics.verdict;
+  return v && VERDICTS.includes(v.result) ? v.result : 'none';
+}
 
 export function setText(node, text) {
   if (node.textContent !== text) node.textContent = text;

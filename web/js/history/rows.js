@@ -4,7 +4,7 @@
 // delete confirmation).
 import { state, bus, fmt } from '../state.js';
 import { el } from '../dom.js';
-import { LIVE, metric, setText, setAttr, formatCreated, wallSeconds, formatWall } from './format.js';
+import { LIVE, metric, setText, setAttr, formatCreated, wallSeconds, formatWall, verdictOf } from './format.js';
 
 const plantName = (id) => {
   const p = (state.plants || []).find((q) => q.id === id);
@@ -37,6 +37,7 @@ export function createRows(hist) {
       name: el('td', { class: 'col-name' }),
       plant: el('td', { class: 'col-plant' }),
       status: el('td', { class: 'col-status' }),
+      verdict: el('td', { class: 'col-verdict' }),
       created: el('td', { class: 'col-created' }),
       samples: el('td', { class: 'col-samples num' }),
       tb: el('td', { class: 'col-balance_time_s num', dataset: { metric: 'balance_time_s' } }),
@@ -116,6 +117,16 @@ export function createRows(hist) {
     badge.className = `badge status-${run.status || 'unknown'}`;
     setAttr(c.status, 'data-status', run.status || '');
     setAttr(badge, 'title', run.error ? `error: ${run.error}` : null);
+
+    // The verdict apart from the status: a completed run whose rig fell over fails.
+    if (!c.verdict.firstChild) c.verdict.append(el('span', { class: 'badge' }));
+    const vb = c.verdict.firstChild;
+    const verdict = verdictOf(run);
+    const vText = run.metrics && run.metrics.verdict ? run.metrics.verdict.text || '' : '';
+    setText(vb, verdict === 'none' ? '—' : verdict);
+    vb.className = `badge verdict-${verdict}`;
+    setAttr(c.verdict, 'data-verdict', verdict);
+    setAttr(vb, 'title', vText || (LIVE.has(run.status) ? 'judged when the run ends' : 'no verdict: no checks were run'));
 
     const created = formatCreated(run.created);
     if (!c.created.firstChild) c.created.append(el('time'));

@@ -1,9 +1,9 @@
-// The run history's controls around the table: the filters (plant and status on the
-// server, name here), Reload, the overlay bar (#overlay-button, the picked runs) and the
+// The run history's controls around the table: the filters (plant, status and verdict on
+// the server, name here), Reload, the overlay bar (#overlay-button, the picked runs) and the
 // pager. The plants are the server's (GET /api/plants, state.plants).
 import { state, bus } from '../state.js';
 import { el } from '../dom.js';
-import { PAGE, POLL_MS, STATUSES, LIVE, setText } from './format.js';
+import { PAGE, POLL_MS, STATUSES, VERDICTS, LIVE, setText } from './format.js';
 
 // hist: the panel (history.js): view, rows, load(), render().
 export function createToolbar(hist) {
@@ -15,6 +15,9 @@ export function createToolbar(hist) {
   const statusSelect = el('select', { id: 'history-filter-status' },
     el('option', { value: '', text: 'all' }),
     ...STATUSES.map((s) => el('option', { value: s, text: s })));
+  const verdictSelect = el('select', { id: 'history-filter-verdict' },
+    el('option', { value: '', text: 'all' }),
+    ...VERDICTS.map((v) => el('option', { value: v, text: v === 'none' ? 'none (not judged)' : v })));
   const searchInput = el('input', {
     id: 'history-search', type: 'search', placeholder: 'part of a name', autocomplete: 'off', spellcheck: 'false',
   });
@@ -22,6 +25,7 @@ export function createToolbar(hist) {
   const filters = el('div', { class: 'history-toolbar', role: 'search', 'aria-label': 'filter runs' },
     el('label', { class: 'field', for: 'history-filter-plant' }, el('span', { text: 'Plant' }), plantSelect),
     el('label', { class: 'field', for: 'history-filter-status' }, el('span', { text: 'Status' }), statusSelect),
+    el('label', { class: 'field', for: 'history-filter-verdict' }, el('span', { text: 'Verdict' }), verdictSelect),
     el('label', { class: 'field history-search-field', for: 'history-search' }, el('span', { text: 'Name contains' }), searchInput),
     reloadButton);
 
@@ -52,7 +56,7 @@ export function createToolbar(hist) {
 
   // The pager and the status line for the loaded page.
   function renderPager() {
-    const filtered = view.plant || view.status;
+    const filtered = view.plant || view.status || view.verdict;
     setText(totalText, `${view.total} run${view.total === 1 ? '' : 's'}${filtered ? ' match' + (view.total === 1 ? 'es' : '') : ''}`);
     const first = view.runs.length ? view.offset + 1 : 0;
     const last = view.offset + view.runs.length;
@@ -81,6 +85,11 @@ export function createToolbar(hist) {
   });
   statusSelect.addEventListener('change', () => {
     view.status = statusSelect.value;
+    view.offset = 0;
+    hist.load();
+  });
+  verdictSelect.addEventListener('change', () => {
+    view.verdict = verdictSelect.value;
     view.offset = 0;
     hist.load();
   });
