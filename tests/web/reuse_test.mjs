@@ -154,3 +154,49 @@ test('a pole placement with noise, a disturbance, an excitation and an edited pa
   assert.ok(sameK(rerun.K, run.K), `K ${JSON.stringify(rerun.K)} vs ${JSON.stringify(run.K)}`);
   assert.deepEqual(problems, []);
 });
+
+// A discrete LQR (lqrd at the run's dt), and a QUBE run with a gain given directly, a
+// Luenberger observer with complex poles, the energy swing-up and a catch range: each loaded
+// into the editors it belongs to, and Run posts the same spec and gets the same K.
+test('a discrete LQR, and a QUBE gain given directly with an observer, swing-up and catch range, are loaded and repeated', async () => {
+  const specs = [
+    { plant: 'seesaw', duration_s: 3, dt_s: 0.002, realtime: false, x0: [-0.3, 0.2, 0, 0],
+      controller: { method: 'lqrd', Ts: 0.002, Q_diag: [2000, 6000, 0, 0], R: 10 }, actuator: { saturation_v: 6 } },
+    { plant: 'qube', duration_s: 3, dt_s: 0.001, realtime: false, x0: [0, 3.141592653589793, 0, 0],
+      controller: { K: [[-2, 35, -1.5, 3]], estimator: { type: 'luenberger', poles: [[-80, 10], [-80, -10], -100, -110] },
+        catch_deg: 25, swing_up: { k_e: 800, a_max: 4 } },
+      actuator: { saturation_v: 10 } },
+  ];
+  const { page, problems } = await openDashboard(lab.browser.context, lab.server.url);
+  for (const spec of specs) {
+    const res = await fetch(`${lab.server.url}/api/runs`, { method: 'POST', headers: { 'Content-Type': 'application/json' }, body: JSON.stringify(spec) });
+    const body = await res.text();
+    assert.equal(res.status, 201, body);
+    const { id } = JSON.parse(body);
+    for (let i = 0; i < 100 && ['queued', 'running'].includes((await getRun(id)).status); i += 1) await new Promise((r) => setTimeout(r, 100));
+    const run = await getRun(id);
+    await page.click('#history-panel .history-reload');
+    await page.waitForSelector(`#history-table tr[data-run-id="${id}"]`);
+    assert.equal(await loadSettingsOf(page, id), 'all', await page.textContent('#load-settings-status'));
+    assert.equal(await page.inputValue('#plant-select'), spec.plant);
+    if (spec.controller.method === 'lqrd') {
+      assert.equal(await page.inputValue('#method-select'), 'lqr');
+      assert.equal(await page.inputValue('#domain-select'), 'discrete');
+      assert.equal(Number(await page.inputValue('#dt-input')), 0.002);
+    } else {
+      assert.equal(await page.inputValue('#method-select'), 'K');
+      const K = await page.$$eval('input[data-k]', (ins) => ins.map((i) => Number(i.value)));
+      assert.deepEqual(K, spec.controller.K[0]);
+      assert.equal(await page.inputValue('#estimator-select'), 'luenberger');
+      assert.equal(await page.isChecked('#swingup-enabled'), true);
+      assert.equal(Number(await page.inputValue('#swingup-k-e')), 800);
+      assert.equal(Number(await page.inputValue('#catch-deg')), 25);
+    }
+    await shot(page, `${spec.plant}-loaded`);
+    const again = await startRun(page);
+    const rerun = await getRun(again);
+    assert.deepEqual(rerun.spec, run.spec);
+    assert.ok(sameK(rerun.K, run.K), `K ${JSON.stringify(rerun.K)} vs ${JSON.stringify(run.K)}`);
+  }
+  assert.deepEqual(problems, []);
+});

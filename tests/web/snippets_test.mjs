@@ -89,6 +89,13 @@ test('the MATLAB snippet run in Octave gives the server\'s K: LQR1, lqrd, dlqr o
   // The seed's own K (recomputed in Octave, tests/data/seed-values.json) for the two seed designs.
   const lqr1 = await design(LQR1);
   assertSameK(octaveK(matlabSnippet({ request: LQR1, response: lqr1 })), seeds.seesaw.lqr[0].K, 'LQR1', 'seed-values');
+  // A full Q (off-diagonal entries) and a cross weight N: lqr(A, B, Q, R, N).
+  const full = { plant: 'seesaw', operating_point: 'upright', method: 'lqr', R: 10, N: [[1], [-2], [0.5], [0]],
+    Q: [[2000, 100, 0, 0], [100, 6000, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]] };
+  const fullK = await design(full);
+  const fullText = matlabSnippet({ request: full, response: fullK });
+  assert.match(fullText, /lqr\(A, B, Q, R, N\)/);
+  assertSameK(octaveK(fullText), fullK.K, 'full Q, N');
   // dlqr on a model given as discrete matrices (the lqrd answer's ZOH plant), Q and R as given.
   const zoh = (await design(LQRD)).discrete_model;
   const dlqr = { model: { A: zoh.A, B: zoh.B, Ts: zoh.Ts }, method: 'dlqr', Q_diag: [2000, 6000, 1, 0], R: 10 };

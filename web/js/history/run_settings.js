@@ -23,6 +23,12 @@ function numbers(values, attr, names = [], units = []) {
     }))))));
 }
 
+// {k: v, ...} as "k v, k v" (lists as lists), `first` (a key) in front without its name.
+const pairs = (o, first = null) => [
+  ...(first && o[first] !== undefined ? [String(o[first])] : []),
+  ...Object.entries(o).filter(([k]) => k !== first).map(([k, v]) => `${k} ${Array.isArray(v) ? list(v) : v}`),
+].join(', ');
+
 // The controller as a student reads it.
 function controllerLines(c = {}) {
   const out = [];
@@ -35,10 +41,12 @@ function controllerLines(c = {}) {
   if (c.Q_diag) out.push(['Q_diag', list(c.Q_diag)]);
   if (c.Q) out.push(['Q', c.Q.map(list).join('; ')]);
   if (c.R !== undefined) out.push(['R', Array.isArray(c.R) ? c.R.map(list).join('; ') : fmt(c.R, 6)]);
-  if (c.estimator) out.push(['Estimator', Object.entries(c.estimator).map(([k, v]) => (k === 'type' ? v : `${k} ${Array.isArray(v) ? list(v) : v}`)).join(', ')]);
+  if (c.estimator) out.push(['Estimator', pairs(c.estimator, 'type')]);
   if (c.catch_deg !== undefined) out.push(['Catch range', `${c.catch_deg} deg`]);
-  if (c.swing_up) out.push(['Swing-up', Object.keys(c.swing_up).length ? JSON.stringify(c.swing_up) : 'on (defaults)']);
-  if (c.excitation) out.push(['Excitation', JSON.stringify(c.excitation)]);
+  if (c.swing_up) out.push(['Swing-up', Object.keys(c.swing_up).length ? `on, ${pairs(c.swing_up)}` : 'on (defaults)']);
+  if (c.excitation) out.push(['Excitation', pairs(c.excitation, 'shape')]);
+  for (const k of ['references', 'integral_state', 'K_i', 'K_u', 'input_delay_samples', 'N', 'operating_point'])
+    if (c[k] !== undefined) out.push([k, typeof c[k] === 'object' ? JSON.stringify(c[k]) : String(c[k])]);
   return out;
 }
 
