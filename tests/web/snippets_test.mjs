@@ -205,5 +205,19 @@ test('the copy buttons put the snippet of the design shown on the clipboard', as
   assertSameK(octaveK(mp), await pageK(), 'page SFC1');
   assertSameK(octaveK(mp), seeds.seesaw.place[0].K, 'page SFC1', 'seed-values');
   await shot(page, 'place-copied');
+
+  // A browser that refuses the clipboard: the text is shown, selected, to copy by hand.
+  await page.evaluate(() => {
+    navigator.clipboard.writeText = () => Promise.reject(new DOMException('denied', 'NotAllowedError'));
+  });
+  await page.click('#copy-python');
+  await page.waitForSelector('.snippet-box[data-copied="python-shown"] #snippet-text:not([hidden])');
+  assert.equal(await page.inputValue('#snippet-text'), pythonSnippet(place));
+  const selected = await page.evaluate(() => {
+    const t = document.getElementById('snippet-text');
+    return document.activeElement === t && t.selectionStart === 0 && t.selectionEnd === t.value.length;
+  });
+  assert.ok(selected, 'the shown text is focused and selected');
+  await shot(page, 'clipboard-refused');
   assert.deepEqual(problems, []);
 });
