@@ -131,7 +131,7 @@ test('1366x768: a Q cell reached with the keyboard is not hidden under the pinne
   }
 });
 
-for (const size of [{ w: 800, h: 900, scale: 1, name: '800x900' }, { w: 910, h: 512, scale: 1.5, name: '1366x768 at 150 %' }]) {
+for (const size of [{ w: 1366, h: 768, scale: 1, name: '1366x768' }, { w: 800, h: 900, scale: 1, name: '800x900' }, { w: 910, h: 512, scale: 1.5, name: '1366x768 at 150 %' }]) {
   test(`${size.name}: no content is cut off sideways`, async () => {
     await emulate(size.w, size.h, size.scale);
     const clip = await clippedContent();
