@@ -248,9 +248,20 @@ test('y zoom, pan, wheel, keys and autoscale on a plot', async () => {
   r = await y();
   assert.ok(relClose(r.max - r.min, span, 1e-9), 'zoom out doubles it back');
 
-  // The wheel zooms about the pointer: the value under it stays where it is.
+  // Over a plot without focus the wheel leaves it alone (the panel scrolls as anywhere).
   const over = page.locator(`${plot} .u-over`);
-  const box = await over.boundingBox();
+  await over.scrollIntoViewIfNeeded();
+  let box = await over.boundingBox();
+  await page.evaluate(() => document.activeElement && document.activeElement.blur());
+  const unfocused = await y();
+  await page.mouse.move(box.x + box.width / 2, box.y + box.height / 2);
+  await page.mouse.wheel(0, -100);
+  await page.waitForTimeout(100);
+  assert.deepEqual(await y(), unfocused, 'no zoom on a plot without focus');
+  // On the focused plot the wheel zooms about the pointer: the value under it stays put.
+  await over.scrollIntoViewIfNeeded();
+  await over.focus();
+  box = await over.boundingBox();
   // Chromium's mouse events are at whole pixels: a pointer at one.
   const py = Math.round(box.y + box.height * 0.25) - box.y;
   const before = await y();
@@ -262,11 +273,31 @@ test('y zoom, pan, wheel, keys and autoscale on a plot', async () => {
   assert.ok(relClose(after.max - after.min, (before.max - before.min) / 1.25, 1e-6), `wheel: ${before.max - before.min} -> ${after.max - after.min}`);
   assert.ok(Math.abs(valueAt(after) - valueAt(before)) < 1e-6 * span, `the value under the pointer: ${valueAt(before)} -> ${valueAt(after)}`);
 
+  // Shift+drag pans: the value under the pointer moves with it (30 px down).
+  const dragFrom = await y();
+  const x0 = Math.round(box.x + box.width * 0.6);
+  const y0 = Math.round(box.y + box.height * 0.4);
+  await page.mouse.move(x0, y0);
+  await page.keyboard.down('Shift');
+  await page.mouse.down();
+  await page.mouse.move(x0, y0 + 15);
+  await page.mouse.move(x0, y0 + 30);
+  await page.mouse.up();
+  await page.keyboard.up('Shift');
+  const dragged = await y();
+  const spanNow = dragFrom.max - dragFrom.min;
+  const grabbed = dragFrom.max - ((y0 - box.y) / box.height) * spanNow;
+  const underAfter = dragged.max - ((y0 + 30 - box.y) / box.height) * spanNow;
+  assert.ok(relClose(dragged.max - dragged.min, spanNow, 1e-9), 'a pan keeps the span');
+  assert.ok(Math.abs(underAfter - grabbed) < 1e-9 * span, `the grabbed value ${grabbed} is under the pointer after the drag: ${underAfter}`);
+  assert.equal(await page.getAttribute('#cursor-a-t', 'data-value'), '', 'a Shift+drag places no cursor');
+
   // Keys on the focused plot: - zooms out, 0 autoscales.
   await over.focus();
+  const pre = await y();
   await page.keyboard.press('-');
   const k = await y();
-  assert.ok(relClose(k.max - k.min, 2 * (after.max - after.min), 1e-9), 'the - key zooms out');
+  assert.ok(relClose(k.max - k.min, 2 * (pre.max - pre.min), 1e-9), 'the - key zooms out');
   await shot(page, 'zoomed');
   await page.click(`${plot} button[data-scope="autoscale"]`);
   r = await y();

@@ -122,7 +122,7 @@ export class RunPlots {
     this.bar.setAttribute('role', 'group');
     this.bar.setAttribute('aria-label', 'Scope: cursors and angle unit');
     const hint = el('span', 'hint scope-hint',
-      'Wheel over a plot: y zoom (Shift: pan). Focus a plot: a / b cursor, arrows step it, + / − zoom, PageUp / PageDown pan, 0 autoscale.');
+      'Click a plot: cursor A, then B. On a focused plot: wheel zooms y (Shift+wheel or Shift+drag pans), a / b pick a cursor, arrows step it, + / − zoom, PageUp / PageDown pan, 0 autoscales.');
     this.bar.append(angleUnitControl(), this.cursors.controls, hint);
     if (container.parentNode) container.before(this.bar);
     onAngleUnit(() => this.rebuild());
@@ -366,7 +366,10 @@ export class RunPlots {
     over.tabIndex = 0;
     over.setAttribute('role', 'application');
     over.setAttribute('aria-label', `${name} plot: a or b picks a cursor, arrows move it, plus and minus zoom y, page up and page down pan, 0 autoscales`);
+    // The wheel zooms y over a focused plot (a click or Tab focuses it) or with Ctrl held;
+    // over one not focused it scrolls the panel as anywhere else.
     over.addEventListener('wheel', (e) => {
+      if (document.activeElement !== over && !e.ctrlKey) return;
       e.preventDefault();
       const rect = over.getBoundingClientRect();
       const at = 1 - (e.clientY - rect.top) / rect.height;
@@ -383,6 +386,28 @@ export class RunPlots {
       else done = this.cursors.key(e);
       if (done) e.preventDefault();
     });
+    // Shift+drag pans y: the value under the pointer follows it (uPlot's time selection and
+    // the cursor click do not see this drag).
+    chart.el.addEventListener('mousedown', (e) => {
+      if (!e.shiftKey || e.button !== 0 || !over.contains(e.target)) return;
+      e.stopPropagation();
+      e.preventDefault();
+      over.focus();
+      const start = this.yRanges(chart);
+      const y0 = e.clientY;
+      const h = over.getBoundingClientRect().height || 1;
+      const move = (m) => {
+        const f = (m.clientY - y0) / h;
+        chart.yView = new Map([...start].map(([k, [min, max]]) => [k, [min + f * (max - min), max + f * (max - min)]]));
+        for (const [k, [min, max]] of chart.yView) u.setScale(k, { min, max });
+      };
+      const up = () => {
+        window.removeEventListener('mousemove', move, true);
+        window.removeEventListener('mouseup', up, true);
+      };
+      window.addEventListener('mousemove', move, true);
+      window.addEventListener('mouseup', up, true);
+    }, true);
     this.cursors.attach(chart);
   }
 
