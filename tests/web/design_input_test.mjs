@@ -105,7 +105,7 @@ test('strict decimal numbers: a decimal comma, hex, binary and Infinity are refu
 
   await page.fill('input[data-q="0,0"]', '1,5');
   let err = await design(page);
-  assert.match(err, /Q_diag\[0\]/);
+  assert.match(err, /Q at row 1, column 1/);
   assert.match(err, /use "\." as the decimal point/);
   assert.equal(await page.getAttribute('input[data-q="0,0"]', 'aria-invalid'), 'true');
   await shot(page, 'decimal-comma');
@@ -113,7 +113,7 @@ test('strict decimal numbers: a decimal comma, hex, binary and Infinity are refu
   for (const bad of ['0x10', '0b1', 'Infinity', '1e400', '1 000']) {
     await page.fill('input[data-q="0,0"]', bad);
     err = await design(page);
-    assert.match(err, /Q_diag\[0\].*(is not a number|is out of range)/, bad);
+    assert.match(err, /Q at row 1, column 1.*(is not a number|is out of range)/, bad);
     assert.equal(await page.isVisible('#design-result'), false, `${bad}: no result shown`);
   }
   await page.fill('input[data-q="0,0"]', '1.5e1');
@@ -124,8 +124,8 @@ test('strict decimal numbers: a decimal comma, hex, binary and Infinity are refu
   // A decimal comma in a parameter: the same message, inline under the table.
   await page.fill('input[data-param="m_c"]', '0,5');
   err = await design(page);
-  assert.match(await page.textContent('#params-error'), /params\.m_c.*use "\." as the decimal point/);
-  assert.match(err, /params\.m_c/);
+  assert.match(await page.textContent('#params-error'), /the parameter m_c \(kg\).*use "\." as the decimal point/i);
+  assert.match(err, /the parameter m_c/i);
   await page.click('#params-reset');
 
   // The discrete design reads the Run panel's dt: an empty dt is reported, not taken as 1 ms.
@@ -147,9 +147,54 @@ test('strict decimal numbers: a decimal comma, hex, binary and Infinity are refu
   const k = await page.$$eval('#k-result [data-k]', (els) => els.map((e) => Number(e.dataset.value)));
   assert.deepEqual(k, [0, -20, 0, 0]);
   await page.fill('input[data-k="0,2"]', '0x10');
-  assert.match(await design(page), /K\[0\]\[2\].*is not a number/);
+  assert.match(await design(page), /K at row 1, column 3.*is not a number/);
 
   await page.selectOption('#method-select', 'lqr');
+  assert.deepEqual(problems, []);
+});
+
+test("errors speak the student's words at the field (Q's cell, R, a parameter, the start angle); the API keeps its field path", async () => {
+  // Issue 13: Q = 1e308 answered "C(1, 1) is infinite" (a matrix the student never typed, no
+  // field marked), R = 1e300 "R must be positive definite: its smallest eigenvalue is
+  // 1e+300", a parameter "params.m_c must be > 0, got -1.000000", the start "x0[1]".
+  const { page, problems } = await open();
+  await page.selectOption('#plant-select', 'seesaw');
+  await page.waitForSelector('#matrix-A td');
+  await page.selectOption('#method-select', 'lqr');
+  await page.selectOption('#domain-select', 'continuous');
+  await page.fill('input[data-q="0,0"]', '1e308');
+  let err = await design(page);
+  assert.match(err, /^Q at row 1, column 1 must be at most 1e15 in magnitude/);
+  assert.doesNotMatch(err, /C\(|Q_diag/);
+  assert.equal(await page.getAttribute('input[data-q="0,0"]', 'aria-invalid'), 'true');
+  assert.equal(await page.getAttribute('#design-error', 'title'), 'API field: Q_diag[0]');
+  await shot(page, 'words-q');
+  await page.fill('input[data-q="0,0"]', '2000');
+  await page.fill('#r-input', '1e300');
+  err = await design(page);
+  assert.match(err, /^R must be at most 1e15 in magnitude, got 1e\+300/);
+  assert.doesNotMatch(err, /positive definite/);
+  assert.equal(await page.getAttribute('#r-input', 'aria-invalid'), 'true');
+  await page.fill('#r-input', '10');
+  await page.fill('input[data-param="m_c"]', '-1');
+  err = await design(page);
+  assert.match(await page.textContent('#params-error'), /^The parameter m_c \(kg\) must be > 0, got -1$/);
+  assert.doesNotMatch(err, /params\.|1\.000000/);
+  await page.click('#params-reset');
+  assert.equal(await design(page), '');
+  // The run panel: the start angle by its name.
+  await page.fill('#x0-input-1', '');
+  await page.click('#run-button');
+  await page.waitForFunction(() => document.getElementById('run-error').textContent.trim() !== '');
+  assert.match(await page.textContent('#run-error'), /^The start theta: enter a number/);
+  assert.equal(await page.getAttribute('#run-error', 'data-field'), 'x0[1]');
+  // The API itself keeps the machine path.
+  const res = await fetch(`${lab.server.url}/api/design`, {
+    method: 'POST', headers: { 'Content-Type': 'application/json' },
+    body: JSON.stringify({ plant: 'seesaw', method: 'lqr', Q_diag: [1e308, 1, 0, 0], R: 1 }),
+  });
+  assert.equal(res.status, 400);
+  assert.equal((await res.json()).field, 'Q_diag[0]');
   assert.deepEqual(problems, []);
 });
 
@@ -165,7 +210,9 @@ test('state.paramsReady(): the parameters shown, flushed, or the inline error', 
   assert.equal(r.ok, false);
   assert.equal(r.field, 'params.m_c');
   assert.match(r.message, /is not a number/);
-  assert.equal(r.message, (await page.textContent('#params-error')).trim());
+  // The page says it in words (field_words.js); state.paramsReady() keeps the field path.
+  assert.match(r.message, /params\.m_c/);
+  assert.match((await page.textContent('#params-error')).trim(), /^The parameter m_c \(kg\): is not a number/);
   assert.equal(await page.getAttribute('input[data-param="m_c"]', 'aria-invalid'), 'true');
   await shot(page, 'param-invalid');
 
@@ -182,7 +229,7 @@ test('state.paramsReady(): the parameters shown, flushed, or the inline error', 
   assert.equal(r.ok, false);
   assert.equal(r.field, 'params.m_c');
   assert.match(r.message, /m_c/);
-  assert.equal(r.message, (await page.textContent('#params-error')).trim());
+  assert.equal((await page.textContent('#params-error')).trim(), 'The parameter m_c (kg) must be > 0, got -1');
 
   await page.click('#params-reset');
   assert.deepEqual(await paramsReady(page), { ok: true, params: {} });

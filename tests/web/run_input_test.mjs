@@ -39,16 +39,16 @@ test('a comma in a number field is an error naming it; nothing starts', async ()
   await page.fill('#saturation-input', '5.5');
   await page.fill('#x0-input-0', '-0,1');
   await page.click('#run-button');
-  assert.match(await runError(page), /x0\[0\].*decimal point/);
+  assert.match(await runError(page), /The start x_c.*decimal point/);
   assert.equal(await page.getAttribute('#x0-input-0', 'aria-invalid'), 'true');
   await page.click('#x0-preset-seed');
   await page.fill('#duration-input', '');
   await page.click('#run-button');
-  assert.match(await runError(page), /duration_s: enter a number/);
+  assert.match(await runError(page), /The duration: enter a number/);
   assert.equal(await page.getAttribute('#duration-input', 'aria-invalid'), 'true');
   await page.fill('#duration-input', '1e1x');
   await page.click('#run-button');
-  assert.match(await runError(page), /duration_s: "1e1x" is not a number/);
+  assert.match(await runError(page), /The duration: "1e1x" is not a number/);
 
   await page.waitForTimeout(300);
   assert.equal(await runsTotal(), 0, 'no run was started');

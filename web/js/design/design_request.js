@@ -11,6 +11,7 @@ import { eigenvalues } from '../splane.js';
 import { el as h } from '../dom.js';
 import { FieldError, setInvalid, clearInvalid } from './fields.js';
 import { OP, linearizationOf } from './model_summary.js';
+import { inWords } from '../field_words.js';
 
 // deps: plantId(), settle() (waits for a plant switch and the model update), params
 // (parameters.js), gain (controller_editor.js), view (result_view.js, set later with
@@ -31,9 +32,12 @@ export function createDesignRequest({ plantId, settle, params, gain, inputsForFi
   let editSeq = 0;
   let running = 0;
 
-  function showError(message, inputs) {
-    error.textContent = message;
-    setInvalid(inputs, message);
+  // The message in the student's words (field_words.js); the API's field stays in the title.
+  function showError(message, inputs, field = '') {
+    const text = inWords(message, field);
+    error.textContent = text;
+    error.title = field ? `API field: ${field}` : '';
+    setInvalid(inputs, text);
     if (inputs.length && inputs[0]) error.dataset.field = inputs[0].dataset.q ?? inputs[0].id ?? '';
   }
 
@@ -106,8 +110,8 @@ export function createDesignRequest({ plantId, settle, params, gain, inputsForFi
       status.textContent = 'The inputs changed while designing: press Design again.';
       return true;
     };
-    const fail = (message, inputs = []) => {
-      showError(message, inputs);
+    const fail = (message, inputs = [], field = '') => {
+      showError(message, inputs, field);
       status.textContent = '';
       if (lastResult && lastResult.fresh) markStale('The last design failed: the K shown is from an earlier design.');
       else if (state.design) {
@@ -122,14 +126,14 @@ export function createDesignRequest({ plantId, settle, params, gain, inputsForFi
     } catch (e) {
       if (!(e instanceof FieldError)) throw e;
       if (e.field.startsWith('params.')) params.showError(e.message, e.inputs);
-      fail(e.message, e.inputs);
+      fail(e.message, e.inputs, e.field);
       return;
     }
     // The model must be the one of these parameters (settle() ran any pending update).
     const modelError = params.error();
     if (modelError) {
       const name = /^params\.(.+)$/.exec(modelError.field)?.[1];
-      fail(modelError.message, name ? [params.input(name)].filter(Boolean) : []);
+      fail(modelError.message, name ? [params.input(name)].filter(Boolean) : [], modelError.field);
       return;
     }
     const discrete = gain.isDiscrete();
@@ -160,7 +164,7 @@ export function createDesignRequest({ plantId, settle, params, gain, inputsForFi
         let msg = e.message;
         if (e.field === 'Ts') msg += ' (Ts is the Run panel’s dt)';
         if (e.field.startsWith('params.')) params.showError(e.message, inputs);
-        fail(msg, inputs);
+        fail(msg, inputs, e.field);
         return;
       }
     }

@@ -8,6 +8,7 @@ import { api, ApiError } from '../api.js';
 import { state } from '../state.js';
 import { el as h } from '../dom.js';
 import { FieldError, numInput, panelSection, parseNumber, decimal, setInvalid, clearInvalid, guard } from './fields.js';
+import { inWords } from '../field_words.js';
 
 const DEBOUNCE_MS = 300;
 const PARAMS_CHANGED = 'The parameters changed since this design: K is stale. Press Design to update it.';
@@ -143,8 +144,9 @@ export function createParameters({ plantId, edited, summary, onModel, reportUnex
   // Shows a parameter problem inline: #params-error and the inputs marked.
   function showError(message, inputs) {
     clearInvalid(body);
-    error.textContent = message;
-    setInvalid(inputs, message);
+    const text = inWords(message);
+    error.textContent = text;
+    setInvalid(inputs, text);
     summary.setOutdated(true);
     summary.setStatus('shown for the last valid parameters');
   }

@@ -2,6 +2,7 @@
 // input it names marked aria-invalid and focused. Fields of the design panel (controller.*,
 // params.*) say so.
 import { el } from '../dom.js';
+import { inWords } from '../field_words.js';
 
 // root: the panel (its invalid marks are cleared); inputFor(field): the run inputs a spec
 // field names.
@@ -17,14 +18,15 @@ export function createRunError({ root, inputFor }) {
   // or `params` (from its parameters).
   function show(e, prefix = '') {
     const f = e && e.field ? e.field : '';
-    let msg = e && e.message ? e.message : String(e);
-    if (f && !msg.includes(f)) msg = `${f}: ${msg}`;
+    // In the student's words (field_words.js), led by the field's when it names none.
+    let msg = inWords(e && e.message ? e.message : String(e), f);
     if (e && e.controller) msg = `Controller (design panel) — ${msg}`;
     if (e && e.params) msg = `Plant parameters (design panel) — ${msg}`;
     box.textContent = prefix ? `${prefix}${msg}` : msg;
     const inputs = inputFor(f);
     inputs.forEach((i) => i.setAttribute('aria-invalid', 'true'));
     box.dataset.field = f;
+    box.title = f ? `API field: ${f}` : '';
     if (inputs[0]) inputs[0].focus();
   }
 
