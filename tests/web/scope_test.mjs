@@ -3,7 +3,7 @@
 // marker only on its own rig's plot; the velocities plot's two y-axes share their zero; y
 // zoom, pan, wheel and autoscale; cursors A and B with delta-t and delta-y; a signal hidden
 // and shown again; PNG and SVG export; angles in degrees for display and for x0, the API
-// still in radians. Every number is checked against the stored run's CSV or the geometry of
+// still in radians; a live run's y zoom held while samples stream in. Every number is checked against the stored run's CSV or the geometry of
 // the page, not against what the page printed before. Screenshots in
 // build/web-artifacts/scope/.
 import { test } from 'node:test';
@@ -496,5 +496,57 @@ test('a signal hidden and shown again (checkbox and legend), and PNG and SVG exp
     const yk = parsed.theta[k0][1] + ((csv.theta[k] - csv.theta[k0]) / (csv.theta[k1] - csv.theta[k0])) * (parsed.theta[k1][1] - parsed.theta[k0][1]);
     assert.ok(Math.abs(parsed.theta[k][1] - yk) < 0.02, `point ${k}: y ${parsed.theta[k][1]}, theta ${csv.theta[k]} maps to ${yk}`);
   }
+  // In degrees the SVG's axis says so, and its y ticks are degrees: the axis spans the
+  // radian data times 180/pi.
+  await page.selectOption('#angle-unit', 'deg');
+  const deg = await shownSvg('theta');
+  const degTexts = await page.evaluate((t) => {
+    const doc = new DOMParser().parseFromString(t, 'image/svg+xml');
+    return { labels: [...doc.querySelectorAll('text.axis-label')].map((e) => e.textContent),
+      ticks: [...doc.querySelectorAll('text.tick-y0')].map((e) => Number(e.textContent)),
+      n: [...doc.querySelectorAll('g[data-series="theta"] polyline')].reduce((a, pl) => a + pl.getAttribute('points').trim().split(/\s+/).length, 0) };
+  }, deg.text);
+  assert.ok(degTexts.labels.includes('theta (deg)'), `labels ${degTexts.labels}`);
+  assert.equal(degTexts.n, csv.t.length);
+  assert.ok(Math.max(...degTexts.ticks) >= 0.5 * Math.max(...csv.theta) * DEG, `degree ticks up to ${Math.max(...degTexts.ticks)}, theta up to ${Math.max(...csv.theta) * DEG} deg`);
+  await page.selectOption('#angle-unit', 'rad');
+  assert.deepEqual(problems, []);
+});
+
+test('the scope on a live run: a y zoom holds while samples stream in, a cursor reads the stored samples', async () => {
+  const { page, problems } = await probedPage();
+  await designSeesawLqr1(page);
+  if (!(await page.isChecked('#realtime-checkbox'))) await page.check('#realtime-checkbox');
+  await page.fill('#duration-input', '4');
+  await page.fill('#dt-input', '0.002');
+  await page.click('#x0-preset-seed');
+  await page.fill('#run-name', 'live scope');
+  const created = page.waitForResponse((r) => r.url().endsWith('/api/runs') && r.request().method() === 'POST');
+  await page.click('#run-button');
+  const { id } = await (await created).json();
+  const points = () => page.$eval('#plots .plot[data-signal="theta"]', (e) => Number(e.dataset.points));
+  await page.waitForFunction(() => Number(document.querySelector('#plots .plot[data-signal="theta"]').dataset.points) > 200);
+  await page.click('.plot[data-signal="theta"] button[data-scope="zoom-in"]');
+  const held = (await scalesOf(page, 'theta')).rad;
+  const n0 = await points();
+  // The cursor A at the window's middle (2 s of 0..4 s), placed while the run goes.
+  const over = page.locator('.plot[data-signal="theta"] .u-over');
+  await over.focus();
+  await page.keyboard.press('a');
+  await page.waitForTimeout(800);
+  const n1 = await points();
+  assert.ok(n1 > n0 + 100, `still streaming: ${n0} -> ${n1} samples`);
+  assert.equal(await page.getAttribute('#run-status', 'data-status'), 'running');
+  assert.deepEqual((await scalesOf(page, 'theta')).rad, held, 'the zoomed y range holds while samples arrive');
+  await shot(page, 'live-zoomed');
+  await page.waitForSelector('#run-status[data-status="completed"]', { timeout: 30000 });
+  await page.waitForFunction(() => Number(document.querySelector('#plots .plot[data-signal="theta"]').dataset.points) === 2001);
+  const csv = await csvOf(id);
+  const tA = Number(await page.getAttribute('#cursor-a-t', 'data-value'));
+  const iA = nearest(csv.t, tA);
+  assert.ok(Math.abs(csv.t[iA] - tA) < 1e-9, `A at a stored sample time: ${tA}`);
+  assert.ok(tA <= 2 + 1e-9, `A at the middle of the window or the last sample then: ${tA}`);
+  const a = Number(await page.getAttribute('.plot[data-signal="theta"] .scope-readout tr[data-series="theta"] td[data-col="a"]', 'data-value'));
+  assert.ok(Math.abs(a - csv.theta[iA]) < 1e-12 + 1e-9 * Math.abs(csv.theta[iA]), `theta at A: ${a} vs ${csv.theta[iA]}`);
   assert.deepEqual(problems, []);
 });
