@@ -393,7 +393,7 @@ test('the start state in degrees; the run still gets radians', async () => {
   const x0 = seeds.seesaw.initial_state;
   assert.match(await page.textContent('label[for="x0-input-1"]'), /theta \(deg\)/);
   assert.match(await page.textContent('label[for="x0-input-0"]'), /x_c \(m\)/);
-  assert.ok(relClose(Number(await page.inputValue('#x0-input-1')), x0[1] * DEG, 1e-12), 'theta shown in degrees');
+  assert.ok(relClose(Number(await page.inputValue('#x0-input-1')), x0[1] * DEG, 1e-11), 'theta shown in degrees (to 12 digits)');
   assert.equal(Number(await page.inputValue('#x0-input-0')), x0[0], 'x_c in metres, as it was');
   // The preset as it is: the API gets its exact radians.
   let { spec } = await runShort(page, 'preset in degrees');

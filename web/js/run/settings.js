@@ -88,7 +88,9 @@ export function createSettings({ actions }) {
   // An x0 input shows its state in the angle unit chosen (scope/angle_units.js); the value
   // set from a preset keeps its exact SI value (data-si) until the student types.
   const showX0 = (input, i, si) => {
-    input.value = String(toDisplay(si, x0Units[i]));
+    // In degrees to 12 digits (the seed's 0.212232037043 rad is 12.16 deg, not 12.16000000002).
+    const shown = toDisplay(si, x0Units[i]);
+    input.value = String(shown === si ? si : Number(shown.toPrecision(12)));
     input.dataset.si = String(si);
     input.dataset.shown = input.value;
   };
