@@ -8,6 +8,7 @@
 #include "core/control/discretize.hpp"
 #include "core/control/lqr.hpp"
 #include "core/control/place.hpp"
+#include "requests/analysis.hpp"
 #include "requests/json_io.hpp"
 #include "requests/plant_request.hpp"
 
@@ -180,13 +181,14 @@ nlohmann::json poles_with_delay(const Eigen::MatrixXd& A, const Eigen::MatrixXd&
 nlohmann::json design_checked(const nlohmann::json& req, const Limits& limits) {
     require_object(req, "", " (the design spec)");
     reject_unknown_keys(req, {"model", "plant", "params", "parameter_set", "operating_point", "method", "Q", "Q_diag", "R", "N", "Ts",
-                              "poles", "input_delay_samples", "name", "description"},
+                              "poles", "input_delay_samples", "name", "description", "analysis"},
                         "");
     check_text(req, "name", "name");
     check_text(req, "description", "description");
     if (req.contains("model") && req.contains("plant"))
         throw RequestError("plant", "give either \"model\" (matrices) or \"plant\" (a rig by name), not both", "value");
     nlohmann::json linearization;
+    AnalysisContext actx;  // the analysis' defaults: the plant's start, limit and balanced signal
     const core::StateSpace model = [&] {
         if (!req.contains("plant"))
             return model_from_json(required(req, "model", "{\"A\": [[...]], \"B\": [[...]]} or \"plant\": a rig id from GET /api/plants"),
@@ -206,6 +208,13 @@ nlohmann::json design_checked(const nlohmann::json& req, const Limits& limits) {
                                "the " + plant->id() + "'s linearization at \"" + op +
                                    "\" is not finite with these parameters",
                                "non_finite");
+        actx.states = plant->state_names();
+        actx.x_op = x_op;
+        const auto facts = plant->facts();
+        if (!facts.presets.empty()) actx.default_x0 = facts.presets.front().x0;
+        actx.default_saturation_v = plant->default_saturation_v();
+        for (std::size_t i = 0; i < actx.states.size(); ++i)
+            if (actx.states[i] == plant->balanced_signal()) actx.default_balanced = static_cast<Eigen::Index>(i);
         linearization = {{"plant", plant->id()}, {"operating_point", op}, {"states", plant->state_names()},
                          {"A", to_json(lin.A)}, {"B", to_json(lin.B)}};
         return lin;
@@ -250,6 +259,9 @@ nlohmann::json design_checked(const nlohmann::json& req, const Limits& limits) {
             const double Ts = sample_time(required(req, "Ts", "the sample time in seconds, e.g. 0.001"), "Ts");
             const auto d = relabel(fields, [&] { return core::lqrd(model.A, model.B, w.Q, w.R, w.N, Ts); });
             out["discrete_model"] = {{"A", to_json(d.Ad)}, {"B", to_json(d.Bd)}, {"Ts", Ts}};
+            actx.A = d.Ad;
+            actx.B = d.Bd;
+            actx.Ts = Ts;
             out["discrete_weights"] = {{"Q", to_json(d.Qd)}, {"R", to_json(d.Rd)}, {"N", to_json(d.Nd)}};
             // With the delay the input held over sample k is u[k-1], so the sampled cost's
             // cross weight Nd (O(Ts^2)) would couple x[k] with the state u[k-1] and leave no
@@ -300,6 +312,26 @@ nlohmann::json design_checked(const nlohmann::json& req, const Limits& limits) {
     }
     add_structure(out, model);
     if (!linearization.is_null()) out["linearization"] = linearization;
+    if (req.contains("analysis")) {
+        if (delay > 0)
+            throw RequestError("analysis", "the analysis is of the loop without input delay; leave out "
+                                           "input_delay_samples or the analysis",
+                               "value");
+        if (actx.A.size() == 0) {
+            actx.A = model.A;
+            actx.B = model.B;
+            actx.Ts = model.Ts;
+        }
+        actx.K = matrix_from_json(out["K"], "K");
+        if (actx.states.empty()) {
+            const auto& labels = req["model"].contains("states") ? req["model"]["states"] : nlohmann::json();
+            for (Eigen::Index i = 0; i < n; ++i)
+                actx.states.push_back(labels.is_array() && static_cast<Eigen::Index>(labels.size()) == n
+                                          ? labels[static_cast<std::size_t>(i)].get<std::string>()
+                                          : "x" + std::to_string(i));
+        }
+        out["analysis"] = analysis_from_json(req["analysis"], actx, limits);
+    }
     return out;
 }
 
