@@ -168,11 +168,47 @@ std::vector<double> frequencies_from_roots(const Eigen::VectorXcd& roots, double
     return w;
 }
 
-std::vector<Crossing> dedupe(std::vector<Crossing> c) {
-    std::sort(c.begin(), c.end(), [](const Crossing& a, const Crossing& b) { return a.w < b.w; });
-    std::vector<Crossing> out;
-    for (const auto& x : c)
-        if (out.empty() || x.w - out.back().w > 1e-8 * x.w) out.push_back(x);
+// The crossings found on the grid, then those from the polynomial roots that the grid did not
+// find (a tangent touch, or one outside the grid), in increasing w.
+std::vector<Crossing> merged(const std::vector<Crossing>& found, const std::vector<Crossing>& roots) {
+    std::vector<Crossing> scan;
+    for (const auto& x : found) {
+        bool known = false;
+        for (const auto& y : scan) known = known || std::abs(x.w - y.w) <= 1e-6 * x.w;
+        if (!known) scan.push_back(x);
+    }
+    for (const auto& x : roots) {
+        bool known = false;
+        for (const auto& y : scan) known = known || std::abs(x.w - y.w) <= 1e-6 * x.w;
+        if (!known) scan.push_back(x);
+    }
+    std::sort(scan.begin(), scan.end(), [](const Crossing& a, const Crossing& b) { return a.w < b.w; });
+    return scan;
+}
+
+// Sign changes of f between neighbouring grid frequencies, each bisected to the root.
+template <class F>
+std::vector<double> scan_roots(F&& f, const Eigen::VectorXd& w) {
+    std::vector<double> out;
+    double w0 = w(0), f0 = f(w0);
+    for (Eigen::Index i = 1; i < w.size(); ++i) {
+        const double w1 = w(i), f1 = f(w1);
+        if (std::isfinite(f0) && std::isfinite(f1) && ((f0 < 0.0 && f1 > 0.0) || (f0 > 0.0 && f1 < 0.0))) {
+            double lo = w0, hi = w1, flo = f0;
+            for (int it = 0; it < 100 && hi - lo > 1e-15 * hi; ++it) {
+                const double mid = 0.5 * (lo + hi), fm = f(mid);
+                if ((fm < 0.0) == (flo < 0.0)) {
+                    lo = mid;
+                    flo = fm;
+                } else {
+                    hi = mid;
+                }
+            }
+            out.push_back(0.5 * (lo + hi));
+        }
+        w0 = w1;
+        f0 = f1;
+    }
     return out;
 }
 
@@ -300,22 +336,30 @@ Margins loop_margins(const Eigen::Ref<const Eigen::MatrixXd>& A, const Eigen::Re
     }
 
     auto L_at = [&](double w) { return loop_scalar(Ad, Bd, Kd, lambda_at(w, Ts)); };
+    auto im_rel = [&](double x) { const cd L = L_at(x); return L.imag() / std::abs(L); };
+    auto log_mag = [&](double x) { return std::log(std::abs(L_at(x))); };
+    auto phase_crossing = [&](double w, std::vector<Crossing>& into) {
+        const cd L = L_at(w);
+        if (std::isfinite(std::abs(L)) && L.real() < 0.0 && std::abs(L.imag()) <= 1e-6 * std::abs(L)) into.push_back({w, L});
+    };
+    auto gain_crossing = [&](double w, std::vector<Crossing>& into) {
+        const cd L = L_at(w);
+        if (std::abs(std::abs(L) - 1.0) <= 1e-6) into.push_back({w, L});
+    };
     Margins mg;
     mg.Ts = Ts;
-    std::vector<Crossing> pc, gc;
-    for (double w : frequencies_from_roots(gm_roots, Ts)) {
-        const double wp = polish([&](double x) { const cd L = L_at(x); return L.imag() / std::abs(L); }, w, w_max);
-        const cd L = L_at(wp);
-        if (std::isfinite(std::abs(L)) && L.real() < 0.0 && std::abs(L.imag()) <= 1e-6 * std::abs(L))
-            pc.push_back({wp, L});
-    }
-    for (double w : frequencies_from_roots(pm_roots, Ts)) {
-        const double wp = polish([&](double x) { return std::log(std::abs(L_at(x))); }, w, w_max);
-        const cd L = L_at(wp);
-        if (std::abs(std::abs(L) - 1.0) <= 1e-6) gc.push_back({wp, L});
-    }
-    mg.phase_crossings = dedupe(pc);
-    mg.gain_crossings = dedupe(gc);
+    // The polynomial roots find every crossing of a well-conditioned loop; a discrete loop
+    // sampled fast has its roots bunched near z = 1, where they lose their digits (Octave's
+    // margin then misses them), so a dense grid (200 a decade, bisected on L) finds them too.
+    std::vector<Crossing> pc, gc, pc_scan, gc_scan;
+    for (double w : frequencies_from_roots(gm_roots, Ts)) phase_crossing(polish(im_rel, w, w_max), pc);
+    for (double w : frequencies_from_roots(pm_roots, Ts)) gain_crossing(polish(log_mag, w, w_max), gc);
+    const Eigen::VectorXd grid = loop_frequency_grid(Ad, Bd, Kd, Ts, 200);
+    for (double w : scan_roots(im_rel, grid)) phase_crossing(w, pc_scan);
+    for (double w : scan_roots(log_mag, grid)) gain_crossing(w, gc_scan);
+    if (discrete) phase_crossing(w_max, pc_scan);  // z = -1: L is real there
+    mg.phase_crossings = merged(pc_scan, pc);
+    mg.gain_crossings = merged(gc_scan, gc);
 
     // Gain margin: crossings with -1 <= L < 0 first (smallest g >= 1), else the largest g < 1.
     mg.gain_margin = kFreqInf;

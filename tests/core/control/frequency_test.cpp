@@ -89,6 +89,24 @@ TEST_CASE("margins of a discrete first-order loop K b / (z - a)", "[frequency]")
     CHECK(m.closed_loop_stable);
 }
 
+TEST_CASE("margins of a fast-sampled discrete triple lag k / (z - a)^3, crossings bunched near z = 1", "[frequency]") {
+    // |L| = 1 where |e^(j theta) - a| = k^(1/3); L = -|L| where arg(e^(j theta) - a) = 60 deg,
+    // i.e. e^(j theta) = a + r e^(j pi/3) with r^2 + a r + a^2 - 1 = 0; g = r^3 / k.
+    // The polynomial roots alone lose these (Octave's margin reports no gain crossover on such
+    // loops); the grid finds them.
+    const double a = 0.99, c = 0.015, k = c * c * c, Ts = 1e-3;
+    const Eigen::MatrixXd A = mat({{0, 1, 0}, {0, 0, 1}, {a * a * a, -3 * a * a, 3 * a}});
+    const Margins m = loop_margins(A, mat({{0}, {0}, {1}}), mat({{k, 0, 0}}), Ts);
+    const double r = (-a + std::sqrt(4.0 - 3.0 * a * a)) / 2.0;
+    const double theta_pc = std::atan2(r * std::sin(kPi / 3), a + r / 2);
+    CHECK(std::abs(m.gain_margin - r * r * r / k) <= 1e-6 * (r * r * r / k));
+    CHECK(std::abs(m.phase_crossover_rad_s - theta_pc / Ts) <= 1e-6 * theta_pc / Ts);
+    const double theta_gc = std::acos((1.0 + a * a - c * c) / (2.0 * a));
+    CHECK(std::abs(m.gain_crossover_rad_s - theta_gc / Ts) <= 1e-6 * theta_gc / Ts);
+    const double pm = 180.0 - 3.0 * deg(std::arg(std::polar(1.0, theta_gc) - a));
+    CHECK(std::abs(m.phase_margin_deg - pm) <= 1e-5);
+}
+
 TEST_CASE("the Bode diagram of the triple lag: 20 log10(k / (1 + w^2)^1.5) and -3 atan(w), unwrapped", "[frequency]") {
     const TripleLag p(2.0);
     const Eigen::VectorXd w = loop_frequency_grid(p.A, p.B, p.K);
