@@ -96,7 +96,7 @@ add_test(NAME test_names_have_no_semicolons
 # (node_modules, from `npm ci`) against a real `fulcrum serve`. Screenshots of every step go
 # to build/web-artifacts/.
 find_program(NODE_EXECUTABLE node REQUIRED)
-foreach(suite dashboard realtime keyboard design_input run_input scope token test_plant rig identify verdict snippets reuse layout help a11y)
+foreach(suite dashboard realtime keyboard design_input run_input scope token test_plant rig identify verdict snippets reuse layout help a11y analysis)
   add_test(NAME "web: ${suite}"
            COMMAND ${CMAKE_COMMAND} -E env "FULCRUM_CLI=$<TARGET_FILE:fulcrum>" "FULCRUM_WEB=${FULCRUM_WEB_ROOT}"
                    "FULCRUM_TEST_SERVE=$<TARGET_FILE:fulcrum_test_serve>"

@@ -18,6 +18,7 @@ import { createEstimatorEditor } from './design/estimator_editor.js';
 import { createCatchSwingUp } from './design/catch_swing_up.js';
 import { createDesignRequest } from './design/design_request.js';
 import { createResultView } from './design/result_view.js';
+import { createAnalysisView } from './design/analysis_view.js';
 import { OP } from './design/model_summary.js';
 
 // The controller fields a stored run's spec may have that the design panel (or, for
@@ -146,7 +147,9 @@ export async function initDesign(root) {
 
   const controllerSection = panelSection('Controller', 'dp-controller', editorRoot, request.row, request.error);
   root.classList.add('design');
-  root.append(picker.section, params.section, summary.section, controllerSection, view.section);
+  // The Analysis after the pinned Result, in the column's scroll area (closed until opened).
+  const analysis = createAnalysisView();
+  root.append(picker.section, params.section, summary.section, controllerSection, view.section, analysis.section);
   // Identified parameters (the identification panel's "Use these parameters"): into the
   // table when they are for the plant shown; the panel is opened so the student sees them.
   bus.on('apply-params', guard(report, ({ plant, params: values }) => {

@@ -53,6 +53,8 @@ export function initRun(section) {
     p.settings.build(chosenPlant());
     return p.settings.load(spec);
   };
+  // The design panel's Analysis previews from the start state and saturation set here.
+  state.runStart = () => p.settings.start(chosenPlant());
   // The rig box reads the rig's state again when a run starts or ends.
   bus.on('run-started', () => p.settings.rig.poke());
   bus.on('run-finished', () => p.settings.rig.poke());

@@ -41,6 +41,9 @@ export const state = {
   // overrides the parameter table holds and the server accepted, a copy to put in the run
   // spec) or {ok: false, field: 'params.<name>', message} (the message shown inline).
   paramsReady: async () => ({ ok: true, params: {} }),
+  // Set by the Run panel: {x0 (SI, null on a rig), saturation_v (V or null)} of its form, for
+  // the design panel's Analysis; throws an Error naming the field when an input is invalid.
+  runStart: () => ({ x0: null, saturation_v: null }),
   // "Load this run's settings" (the history): a stored run's spec back into the panels, as if
   // typed, so that Run repeats it. Set by the design panel (plant, params, controller; it
   // switches the plant first) and by the Run panel (duration, dt, x0, saturation, noise,

@@ -284,6 +284,15 @@ export function createSettings({ actions }) {
     return s;
   }
 
+  // The start the design panel's Analysis previews from: {x0 (SI; null on a rig), saturation_v
+  // (V, null for none)}. Throws FieldError naming the input.
+  function start(plant) {
+    if (!plant) return { x0: null, saturation_v: null };
+    if (!plant.states || x0Inputs.length !== plant.states.length) build(plant);
+    const x0 = rig.block() ? null : x0Inputs.map((input, i) => x0Value(input, i));
+    return { x0, saturation_v: num(sat, 'actuator.saturation_v', { optional: true, min: 0 }) };
+  }
+
   // "Load this run's settings": a stored run's spec into the form, as if typed (the x0 inputs
   // are those of its plant, which the design panel switched to first). Returns the spec fields
   // the form has no input for.
@@ -378,5 +387,5 @@ export function createSettings({ actions }) {
     return [];
   }
 
-  return { form, build, spec, load, inputFor, rig };
+  return { form, build, spec, start, load, inputFor, rig };
 }
