@@ -13,8 +13,8 @@ using fulcrum::test::scalar;
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
-double deg(double rad) { return rad * 180.0 / kPi; }
+constexpr double kFreqTestPi = 3.14159265358979323846;
+double freq_test_deg(double rad) { return rad * 180.0 / kFreqTestPi; }
 
 // x''' + 3x'' + 3x' + x = u with K = [k 0 0]: L(s) = k / (s + 1)^3.
 // Phase crossover where 3 atan(w) = 180 deg: w = sqrt(3), |L| = k / 8, so g = 8 / k.
@@ -47,7 +47,7 @@ TEST_CASE("margins of the triple lag k / (s + 1)^3 are 8 / k and 180 - 3 atan(w_
         CHECK(std::abs(m.phase_crossover_rad_s - std::sqrt(3.0)) <= 1e-9);
         const double w_gc = std::sqrt(std::pow(k, 2.0 / 3.0) - 1.0);
         CHECK(std::abs(m.gain_crossover_rad_s - w_gc) <= 1e-9);
-        CHECK(std::abs(m.phase_margin_deg - (180.0 - 3.0 * deg(std::atan(w_gc)))) <= 1e-7);
+        CHECK(std::abs(m.phase_margin_deg - (180.0 - 3.0 * freq_test_deg(std::atan(w_gc)))) <= 1e-7);
         CHECK(m.closed_loop_stable == (k < 8.0));
         REQUIRE(m.phase_crossings.size() == 1);
         REQUIRE(m.gain_crossings.size() == 1);
@@ -71,7 +71,7 @@ TEST_CASE("the double integrator under PD feedback has no phase crossover and PM
     CHECK(std::isnan(m.phase_crossover_rad_s));
     const double w = std::sqrt((k2 * k2 + std::sqrt(std::pow(k2, 4) + 4 * k1 * k1)) / 2.0);
     CHECK(std::abs(m.gain_crossover_rad_s - w) <= 1e-9 * w);
-    CHECK(std::abs(m.phase_margin_deg - deg(std::atan(k2 * w / k1))) <= 1e-7);
+    CHECK(std::abs(m.phase_margin_deg - freq_test_deg(std::atan(k2 * w / k1))) <= 1e-7);
     CHECK(m.closed_loop_stable);
 }
 
@@ -81,11 +81,11 @@ TEST_CASE("margins of a discrete first-order loop K b / (z - a)", "[frequency]")
     const double a = 0.9, b = 1.0, k = 0.5, Ts = 0.1;
     const Margins m = loop_margins(scalar(a), scalar(b), scalar(k), Ts);
     CHECK(std::abs(m.gain_margin - (1.0 + a) / (k * b)) <= 1e-9);
-    CHECK(std::abs(m.phase_crossover_rad_s - kPi / Ts) <= 1e-9);
+    CHECK(std::abs(m.phase_crossover_rad_s - kFreqTestPi / Ts) <= 1e-9);
     const double theta = std::acos((1.0 + a * a - k * k * b * b) / (2.0 * a));
     CHECK(std::abs(m.gain_crossover_rad_s - theta / Ts) <= 1e-8);
     const std::complex<double> z = std::polar(1.0, theta);
-    CHECK(std::abs(m.phase_margin_deg - (180.0 - deg(std::arg(z - a)))) <= 1e-7);
+    CHECK(std::abs(m.phase_margin_deg - (180.0 - freq_test_deg(std::arg(z - a)))) <= 1e-7);
     CHECK(m.closed_loop_stable);
 }
 
@@ -98,12 +98,12 @@ TEST_CASE("margins of a fast-sampled discrete triple lag k / (z - a)^3, crossing
     const Eigen::MatrixXd A = mat({{0, 1, 0}, {0, 0, 1}, {a * a * a, -3 * a * a, 3 * a}});
     const Margins m = loop_margins(A, mat({{0}, {0}, {1}}), mat({{k, 0, 0}}), Ts);
     const double r = (-a + std::sqrt(4.0 - 3.0 * a * a)) / 2.0;
-    const double theta_pc = std::atan2(r * std::sin(kPi / 3), a + r / 2);
+    const double theta_pc = std::atan2(r * std::sin(kFreqTestPi / 3), a + r / 2);
     CHECK(std::abs(m.gain_margin - r * r * r / k) <= 1e-6 * (r * r * r / k));
     CHECK(std::abs(m.phase_crossover_rad_s - theta_pc / Ts) <= 1e-6 * theta_pc / Ts);
     const double theta_gc = std::acos((1.0 + a * a - c * c) / (2.0 * a));
     CHECK(std::abs(m.gain_crossover_rad_s - theta_gc / Ts) <= 1e-6 * theta_gc / Ts);
-    const double pm = 180.0 - 3.0 * deg(std::arg(std::polar(1.0, theta_gc) - a));
+    const double pm = 180.0 - 3.0 * freq_test_deg(std::arg(std::polar(1.0, theta_gc) - a));
     CHECK(std::abs(m.phase_margin_deg - pm) <= 1e-5);
 }
 
@@ -116,13 +116,13 @@ TEST_CASE("the Bode diagram of the triple lag: 20 log10(k / (1 + w^2)^1.5) and -
     const Bode b = loop_bode(p.A, p.B, p.K, w);
     for (Eigen::Index i = 0; i < w.size(); ++i) {
         CHECK(std::abs(b.magnitude_db(i) - 20.0 * std::log10(2.0 / std::pow(1.0 + w(i) * w(i), 1.5))) <= 1e-9);
-        CHECK(std::abs(b.phase_deg(i) + 3.0 * deg(std::atan(w(i)))) <= 1e-8);  // reaches -270, not +90
+        CHECK(std::abs(b.phase_deg(i) + 3.0 * freq_test_deg(std::atan(w(i)))) <= 1e-8);  // reaches -270, not +90
     }
 }
 
 TEST_CASE("a discrete grid ends at the Nyquist frequency", "[frequency]") {
     const Eigen::VectorXd w = loop_frequency_grid(scalar(0.9), scalar(1.0), scalar(0.5), 0.1);
-    CHECK(w(w.size() - 1) == kPi / 0.1);
+    CHECK(w(w.size() - 1) == kFreqTestPi / 0.1);
     const Bode b = loop_bode(scalar(0.9), scalar(1.0), scalar(0.5), w, 0.1);
     const std::complex<double> L_nyq = 0.5 / (-1.0 - 0.9);
     CHECK(std::abs(b.L(w.size() - 1) - L_nyq) <= 1e-12);

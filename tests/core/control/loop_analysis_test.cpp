@@ -17,7 +17,7 @@ using fulcrum::test::pole_set_rel_error;
 namespace {
 
 using cd = std::complex<double>;
-constexpr double kPi = 3.14159265358979323846;
+constexpr double kLocusTestPi = 3.14159265358979323846;
 
 }  // namespace
 
@@ -31,7 +31,7 @@ TEST_CASE("the root locus of k / (s + 1)^3 crosses the imaginary axis at k = 4, 
     for (Eigen::Index i = 0; i < r.k.size(); i += 7) {
         const double c = std::cbrt(2.0 * r.k(i));
         Eigen::VectorXcd want(3);
-        for (int m = 0; m < 3; ++m) want(m) = -1.0 + c * std::polar(1.0, (kPi + 2.0 * kPi * m) / 3.0);
+        for (int m = 0; m < 3; ++m) want(m) = -1.0 + c * std::polar(1.0, (kLocusTestPi + 2.0 * kLocusTestPi * m) / 3.0);
         // A triple pole at k = 0 is found only to about eps^(1/3).
         CHECK(pole_set_rel_error(r.poles.row(i).transpose(), want) <= (i == 0 ? 1e-4 : 1e-8));
     }
@@ -117,7 +117,7 @@ TEST_CASE("the preview's overshoot of a second-order loop is 100 exp(-zeta pi / 
     const auto p = closed_loop_initial(mat({{0, 1}, {0, 0}}), mat({{0}, {1}}), mat({{wn * wn, 2 * zeta * wn}}), x0, 10.0,
                                        1e-4);
     REQUIRE(p.figures.overshoot_percent);
-    CHECK(std::abs(*p.figures.overshoot_percent - 100.0 * std::exp(-zeta * kPi / std::sqrt(1 - zeta * zeta))) <= 1e-5);
+    CHECK(std::abs(*p.figures.overshoot_percent - 100.0 * std::exp(-zeta * kLocusTestPi / std::sqrt(1 - zeta * zeta))) <= 1e-5);
     CHECK_FALSE(p.figures.saturation_v);
     CHECK_FALSE(p.figures.exceeds_saturation);
 }
