@@ -30,6 +30,8 @@ const value = (tag, attrs, v, text) => h(tag, { ...attrs, dataset: { ...(attrs.d
 
 // The sentence about the input the linear loop needs against the rig's limit.
 export function peakSentence(p) {
+  if (typeof p.peak_abs_u_v !== 'number')
+    return `The linear loop's input grows past any number (the closed loop is unstable)${typeof p.saturation_v === 'number' ? `; the rig clips at ${fmt(p.saturation_v, 3)} V` : ''}.`;
   const peak = `${fmt(p.peak_abs_u_v, 3)} V`;
   if (typeof p.saturation_v !== 'number') return `The linear loop needs ${peak} at most (t = ${fmt(p.peak_u_time_s, 3)} s); no saturation is set.`;
   const sat = `${fmt(p.saturation_v, 3)} V`;
