@@ -17,6 +17,7 @@
 #include "cli/serve_command.hpp"
 #include "cli/virtual_device_command.hpp"
 #include "core/log/logger.hpp"
+#include "core/runtime/csv_writer.hpp"
 #include "requests/design.hpp"
 #include "requests/identify_request.hpp"
 #include "requests/run_request.hpp"
@@ -133,7 +134,10 @@ int simulate_command(int argc, char** argv) {
             fulcrum::requests::write_csv(sim, csv);
             csv.close();
             if (!csv) throw InputError{"writing CSV file \"" + csv_path + "\" failed", "--csv"};
-            out["csv"] = {{"path", csv_path}, {"columns", sim.run.layout.names()}, {"rows", sim.recording->rows()}};
+            // The columns as the file's header names them (each with its unit).
+            nlohmann::json columns = nlohmann::json::array();
+            for (const auto& c : sim.run.layout.columns()) columns.push_back(fulcrum::core::csv_column_name(c.name, c.unit));
+            out["csv"] = {{"path", csv_path}, {"columns", columns}, {"rows", sim.recording->rows()}};
         }
         std::cout << readable(out) << "\n";
         return 0;

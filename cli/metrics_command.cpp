@@ -89,13 +89,27 @@ std::string cli_field(const std::string& field) {
     return field;
 }
 
+// A signal's column: its name, or the name with one of the SI units Fulcrum's CSV header
+// writes after it ("theta" -> "theta_rad"), when exactly one is there; -1 otherwise.
+int column_index(const requests::CsvTable& table, const std::string& name) {
+    const int exact = table.find(name);
+    if (exact >= 0) return exact;
+    int found = -1;
+    for (const char* unit : {"rad", "m", "V", "rad/s", "m/s", "s"}) {
+        const int c = table.find(name, unit);
+        if (c >= 0 && found >= 0 && c != found) return -1;
+        if (c >= 0) found = c;
+    }
+    return found;
+}
+
 }  // namespace
 
 int metrics_command(int argc, char** argv) {
     try {
         const Args args = parse_args(argc, argv);
         const requests::CsvTable table = requests::read_csv(args.csv);
-        const int ti = table.find("t");
+        const int ti = table.find("t", "s");
         if (ti < 0)
             throw ArgError{"\"" + args.csv + "\" has no 't' column (time in seconds); columns: " + table.names_list(),
                            "csv", "input"};
@@ -103,12 +117,12 @@ int metrics_command(int argc, char** argv) {
         if (args.signal == "t")
             throw ArgError{"--signal must name a measured column, not the time 't'; columns: " + table.names_list(),
                            "signal", "value"};
-        if (table.find(args.signal) < 0)
+        if (column_index(table, args.signal) < 0)
             throw ArgError{"unknown signal '" + args.signal + "': \"" + args.csv + "\" has the columns " +
                                table.names_list(),
                            "signal", "value"};
         for (const auto& kv : args.limits_deg)
-            if (kv.first == "t" || table.find(kv.first) < 0)
+            if (kv.first == "t" || column_index(table, kv.first) < 0)
                 throw ArgError{"--limit-deg names unknown signal '" + kv.first + "'; columns: " + table.names_list(),
                                "limit-deg", "value"};
 
@@ -120,12 +134,15 @@ int metrics_command(int argc, char** argv) {
             const auto& c = table.columns[j];
             signals[table.names[j]] = Eigen::Map<const Eigen::VectorXd>(c.data(), static_cast<Eigen::Index>(c.size()));
         }
+        // A signal named bare ("theta") is the column with its unit ("theta_rad", the header
+        // Fulcrum's CSV writes): the metrics name the column as the file has it.
+        const auto column = [&](const std::string& name) { return table.names[static_cast<std::size_t>(column_index(table, name))]; };
         requests::RunMetricsOptions options;
         options.band = args.band;
         options.window_s = args.window_s;
-        options.limits_deg = args.limits_deg;
+        for (const auto& kv : args.limits_deg) options.limits_deg[column(kv.first)] = kv.second;
 
-        nlohmann::json out = requests::run_metrics_json(t, signals, args.signal, options);
+        nlohmann::json out = requests::run_metrics_json(t, signals, column(args.signal), options);
         out["csv"] = args.csv;
         out["samples"] = table.rows();
         out["columns"] = table.names;

@@ -34,9 +34,15 @@ std::string join(const std::vector<std::string>& v) {
     return out;
 }
 
+// The unit a column is read in: the mapping's for it, else the SI unit of what it holds.
+std::string read_unit(const json& units, const std::string& column, const std::string& si) {
+    return units.is_object() && units.contains(column) && units[column].is_string() ? units[column].get<std::string>() : si;
+}
+
+// The mapped column; an exported run's "theta_rad" answers to "theta" read in rad.
 const std::vector<double>& column_of(const CsvTable& table, const std::string& column, const std::string& field,
-                                     const std::string& name) {
-    const int c = table.find(column);
+                                     const std::string& name, const std::string& unit) {
+    const int c = table.find(column, unit);
     if (c < 0)
         throw RequestError(field, name + " has no column \"" + column + "\"; its columns: " + table.names_list(), "value");
     return table.columns[static_cast<std::size_t>(c)];
@@ -95,7 +101,7 @@ MappedRun map_columns(const core::Plant& plant, const CsvTable& table, const std
     const auto state_units = plant.state_units();
     MappedRun r;
     const Eigen::Index N = static_cast<Eigen::Index>(table.rows());
-    const auto& t = column_of(table, m.t, "columns.t", name);
+    const auto& t = column_of(table, m.t, "columns.t", name, read_unit(m.units, m.t, "s"));
     const double ft = unit_factor(m.units, m.t, "s");
     r.t.resize(N);
     for (Eigen::Index k = 0; k < N; ++k) r.t(k) = t[static_cast<std::size_t>(k)] * ft;
@@ -106,12 +112,12 @@ MappedRun map_columns(const core::Plant& plant, const CsvTable& table, const std
                                                 core::format_number(t[static_cast<std::size_t>(k)]) + " after " +
                                                 core::format_number(t[static_cast<std::size_t>(k - 1)]) + ")",
                                "value");
-    if (need_input || table.find(m.input) >= 0) {
-        const auto& u = column_of(table, m.input, "columns.input", name);
+    if (need_input || table.find(m.input, read_unit(m.units, m.input, "V")) >= 0) {
+        const auto& u = column_of(table, m.input, "columns.input", name, read_unit(m.units, m.input, "V"));
         r.u = Eigen::Map<const Eigen::VectorXd>(u.data(), N) * unit_factor(m.units, m.input, "V");
     }
     if (!m.excitation.empty()) {
-        const auto& x = column_of(table, m.excitation, "columns.excitation", name);
+        const auto& x = column_of(table, m.excitation, "columns.excitation", name, read_unit(m.units, m.excitation, "V"));
         r.excitation = Eigen::Map<const Eigen::VectorXd>(x.data(), N) * unit_factor(m.units, m.excitation, "V");
     }
     r.y.resize(N, static_cast<Eigen::Index>(m.outputs.size()));
@@ -119,8 +125,9 @@ MappedRun map_columns(const core::Plant& plant, const CsvTable& table, const std
         const Eigen::Index s = m.outputs[j].first;
         const std::string& sname = names[static_cast<std::size_t>(s)];
         std::string column = m.outputs[j].second;
-        if (column.empty()) column = table.find(sname + "_meas") >= 0 ? sname + "_meas" : sname;
-        const auto& y = column_of(table, column, "columns.outputs." + sname, name);
+        const std::string& si = state_units[static_cast<std::size_t>(s)];
+        if (column.empty()) column = table.find(sname + "_meas", read_unit(m.units, sname + "_meas", si)) >= 0 ? sname + "_meas" : sname;
+        const auto& y = column_of(table, column, "columns.outputs." + sname, name, read_unit(m.units, column, si));
         r.y.col(static_cast<Eigen::Index>(j)) =
             Eigen::Map<const Eigen::VectorXd>(y.data(), N) * unit_factor(m.units, column, state_units[static_cast<std::size_t>(s)]);
         r.outputs.push_back(s);

@@ -1,5 +1,7 @@
 #include "requests/csv_reader.hpp"
 
+#include "core/runtime/csv_writer.hpp"
+
 #include <cerrno>
 #include <cctype>
 #include <charconv>
@@ -88,6 +90,11 @@ int CsvTable::find(const std::string& name) const {
     for (std::size_t j = 0; j < names.size(); ++j)
         if (names[j] == name) return static_cast<int>(j);
     return -1;
+}
+
+int CsvTable::find(const std::string& name, const std::string& unit) const {
+    const int exact = find(name);
+    return exact >= 0 || unit.empty() ? exact : find(core::csv_column_name(name, unit));
 }
 
 std::string CsvTable::names_list() const {

@@ -29,6 +29,11 @@ struct CsvTable {
     std::size_t rows() const { return columns.empty() ? 0 : columns.front().size(); }
     // Index of the column called `name`, or -1.
     int find(const std::string& name) const;
+    // The same, or else the column of `name` in `unit` as core/runtime/csv_writer's header
+    // names it ("theta" in "rad" is "theta_rad", "x_c_dot" in "m/s" "x_c_dot_m_per_s"): a
+    // file Fulcrum exported is read by its bare names, in the unit they are read in, and a
+    // "theta_deg" is never taken for radians.
+    int find(const std::string& name, const std::string& unit) const;
     // "t, theta, u" for messages.
     std::string names_list() const;
 };

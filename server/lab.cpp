@@ -394,7 +394,12 @@ void Lab::add_routes() {
         };
         auto cursor = std::make_shared<Cursor>();
         try {
-            cursor->layout = core::SampleLayout::from_names(row->columns);
+            // A run stored with its layout (v2 on) has its units: the header says them.
+            std::vector<std::string> units;
+            if (row->layout.is_array())
+                for (const auto& c : row->layout) units.push_back(c.is_object() ? c.value("unit", std::string()) : std::string());
+            cursor->layout = units.empty() ? core::SampleLayout::from_names(row->columns)
+                                           : core::SampleLayout::from_names(row->columns, units);
         } catch (const std::invalid_argument& e) {
             throw HttpError{500, "run " + p.at("id") + " has stored columns this build cannot read: " + e.what(), "id",
                             "internal"};

@@ -56,11 +56,22 @@ inline char* put(char* p, char* end, double v, ColumnFormat f) {
 
 }  // namespace
 
+std::string csv_column_name(const std::string& name, const std::string& unit) {
+    if (unit.empty()) return name;
+    std::string out = name + "_";
+    for (char c : unit) {
+        if (c == '/') out += "_per_";
+        else if (c == ' ' || c == '^') out += c == ' ' ? "_" : "";
+        else out += c;
+    }
+    return out;
+}
+
 void append_csv_header(std::string& out, const SampleLayout& layout) {
     const auto& cols = layout.columns();
     for (std::size_t i = 0; i < cols.size(); ++i) {
         if (i) out += ',';
-        out += cols[i].name;
+        out += csv_column_name(cols[i].name, cols[i].unit);
     }
     out += '\n';
 }

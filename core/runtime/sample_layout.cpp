@@ -41,6 +41,15 @@ SampleLayout::SampleLayout(std::vector<Channel> states, std::vector<Channel> inp
     columns_.push_back({"mode", "", ColumnRole::mode, 0, ColumnFormat::integer});
 }
 
+SampleLayout SampleLayout::from_names(const std::vector<std::string>& names, const std::vector<std::string>& units) {
+    if (units.size() != names.size())
+        throw std::invalid_argument("stored units: " + std::to_string(units.size()) + " for " + std::to_string(names.size()) +
+                                    " columns");
+    SampleLayout l = from_names(names);
+    for (std::size_t i = 0; i < units.size(); ++i) l.columns_[i].unit = units[i];
+    return l;
+}
+
 SampleLayout SampleLayout::from_names(const std::vector<std::string>& names) {
     auto ends = [](const std::string& s, const std::string& suffix) {
         return s.size() > suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;

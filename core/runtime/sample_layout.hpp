@@ -47,6 +47,9 @@ public:
     // The layout of stored column names (a run stored without its units): roles by the naming
     // rules above, units empty. std::invalid_argument when the names do not follow them.
     static SampleLayout from_names(const std::vector<std::string>& names);
+    // The same with the stored units (one per name; a run stored with its layout), so its CSV
+    // header says them. std::invalid_argument when the sizes differ.
+    static SampleLayout from_names(const std::vector<std::string>& names, const std::vector<std::string>& units);
 
     const std::vector<Column>& columns() const { return columns_; }
     std::vector<std::string> names() const;

@@ -90,7 +90,7 @@ Measured write_measured(const Table& sim, double a_x, double a_theta, const std:
     m.path = tmp(tag + ".csv");
     std::ofstream out(m.path);
     out << std::setprecision(17) << "time_s,cart_cm,tilt_deg\n";
-    const std::size_t t = sim.col("t"), x = sim.col("x_c_meas"), th = sim.col("theta_meas");
+    const std::size_t t = sim.col("t_s"), x = sim.col("x_c_meas_m"), th = sim.col("theta_meas_rad");
     for (const auto& row : sim.rows) {
         const double dx = d_x(row[t], a_x), dth = d_theta(row[t], a_theta);
         m.mean_dx2 += dx * dx;
@@ -211,7 +211,7 @@ TEST_CASE("fulcrum simulate with a PRBS input (open loop, K = 0) then fulcrum id
     CHECK(sim.json["design"]["excitation"]["order"] == 6);
     // The recorded input is the PRBS: +/- 1 V only.
     const Table t = read_table(csv);
-    const std::size_t u = t.col("u");
+    const std::size_t u = t.col("u_V");
     for (const auto& row : t.rows) CHECK(std::abs(std::abs(row[u]) - 1.0) < 1e-12);
 
     const json spec = {{"plant", "qube"},

@@ -245,7 +245,7 @@ TEST_CASE("fulcrum serve stops cleanly on SIGTERM, a running realtime run is sto
     CHECK(csv.complete);
     CHECK_THAT(csv.headers, Contains("text/csv"));
     CHECK(count_lines(csv.body) == static_cast<std::size_t>(samples) + 1);  // header + one line a sample
-    CHECK(csv.body.compare(0, 2, "t,") == 0);
+    CHECK(csv.body.compare(0, 4, "t_s,") == 0);  // the time column with its unit
 
     srv.send_signal(SIGINT);
     int status = 0;

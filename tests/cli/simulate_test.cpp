@@ -39,7 +39,8 @@ TEST_CASE("fulcrum simulate --csv writes 20,001 rows for 20 s at 1 ms, fulcrum m
     std::ifstream in(csv);
     std::string header, line;
     std::getline(in, header);
-    CHECK(header.rfind("t,x_c,theta,x_c_dot,theta_dot,u", 0) == 0);
+    // Each column says its unit (the seesaw's states in m, rad, m/s, rad/s; u in V).
+    CHECK(header.rfind("t_s,x_c_m,theta_rad,x_c_dot_m_per_s,theta_dot_rad_per_s,u_V", 0) == 0);
     std::size_t rows = 0;
     while (std::getline(in, line)) ++rows;
     CHECK(rows == 20001);

@@ -44,6 +44,21 @@ TEST_CASE("csv: comma separated with a header", "[csv]") {
     CHECK(t.names_list() == "t, theta, u");
 }
 
+TEST_CASE("csv: a column with its unit after the name (Fulcrum's own header) is found by the bare name in its unit", "[csv]") {
+    const CsvTable t = parse("t_s,x_c_m,theta_rad,x_c_dot_m_per_s,theta_hat_rad,u_V,mode,arm_deg\n0,1,2,3,4,5,1,9\n");
+    CHECK(t.find("t", "s") == 0);
+    CHECK(t.find("x_c", "m") == 1);
+    CHECK(t.find("theta", "rad") == 2);
+    CHECK(t.find("x_c_dot", "m/s") == 3);
+    CHECK(t.find("theta_hat", "rad") == 4);
+    CHECK(t.find("u", "V") == 5);
+    CHECK(t.find("mode", "") == 6);
+    CHECK(t.find("theta_rad", "rad") == 2);  // the exact name first
+    CHECK(t.find("theta") == -1);            // without a unit: exact names only
+    CHECK(t.find("arm", "rad") == -1);       // arm_deg is not the arm in radians
+    CHECK(t.find("arm", "deg") == 7);
+}
+
 TEST_CASE("csv: semicolons, tabs, quotes, blank lines, CRLF and a BOM", "[csv]") {
     const CsvTable a = parse("\xEF\xBB\xBF\"t\";\"pendulum angle\";\"a\"\"b\"\r\n\r\n0;1;2\r\n  \r\n1;\"3\";4\r\n");
     REQUIRE(a.names == std::vector<std::string>{"t", "pendulum angle", "a\"b"});

@@ -110,7 +110,7 @@ TEST_CASE("import: a CSV in ms and degrees becomes a stored run (source imported
     std::istringstream in(csv.body);
     std::string header, line;
     std::getline(in, header);
-    CHECK(header.find("arm_meas") != std::string::npos);
+    CHECK(header.find("arm_meas_rad") != std::string::npos);  // the unit in the header
     std::vector<std::string> names;
     {
         std::istringstream h(header);
@@ -126,10 +126,10 @@ TEST_CASE("import: a CSV in ms and degrees becomes a stored run (source imported
         std::string c;
         while (std::getline(s, c, ',')) cells.push_back(c);
         REQUIRE(k < e.t.size());
-        CHECK(std::stod(cells[static_cast<std::size_t>(col("t"))]) == Approx(e.t(k)).margin(1e-6));
-        worst = std::max(worst, std::abs(std::stod(cells[static_cast<std::size_t>(col("arm_meas"))]) - e.y(k, 0)));
-        CHECK(std::stod(cells[static_cast<std::size_t>(col("u"))]) == Approx(e.u(k)).epsilon(1e-12));
-        CHECK(cells[static_cast<std::size_t>(col("arm"))] == "nan");
+        CHECK(std::stod(cells[static_cast<std::size_t>(col("t_s"))]) == Approx(e.t(k)).margin(1e-6));
+        worst = std::max(worst, std::abs(std::stod(cells[static_cast<std::size_t>(col("arm_meas_rad"))]) - e.y(k, 0)));
+        CHECK(std::stod(cells[static_cast<std::size_t>(col("u_V"))]) == Approx(e.u(k)).epsilon(1e-12));
+        CHECK(cells[static_cast<std::size_t>(col("arm_rad"))] == "nan");
         ++k;
     }
     CHECK(k == e.t.size());

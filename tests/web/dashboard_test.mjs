@@ -69,8 +69,10 @@ test('design LQR1, run, metrics, CSV, history, overlay, bad Q', async () => {
   await page.click('#csv-link');
   const file = await (await download).path();
   const lines = readFileSync(file, 'utf8').trimEnd().split('\n');
-  assert.equal(lines[0], run1.columns.join(','));
-  assert.equal(lines[0].split(',').slice(0, 6).join(','), 't,x_c,theta,x_c_dot,theta_dot,u');
+  // The API's columns (names) with their units from its layout, '/' written "_per_".
+  assert.equal(lines[0], run1.layout.map((c) => (c.unit ? `${c.name}_${c.unit.replace('/', '_per_')}` : c.name)).join(','));
+  // Each column with its unit (the seesaw's states: m, rad, m/s, rad/s; u in V).
+  assert.equal(lines[0].split(',').slice(0, 6).join(','), 't_s,x_c_m,theta_rad,x_c_dot_m_per_s,theta_dot_rad_per_s,u_V');
   assert.equal(lines.length - 1, 20001);
 
   // The history has it; a second run (LQR2) to compare with.

@@ -60,10 +60,10 @@ async function loggerCsv(id, dir) {
   const lines = ['time_ms,arm_deg,pend_rad,volts'];
   for (const line of csv.slice(1)) {
     const c = line.split(',').map(Number);
-    lines.push(`${c[col('t')] * 1000},${c[col('arm_meas')] * 180 / Math.PI},${c[col('pendulum_meas')]},${c[col('u')]}`);
+    lines.push(`${c[col('t_s')] * 1000},${c[col('arm_meas_rad')] * 180 / Math.PI},${c[col('pendulum_meas_rad')]},${c[col('u_V')]}`);
   }
   // The input is the PRBS: +/- 1 V only.
-  for (const line of csv.slice(1)) assert.equal(Math.abs(Number(line.split(',')[col('u')])), 1);
+  for (const line of csv.slice(1)) assert.equal(Math.abs(Number(line.split(',')[col('u_V')])), 1);
   const file = path.join(dir, 'qube-logger.csv');
   writeFileSync(file, `${lines.join('\n')}\n`);
   const bad = path.join(dir, 'bad.csv');

@@ -86,7 +86,7 @@ test('token in the fragment: boot, design, run, CSV', async () => {
     const dl = await download;
     assert.match(dl.suggestedFilename(), new RegExp(`run-${id}\\.csv$`));
     const lines = readFileSync(await dl.path(), 'utf8').trimEnd().split('\n');
-    assert.ok(lines[0].startsWith('t,x_c,theta'), lines[0]);
+    assert.ok(lines[0].startsWith('t_s,x_c_m,theta_rad'), lines[0]);
     assert.equal(lines.length, 20002);
 
     // The history loaded through the header too.

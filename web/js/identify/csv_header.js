@@ -46,11 +46,21 @@ export const UNITS = {
   V: ['V', 'mV'],
 };
 
-// The column a role most likely is: its own name, "<name>_meas", or one of `aliases`.
+// A unit as Fulcrum's CSV header writes it after a name (core/runtime/csv_writer.hpp:
+// "theta_rad", "x_c_dot_m_per_s", "u_V"): letters, optionally "_per_" and letters.
+const UNIT_SUFFIX = /^[a-z]+(_per_[a-z]+)?[0-9]?$/i;
+
+// The column a role most likely is: its own name, "<name>_meas", one of `aliases`, or one of
+// the first two with a unit after it (an exported run's header).
 export function guessColumn(names, name, aliases = []) {
   const lower = names.map((n) => n.toLowerCase());
   for (const c of [name, `${name}_meas`, ...aliases]) {
     const i = lower.indexOf(c.toLowerCase());
+    if (i >= 0) return names[i];
+  }
+  for (const c of [`${name}_meas`, name]) {
+    const prefix = `${c.toLowerCase()}_`;
+    const i = lower.findIndex((n) => n.startsWith(prefix) && UNIT_SUFFIX.test(n.slice(prefix.length)));
     if (i >= 0) return names[i];
   }
   return '';
