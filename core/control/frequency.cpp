@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 
+#include "core/constants.hpp"
 #include "core/control/analysis.hpp"
 #include "core/control/checks.hpp"
 #include "core/control/errors.hpp"
@@ -15,18 +16,8 @@ namespace {
 
 using cd = std::complex<double>;
 using Poly = std::vector<cd>;  // ascending powers
-constexpr double kFreqPi = 3.14159265358979323846;
 constexpr double kFreqInf = std::numeric_limits<double>::infinity();
 constexpr double kFreqNaN = std::numeric_limits<double>::quiet_NaN();
-
-void check_freq_loop(const Eigen::Ref<const Eigen::MatrixXd>& A, const Eigen::Ref<const Eigen::MatrixXd>& B,
-                const Eigen::Ref<const Eigen::MatrixXd>& K) {
-    check_ab(A, B);
-    require_finite("K", K);
-    if (K.rows() != B.cols() || K.cols() != A.rows())
-        throw DimensionError("K", "K must be " + std::to_string(B.cols()) + "x" + std::to_string(A.rows()) +
-                                      " (inputs x states, u = -K x), got " + shape_string(K));
-}
 
 void check_single_input(const Eigen::Ref<const Eigen::MatrixXd>& B) {
     if (B.cols() != 1)
@@ -216,7 +207,7 @@ std::vector<double> scan_roots(F&& f, const Eigen::VectorXd& w) {
 
 Eigen::MatrixXcd loop_transfer(const Eigen::Ref<const Eigen::MatrixXd>& A, const Eigen::Ref<const Eigen::MatrixXd>& B,
                                const Eigen::Ref<const Eigen::MatrixXd>& K, std::complex<double> lambda) {
-    check_freq_loop(A, B, K);
+    check_abk(A, B, K);
     if (!std::isfinite(lambda.real()) || !std::isfinite(lambda.imag()))
         throw NonFiniteError("frequency", "the point where L is evaluated must be finite");
     Eigen::MatrixXcd M = -A.cast<cd>();
@@ -230,7 +221,7 @@ Eigen::MatrixXcd loop_transfer(const Eigen::Ref<const Eigen::MatrixXd>& A, const
 
 Eigen::VectorXd loop_frequency_grid(const Eigen::Ref<const Eigen::MatrixXd>& A, const Eigen::Ref<const Eigen::MatrixXd>& B,
                                     const Eigen::Ref<const Eigen::MatrixXd>& K, double Ts, int per_decade) {
-    check_freq_loop(A, B, K);
+    check_abk(A, B, K);
     check_freq_ts(Ts);
     if (per_decade < 2 || per_decade > 1000)
         throw ValueError("per_decade", "per_decade must be 2 .. 1000 points a decade, got " + std::to_string(per_decade));
@@ -253,27 +244,27 @@ Eigen::VectorXd loop_frequency_grid(const Eigen::Ref<const Eigen::MatrixXd>& A, 
     if (!std::isfinite(lo)) lo = hi = 1.0;  // every pole at 0
     // A decade either side; a pole on a decade (|s| = 1 found as 0.99999) does not widen the grid.
     double e_lo = std::floor(std::log10(lo) + 1e-3) - 1.0, e_hi = std::ceil(std::log10(hi) - 1e-3) + 1.0;
-    if (Ts > 0.0) e_hi = std::min(e_hi, std::log10(kFreqPi / Ts));
+    if (Ts > 0.0) e_hi = std::min(e_hi, std::log10(kPi / Ts));
     if (e_lo >= e_hi) e_lo = e_hi - 2.0;
     const auto count = static_cast<Eigen::Index>(std::ceil((e_hi - e_lo) * per_decade)) + 1;
     Eigen::VectorXd w(count);
     for (Eigen::Index i = 0; i < count; ++i)
         w(i) = std::pow(10.0, e_lo + (e_hi - e_lo) * static_cast<double>(i) / static_cast<double>(count - 1));
-    if (Ts > 0.0) w(count - 1) = kFreqPi / Ts;
+    if (Ts > 0.0) w(count - 1) = kPi / Ts;
     return w;
 }
 
 Bode loop_bode(const Eigen::Ref<const Eigen::MatrixXd>& A, const Eigen::Ref<const Eigen::MatrixXd>& B,
                const Eigen::Ref<const Eigen::MatrixXd>& K, const Eigen::Ref<const Eigen::VectorXd>& w, double Ts) {
-    check_freq_loop(A, B, K);
+    check_abk(A, B, K);
     check_single_input(B);
     check_freq_ts(Ts);
     for (Eigen::Index i = 0; i < w.size(); ++i) {
         if (!(w(i) > 0.0) || !std::isfinite(w(i)))
             throw ValueError("w", "w[" + std::to_string(i) + "] must be a frequency > 0 rad/s, got " + format_number(w(i)));
-        if (Ts > 0.0 && w(i) > kFreqPi / Ts * (1.0 + 1e-12))
+        if (Ts > 0.0 && w(i) > kPi / Ts * (1.0 + 1e-12))
             throw ValueError("w", "w[" + std::to_string(i) + "] = " + format_number(w(i)) +
-                                      " rad/s is above the Nyquist frequency pi / Ts = " + format_number(kFreqPi / Ts) +
+                                      " rad/s is above the Nyquist frequency pi / Ts = " + format_number(kPi / Ts) +
                                       " rad/s of this discrete loop");
     }
     Bode b;
@@ -289,7 +280,7 @@ Bode loop_bode(const Eigen::Ref<const Eigen::MatrixXd>& A, const Eigen::Ref<cons
         const cd L = loop_scalar(Ad, Bd, Kd, lambda_at(w(i), Ts));
         b.L(i) = L;
         b.magnitude_db(i) = 20.0 * std::log10(std::abs(L));
-        double ph = std::arg(L) * 180.0 / kFreqPi;
+        double ph = std::arg(L) * 180.0 / kPi;
         if (i > 0 && std::isfinite(ph) && std::isfinite(prev)) ph += 360.0 * std::round((prev - ph) / 360.0);
         b.phase_deg(i) = ph;
         prev = ph;
@@ -299,13 +290,13 @@ Bode loop_bode(const Eigen::Ref<const Eigen::MatrixXd>& A, const Eigen::Ref<cons
 
 Margins loop_margins(const Eigen::Ref<const Eigen::MatrixXd>& A, const Eigen::Ref<const Eigen::MatrixXd>& B,
                      const Eigen::Ref<const Eigen::MatrixXd>& K, double Ts) {
-    check_freq_loop(A, B, K);
+    check_abk(A, B, K);
     check_single_input(B);
     check_freq_ts(Ts);
     const Eigen::MatrixXd Ad = A, Bd = B, Kd = K;
     const Eigen::Index n = A.rows();
     const bool discrete = Ts > 0.0;
-    const double w_max = discrete ? kFreqPi / Ts : kFreqInf;
+    const double w_max = discrete ? kPi / Ts : kFreqInf;
     // a = det(lambda I - A), c = det(lambda I - A + B K); L = N / D with N = c - a, D = a.
     const Poly D = poly_from_roots(poles(Ad));
     const Poly C = poly_from_roots(poles(Ad - Bd * Kd));
@@ -382,7 +373,7 @@ Margins loop_margins(const Eigen::Ref<const Eigen::MatrixXd>& A, const Eigen::Re
     mg.phase_margin_deg = kFreqInf;
     mg.gain_crossover_rad_s = kFreqNaN;
     for (const auto& x : mg.gain_crossings) {
-        double pm = 180.0 + std::arg(x.L) * 180.0 / kFreqPi;
+        double pm = 180.0 + std::arg(x.L) * 180.0 / kPi;
         if (pm > 180.0) pm -= 360.0;
         if (std::abs(pm) < std::abs(mg.phase_margin_deg)) {
             mg.phase_margin_deg = pm;

@@ -17,15 +17,6 @@ namespace {
 using cd = std::complex<double>;
 constexpr double kLocusInf = std::numeric_limits<double>::infinity();
 
-void check_locus_loop(const Eigen::Ref<const Eigen::MatrixXd>& A, const Eigen::Ref<const Eigen::MatrixXd>& B,
-                const Eigen::Ref<const Eigen::MatrixXd>& K) {
-    check_ab(A, B);
-    require_finite("K", K);
-    if (K.rows() != B.cols() || K.cols() != A.rows())
-        throw DimensionError("K", "K must be " + std::to_string(B.cols()) + "x" + std::to_string(A.rows()) +
-                                      " (inputs x states, u = -K x), got " + shape_string(K));
-}
-
 void check_locus_ts(double Ts) {
     if (!(Ts >= 0.0) || !std::isfinite(Ts))
         throw ValueError("Ts", "Ts must be 0 (continuous) or a sample time > 0 s, got " + format_number(Ts));
@@ -101,7 +92,7 @@ void peak_input(const Eigen::VectorXd& t, const Eigen::MatrixXd& u, double& peak
 
 RootLocus root_locus(const Eigen::Ref<const Eigen::MatrixXd>& A, const Eigen::Ref<const Eigen::MatrixXd>& B,
                      const Eigen::Ref<const Eigen::MatrixXd>& K, double Ts, double k_max, int points) {
-    check_locus_loop(A, B, K);
+    check_abk(A, B, K);
     check_locus_ts(Ts);
     if (!(k_max >= 1.0) || k_max > 1e6)
         throw ValueError("k_max", "k_max must be a gain scale in [1, 1e6] (1 is the design), got " + format_number(k_max));
@@ -185,7 +176,7 @@ ClosedLoopPreview closed_loop_initial(const Eigen::Ref<const Eigen::MatrixXd>& A
                                       const Eigen::Ref<const Eigen::MatrixXd>& K, const Eigen::Ref<const Eigen::VectorXd>& x0,
                                       double duration_s, double dt_s, double Ts, Eigen::Index balanced_state, double band,
                                       std::optional<double> saturation_v) {
-    check_locus_loop(A, B, K);
+    check_abk(A, B, K);
     check_locus_ts(Ts);
     if (x0.size() != A.rows())
         throw DimensionError("x0", "x0 has " + std::to_string(x0.size()) + " entries but the model has n = " +
@@ -234,7 +225,7 @@ ClosedLoopPreview closed_loop_initial(const Eigen::Ref<const Eigen::MatrixXd>& A
 StepPreview closed_loop_step(const Eigen::Ref<const Eigen::MatrixXd>& A, const Eigen::Ref<const Eigen::MatrixXd>& B,
                              const Eigen::Ref<const Eigen::MatrixXd>& K, double duration_s, double dt_s, double Ts,
                              Eigen::Index ref_state, double reference, std::optional<double> saturation_v) {
-    check_locus_loop(A, B, K);
+    check_abk(A, B, K);
     check_locus_ts(Ts);
     check_timing(duration_s, dt_s, Ts);
     check_state_index(ref_state, A.rows(), "ref_state");

@@ -18,6 +18,15 @@ void check_ab(const Eigen::Ref<const Eigen::MatrixXd>& A, const Eigen::Ref<const
     require_finite("B", B);
 }
 
+void check_abk(const Eigen::Ref<const Eigen::MatrixXd>& A, const Eigen::Ref<const Eigen::MatrixXd>& B,
+               const Eigen::Ref<const Eigen::MatrixXd>& K) {
+    check_ab(A, B);
+    require_finite("K", K);
+    if (K.rows() != B.cols() || K.cols() != A.rows())
+        throw DimensionError("K", "K must be " + std::to_string(B.cols()) + "x" + std::to_string(A.rows()) +
+                                      " (inputs x states, u = -K x), got " + shape_string(K));
+}
+
 StateSpace::StateSpace(Eigen::MatrixXd a, Eigen::MatrixXd b, Eigen::MatrixXd c, Eigen::MatrixXd d,
                        double ts)
     : A(std::move(a)), B(std::move(b)), C(std::move(c)), D(std::move(d)), Ts(ts) {

@@ -30,5 +30,8 @@ struct StateSpace {
 // Validates (A, B) for the design functions that take bare matrices: A square and
 // non-empty, B with A's row count and at least one column, all finite.
 void check_ab(const Eigen::Ref<const Eigen::MatrixXd>& A, const Eigen::Ref<const Eigen::MatrixXd>& B);
+// check_ab, and a finite gain K of u = -K x: inputs x states (DimensionError "K").
+void check_abk(const Eigen::Ref<const Eigen::MatrixXd>& A, const Eigen::Ref<const Eigen::MatrixXd>& B,
+               const Eigen::Ref<const Eigen::MatrixXd>& K);
 
 }  // namespace fulcrum::core

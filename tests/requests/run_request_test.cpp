@@ -153,7 +153,7 @@ TEST_CASE("bad simulate specs name the field", "[simulate][errors]") {
     expect_field(bad_sat, "actuator.saturation_v", "> 0");
 }
 
-TEST_CASE("the CSV has a header t,<states>,u and one row per sample", "[simulate]") {
+TEST_CASE("the CSV has a header t,<states>,u with each column's unit and one row per sample", "[simulate]") {
     json spec = seesaw_run(seed_values()["seesaw"]["lqr"][0]["K"]);
     spec["duration_s"] = 1;
     const auto sim = simulate(spec);
@@ -162,7 +162,8 @@ TEST_CASE("the CSV has a header t,<states>,u and one row per sample", "[simulate
     std::istringstream in(out.str());
     std::string header, line;
     std::getline(in, header);
-    CHECK(header.rfind("t,x_c,theta,x_c_dot,theta_dot,u,", 0) == 0);
+    CHECK(header.rfind("t_s,x_c_m,theta_rad,x_c_dot_m_per_s,theta_dot_rad_per_s,u_V,", 0) == 0);
+    CHECK(header.substr(header.size() - 5) == ",mode");  // the mode has no unit
     std::size_t rows = 0;
     while (std::getline(in, line)) ++rows;
     CHECK(rows == 1001);
@@ -191,7 +192,7 @@ TEST_CASE("integral action (lqi) removes the offset a constant input disturbance
     }
 }
 
-TEST_CASE("the QUBE is judged by staying balanced, not by the Arduino rig's seed 001 bounds; parameter sets by name", "[simulate]") {
+TEST_CASE("the QUBE is judged by staying balanced, not by the Arduino rig's seed 001 bounds, and parameter sets go by name", "[simulate]") {
     const json spec = {{"plant", "qube"}, {"parameter_set", "quanser"}, {"duration_s", 3}, {"x0", {0, 0.02, 0, 0}},
                        {"controller", {{"method", "lqr"}, {"Q_diag", {5, 50, 0.1, 0.1}}, {"R", 1}}}};
     const auto sim = simulate(spec);

@@ -275,8 +275,8 @@ test('a 2 s host-mode run on the serial rig: the rig box goes running then idle,
     const rows = csv.slice(1).map((line) => line.split(','));
     const values = (name) => rows.map((r) => Number.parseFloat(r[cols.indexOf(name)]));
     assert.equal(rows.length, run.samples);
-    assert.ok(values('pendulum').every((v) => Number.isNaN(v)), `pendulum is not recorded: ${csv[1]}`);
-    assert.ok(values('pendulum_hat').every((v) => Number.isFinite(v) && Math.abs(v) < 0.35), 'pendulum_hat: finite, within 20 deg');
+    assert.ok(values('pendulum_rad').every((v) => Number.isNaN(v)), `pendulum is not recorded: ${csv[1]}`);
+    assert.ok(values('pendulum_hat_rad').every((v) => Number.isFinite(v) && Math.abs(v) < 0.35), 'pendulum_hat: finite, within 20 deg');
     assert.match(await page.textContent('#timing'), /link frames/);
     await page.locator('#plots').scrollIntoViewIfNeeded();
     await shot(page, 'rig-run-completed');

@@ -37,10 +37,13 @@ async function probedPage() {
   return openDashboard(lab.browser.context, lab.server.url);
 }
 
+// The stored run's samples by column name (the layout's names: the CSV's header adds units).
 async function csvOf(id) {
   const text = await (await fetch(`${lab.server.url}/api/runs/${id}/samples.csv`)).text();
   const [head, ...rows] = text.trimEnd().split('\n');
-  const names = head.split(',');
+  const { layout } = await (await fetch(`${lab.server.url}/api/runs/${id}`)).json();
+  const names = layout.map((c) => c.name);
+  assert.equal(head.split(',').length, names.length, head);
   const cols = Object.fromEntries(names.map((n) => [n, []]));
   for (const r of rows) r.split(',').forEach((v, i) => cols[names[i]].push(v === '' ? NaN : Number(v)));
   return cols;
