@@ -43,6 +43,14 @@ test('a seesaw that swings over level onto its other stop completes, passes t_b 
   assert.match(await page.textContent('#run-verdict .verdict-badge'), /FAIL/);
   assert.match(await page.textContent('#run-verdict'), /out of the \+-0\.05 rad band for 1\.\d+ s/);
   assert.match(await page.textContent('#run-verdict'), /run completed/);
+  // At the top of the run panel too: "Completed" beside "FAIL", and not in the pass colour.
+  assert.equal(await page.getAttribute('#run-verdict-chip', 'data-verdict'), 'fail');
+  assert.equal((await page.textContent('#run-verdict-chip')).trim(), 'FAIL');
+  const tops = await page.evaluate(() => ({
+    status: getComputedStyle(document.getElementById('run-status')).backgroundColor,
+    pass: getComputedStyle(document.querySelector('.run-verdict.verdict-fail')).backgroundColor,
+  }));
+  assert.notEqual(tops.status, tops.pass);
   // t_b's own check still passes, as it should: the verdict is what fails.
   assert.equal(await page.getAttribute('.checks [data-check="balance_time"]', 'class'), 'check pass');
   assert.equal(await page.getAttribute('.checks [data-check="stays_balanced"]', 'class'), 'check fail');
@@ -50,7 +58,13 @@ test('a seesaw that swings over level onto its other stop completes, passes t_b 
 
   const good = await runFrom(page, ['-0.374', '0.212232037043', '0', '0'], 12, 'seed start');
   assert.equal(await page.getAttribute('#run-verdict', 'data-verdict'), 'pass');
+  assert.equal(await page.getAttribute('#run-verdict-chip', 'data-verdict'), 'pass');
   assert.equal((await runOf(good)).metrics.verdict.result, 'pass');
+  const chips = await page.evaluate(() => ({
+    status: getComputedStyle(document.getElementById('run-status')).backgroundColor,
+    pass: getComputedStyle(document.getElementById('run-verdict-chip')).backgroundColor,
+  }));
+  assert.notEqual(chips.status, chips.pass, 'the completed status does not wear the pass colour');
 
   // The history: status and verdict apart; "completed" is not the pass colour.
   await page.click('.history-reload');

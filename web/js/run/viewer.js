@@ -140,6 +140,7 @@ export function createViewer(p) {
     const final = run.status && FINAL.has(run.status) ? run.status : status || 'completed';
     if (final === 'failed' && run.error) p.error.text(`Run ${entry.id} failed: ${run.error}`);
     p.progress.setStatus(final);
+    p.progress.setVerdict((run.metrics || metrics || {}).verdict || null);
     p.controls.update();
     if (entry.own) {
       p.live.end(entry.id, run);
