@@ -9,7 +9,7 @@
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import { readFileSync } from 'node:fs';
-import { useLab, openDashboard, screenshots, seeds, relClose, designSeesawLqr1 } from './support.mjs';
+import { useLab, openDashboard, screenshots, seeds, relClose, designSeesawLqr1, runFastWith } from './support.mjs';
 
 const lab = useLab();
 const shot = screenshots('scope');
@@ -71,19 +71,9 @@ async function postRun(spec) {
 // A short fast run of the design on the page: 5 s at dt 0.01 (501 samples); resolves to
 // {id, spec} (the spec as POSTed).
 async function runShort(page, name, { preset = 'seed' } = {}) {
-  if (await page.isChecked('#realtime-checkbox')) await page.uncheck('#realtime-checkbox');
-  await page.fill('#duration-input', '5');
-  await page.fill('#dt-input', '0.01');
-  if (preset) await page.click(`#x0-preset-${preset}`);
-  await page.fill('#run-name', name);
-  const created = page.waitForResponse((r) => r.url().endsWith('/api/runs') && r.request().method() === 'POST');
-  await page.click('#run-button');
-  const res = await created;
-  assert.equal(res.status(), 201, await res.text());
-  const { id } = await res.json();
-  await page.waitForSelector('#run-status[data-status="completed"]', { timeout: 60000 });
+  const run = await runFastWith(page, { name, duration: 5, dt: 0.01, preset });
   await page.waitForFunction(() => Number(document.querySelector('#plots .plot[data-signal]').dataset.points) === 501);
-  return { id, spec: JSON.parse(res.request().postData()) };
+  return run;
 }
 
 // The live uPlot of the plot `signal`: its y scales' ranges and where y = 0 is on each.

@@ -169,12 +169,15 @@ export async function designSeesawLqr1(page) {
   assert.equal(await page.textContent('#design-error'), '');
 }
 
-// A fast 20 s run from the seed's start under `name`; resolves to its id once completed.
-export async function runFast(page, name) {
+// A fast (not realtime) run of the design on the page under `name`, `duration` s at `dt` s,
+// from the start preset `preset` (null: the start fields as they are) or the start `x0` (the
+// fields' texts); resolves to {id, spec} (the spec as POSTed) once completed.
+export async function runFastWith(page, { name, duration = 20, dt = 0.001, preset = 'seed', x0 = null }) {
   if (await page.isChecked('#realtime-checkbox')) await page.uncheck('#realtime-checkbox');
-  await page.fill('#duration-input', '20');
-  await page.fill('#dt-input', '0.001');
-  await page.click('#x0-preset-seed');
+  await page.fill('#duration-input', String(duration));
+  await page.fill('#dt-input', String(dt));
+  if (preset) await page.click(`#x0-preset-${preset}`);
+  if (x0) for (let i = 0; i < x0.length; i += 1) await page.fill(`#x0-input-${i}`, String(x0[i]));
   await page.fill('#run-name', name);
   const created = page.waitForResponse((r) => r.url().endsWith('/api/runs') && r.request().method() === 'POST');
   await page.click('#run-button');
@@ -182,5 +185,10 @@ export async function runFast(page, name) {
   assert.equal(res.status(), 201, await res.text());
   const { id } = await res.json();
   await page.waitForSelector('#run-status[data-status="completed"]', { timeout: 60000 });
-  return id;
+  return { id, spec: JSON.parse(res.request().postData()) };
+}
+
+// A fast 20 s run from the seed's start under `name`; resolves to its id once completed.
+export async function runFast(page, name) {
+  return (await runFastWith(page, { name })).id;
 }

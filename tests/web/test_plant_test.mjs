@@ -8,7 +8,7 @@
 // Screenshots in build/web-artifacts/test-plant/.
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
-import { useLab, openDashboard, screenshots, relClose, pressDesign } from './support.mjs';
+import { useLab, openDashboard, screenshots, relClose, pressDesign, runFastWith } from './support.mjs';
 
 const testServe = process.env.FULCRUM_TEST_SERVE;
 const ID = 'test_cart';
@@ -98,16 +98,7 @@ if (!testServe) {
     const start = detail.presets.find((p) => p.x0.some((v) => v !== 0));
     await page.click(`#x0-preset-${start.id}`);
     assert.deepEqual([Number(await page.inputValue('#x0-input-0')), Number(await page.inputValue('#x0-input-1'))], start.x0);
-    if (await page.isChecked('#realtime-checkbox')) await page.uncheck('#realtime-checkbox');
-    await page.fill('#duration-input', '20');
-    await page.fill('#dt-input', '0.001');
-    await page.fill('#run-name', 'test cart from the dashboard');
-    const created = page.waitForResponse((r) => r.url().endsWith('/api/runs') && r.request().method() === 'POST');
-    await page.click('#run-button');
-    const res = await created;
-    assert.equal(res.status(), 201, await res.text());
-    const { id } = await res.json();
-    await page.waitForSelector('#run-status[data-status="completed"]', { timeout: 60000 });
+    const { id } = await runFastWith(page, { name: 'test cart from the dashboard', preset: null });
     const run = await getJson(page, `/api/runs/${id}`);
     assert.equal(run.plant, ID);
     assert.deepEqual(run.spec.controller.poles, poles);

@@ -6,25 +6,16 @@
 // build/web-artifacts/verdict/.
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
-import { useLab, openDashboard, screenshots, designSeesawLqr1, pressDesign } from './support.mjs';
+import { useLab, openDashboard, screenshots, designSeesawLqr1, pressDesign, runFastWith } from './support.mjs';
 
 const lab = useLab();
 const runOf = async (id) => (await fetch(`${lab.server.url}/api/runs/${id}`)).json();
 
-// A fast run from x0 (array of strings as typed) for duration seconds; resolves to its id.
+// A fast run from x0 (array of strings as typed) for duration seconds; resolves to its id
+// once its verdict is shown.
 async function runFrom(page, x0, duration, name) {
-  if (await page.isChecked('#realtime-checkbox')) await page.uncheck('#realtime-checkbox');
-  await page.fill('#duration-input', String(duration));
-  await page.fill('#dt-input', '0.001');
-  for (let i = 0; i < x0.length; i += 1) await page.fill(`#x0-input-${i}`, x0[i]);
-  await page.fill('#run-name', name);
-  const created = page.waitForResponse((r) => r.url().endsWith('/api/runs') && r.request().method() === 'POST');
-  await page.click('#run-button');
-  const res = await created;
-  assert.equal(res.status(), 201, await res.text());
-  const { id } = await res.json();
-  await page.waitForSelector('#run-status[data-status="completed"]', { timeout: 60000 });
-  await page.waitForSelector(`#run-verdict[data-verdict]`);
+  const { id } = await runFastWith(page, { name, duration, preset: null, x0 });
+  await page.waitForSelector('#run-verdict[data-verdict]');
   return id;
 }
 

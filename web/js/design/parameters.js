@@ -227,13 +227,19 @@ export function createParameters({ plantId, edited, summary, onModel, reportUnex
     edited(PARAMS_CHANGED);
     schedule();
   }));
-  reset.addEventListener('click', guard(reportUnexpected, () => {
-    for (const field of body.querySelectorAll('input[data-param]')) field.value = defaultText[field.dataset.param];
+  // The table's values changed at once (reset, apply, load): the edited marks, the design's
+  // inputs and the model now, not after the typing debounce.
+  function changedNow() {
     updateEditedMarks();
     edited(PARAMS_CHANGED);
     clearTimeout(modelTimer);
     modelTimer = null;
     modelPending = update();
+  }
+
+  reset.addEventListener('click', guard(reportUnexpected, () => {
+    for (const field of body.querySelectorAll('input[data-param]')) field.value = defaultText[field.dataset.param];
+    changedNow();
   }));
 
   // Puts `values` ({name: number}, SI) into the table, as if typed, and updates the model
@@ -249,11 +255,7 @@ export function createParameters({ plantId, edited, summary, onModel, reportUnex
       field.value = paramText(v);
       field.removeAttribute('aria-invalid');
     }
-    updateEditedMarks();
-    edited(PARAMS_CHANGED);
-    clearTimeout(modelTimer);
-    modelTimer = null;
-    modelPending = update();
+    changedNow();
     return unknown;
   }
 
@@ -267,11 +269,7 @@ export function createParameters({ plantId, edited, summary, onModel, reportUnex
       field.value = typeof v === 'number' ? (decimal(paramText(v)) === v ? paramText(v) : String(v)) : defaultText[field.dataset.param];
       field.removeAttribute('aria-invalid');
     }
-    updateEditedMarks();
-    edited(PARAMS_CHANGED);
-    clearTimeout(modelTimer);
-    modelTimer = null;
-    modelPending = update();
+    changedNow();
     return unknown;
   }
 
