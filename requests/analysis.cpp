@@ -58,6 +58,15 @@ std::vector<Eigen::Index> decimation(Eigen::Index N) {
     return idx;
 }
 
+// The input's figures a preview and a step share: the peak |u|, when, and the rig's limit.
+template <class Figures>
+void put_input_figures(nlohmann::json& j, const Figures& f) {
+    j["peak_abs_u_v"] = num(f.peak_abs_u_v);
+    j["peak_u_time_s"] = f.peak_u_time_s;
+    j["saturation_v"] = opt(f.saturation_v);
+    j["exceeds_saturation"] = f.exceeds_saturation;
+}
+
 nlohmann::json series(const Eigen::VectorXd& t, const Eigen::MatrixXd& x, const Eigen::MatrixXd& u,
                       const std::vector<std::string>& states) {
     const auto idx = decimation(t.size());
@@ -219,10 +228,7 @@ nlohmann::json analysis_checked(const nlohmann::json& spec, const AnalysisContex
         if (!f.balance_time_s) pv["balance_time_reason"] = f.balance_time_reason;
         pv["overshoot_percent"] = opt(f.overshoot_percent);
         if (!f.overshoot_percent) pv["overshoot_reason"] = f.overshoot_reason;
-        pv["peak_abs_u_v"] = num(f.peak_abs_u_v);
-        pv["peak_u_time_s"] = f.peak_u_time_s;
-        pv["saturation_v"] = opt(f.saturation_v);
-        pv["exceeds_saturation"] = f.exceeds_saturation;
+        put_input_figures(pv, f);
         out["preview"] = std::move(pv);
     } else {
         out["preview"] = nullptr;
@@ -240,10 +246,7 @@ nlohmann::json analysis_checked(const nlohmann::json& spec, const AnalysisContex
         sj["steady_state"] = num(f.steady_state);
         sj["overshoot_percent"] = opt(f.overshoot_percent);
         sj["settling_time_s"] = opt(f.settling_time_s);
-        sj["peak_abs_u_v"] = num(f.peak_abs_u_v);
-        sj["peak_u_time_s"] = f.peak_u_time_s;
-        sj["saturation_v"] = opt(f.saturation_v);
-        sj["exceeds_saturation"] = f.exceeds_saturation;
+        put_input_figures(sj, f);
         out["step"] = std::move(sj);
     } else {
         out["step"] = nullptr;

@@ -12,6 +12,7 @@ import { autoRanges, viewStep } from './scope/y_ranges.js';
 import { exportPng, exportSvg } from './scope/export_plot.js';
 import { angleUnit, onAngleUnit, angleUnitControl, displayUnit, displayFactor } from './scope/angle_units.js';
 import { Cursors, CURSOR_COLORS } from './scope/cursors.js';
+import { fmtTick } from './scope/format.js';
 
 export { RunData, DRAW_CAP };
 
@@ -634,12 +635,4 @@ export class RunPlots {
       if (Math.abs(c.u.width - width) > 1) c.u.setSize({ width, height: c.u.height });
     }
   }
-}
-
-export function fmtTick(v) {
-  if (v == null || !Number.isFinite(v)) return '';
-  if (v === 0) return '0';
-  const a = Math.abs(v);
-  if (a >= 1e4 || a < 1e-3) return v.toExponential(1);
-  return String(Number(v.toPrecision(4)));
 }

@@ -11,6 +11,7 @@
 //   open-run        {id}                show a stored run in the plots and metrics
 //   overlay         {ids}               draw these stored runs on the same axes
 //   apply-params    {plant, params}     identified parameters into the design panel's table
+import { significant } from './numbers.js';
 
 const target = new EventTarget();
 
@@ -55,9 +56,6 @@ export const state = {
 // Formats a number for display: 4 significant digits, SI; full precision stays in data-value.
 export function fmt(v, digits = 4) {
   if (v === null || v === undefined || Number.isNaN(v)) return '—';
-  if (typeof v !== 'number') return String(v);
-  if (v === 0) return '0';
-  const a = Math.abs(v);
-  if (a >= 1e5 || a < 1e-3) return v.toExponential(digits - 1);
-  return Number(v.toPrecision(digits)).toString();
+  if (typeof v !== 'number' || !Number.isFinite(v)) return String(v);
+  return significant(v, digits, digits - 1, 1e5);
 }

@@ -1,9 +1,6 @@
-// Number texts of the scope (cursor readouts, SVG ticks): four significant digits, an
-// exponent outside 1e-3 .. 1e4.
-export function fmtValue(v) {
-  if (v == null || !Number.isFinite(v)) return '';
-  if (v === 0) return '0';
-  const a = Math.abs(v);
-  if (a >= 1e4 || a < 1e-3) return v.toExponential(3);
-  return String(Number(v.toPrecision(5)));
-}
+// Number texts of the scope (numbers.js' rule, an exponent outside 1e-3 .. 1e4): the
+// readouts (cursors, SVG) with five significant digits, the axis ticks with four.
+import { significant } from '../numbers.js';
+
+export const fmtValue = (v) => significant(v, 5, 3, 1e4);
+export const fmtTick = (v) => significant(v, 4, 1, 1e4);
