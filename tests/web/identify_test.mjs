@@ -13,7 +13,8 @@ import assert from 'node:assert/strict';
 import { mkdtempSync, writeFileSync, rmSync } from 'node:fs';
 import { tmpdir } from 'node:os';
 import path from 'node:path';
-import { useLab, openDashboard, screenshots, relClose } from './support.mjs';
+import { pathToFileURL } from 'node:url';
+import { useLab, openDashboard, screenshots, relClose, webRoot } from './support.mjs';
 
 const lab = useLab();
 const TRUTH = { b_r: 0.0027, b_p: 4.3e-5, k_m: 0.042 };
@@ -178,4 +179,14 @@ test('import a CSV, fit b_r, b_p, k_m, see the cost and the overlay, use the est
   } finally {
     rmSync(dir, { recursive: true, force: true });
   }
+});
+
+test("the import form's column guesses: an exported run's header by name and unit, never another unit", async () => {
+  const { guessColumn } = await import(pathToFileURL(path.join(webRoot, 'js', 'identify', 'csv_header.js')).href);
+  const names = ['t_s', 'arm_rad', 'pendulum_rad', 'u_V', 'arm_meas_rad', 'pendulum_meas_rad', 'mode'];
+  assert.equal(guessColumn(names, 't', ['time', 'time_s'], 's'), 't_s');
+  assert.equal(guessColumn(names, 'arm', [], 'rad'), 'arm_meas_rad');  // the measurement first
+  assert.equal(guessColumn(names, 'u', ['volts'], 'V'), 'u_V');
+  assert.equal(guessColumn(['t', 'arm_deg'], 'arm', [], 'rad'), '');  // degrees are not radians
+  assert.equal(guessColumn(['t', 'arm', 'arm_meas'], 'arm', [], 'rad'), 'arm');  // a bare name first
 });

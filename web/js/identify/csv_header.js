@@ -46,21 +46,16 @@ export const UNITS = {
   V: ['V', 'mV'],
 };
 
-// A unit as Fulcrum's CSV header writes it after a name (core/runtime/csv_writer.hpp:
-// "theta_rad", "x_c_dot_m_per_s", "u_V"): letters, optionally "_per_" and letters.
-const UNIT_SUFFIX = /^[a-z]+(_per_[a-z]+)?[0-9]?$/i;
-
-// The column a role most likely is: its own name, "<name>_meas", one of `aliases`, or one of
-// the first two with a unit after it (an exported run's header).
-export function guessColumn(names, name, aliases = []) {
+// The column a role most likely is: its own name, "<name>_meas", one of `aliases`, or, with
+// `unit` (the SI unit the form reads it in), the first two as Fulcrum's CSV header writes them
+// in that unit (core/runtime/csv_writer.hpp: "theta_rad", "x_c_dot_m_per_s", "u_V"), so an
+// exported run maps itself and a "theta_deg" is not guessed as radians.
+export function guessColumn(names, name, aliases = [], unit = '') {
   const lower = names.map((n) => n.toLowerCase());
-  for (const c of [name, `${name}_meas`, ...aliases]) {
+  const token = unit.replace('/', '_per_');
+  const withUnit = unit ? [`${name}_meas_${token}`, `${name}_${token}`] : [];
+  for (const c of [name, `${name}_meas`, ...aliases, ...withUnit]) {
     const i = lower.indexOf(c.toLowerCase());
-    if (i >= 0) return names[i];
-  }
-  for (const c of [`${name}_meas`, name]) {
-    const prefix = `${c.toLowerCase()}_`;
-    const i = lower.findIndex((n) => n.startsWith(prefix) && UNIT_SUFFIX.test(n.slice(prefix.length)));
     if (i >= 0) return names[i];
   }
   return '';

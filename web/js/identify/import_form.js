@@ -57,12 +57,12 @@ export function createImportForm({ onImported }) {
       mapping.append(h('div', { class: 'row', dataset: { map: key } },
         h('label', { for: col.id, text: label }), col, unit || ''));
     };
-    row('t', 'time', guessColumn(names, 't', ['time', 'time_s']) || names[0] || '', 's', false);
+    row('t', 'time', guessColumn(names, 't', ['time', 'time_s'], 's') || names[0] || '', 's', false);
     for (const s of plant.measured || []) {
       const i = plant.states.indexOf(s);
-      row(s, s, guessColumn(names, s), plant.units[i], true);
+      row(s, s, guessColumn(names, s, [], plant.units[i]), plant.units[i], true);
     }
-    row('input', 'input u', guessColumn(names, 'u', ['volts', 'voltage', 'input']), 'V', true);
+    row('input', 'input u', guessColumn(names, 'u', ['volts', 'voltage', 'input'], 'V'), 'V', true);
     button.disabled = false;
   }
 
