@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <fstream>
 #include <sstream>
+#include <stdexcept>
 
 #include "core/control/analysis.hpp"
 #include "core/control/errors.hpp"
@@ -214,6 +215,26 @@ bool Router::is_heavy(const Request& request) const {
         if (route.heavy && route.method == request.method && match(route.pattern, segments, params)) return true;
     }
     return false;
+}
+
+void Router::set_body_limit(const std::string& method, const std::string& pattern, std::size_t max_body_bytes) {
+    const auto segments = split_path(pattern);
+    for (auto& route : routes_)
+        if (route.method == method && route.pattern == segments) {
+            route.body_limit = max_body_bytes;
+            return;
+        }
+    throw std::logic_error("set_body_limit: no route " + method + " " + pattern);
+}
+
+std::size_t Router::body_limit(const Request& request, std::size_t fallback) const {
+    const auto segments = split_path(request.path());
+    for (const auto& route : routes_) {
+        Params params;
+        if (route.body_limit && route.method == request.method && match(route.pattern, segments, params))
+            return route.body_limit;
+    }
+    return fallback;
 }
 
 std::optional<Response> Router::refuse_host(const Request& request) const {

@@ -165,6 +165,12 @@ public:
     void set_allowed_hosts(std::vector<std::string> hosts) { options_.allowed_hosts = std::move(hosts); }
     // Whether the route `request` goes to was added heavy (answered off the network threads).
     bool is_heavy(const Request& request) const;
+    // A route whose body may pass the server's body_limit (the import of a run's CSV): the
+    // session reads a request's header first, then allows body_limit(request) bytes of body.
+    // Throws std::logic_error when no route (method, pattern) was added.
+    void set_body_limit(const std::string& method, const std::string& pattern, std::size_t max_body_bytes);
+    // The body limit of the route `request` (its header read) goes to: its own, else `fallback`.
+    std::size_t body_limit(const Request& request, std::size_t fallback) const;
     const Options& options() const { return options_; }
 
     // Never throws.
@@ -178,6 +184,7 @@ private:
         std::vector<std::string> pattern;  // segments
         Handler handler;
         bool heavy = false;
+        std::size_t body_limit = 0;  // 0: the server's body_limit
     };
     struct WsRoute {
         std::vector<std::string> pattern;
