@@ -17,9 +17,18 @@ void Database::Close::operator()(sqlite3* db) const {
 
 void Database::Finalize::operator()(sqlite3_stmt* st) const { sqlite3_finalize(st); }
 
-int Database::default_open_flags() { return SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE | SQLITE_OPEN_URI; }
+// No SQLITE_OPEN_URI: a path is a file's name, never "file:...?vfs=...&nolock=1" (a name the
+// one-process lock, db/file_lock.hpp, would not see, with options that could switch SQLite's
+// own locking off).
+int Database::default_open_flags() { return SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE; }
 
 Database::Database(const std::string& path, int open_flags, const DatabaseSettings& settings) : path_(path) {
+    // Refused rather than left to SQLite: a build or a process with URI names on globally
+    // (SQLITE_USE_URI, SQLITE_CONFIG_URI) would read it as a URI without the flag.
+    if (!(open_flags & SQLITE_OPEN_URI) && path.rfind("file:", 0) == 0)
+        throw Error("open " + path, "\"" + path.substr(0, 60) + (path.size() > 60 ? "...": "") +
+                                        "\" is a file: URI, which is not taken for a database path; pass --db "
+                                        "the file's path (e.g. ./data/fulcrum.db)");
     sqlite3* raw = nullptr;
     const int rc = sqlite3_open_v2(path.c_str(), &raw, open_flags, nullptr);
     // Owned at once: even a failed open usually returns a handle that must be closed. Every

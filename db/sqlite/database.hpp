@@ -4,7 +4,8 @@
 //
 // It owns:
 //   * opening: sqlite3_open_v2 with the given SQLITE_OPEN_* flags (default read-write,
-//     create, URI file names), then the connection setup of DatabaseSettings below —
+//     create; no URI file names: a "file:" path is refused unless the flags have
+//     SQLITE_OPEN_URI), then the connection setup of DatabaseSettings below —
 //     extended result codes, busy timeout, journal_mode, foreign_keys, synchronous;
 //   * the statement cache: every SQL text is compiled once (sqlite3_prepare_v3 with
 //     SQLITE_PREPARE_PERSISTENT: it lives as long as the connection) and reused; callers use
@@ -44,10 +45,11 @@ struct DatabaseSettings {
 
 class Database {
 public:
-    // SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE | SQLITE_OPEN_URI.
+    // SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE (no SQLITE_OPEN_URI).
     static int default_open_flags();
 
-    // Opens `path` (":memory:", a file name, or a "file:" URI) and sets the connection up.
+    // Opens `path` (":memory:", a file name, or a "file:" URI when open_flags has
+    // SQLITE_OPEN_URI, else refused) and sets the connection up.
     // Throws Error("open <path>", ...) when it cannot be opened, or naming the setting that
     // failed.
     explicit Database(const std::string& path, int open_flags = default_open_flags(),

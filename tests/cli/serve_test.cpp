@@ -337,3 +337,57 @@ TEST_CASE("a second fulcrum serve on the same database is refused and leaves the
     REQUIRE(run.status == 200);
     CHECK(run.body_json().value("status", "") == "running");
 }
+
+TEST_CASE("a second fulcrum serve on another name of the same database file is refused too, a file: URI as such",
+          "[cli][serve][lock]") {
+    const TempDir dir;
+    const std::string db = dir.path + "/a.db";
+    Child first({"serve", "--host", "127.0.0.1", "--port", "0", "--db", db}, dir.path, "first");
+    const unsigned short port = first.wait_listening(std::chrono::seconds(10));
+    REQUIRE(port != 0);
+    REQUIRE(wait_healthy(port, std::chrono::seconds(5)));
+    json spec = realtime_seesaw_run();
+    spec["duration_s"] = 120;  // alive through every attempt below, however slow the machine
+    const HttpResponse created = http(port, "POST", "/api/runs", spec.dump());
+    REQUIRE(created.status == 201);
+    const std::int64_t id = created.body_json()["id"].get<std::int64_t>();
+
+    std::filesystem::create_directory(dir.path + "/elsewhere");
+    std::filesystem::create_symlink(db, dir.path + "/elsewhere/sym.db");
+    std::filesystem::create_hard_link(db, dir.path + "/elsewhere/hard.db");
+    struct Attempt {
+        std::string db, cwd, expected;
+    };
+    const std::string holder = "in use by process " + std::to_string(first.pid());
+    const std::vector<Attempt> attempts{
+        {dir.path + "/elsewhere/sym.db", dir.path, holder},
+        {dir.path + "/elsewhere/hard.db", dir.path, holder},
+        {"./a.db", dir.path, holder},
+        {"../a.db", dir.path + "/elsewhere", holder},
+        {"sym.db", dir.path + "/elsewhere", holder},
+        {"file:" + db, dir.path, "is a file: URI"},
+        {"file:a.db?mode=rwc&nolock=1", dir.path, "is a file: URI"},
+    };
+    int n = 0;
+    for (const Attempt& a : attempts) {
+        INFO("--db " << a.db << " from " << a.cwd);
+        Child second({"serve", "--host", "127.0.0.1", "--port", "0", "--db", a.db}, a.cwd, "second" + std::to_string(++n));
+        int status = 0;
+        const bool exited = second.wait_exit(std::chrono::seconds(10), status);
+        INFO((exited ? describe_exit(status) : "still running") << "\nstdout: " << second.out());
+        REQUIRE(exited);
+        REQUIRE(WIFEXITED(status));
+        CHECK(WEXITSTATUS(status) == 2);
+        const json e = json::parse(second.out(), nullptr, false);
+        REQUIRE(e.is_object());
+        CHECK_THAT(e.value("error", ""), Contains(a.expected));
+        CHECK_THAT(e.value("error", ""), Contains("--db"));
+        CHECK_THAT(second.out(), !Contains("listening on"));
+    }
+    // The first server's run is still running, not marked interrupted.
+    const HttpResponse run = http(port, "GET", "/api/runs/" + std::to_string(id));
+    REQUIRE(run.status == 200);
+    CHECK(run.body_json().value("status", "") == "running");
+    // No file was made under a URI's spelling of the name.
+    CHECK_FALSE(std::filesystem::exists(dir.path + "/file:a.db?mode=rwc&nolock=1"));
+}

@@ -1,15 +1,16 @@
-// db/file_lock.hpp: one holder per file, across processes and within one; the refusal names
-// the holder's pid; the kernel releases the lock when the holder goes, kill -9 included.
+// db/file_lock.hpp: one holder per file, across processes and within one, whatever name the
+// file is reached by; the refusal names the holder's pid; the kernel releases the lock when
+// the holder goes, kill -9 included.
 #include <catch2/catch.hpp>
 
 #include <signal.h>
+#include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <cerrno>
 #include <cstring>
-#include <fstream>
-#include <sstream>
+#include <filesystem>
 #include <string>
 #include <utility>
 
@@ -34,14 +35,7 @@ std::string refusal(const std::string& path) {
 
 std::string in_use_by(const std::string& path, const std::string& holder) {
     return "open " + path + ": the database is in use by " + holder + " (" + path +
-           ".lock); stop that server or pass another --db";
-}
-
-std::string slurp(const std::string& file) {
-    std::ifstream in(file);
-    std::ostringstream s;
-    s << in.rdbuf();
-    return s.str();
+           "); stop that server or pass another --db";
 }
 
 // A child process that takes the lock, reports, then waits for a byte (or its end).
@@ -92,11 +86,13 @@ TEST_CASE("file lock: a second lock in the same process is refused, naming this 
     TempDir dir;
     const auto path = dir.file();
     FileLock first(path);
-    CHECK(first.lock_path() == path + ".lock");
-    CHECK(slurp(path + ".lock") == std::to_string(::getpid()) + "\n");
+    CHECK(first.lock_path() == path);
+    CHECK(std::filesystem::is_regular_file(path));  // made, empty, for SQLite to open
+    CHECK(std::filesystem::file_size(path) == 0);
     CHECK(refusal(path) == in_use_by(path, "process " + std::to_string(::getpid())));
     // A refused attempt leaves the holder's lock alone.
     CHECK(refusal(path) == in_use_by(path, "process " + std::to_string(::getpid())));
+    CHECK_FALSE(std::filesystem::exists(path + ".lock"));  // no lock file beside it
 }
 
 TEST_CASE("file lock: released when its holder is destroyed or moved from", "[db][lock]") {
@@ -105,13 +101,13 @@ TEST_CASE("file lock: released when its holder is destroyed or moved from", "[db
     { FileLock a(path); }
     FileLock b(path);  // free again
     FileLock c(std::move(b));
-    CHECK(c.lock_path() == path + ".lock");
+    CHECK(c.lock_path() == path);
     CHECK_THAT(refusal(path), Catch::Matchers::StartsWith("open " + path + ": the database is in use by process"));
     {
         FileLock d = std::move(c);  // the lock moves on; the moved-from objects release nothing
     }
     FileLock e(path);
-    CHECK(e.lock_path() == path + ".lock");
+    CHECK(e.lock_path() == path);
 }
 
 TEST_CASE("file lock: another process's lock is refused with its pid, and freed when it exits or is killed",
@@ -133,25 +129,47 @@ TEST_CASE("file lock: another process's lock is refused with its pid, and freed 
         CHECK(WIFSIGNALED(status));
     }
     FileLock mine(path);  // no stale lock after kill -9
-    CHECK(slurp(path + ".lock") == std::to_string(::getpid()) + "\n");
 }
 
-TEST_CASE("file lock: without a readable pid the refusal says another process", "[db][lock]") {
+TEST_CASE("file lock: every name of the file meets the same lock: symlink, hard link, relative path",
+          "[db][lock]") {
     TempDir dir;
-    const auto path = dir.file();
-    FileLock held(path);
-    std::ofstream(path + ".lock", std::ios::trunc).close();  // emptied behind the holder's back
-    CHECK(refusal(path) == in_use_by(path, "another process"));
+    const auto path = dir.file("a.db");
+    std::filesystem::create_directory(dir.path / "other");
+    const std::string symlink = dir.file("other/sym.db"), hardlink = dir.file("other/hard.db");
+    {
+        FileLock made(path);  // the file exists from here on, for the links
+    }
+    std::filesystem::create_symlink(path, symlink);
+    std::filesystem::create_hard_link(path, hardlink);
+    const std::string relative = "./" + std::filesystem::relative(path, std::filesystem::current_path()).string();
+    for (const std::string& held_as : {path, symlink, hardlink}) {
+        INFO("held as " << held_as);
+        {
+            FileLock mine(held_as);
+            for (const std::string& other : {path, symlink, hardlink, relative})
+                CHECK(refusal(other) == in_use_by(other, "process " + std::to_string(::getpid())));
+        }
+        Holder child(held_as);
+        for (const std::string& other : {path, symlink, hardlink, relative})
+            CHECK(refusal(other) == in_use_by(other, "process " + std::to_string(child.pid)));
+        child.finish();
+    }
 }
 
-TEST_CASE("file lock: a lock file that cannot be made is an Error naming it and the reason", "[db][lock]") {
+TEST_CASE("file lock: a file that cannot be made or is not a regular file is an Error naming it and the reason",
+          "[db][lock]") {
     const std::string path = "/nonexistent-fulcrum-dir/fulcrum.db";
     try {
         FileLock lock(path);
         FAIL("locked a file in a folder that does not exist");
     } catch (const Error& e) {
-        CHECK(std::string(e.what()) ==
-              "open " + path + ": cannot open " + path + ".lock: " + std::strerror(ENOENT));
+        CHECK(std::string(e.what()) == "open " + path + ": cannot open " + path + ": " + std::strerror(ENOENT));
         CHECK(e.code() == 0);
     }
+    TempDir dir;
+    const std::string fifo = dir.file("fifo");
+    REQUIRE(::mkfifo(fifo.c_str(), 0600) == 0);
+    for (const std::string& odd : {std::string("/dev/null"), dir.path.string(), fifo})
+        CHECK(refusal(odd) == "open " + odd + ": " + odd + " is not a regular file; --db names a database file");
 }
