@@ -2,9 +2,14 @@
 
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/signal_set.hpp>
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
 #include <cerrno>
 #include <cmath>
 #include <csignal>
+#include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <fstream>
@@ -83,12 +88,55 @@ bool set_limit(server::Config& c, const std::string& arg, std::string& why) {
     return false;
 }
 
+// The longest first line a token file may have: a token is a few dozen characters; this bounds
+// what is read from a file that is not one.
+constexpr std::size_t kMaxTokenFileLine = 4096;
+
+// Refuses a token file others could read or change, as ssh refuses such a private key: a mode
+// with any group or other bit (chmod 600 fixes it), an owner that is neither this user nor
+// root (that user could rewrite the token or chmod the file open again), a directory or a
+// device. A pipe (--token-file /dev/stdin, <(...)) is fine when its mode is.
+void check_token_file(int fd, const std::string& path) {
+    struct stat st {};
+    if (::fstat(fd, &st) != 0) throw std::runtime_error("--token-file \"" + path + "\": " + std::strerror(errno));
+    if (!S_ISREG(st.st_mode) && !S_ISFIFO(st.st_mode))
+        throw std::runtime_error("--token-file \"" + path + "\" is not a regular file (nor a pipe)");
+    if ((st.st_mode & 077) != 0) {
+        char mode[8];
+        std::snprintf(mode, sizeof mode, "%04o", static_cast<unsigned>(st.st_mode & 07777));
+        throw std::runtime_error("--token-file \"" + path + "\" is " +
+                                 ((st.st_mode & 044) != 0 ? "readable" : "accessible") + " by group/others (mode " +
+                                 mode + "); chmod 600 " + path);
+    }
+    if (st.st_uid != ::geteuid() && st.st_uid != 0)
+        throw std::runtime_error("--token-file \"" + path + "\" belongs to another user (uid " +
+                                 std::to_string(st.st_uid) + "), who could change the token; it must be yours or root's");
+}
+
+// Closes the descriptor it holds when it goes.
+struct FdCloser {
+    int fd;
+    ~FdCloser() { ::close(fd); }
+};
+
 // The token file's first line, without its line end; throws with the reason.
 std::string read_token_file(const std::string& path) {
-    std::ifstream in(path);
-    if (!in) throw std::runtime_error("--token-file \"" + path + "\" cannot be read: " + std::strerror(errno));
+    // O_NONBLOCK only for the open: a FIFO with no writer yet does not hang it.
+    const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NOCTTY | O_NONBLOCK);
+    if (fd < 0) throw std::runtime_error("--token-file \"" + path + "\" cannot be read: " + std::strerror(errno));
+    const FdCloser closer{fd};
+    check_token_file(fd, path);
+    ::fcntl(fd, F_SETFL, ::fcntl(fd, F_GETFL) & ~O_NONBLOCK);
     std::string token;
-    std::getline(in, token);
+    char c = 0;
+    ssize_t n = 0;
+    while ((n = ::read(fd, &c, 1)) == 1 && c != '\n') {
+        if (token.size() == kMaxTokenFileLine)
+            throw std::runtime_error("--token-file \"" + path + "\": the first line is longer than " +
+                                     std::to_string(kMaxTokenFileLine) + " bytes; it should hold the token alone");
+        token += c;
+    }
+    if (n < 0) throw std::runtime_error("--token-file \"" + path + "\" cannot be read: " + std::strerror(errno));
     while (!token.empty() && (token.back() == '\r' || token.back() == ' ' || token.back() == '\t')) token.pop_back();
     if (token.empty()) throw std::runtime_error("--token-file \"" + path + "\" has an empty first line");
     return token;

@@ -7,11 +7,13 @@
 #include <netinet/in.h>
 #include <signal.h>
 #include <sys/socket.h>
+#include <sys/stat.h>
 #include <sys/time.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <cctype>
+#include <cstdio>
 #include <chrono>
 #include <cstdlib>
 #include <cstring>
@@ -390,4 +392,65 @@ TEST_CASE("a second fulcrum serve on another name of the same database file is r
     CHECK(run.body_json().value("status", "") == "running");
     // No file was made under a URI's spelling of the name.
     CHECK_FALSE(std::filesystem::exists(dir.path + "/file:a.db?mode=rwc&nolock=1"));
+}
+
+TEST_CASE("fulcrum serve refuses a --token-file that group or others may read, as ssh does a key", "[cli][serve][token]") {
+    const TempDir dir;
+    const std::string token = dir.path + "/token";
+    {
+        std::ofstream(token) << "s3cret-in-a-file\n";
+    }
+    int n = 0;
+    for (const mode_t mode : {0644, 0640, 0604, 0620, 0700 | 0004}) {
+        REQUIRE(::chmod(token.c_str(), mode) == 0);
+        char octal[8];
+        std::snprintf(octal, sizeof octal, "%04o", static_cast<unsigned>(mode));
+        INFO("mode " << octal);
+        Child srv({"serve", "--host", "127.0.0.1", "--port", "0", "--db", dir.path + "/runs.db", "--token-file", token},
+                  dir.path, "open" + std::to_string(++n));
+        int status = 0;
+        const bool exited = srv.wait_exit(std::chrono::seconds(10), status);
+        INFO((exited ? describe_exit(status) : "still running") << "\nstdout: " << srv.out());
+        REQUIRE(exited);
+        CHECK(WIFEXITED(status));
+        CHECK(WEXITSTATUS(status) == 2);
+        const json e = json::parse(srv.out(), nullptr, false);
+        REQUIRE(e.is_object());
+        CHECK(e.value("field", "") == "--token-file");
+        CHECK_THAT(e.value("error", ""), Contains("by group/others (mode " + std::string(octal) + "); chmod 600 " + token));
+        CHECK_THAT(srv.out(), !Contains("s3cret"));
+    }
+    // A directory (of mode 0700) is not a token file either.
+    std::filesystem::create_directory(dir.path + "/token.d");
+    REQUIRE(::chmod((dir.path + "/token.d").c_str(), 0700) == 0);
+    {
+        Child srv({"serve", "--host", "127.0.0.1", "--port", "0", "--db", dir.path + "/runs.db", "--token-file",
+                   dir.path + "/token.d"},
+                  dir.path, "dir");
+        int status = 0;
+        REQUIRE(srv.wait_exit(std::chrono::seconds(10), status));
+        CHECK(WEXITSTATUS(status) == 2);
+        CHECK_THAT(srv.out(), Contains("is not a regular file"));
+    }
+    // chmod 600, as the message says: the server starts and wants the token. But not while the
+    // file belongs to another user (neither this one nor root), who could rewrite it.
+    REQUIRE(::chmod(token.c_str(), 0600) == 0);
+    const uid_t other = ::geteuid() == 65534 ? 65533 : 65534;
+    if (::geteuid() == 0) {  // only root can give a file away
+        REQUIRE(::chown(token.c_str(), other, static_cast<gid_t>(-1)) == 0);
+        Child srv({"serve", "--host", "127.0.0.1", "--port", "0", "--db", dir.path + "/runs.db", "--token-file", token},
+                  dir.path, "owner");
+        int status = 0;
+        REQUIRE(srv.wait_exit(std::chrono::seconds(10), status));
+        CHECK(WEXITSTATUS(status) == 2);
+        CHECK_THAT(srv.out(), Contains("belongs to another user (uid " + std::to_string(other) + ")"));
+        REQUIRE(::chown(token.c_str(), 0, static_cast<gid_t>(-1)) == 0);
+    }
+    Child srv({"serve", "--host", "127.0.0.1", "--port", "0", "--db", dir.path + "/runs.db", "--token-file", token},
+              dir.path, "private");
+    const unsigned short port = srv.wait_listening(std::chrono::seconds(10));
+    INFO("stdout: " << srv.out());
+    REQUIRE(port != 0);
+    CHECK(http(port, "GET", "/api/runs").status == 401);
+    CHECK(http(port, "GET", "/api/runs", "", "Authorization: Bearer s3cret-in-a-file\r\n").status == 200);
 }

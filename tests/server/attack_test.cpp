@@ -2,6 +2,7 @@
 // case is one that took the server down, let another site drive it, or answered input with a
 // 500 before issue 10. Every one runs against the real `fulcrum serve` process.
 #include <sys/socket.h>
+#include <sys/stat.h>
 
 #include <atomic>
 #include <catch2/catch.hpp>
@@ -106,6 +107,7 @@ TEST_CASE("the token may come from a file or the environment, never the process 
     {
         std::ofstream(d.path + "/token") << secret << "\n";
     }
+    REQUIRE(::chmod((d.path + "/token").c_str(), 0600) == 0);  // --token-file refuses a file others may read
     for (int how = 0; how < 2; ++how) {
         INFO((how == 0 ? "--token-file" : "FULCRUM_TOKEN"));
         ServeFixture s(how == 0 ? std::vector<std::string>{"--token-file", d.path + "/token"} : std::vector<std::string>{},
