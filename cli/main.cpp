@@ -4,6 +4,8 @@
 //   exit 2  {"error": "...", "field": "...", "kind": "..."}: the input is wrong, the
 //           message says which field and why
 //   exit 1  {"error": "...", "field": ""}: a fault of Fulcrum's own (please report it)
+#include <sys/stat.h>
+
 #include <cerrno>
 #include <cstring>
 #include <fstream>
@@ -62,17 +64,33 @@ struct InputError {
     std::string message, field;
 };
 
-std::string read_spec(const std::string& path) {
-    if (path == "-") {
-        std::ostringstream s;
-        s << std::cin.rdbuf();
-        return s.str();
+// The largest spec read (16 MiB; the server takes 1 MiB bodies): a file that is no spec
+// (/dev/zero, a log) is refused after that much, not read whole into memory.
+constexpr std::size_t kMaxSpecBytes = std::size_t{16} << 20;
+
+// At most kMaxSpecBytes of `in`; InputError past that.
+std::string read_capped(std::istream& in, const std::string& path) {
+    std::string text;
+    char chunk[65536];
+    while (in.read(chunk, sizeof chunk) || in.gcount() > 0) {
+        text.append(chunk, static_cast<std::size_t>(in.gcount()));
+        if (text.size() > kMaxSpecBytes)
+            throw InputError{"spec \"" + path + "\" is larger than " + std::to_string(kMaxSpecBytes >> 20) +
+                                 " MiB; is it a spec file?",
+                             "SPEC"};
     }
+    return text;
+}
+
+std::string read_spec(const std::string& path) {
+    if (path == "-") return read_capped(std::cin, "-");
+    // A pipe (<(...), /dev/stdin) is fine; a folder is not a spec.
+    struct stat st {};
+    if (::stat(path.c_str(), &st) == 0 && S_ISDIR(st.st_mode))
+        throw InputError{"spec file \"" + path + "\" is a directory", "SPEC"};
     std::ifstream in(path, std::ios::binary);
     if (!in) throw InputError{"cannot open spec file \"" + path + "\": " + std::strerror(errno), "SPEC"};
-    std::ostringstream s;
-    s << in.rdbuf();
-    return s.str();
+    return read_capped(in, path);
 }
 
 nlohmann::json parse_spec(const std::string& text, const std::string& path) {

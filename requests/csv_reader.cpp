@@ -2,6 +2,8 @@
 
 #include "core/runtime/csv_writer.hpp"
 
+#include <sys/stat.h>
+
 #include <cerrno>
 #include <cctype>
 #include <charconv>
@@ -82,7 +84,35 @@ std::vector<Cell> split(const std::string& line, char delim) {
     return cells;
 }
 
-std::string quote(const std::string& s) { return "'" + s + "'"; }
+// A cell or a column name in a message: at most kQuotedChars bytes of it (cut at a UTF-8
+// character's start) and "..." after a longer one, so an error never echoes a file's content
+// (a line of /etc/passwd, a megabyte of a cell).
+constexpr std::size_t kQuotedChars = 40;
+std::string shorten(const std::string& s) {
+    if (s.size() <= kQuotedChars) return s;
+    std::size_t cut = kQuotedChars;
+    while (cut > 0 && (static_cast<unsigned char>(s[cut]) & 0xC0) == 0x80) --cut;
+    return s.substr(0, cut) + "...";
+}
+std::string quote(const std::string& s) { return "'" + shorten(s) + "'"; }
+
+// std::getline with a cap: false at the end of the input; RequestError("csv") once line
+// `line_no` passes kMaxCsvLineBytes, having read no more of it than that. `buf` holds
+// kMaxCsvLineBytes + 1 chars (istream::getline's fast path, which stores the terminating NUL).
+bool read_line(std::istream& in, std::vector<char>& buf, std::string& line, const std::string& source,
+               std::size_t line_no) {
+    in.getline(buf.data(), static_cast<std::streamsize>(buf.size()));
+    const auto got = static_cast<std::size_t>(in.gcount());
+    if (in.fail() && !in.bad()) {
+        if (got == 0) return false;  // the end (an empty line counts its '\n')
+        throw RequestError("csv", source + ": line " + std::to_string(line_no) + " is longer than " +
+                                      std::to_string(kMaxCsvLineBytes) + " bytes; is this a CSV file?",
+                           "input");
+    }
+    if (in.bad()) return false;  // read_csv reports it
+    line.assign(buf.data(), in.eof() ? got : got - 1);  // without the '\n' getline took
+    return true;
+}
 
 }  // namespace
 
@@ -98,12 +128,20 @@ int CsvTable::find(const std::string& name, const std::string& unit) const {
 }
 
 std::string CsvTable::names_list() const {
+    constexpr std::size_t kListed = 20;  // a message names at most this many columns
     std::string s;
-    for (const auto& n : names) s += (s.empty() ? "" : ", ") + n;
+    for (std::size_t j = 0; j < names.size() && j < kListed; ++j) s += (j ? ", " : "") + shorten(names[j]);
+    if (names.size() > kListed) s += ", ... (" + std::to_string(names.size()) + " columns)";
     return s;
 }
 
 CsvTable read_csv(const std::string& path) {
+    // A regular file only: /dev/zero, a FIFO or a directory would be read forever, wait for a
+    // writer, or fail half-way. (Checked by name before the open; a file swapped in between
+    // still meets the line cap.)
+    struct stat st {};
+    if (::stat(path.c_str(), &st) == 0 && !S_ISREG(st.st_mode))
+        throw RequestError("csv", "\"" + path + "\" is not a regular file; a CSV file is needed", "input");
     std::ifstream in(path, std::ios::binary);
     if (!in) throw RequestError("csv", "cannot open CSV file \"" + path + "\": " + std::strerror(errno), "input");
     return read_csv(in, path);
@@ -117,7 +155,8 @@ CsvTable read_csv(std::istream& in, const std::string& source) {
     bool have_header = false;
     auto where = [&](std::size_t ln) { return source + ": line " + std::to_string(ln); };
 
-    while (std::getline(in, line)) {
+    std::vector<char> buf(kMaxCsvLineBytes + 1);
+    while (read_line(in, buf, line, source, line_no + 1)) {
         ++line_no;
         if (!line.empty() && line.back() == '\r') line.pop_back();
         if (line_no == 1 && line.rfind("\xEF\xBB\xBF", 0) == 0) line.erase(0, 3);

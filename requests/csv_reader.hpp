@@ -34,11 +34,17 @@ struct CsvTable {
     // file Fulcrum exported is read by its bare names, in the unit they are read in, and a
     // "theta_deg" is never taken for radians.
     int find(const std::string& name, const std::string& unit) const;
-    // "t, theta, u" for messages.
+    // "t, theta, u" for messages: at most 20 names, each cut to 40 characters ("...").
     std::string names_list() const;
 };
 
-// Reads the file at `path`. RequestError("csv", "cannot open ...", "input") when it cannot be read.
+// The longest line read (1 MiB): a longer one is refused after this many bytes of it, so a file
+// that is no CSV (/dev/zero's one endless line) is not read whole. Messages quote at most 40
+// characters of a cell or a column name.
+constexpr std::size_t kMaxCsvLineBytes = std::size_t{1} << 20;
+
+// Reads the file at `path`, a regular file. RequestError("csv", "cannot open ...", "input")
+// when it cannot be read, ("... is not a regular file ...") for /dev/zero, a FIFO, a folder.
 CsvTable read_csv(const std::string& path);
 // Reads from a stream; `source` names it in messages (a path, or "stdin").
 CsvTable read_csv(std::istream& in, const std::string& source);
