@@ -27,7 +27,9 @@
 
 namespace {
 
+using fulcrum::cli::is_help_flag;
 using fulcrum::cli::print_error;
+using fulcrum::cli::print_usage;
 using fulcrum::cli::readable;
 
 constexpr const char* kVersion = "0.1.0";
@@ -59,6 +61,15 @@ commands:
 Every command takes --log-level error|warn|info|debug|off (diagnostics on stderr; default
 warn, for serve info). SPEC.json may be "-" to read the spec from standard input. See docs/cli.md.
 )";
+
+// The usage of each command main() runs itself, for its --help (and its usage errors).
+const char* const kSimulateUsage = "usage: fulcrum simulate SPEC.json [--csv OUT.csv]";
+const char* const kIdentifyUsage = "usage: fulcrum identify SPEC.json [--progress]";
+const char* const kVersionUsage = "usage: fulcrum version";
+
+std::string spec_usage(const std::string& command) {
+    return "usage: fulcrum " + command + " SPEC.json (or - for stdin)";
+}
 
 struct InputError {
     std::string message, field;
@@ -133,11 +144,12 @@ int simulate_command(int argc, char** argv) {
     std::string spec_path, csv_path;
     for (int i = 2; i < argc; ++i) {
         const std::string a = argv[i];
+        if (is_help_flag(a)) return print_usage(kSimulateUsage);
         if (a == "--csv" && i + 1 < argc) csv_path = argv[++i];
         else if (spec_path.empty()) spec_path = a;
-        else return print_error("usage: fulcrum simulate SPEC.json [--csv OUT.csv]", "SPEC", "usage", 2);
+        else return print_error(kSimulateUsage, "SPEC", "usage", 2);
     }
-    if (spec_path.empty()) return print_error("usage: fulcrum simulate SPEC.json [--csv OUT.csv]", "SPEC", "usage", 2);
+    if (spec_path.empty()) return print_error(kSimulateUsage, "SPEC", "usage", 2);
     return guarded([&] {
         const nlohmann::json spec = parse_spec(read_spec(spec_path), spec_path);
         std::ofstream csv;
@@ -167,9 +179,10 @@ int simulate_command(int argc, char** argv) {
 int identify_command(int argc, char** argv) {
     std::string spec_path;
     bool progress = false;
-    const char* usage = "usage: fulcrum identify SPEC.json [--progress]";
+    const char* usage = kIdentifyUsage;
     for (int i = 2; i < argc; ++i) {
         const std::string a = argv[i];
+        if (is_help_flag(a)) return print_usage(usage);
         if (a == "--progress") progress = true;
         else if (spec_path.empty()) spec_path = a;
         else return print_error(usage, "SPEC", "usage", 2);
@@ -195,8 +208,8 @@ int identify_command(int argc, char** argv) {
 
 template <class F>
 int run_spec_command(int argc, char** argv, F command) {
-    if (argc != 3)
-        return print_error(std::string("usage: fulcrum ") + argv[1] + " SPEC.json (or - for stdin)", "SPEC", "usage", 2);
+    if (argc == 3 && is_help_flag(argv[2])) return print_usage(spec_usage(argv[1]));
+    if (argc != 3) return print_error(spec_usage(argv[1]), "SPEC", "usage", 2);
     return guarded([&] {
         const nlohmann::json spec = parse_spec(read_spec(argv[2]), argv[2]);
         std::cout << readable(command(spec)) << "\n";
@@ -237,13 +250,11 @@ int main(int argc, char** argv) {
     if (cmd == "serve") return fulcrum::cli::serve_command(argc, argv);
     if (cmd == "virtual-device") return fulcrum::cli::virtual_device_command(argc, argv);
     if (cmd == "version" || cmd == "--version") {
+        if (argc > 2 && is_help_flag(argv[2])) return print_usage(kVersionUsage);
         std::cout << "fulcrum " << kVersion << "\n";
         return 0;
     }
-    if (cmd == "help" || cmd == "--help" || cmd == "-h") {
-        std::cout << kUsage;
-        return 0;
-    }
+    if (cmd == "help" || is_help_flag(cmd)) return print_usage(kUsage);
     std::cerr << kUsage;
     if (!cmd.empty()) return print_error("unknown command \"" + cmd + "\"", "command", "usage", 2);
     return 2;

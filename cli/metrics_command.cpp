@@ -37,12 +37,17 @@ struct Args {
     std::string csv, signal;
     double band = 0.05, window_s = 10.0;
     std::map<std::string, double> limits_deg;
+    bool help = false;  // --help / -h: the usage, nothing else
 };
 
 Args parse_args(int argc, char** argv) {
     Args a;
     std::optional<std::string> csv, signal;
     for (int i = 2; i < argc; ++i) {
+        if (is_help_flag(argv[i])) {
+            a.help = true;
+            return a;
+        }
         std::string flag = argv[i], value;
         bool has_value = false;
         if (const auto eq = flag.find('='); flag.rfind("--", 0) == 0 && eq != std::string::npos) {
@@ -108,6 +113,7 @@ int column_index(const requests::CsvTable& table, const std::string& name) {
 int metrics_command(int argc, char** argv) {
     try {
         const Args args = parse_args(argc, argv);
+        if (args.help) return print_usage(kMetricsUsage);
         const requests::CsvTable table = requests::read_csv(args.csv);
         const int ti = table.find("t", "s");
         if (ti < 0)

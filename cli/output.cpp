@@ -23,4 +23,13 @@ int print_error(const std::string& message, const std::string& field, const std:
     return code;
 }
 
+bool is_help_flag(const std::string& arg) { return arg == "--help" || arg == "-h"; }
+
+int print_usage(const std::string& usage) {
+    std::cout << usage;
+    if (usage.empty() || usage.back() != '\n') std::cout << "\n";
+    std::cout.flush();
+    return 0;
+}
+
 }  // namespace fulcrum::cli

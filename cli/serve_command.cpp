@@ -170,6 +170,7 @@ int serve_command(int argc, char** argv) {
     if (const char* env = std::getenv("FULCRUM_TOKEN"); env && *env) config.token = env;  // flags override
     for (int i = 2; i < argc; ++i) {
         const std::string a = argv[i];
+        if (is_help_flag(a)) return print_usage(kServeUsage);
         const bool has_value = i + 1 < argc;
         if (!has_value &&
             (a == "--host" || a == "--port" || a == "--db" || a == "--web" || a == "--token" || a == "--log-level" ||

@@ -55,6 +55,7 @@ struct Args {
     std::vector<std::string> fault_specs;
     std::optional<double> duration_s;
     std::string stats_file;
+    bool help = false;  // --help / -h: the usage, nothing else
 };
 
 Eigen::Vector4d parse_x0(const std::string& text, const std::string& flag, double scale) {
@@ -73,6 +74,10 @@ Args parse_args(int argc, char** argv) {
     Args a;
     bool have_x0 = false;
     for (int i = 2; i < argc; ++i) {
+        if (is_help_flag(argv[i])) {
+            a.help = true;
+            return a;
+        }
         std::string flag = argv[i], value;
         bool has_value = false;
         if (const auto eq = flag.find('='); flag.rfind("--", 0) == 0 && eq != std::string::npos) {
@@ -208,6 +213,7 @@ int virtual_device_command(int argc, char** argv) {
     } catch (const ArgError& e) {
         return print_error(e.message, e.field, e.kind, 2);
     }
+    if (args.help) return print_usage(kUsage);
     // Opened before the device starts: a bad path fails now, with no pty path printed.
     std::ofstream stats_out;
     if (!args.stats_file.empty()) {
