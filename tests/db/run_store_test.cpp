@@ -851,7 +851,7 @@ TEST_CASE("run store: a second store on an open file is refused, naming the hold
     } catch (const fulcrum::db::Error& e) {
         CHECK(std::string(e.what()) == "open " + path + ": the database is in use by process " +
                                            std::to_string(::getpid()) + " (" + path +
-                                           ".lock); stop that server or pass another --db");
+                                           "); stop that server or pass another --db");
     }
     CHECK(store.get(id)->status == "running");  // not marked interrupted by the refused opener
 }
