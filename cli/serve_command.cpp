@@ -110,7 +110,8 @@ void check_token_file(int fd, const std::string& path) {
     }
     if (st.st_uid != ::geteuid() && st.st_uid != 0)
         throw std::runtime_error("--token-file \"" + path + "\" belongs to another user (uid " +
-                                 std::to_string(st.st_uid) + "), who could change the token; it must be yours or root's");
+                                 std::to_string(st.st_uid) +
+                                 "), who could change the token; it must be yours or root's");
 }
 
 // Closes the descriptor it holds when it goes.

@@ -105,11 +105,12 @@ bool read_line(std::istream& in, std::vector<char>& buf, std::string& line, cons
     const auto got = static_cast<std::size_t>(in.gcount());
     if (in.fail() && !in.bad()) {
         if (got == 0) return false;  // the end (an empty line counts its '\n')
-        throw RequestError("csv", source + ": line " + std::to_string(line_no) + " is longer than " +
-                                      std::to_string(kMaxCsvLineBytes) + " bytes; is this a CSV file?",
+        throw RequestError("csv",
+                           source + ": line " + std::to_string(line_no) + " is longer than " +
+                               std::to_string(kMaxCsvLineBytes) + " bytes; is this a CSV file?",
                            "input");
     }
-    if (in.bad()) return false;  // read_csv reports it
+    if (in.bad()) return false;                         // read_csv reports it
     line.assign(buf.data(), in.eof() ? got : got - 1);  // without the '\n' getline took
     return true;
 }

@@ -26,7 +26,7 @@ Database::Database(const std::string& path, int open_flags, const DatabaseSettin
     // Refused rather than left to SQLite: a build or a process with URI names on globally
     // (SQLITE_USE_URI, SQLITE_CONFIG_URI) would read it as a URI without the flag.
     if (!(open_flags & SQLITE_OPEN_URI) && path.rfind("file:", 0) == 0)
-        throw Error("open " + path, "\"" + path.substr(0, 60) + (path.size() > 60 ? "...": "") +
+        throw Error("open " + path, "\"" + path.substr(0, 60) + (path.size() > 60 ? "..." : "") +
                                         "\" is a file: URI, which is not taken for a database path; pass --db "
                                         "the file's path (e.g. ./data/fulcrum.db)");
     sqlite3* raw = nullptr;

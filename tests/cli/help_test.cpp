@@ -76,7 +76,8 @@ TEST_CASE("every command the usage lists answers --help and -h with its usage, e
     const std::vector<std::string> commands = listed_commands(help.out);
     INFO("listed: " << help.out);
     // Independent of the parsing above: the commands docs/cli.md documents are all found.
-    for (const char* known : {"design", "simulate", "c2d", "identify", "metrics", "serve", "virtual-device", "version", "help"})
+    for (const char* known :
+         {"design", "simulate", "c2d", "identify", "metrics", "serve", "virtual-device", "version", "help"})
         CHECK(std::find(commands.begin(), commands.end(), known) != commands.end());
     for (const std::string& command : commands) {
         for (const std::string& flag : {"--help", "-h"}) {

@@ -56,7 +56,8 @@ std::string error_of(const Ran& r) { return r.j.is_object() ? r.j.value("error",
 
 }  // namespace
 
-TEST_CASE("fulcrum identify refuses a FIFO and a folder as CSV by the field that names them", "[cli][identify][files]") {
+TEST_CASE("fulcrum identify refuses a FIFO and a folder as CSV by the field that names them",
+          "[cli][identify][files]") {
     const TempDir dir;
     const std::string fifo = dir.path + "/run.csv";
     REQUIRE(::mkfifo(fifo.c_str(), 0600) == 0);
@@ -106,7 +107,8 @@ TEST_CASE("fulcrum identify refuses a line past 1 MiB and quotes none of it", "[
     const Ran exact = identify(dir, csv);
     INFO(exact.out.substr(0, 2000));
     CHECK(exact.exit_code == 2);
-    CHECK_THAT(error_of(exact), Contains("line 3, column 'time_s': number out of range '7777777777777777777777777777777777777777...'"));
+    CHECK_THAT(error_of(exact),
+               Contains("line 3, column 'time_s': number out of range '7777777777777777777777777777777777777777...'"));
     CHECK(exact.out.size() < 1000);
 }
 
@@ -121,8 +123,8 @@ TEST_CASE("fulcrum identify quotes at most 40 characters of a bad cell or a colu
     INFO(r.out);
     CHECK(r.exit_code == 2);
     CHECK(r.j["field"] == "data[0].csv");
-    CHECK(error_of(r) == csv + ": line 2, column '" + first.substr(0, 40) + "...': not a number '" + second.substr(0, 40) +
-                             "...'");
+    CHECK(error_of(r) ==
+          csv + ": line 2, column '" + first.substr(0, 40) + "...': not a number '" + second.substr(0, 40) + "...'");
     CHECK_THAT(r.out, !Contains(first.substr(40)));
     CHECK_THAT(r.out, !Contains(second.substr(40)));
 

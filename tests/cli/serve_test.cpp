@@ -13,8 +13,8 @@
 #include <unistd.h>
 
 #include <cctype>
-#include <cstdio>
 #include <chrono>
+#include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
@@ -373,7 +373,8 @@ TEST_CASE("a second fulcrum serve on another name of the same database file is r
     int n = 0;
     for (const Attempt& a : attempts) {
         INFO("--db " << a.db << " from " << a.cwd);
-        Child second({"serve", "--host", "127.0.0.1", "--port", "0", "--db", a.db}, a.cwd, "second" + std::to_string(++n));
+        Child second({"serve", "--host", "127.0.0.1", "--port", "0", "--db", a.db}, a.cwd,
+                     "second" + std::to_string(++n));
         int status = 0;
         const bool exited = second.wait_exit(std::chrono::seconds(10), status);
         INFO((exited ? describe_exit(status) : "still running") << "\nstdout: " << second.out());
@@ -394,12 +395,11 @@ TEST_CASE("a second fulcrum serve on another name of the same database file is r
     CHECK_FALSE(std::filesystem::exists(dir.path + "/file:a.db?mode=rwc&nolock=1"));
 }
 
-TEST_CASE("fulcrum serve refuses a --token-file that group or others may read, as ssh does a key", "[cli][serve][token]") {
+TEST_CASE("fulcrum serve refuses a --token-file that group or others may read, as ssh does a key",
+          "[cli][serve][token]") {
     const TempDir dir;
     const std::string token = dir.path + "/token";
-    {
-        std::ofstream(token) << "s3cret-in-a-file\n";
-    }
+    { std::ofstream(token) << "s3cret-in-a-file\n"; }
     int n = 0;
     for (const mode_t mode : {0644, 0640, 0604, 0620, 0700 | 0004}) {
         REQUIRE(::chmod(token.c_str(), mode) == 0);
@@ -417,7 +417,8 @@ TEST_CASE("fulcrum serve refuses a --token-file that group or others may read, a
         const json e = json::parse(srv.out(), nullptr, false);
         REQUIRE(e.is_object());
         CHECK(e.value("field", "") == "--token-file");
-        CHECK_THAT(e.value("error", ""), Contains("by group/others (mode " + std::string(octal) + "); chmod 600 " + token));
+        CHECK_THAT(e.value("error", ""),
+                   Contains("by group/others (mode " + std::string(octal) + "); chmod 600 " + token));
         CHECK_THAT(srv.out(), !Contains("s3cret"));
     }
     // A directory (of mode 0700) is not a token file either.

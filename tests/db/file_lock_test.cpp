@@ -131,8 +131,7 @@ TEST_CASE("file lock: another process's lock is refused with its pid, and freed 
     FileLock mine(path);  // no stale lock after kill -9
 }
 
-TEST_CASE("file lock: every name of the file meets the same lock: symlink, hard link, relative path",
-          "[db][lock]") {
+TEST_CASE("file lock: every name of the file meets the same lock: symlink, hard link, relative path", "[db][lock]") {
     TempDir dir;
     const auto path = dir.file("a.db");
     std::filesystem::create_directory(dir.path / "other");
