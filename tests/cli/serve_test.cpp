@@ -373,11 +373,16 @@ TEST_CASE("a second fulcrum serve on another name of the same database file is r
     int n = 0;
     for (const Attempt& a : attempts) {
         INFO("--db " << a.db << " from " << a.cwd);
+        // Child runs in this process's folder: the fork takes the attempt's, then it is put back.
+        const std::filesystem::path here = std::filesystem::current_path();
+        std::filesystem::current_path(a.cwd);
         Child second({"serve", "--host", "127.0.0.1", "--port", "0", "--db", a.db}, a.cwd,
                      "second" + std::to_string(++n));
+        std::filesystem::current_path(here);
         int status = 0;
         const bool exited = second.wait_exit(std::chrono::seconds(10), status);
-        INFO((exited ? describe_exit(status) : "still running") << "\nstdout: " << second.out());
+        INFO((exited ? describe_exit(status) : "still running") << "\nstdout: " << second.out()
+                                                                  << "\nthe first server's log: " << first.err());
         REQUIRE(exited);
         REQUIRE(WIFEXITED(status));
         CHECK(WEXITSTATUS(status) == 2);
