@@ -11,6 +11,7 @@
 #include <cerrno>
 #include <cstring>
 #include <filesystem>
+#include <fstream>
 #include <string>
 #include <utility>
 
@@ -136,9 +137,7 @@ TEST_CASE("file lock: every name of the file meets the same lock: symlink, hard 
     const auto path = dir.file("a.db");
     std::filesystem::create_directory(dir.path / "other");
     const std::string symlink = dir.file("other/sym.db"), hardlink = dir.file("other/hard.db");
-    {
-        FileLock made(path);  // the file exists from here on, for the links
-    }
+    std::ofstream(path).close();  // an empty database file, for the links
     std::filesystem::create_symlink(path, symlink);
     std::filesystem::create_hard_link(path, hardlink);
     const std::string relative = "./" + std::filesystem::relative(path, std::filesystem::current_path()).string();
