@@ -139,3 +139,29 @@ TEST_CASE("fulcrum identify quotes at most 40 characters of a bad cell or a colu
     CHECK_THAT(error_of(r), Contains("its columns: time_s, cart_cm, " + std::string(39, 'n') + "..."));
     CHECK_THAT(r.out, !Contains("-tail"));
 }
+
+// Not run against an older build either: it reads the spec /dev/zero into memory for ever.
+TEST_CASE("a spec file is read up to 16 MiB: /dev/zero as SPEC is refused, a folder too", "[cli][files][devzero]") {
+    const TempDir dir;
+    for (const std::string& command : {"identify", "design"}) {
+        INFO(command);
+        const auto start = std::chrono::steady_clock::now();
+        Child c({command, "/dev/zero"}, dir.path, std::string("zero-") + command);
+        int status = 0;
+        REQUIRE(c.wait_exit(std::chrono::seconds(20), status));
+        CHECK(WEXITSTATUS(status) == 2);
+        const json e = json::parse(c.out(), nullptr, false);
+        REQUIRE(e.is_object());
+        CHECK(e["field"] == "SPEC");
+        CHECK(e["error"] == "spec \"/dev/zero\" is larger than 16 MiB; is it a spec file?");
+        CHECK(std::chrono::steady_clock::now() - start < std::chrono::seconds(15));
+    }
+    Child c({"design", dir.path}, dir.path, "folder");
+    int status = 0;
+    REQUIRE(c.wait_exit(std::chrono::seconds(20), status));
+    CHECK(WEXITSTATUS(status) == 2);
+    const json e = json::parse(c.out(), nullptr, false);
+    REQUIRE(e.is_object());
+    CHECK(e["field"] == "SPEC");
+    CHECK(e["error"] == "spec file \"" + dir.path + "\" is a directory");
+}
