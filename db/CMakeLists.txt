@@ -4,4 +4,4 @@
 add_subdirectory(sqlite)
 add_library(fulcrum_db run_store.cpp identification_rows.cpp file_lock.cpp sample_blob.cpp)
 target_include_directories(fulcrum_db PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(fulcrum_db PUBLIC fulcrum_sqlite nlohmann_json::nlohmann_json)
+target_link_libraries(fulcrum_db PUBLIC fulcrum_sqlite nlohmann_json::nlohmann_json PRIVATE fulcrum_log)

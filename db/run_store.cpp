@@ -1,10 +1,18 @@
 #include "db/run_store.hpp"
 
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
 #include <algorithm>
+#include <cerrno>
+#include <cstdint>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <stdexcept>
-#include <cstdint>
+
+#include "core/log/logger.hpp"
 
 #include "db/sample_blob.hpp"
 #include "db/sqlite/migrate.hpp"
@@ -153,11 +161,36 @@ std::optional<FileLock> lock_for(const std::string& path) {
     return std::optional<FileLock>(std::in_place, path);
 }
 
+// "3.1 MiB": sizes in the store's messages.
+std::string mib_text(std::uint64_t bytes) {
+    char b[32];
+    std::snprintf(b, sizeof b, "%.1f MiB", static_cast<double>(bytes) / (1024.0 * 1024.0));
+    return b;
+}
+
+// A file of `bytes` preallocated at `path` (its blocks taken now, not sparse); false with
+// `why` when the disk has no room for it (nothing is left behind then).
+bool make_ballast_file(const std::string& path, std::uint64_t bytes, std::string& why) {
+    const int fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_CLOEXEC, 0644);
+    if (fd < 0) {
+        why = std::strerror(errno);
+        return false;
+    }
+    const int rc = posix_fallocate(fd, 0, static_cast<off_t>(bytes));
+    if (rc == 0 && ::ftruncate(fd, static_cast<off_t>(bytes)) == 0) {
+        ::close(fd);
+        return true;
+    }
+    why = std::strerror(rc ? rc : errno);
+    ::close(fd);
+    ::unlink(path.c_str());
+    return false;
+}
+
 }  // namespace
 
 const std::vector<std::string>& statuses() {
-    static const std::vector<std::string> s{"queued",  "running", "completed",
-                                            "stopped", "failed",  "interrupted"};
+    static const std::vector<std::string> s{"queued", "running", "completed", "stopped", "failed", "interrupted"};
     return s;
 }
 
@@ -167,8 +200,7 @@ bool is_valid_status(const std::string& status) {
 }
 
 bool is_final_status(const std::string& status) {
-    return status == "completed" || status == "stopped" || status == "failed" ||
-           status == "interrupted";
+    return status == "completed" || status == "stopped" || status == "failed" || status == "interrupted";
 }
 
 // Member initializers in order (see the header): lock, then connection. If migrating or
@@ -193,12 +225,149 @@ RunStore::RunStore(const std::string& path)
     };
     if (user_version(db_) == 0 && pragma_int("PRAGMA page_count") <= 1)
         db_.exec("PRAGMA auto_vacuum=INCREMENTAL", "set auto_vacuum");
+    // A full disk must still take a delete: no zeroing of freed pages (secure_delete writes
+    // every freed page to the WAL), and a WAL small enough that its checkpoint fits in the
+    // ballast (the default 1000 pages are 64 MiB here).
+    db_.exec("PRAGMA secure_delete=OFF", "set secure_delete");
+    db_.exec(("PRAGMA wal_autocheckpoint=" + std::to_string(kWalCheckpointPages)).c_str(), "set wal_autocheckpoint");
+    db_.exec(("PRAGMA journal_size_limit=" + std::to_string(kWalLimitBytes)).c_str(), "set journal_size_limit");
     migrate(db_, kMigrations, kMigrationCount);
     if (pragma_int("PRAGMA auto_vacuum") != 2 && !db_.in_memory()) {
         db_.exec("PRAGMA auto_vacuum=INCREMENTAL", "set auto_vacuum");
         db_.exec("VACUUM", "vacuum " + path + " to turn on incremental vacuum");
     }
-    mark_interrupted();
+    // A ballast left by an earlier process is held: on a full disk it is what lets the
+    // marking below (and a delete) proceed.
+    if (on_disk() && ::access(ballast_path().c_str(), F_OK) == 0) ballast_held_ = true;
+    try {
+        freeing("mark interrupted runs", [this] { mark_interrupted(); });
+    } catch (const Error& e) {
+        if (!e.full()) throw;
+        // The file reads; it cannot be written until space returns (try_writable).
+        interrupted_.clear();
+        read_only_ = true;
+        read_only_reason_ = std::string("the disk holding ") + path_ + " is full (" + e.what() +
+                            "): runs left running are not marked interrupted yet";
+        log::warn("db", "the store is read-only: " + read_only_reason_ +
+                            "; it becomes writable when space is freed on that disk");
+    }
+}
+
+bool RunStore::on_disk() const { return !(path_.empty() || path_ == ":memory:" || path_.rfind("file:", 0) == 0); }
+
+template <class F>
+auto RunStore::freeing(const std::string& operation, F&& write) -> decltype(write()) {
+    try {
+        return write();
+    } catch (const Error& e) {
+        if (!e.full() || !release_ballast(operation + " (" + e.what() + ")")) throw;
+    }
+    return write();
+}
+
+bool RunStore::release_ballast(const std::string& why) {
+    std::lock_guard<std::mutex> lock(space_mutex_);
+    if (!ballast_held_) return false;
+    ballast_held_ = false;
+    if (::unlink(ballast_path().c_str()) != 0 && errno != ENOENT) {
+        log::error("db", "the ballast " + ballast_path() + " could not be deleted (" + std::strerror(errno) + "); " +
+                             why + " fails");
+        return false;
+    }
+    log::warn("db", "the disk holding " + path_ + " is full: the store's ballast (" + ballast_path() +
+                        ") is released so that this can be stored: " + why +
+                        "; writes that add data are refused until it is made again");
+    return true;
+}
+
+void RunStore::set_space(std::uint64_t reserve_bytes, std::uint64_t ballast_bytes) {
+    {
+        std::lock_guard<std::mutex> lock(space_mutex_);
+        reserve_bytes_ = reserve_bytes;
+        ballast_bytes_ = ballast_bytes;
+        if (ballast_bytes == 0 && ballast_held_ && on_disk()) {
+            ::unlink(ballast_path().c_str());
+            ballast_held_ = false;
+        }
+    }
+    restore_ballast();
+}
+
+bool RunStore::ballast_held() const {
+    std::lock_guard<std::mutex> lock(space_mutex_);
+    return ballast_held_;
+}
+
+bool RunStore::restore_ballast() {
+    std::lock_guard<std::mutex> lock(space_mutex_);
+    if (!on_disk() || ballast_bytes_ == 0 || ballast_held_) return true;
+    const std::uint64_t free_bytes = disk_available_bytes();
+    // Made whenever it fits with a page to spare: it is part of the reserve, not on top of it.
+    if (free_bytes == UINT64_MAX || free_bytes < ballast_bytes_ + (64u << 10)) return false;
+    std::string why;
+    if (!make_ballast_file(ballast_path(), ballast_bytes_, why)) {
+        log::warn("db", "the store's ballast " + ballast_path() + " could not be made: " + why);
+        return false;
+    }
+    ballast_held_ = true;
+    log::info("db", "the store's ballast of " + mib_text(ballast_bytes_) + " is in place (" + ballast_path() +
+                        "): a delete can proceed on a full disk");
+    return true;
+}
+
+void RunStore::check_reserve(std::uint64_t bytes_about_to_write, const std::string& operation) {
+    if (!on_disk()) return;
+    restore_ballast();
+    std::lock_guard<std::mutex> lock(space_mutex_);
+    if (read_only_)
+        throw Error::disk_full(operation, "the store is read-only: " + read_only_reason_ +
+                                              "; free space on that disk (delete other files) and it recovers by itself");
+    const std::uint64_t free_bytes = disk_available_bytes();
+    if (free_bytes == UINT64_MAX) return;
+    // The ballast is part of the reserve: it is there for the same ends and deletes.
+    const std::uint64_t kept = free_bytes + (ballast_held_ ? ballast_bytes_ : 0);
+    const std::string disk = "the disk holding " + path_ + " has " + mib_text(free_bytes) + " free";
+    if (kept < reserve_bytes_)
+        throw Error::disk_full(operation, disk + ", below the reserve of " + mib_text(reserve_bytes_) +
+                                              " (disk_reserve_bytes); delete runs to free space");
+    if (kept - reserve_bytes_ < bytes_about_to_write || free_bytes < bytes_about_to_write)
+        throw Error::disk_full(operation, disk + "; writing " + mib_text(bytes_about_to_write) +
+                                              " more would leave less than the reserve of " + mib_text(reserve_bytes_) +
+                                              " (disk_reserve_bytes); delete runs to free space");
+    if (ballast_bytes_ && !ballast_held_)
+        throw Error::disk_full(operation, disk + ", not enough to make the store's ballast of " +
+                                              mib_text(ballast_bytes_) +
+                                              " again (the room a delete needs on a full disk); delete runs to free space");
+}
+
+bool RunStore::read_only() const {
+    std::lock_guard<std::mutex> lock(space_mutex_);
+    return read_only_;
+}
+
+std::string RunStore::read_only_reason() const {
+    std::lock_guard<std::mutex> lock(space_mutex_);
+    return read_only_reason_;
+}
+
+bool RunStore::try_writable() {
+    if (!read_only()) return true;
+    try {
+        freeing("mark interrupted runs", [this] {
+            std::lock_guard<std::mutex> lock(mutex_);
+            mark_interrupted();
+        });
+    } catch (const Error& e) {
+        if (!e.full()) throw;
+        return false;
+    }
+    std::lock_guard<std::mutex> lock(space_mutex_);
+    read_only_ = false;
+    read_only_reason_.clear();
+    log::info("db", "the store is writable again (" + mib_text(disk_available_bytes()) + " free on the disk holding " +
+                        path_ + "); " + std::to_string(interrupted_.size()) +
+                        " runs left running are marked interrupted");
+    return true;
 }
 
 void RunStore::set_max_bytes(std::uint64_t bytes) {
@@ -206,7 +375,8 @@ void RunStore::set_max_bytes(std::uint64_t bytes) {
     Statement ps(db_, "PRAGMA page_size", "read page_size");
     const std::int64_t page = ps.step() ? ps.int64(0) : 65536;
     // 0 asks for SQLite's own maximum; the pragma cannot go below the file's current size.
-    const std::int64_t pages = bytes ? std::max<std::int64_t>(1, static_cast<std::int64_t>(bytes / page)) : 4294967294LL;
+    const std::int64_t pages =
+        bytes ? std::max<std::int64_t>(1, static_cast<std::int64_t>(bytes / page)) : 4294967294LL;
     db_.exec(("PRAGMA max_page_count=" + std::to_string(pages)).c_str(), "set max_page_count");
 }
 
@@ -217,7 +387,8 @@ std::uint64_t RunStore::used_bytes() {
         return st.step() ? st.int64(0) : 0;
     };
     const std::int64_t page = value("PRAGMA page_size");
-    return static_cast<std::uint64_t>(std::max<std::int64_t>(0, value("PRAGMA page_count") - value("PRAGMA freelist_count")) * page);
+    return static_cast<std::uint64_t>(
+        std::max<std::int64_t>(0, value("PRAGMA page_count") - value("PRAGMA freelist_count")) * page);
 }
 
 std::uint64_t RunStore::max_bytes() {
@@ -240,8 +411,7 @@ std::uint64_t RunStore::disk_available_bytes() const {
 
 std::vector<std::int64_t> RunStore::unscored_interrupted() {
     std::lock_guard<std::mutex> lock(mutex_);
-    Statement st(db_,
-                 "SELECT id FROM runs WHERE status='interrupted' AND metrics IS NULL AND deleting=0 ORDER BY id",
+    Statement st(db_, "SELECT id FROM runs WHERE status='interrupted' AND metrics IS NULL AND deleting=0 ORDER BY id",
                  "list interrupted runs");
     std::vector<std::int64_t> ids;
     while (st.step()) ids.push_back(st.int64(0));
@@ -249,11 +419,13 @@ std::vector<std::int64_t> RunStore::unscored_interrupted() {
 }
 
 bool RunStore::mark_deleting(std::int64_t id) {
-    std::lock_guard<std::mutex> lock(mutex_);
-    Statement st(db_, "UPDATE runs SET deleting=1 WHERE id=?1 AND deleting=0", "delete run");
-    st.bind(1, id);
-    st.run();
-    return db_.changes() > 0;
+    return freeing("delete run " + std::to_string(id), [&] {
+        std::lock_guard<std::mutex> lock(mutex_);
+        Statement st(db_, "UPDATE runs SET deleting=1 WHERE id=?1 AND deleting=0", "delete run");
+        st.bind(1, id);
+        st.run();
+        return db_.changes() > 0;
+    });
 }
 
 std::vector<std::int64_t> RunStore::deleting_runs() {
@@ -265,50 +437,58 @@ std::vector<std::int64_t> RunStore::deleting_runs() {
 }
 
 std::int64_t RunStore::purge_step(std::int64_t id, std::int64_t max_chunks) {
-    std::lock_guard<std::mutex> lock(mutex_);
-    Transaction tx(db_, "purge run");
-    Statement st(db_,
-                 "DELETE FROM samples WHERE run_id=?1 AND first_index IN "
-                 "(SELECT first_index FROM samples WHERE run_id=?1 ORDER BY first_index LIMIT ?2)",
-                 "purge run");
-    st.bind(1, id).bind(2, std::max<std::int64_t>(1, max_chunks));
-    st.run();
-    const std::int64_t removed = db_.changes();
-    if (removed == 0) {
-        // No samples left: the run itself goes (only a run marked deleting).
-        Statement row(db_, "DELETE FROM runs WHERE id=?1 AND deleting=1", "purge run");
-        row.bind(1, id);
-        row.run();
-    }
-    tx.commit();
-    return removed;
+    return freeing("purge run " + std::to_string(id), [&] {
+        std::lock_guard<std::mutex> lock(mutex_);
+        Transaction tx(db_, "purge run");
+        Statement st(db_,
+                     "DELETE FROM samples WHERE run_id=?1 AND first_index IN "
+                     "(SELECT first_index FROM samples WHERE run_id=?1 ORDER BY first_index LIMIT ?2)",
+                     "purge run");
+        st.bind(1, id).bind(2, std::max<std::int64_t>(1, max_chunks));
+        st.run();
+        const std::int64_t removed = db_.changes();
+        if (removed == 0) {
+            // No samples left: the run itself goes (only a run marked deleting).
+            Statement row(db_, "DELETE FROM runs WHERE id=?1 AND deleting=1", "purge run");
+            row.bind(1, id);
+            row.run();
+        }
+        tx.commit();
+        return removed;
+    });
 }
 
 std::int64_t RunStore::reclaim(std::int64_t max_pages) {
-    std::lock_guard<std::mutex> lock(mutex_);
-    db_.exec(("PRAGMA incremental_vacuum(" + std::to_string(std::max<std::int64_t>(1, max_pages)) + ")").c_str(),
-             "reclaim free pages");
-    Statement st(db_, "PRAGMA freelist_count", "reclaim free pages");
-    return st.step() ? st.int64(0) : 0;
+    return freeing("reclaim free pages", [&] {
+        std::lock_guard<std::mutex> lock(mutex_);
+        db_.exec(("PRAGMA incremental_vacuum(" + std::to_string(std::max<std::int64_t>(1, max_pages)) + ")").c_str(),
+                 "reclaim free pages");
+        Statement st(db_, "PRAGMA freelist_count", "reclaim free pages");
+        return st.step() ? st.int64(0) : 0;
+    });
 }
 
 void RunStore::checkpoint() {
-    std::lock_guard<std::mutex> lock(mutex_);
-    if (db_.in_memory()) return;
-    db_.exec("PRAGMA wal_checkpoint(TRUNCATE)", "checkpoint the WAL");
+    freeing("checkpoint the WAL", [&] {
+        std::lock_guard<std::mutex> lock(mutex_);
+        if (db_.in_memory()) return;
+        db_.exec("PRAGMA wal_checkpoint(TRUNCATE)", "checkpoint the WAL");
+    });
 }
 
 bool RunStore::set_finished_after_start(std::int64_t id, double seconds) {
-    std::lock_guard<std::mutex> lock(mutex_);
-    Statement st(db_,
-                 "UPDATE runs SET finished=strftime('%Y-%m-%dT%H:%M:%fZ', started, ?2) "
-                 "WHERE id=?1 AND started IS NOT NULL",
-                 "set finished");
-    char modifier[48];
-    std::snprintf(modifier, sizeof modifier, "%+.3f seconds", seconds);  // SQLite's date modifier
-    st.bind(1, id).bind(2, std::string(modifier));
-    st.run();
-    return db_.changes() > 0;
+    return freeing("set finished", [&] {
+        std::lock_guard<std::mutex> lock(mutex_);
+        Statement st(db_,
+                     "UPDATE runs SET finished=strftime('%Y-%m-%dT%H:%M:%fZ', started, ?2) "
+                     "WHERE id=?1 AND started IS NOT NULL",
+                     "set finished");
+        char modifier[48];
+        std::snprintf(modifier, sizeof modifier, "%+.3f seconds", seconds);  // SQLite's date modifier
+        st.bind(1, id).bind(2, std::string(modifier));
+        st.run();
+        return db_.changes() > 0;
+    });
 }
 
 int RunStore::schema_version() {
@@ -317,6 +497,7 @@ int RunStore::schema_version() {
 }
 
 void RunStore::mark_interrupted() {
+    interrupted_.clear();  // a failed attempt (read-only) leaves nothing behind
     Transaction tx(db_, "mark interrupted runs");
     {
         // A run still queued never started: the process ended before its loop did.
@@ -326,13 +507,15 @@ void RunStore::mark_interrupted() {
     }
     // An identification the process died in never finished: its result is lost, its spec kept.
     Statement(db_,
-              "UPDATE identifications SET status='interrupted', finished=" FULCRUM_NOW ", "
+              "UPDATE identifications SET status='interrupted', finished=" FULCRUM_NOW
+              ", "
               "error='the process ended while the identification was running' WHERE status='running'",
               "mark interrupted identifications")
         .run();
     if (!interrupted_.empty()) {
         Statement(db_,
-                  "UPDATE runs SET status='interrupted', finished=" FULCRUM_NOW ", "
+                  "UPDATE runs SET status='interrupted', finished=" FULCRUM_NOW
+                  ", "
                   "error=CASE WHEN error<>'' THEN error WHEN status='queued' "
                   "THEN 'the process ended before the run started' "
                   "ELSE 'the process ended while the run was running' END "
@@ -362,32 +545,38 @@ bool RunStore::set_status(std::int64_t id, const std::string& status, const std:
     if (!is_valid_status(status))
         throw std::invalid_argument("unknown run status \"" + status +
                                     "\" (queued, running, completed, stopped, failed, interrupted)");
-    std::lock_guard<std::mutex> lock(mutex_);
-    Statement st(db_,
-                 "UPDATE runs SET status=?2, error=?3, "
-                 "started=CASE WHEN ?2='running' AND started IS NULL THEN " FULCRUM_NOW
-                 " ELSE started END, "
-                 "finished=CASE WHEN ?4 THEN " FULCRUM_NOW " ELSE finished END "
-                 "WHERE id=?1",
-                 "set run status");
-    st.bind(1, id).bind(2, status).bind(3, error).bind(4, std::int64_t{is_final_status(status)});
-    st.run();
-    return db_.changes() > 0;
+    return freeing("set the status of run " + std::to_string(id), [&] {
+        std::lock_guard<std::mutex> lock(mutex_);
+        Statement st(db_,
+                     "UPDATE runs SET status=?2, error=?3, "
+                     "started=CASE WHEN ?2='running' AND started IS NULL THEN " FULCRUM_NOW
+                     " ELSE started END, "
+                     "finished=CASE WHEN ?4 THEN " FULCRUM_NOW
+                     " ELSE finished END "
+                     "WHERE id=?1",
+                     "set run status");
+        st.bind(1, id).bind(2, status).bind(3, error).bind(4, std::int64_t{is_final_status(status)});
+        st.run();
+        return db_.changes() > 0;
+    });
 }
 
 bool RunStore::set_result(std::int64_t id, const nlohmann::json& K, const nlohmann::json& timing,
                           const nlohmann::json& metrics) {
-    std::lock_guard<std::mutex> lock(mutex_);
-    Statement st(db_,
-                 "UPDATE runs SET K=COALESCE(?2, K), timing=COALESCE(?3, timing), "
-                 "metrics=COALESCE(?4, metrics) WHERE id=?1",
-                 "set run result");
-    st.bind(1, id).bind_json_or_null(2, K).bind_json_or_null(3, timing).bind_json_or_null(4, metrics);
-    st.run();
-    return db_.changes() > 0;
+    return freeing("set the result of run " + std::to_string(id), [&] {
+        std::lock_guard<std::mutex> lock(mutex_);
+        Statement st(db_,
+                     "UPDATE runs SET K=COALESCE(?2, K), timing=COALESCE(?3, timing), "
+                     "metrics=COALESCE(?4, metrics) WHERE id=?1",
+                     "set run result");
+        st.bind(1, id).bind_json_or_null(2, K).bind_json_or_null(3, timing).bind_json_or_null(4, metrics);
+        st.run();
+        return db_.changes() > 0;
+    });
 }
 
 bool RunStore::rename(std::int64_t id, const std::string& name) {
+    check_reserve(name.size(), "rename run");
     std::lock_guard<std::mutex> lock(mutex_);
     Statement st(db_, "UPDATE runs SET name=?2 WHERE id=?1", "rename run");
     st.bind(1, id).bind(2, name);
@@ -395,13 +584,15 @@ bool RunStore::rename(std::int64_t id, const std::string& name) {
     return db_.changes() > 0;
 }
 
-bool RunStore::append_samples(std::int64_t id, std::int64_t first_index, const double* rows,
-                              std::int64_t row_count, int cols) {
+bool RunStore::append_samples(std::int64_t id, std::int64_t first_index, const double* rows, std::int64_t row_count,
+                              int cols) {
     if (row_count < 0 || cols <= 0 || (row_count > 0 && !rows))
         throw std::invalid_argument("append_samples: bad row_count / cols / data");
     // Encoded before taking the lock: run threads contend for it.
     std::vector<unsigned char> blob;
     encode_samples(rows, static_cast<std::size_t>(row_count) * static_cast<std::size_t>(cols), blob);
+    // New data: it must leave the reserve free (a refused chunk stores nothing).
+    if (row_count > 0) check_reserve(blob.size(), "append samples");
 
     std::lock_guard<std::mutex> lock(mutex_);
     Transaction tx(db_, "append samples");
@@ -458,7 +649,8 @@ const char* const kRunFilter =
 
 std::vector<RunRow> RunStore::list(std::int64_t limit, std::int64_t offset, const std::string& plant,
                                    const std::string& status, const std::string& verdict) {
-    static const std::string sql = std::string("SELECT ") + kRunColumns + kRunFilter + " ORDER BY id DESC LIMIT ?3 OFFSET ?4";
+    static const std::string sql =
+        std::string("SELECT ") + kRunColumns + kRunFilter + " ORDER BY id DESC LIMIT ?3 OFFSET ?4";
     std::lock_guard<std::mutex> lock(mutex_);
     Statement st(db_, sql.c_str(), "list runs");
     st.bind(1, plant).bind(2, status).bind(3, limit > 0 ? limit : std::int64_t{-1});
@@ -480,6 +672,10 @@ bool RunStore::remove(std::int64_t id) {
     if (!mark_deleting(id)) return false;
     while (purge_step(id, 256) > 0) {
     }
+    // And the disk back: a partial import removed on a full disk frees its pages at once.
+    while (reclaim(256) > 0) {
+    }
+    checkpoint();
     return true;
 }
 
@@ -490,8 +686,8 @@ bool RunStore::run_exists(std::int64_t id, const char* operation) {
     return st.step();
 }
 
-bool RunStore::read_chunk(const char* sql, std::int64_t id, std::int64_t index, std::int64_t& first,
-                          std::int64_t& rows, int& cols, std::vector<double>& data) {
+bool RunStore::read_chunk(const char* sql, std::int64_t id, std::int64_t index, std::int64_t& first, std::int64_t& rows,
+                          int& cols, std::vector<double>& data) {
     // One chunk per lock: the caller's callback then runs without it.
     std::lock_guard<std::mutex> lock(mutex_);
     Statement st(db_, sql, "read samples");
@@ -532,10 +728,8 @@ bool RunStore::for_each_chunk(std::int64_t id, const ChunkFn& fn) {
     return true;
 }
 
-std::int64_t RunStore::read_rows(std::int64_t id, std::int64_t from_index, std::int64_t max_rows,
-                                 const ChunkFn& fn) {
-    if (from_index < 0)
-        throw std::invalid_argument("read_rows: from_index " + std::to_string(from_index) + " < 0");
+std::int64_t RunStore::read_rows(std::int64_t id, std::int64_t from_index, std::int64_t max_rows, const ChunkFn& fn) {
+    if (from_index < 0) throw std::invalid_argument("read_rows: from_index " + std::to_string(from_index) + " < 0");
     if (!run_exists(id, "read samples")) return -1;
     std::vector<double> data;
     std::int64_t next = from_index, delivered = 0, first = 0, rows = 0;

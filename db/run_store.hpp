@@ -8,8 +8,10 @@
 // the gain K it used, its timing figures and metrics, and its samples. The schema is versioned
 // with PRAGMA user_version and brought up to date by the migrations in run_store.cpp when the
 // file is opened. The connection runs with journal_mode=WAL, foreign_keys=ON,
-// synchronous=NORMAL and a 200 ms busy timeout (kBusyTimeoutMs). Every statement is prepared once and bound; no
-// SQL is built from values.
+// synchronous=NORMAL, secure_delete=OFF (a delete writes only the pages that point at what
+// it frees, so it fits on a full disk; Debian's SQLite turns it on) and a 200 ms busy
+// timeout (kBusyTimeoutMs). Every statement is prepared once and bound; no SQL is built
+// from values.
 //
 // Schema (version 4 = version 1 + runs.layout (v2) + runs.deleting (v3) + the
 // identifications (v4), below); the file runs with
@@ -102,9 +104,9 @@ bool is_final_status(const std::string& status);
 // An identification's row (db/identification_rows.cpp).
 struct IdentificationRow {
     std::int64_t id = 0;
-    std::string created, name, status, plant;   // status: running, completed, cancelled, failed, interrupted
-    nlohmann::json spec;                        // the identify spec
-    nlohmann::json result;                      // null until it ends
+    std::string created, name, status, plant;  // status: running, completed, cancelled, failed, interrupted
+    nlohmann::json spec;                       // the identify spec
+    nlohmann::json result;                     // null until it ends
     std::string error;
     std::optional<std::string> finished;
     std::vector<std::int64_t> estimation_runs, validation_runs;  // stored runs it used
@@ -116,16 +118,16 @@ struct RunRow {
     std::string name;
     std::string status;
     std::string plant;
-    nlohmann::json spec;                 // the full spec
-    std::vector<std::string> columns;    // the column names, in row order
-    nlohmann::json layout;               // [{"name", "unit", "role"}, ...]; null for a v1 run
-    nlohmann::json K;                    // null until set_result
-    nlohmann::json timing;               // null until set_result
-    nlohmann::json metrics;              // null until set_result
-    std::string error;                   // empty unless failed/interrupted
+    nlohmann::json spec;               // the full spec
+    std::vector<std::string> columns;  // the column names, in row order
+    nlohmann::json layout;             // [{"name", "unit", "role"}, ...]; null for a v1 run
+    nlohmann::json K;                  // null until set_result
+    nlohmann::json timing;             // null until set_result
+    nlohmann::json metrics;            // null until set_result
+    std::string error;                 // empty unless failed/interrupted
     std::int64_t sample_count = 0;
-    std::optional<std::string> started;  // first time the status became running
-    std::optional<std::string> finished; // time the status became final
+    std::optional<std::string> started;   // first time the status became running
+    std::optional<std::string> finished;  // time the status became final
 };
 
 class RunStore {
@@ -171,8 +173,8 @@ public:
     // Appends rows first_index .. first_index+row_count-1 (row-major, `cols` doubles a row) in
     // one transaction and updates sample_count. first_index must equal the run's sample_count
     // and cols its number of columns (std::invalid_argument otherwise). False: unknown run.
-    bool append_samples(std::int64_t id, std::int64_t first_index, const double* rows,
-                        std::int64_t row_count, int cols);
+    bool append_samples(std::int64_t id, std::int64_t first_index, const double* rows, std::int64_t row_count,
+                        int cols);
 
     std::optional<RunRow> get(std::int64_t id);
     // Newest first; empty plant / status / verdict means any. limit <= 0 means no limit.
@@ -182,8 +184,9 @@ public:
     std::vector<RunRow> list(std::int64_t limit = 50, std::int64_t offset = 0, const std::string& plant = "",
                              const std::string& status = "", const std::string& verdict = "");
     std::int64_t count(const std::string& plant = "", const std::string& status = "", const std::string& verdict = "");
-    // Deletes the run and its samples now, in steps of purge_step(); false when it did not
-    // exist. A server deletes with mark_deleting() and purges in the background instead.
+    // Deletes the run and its samples now, in steps of purge_step(), then gives the freed
+    // pages back to the disk (reclaim, checkpoint); false when it did not exist. A server
+    // deletes with mark_deleting() and purges in the background instead.
     bool remove(std::int64_t id);
 
     // ---- deleting in bounded steps, giving the disk back ------------------------------
@@ -205,10 +208,44 @@ public:
     // Caps the file at `bytes` (PRAGMA max_page_count; 0: no cap). Past it, writes fail with
     // SQLITE_FULL (Error::full()) like a full disk.
     void set_max_bytes(std::uint64_t bytes);
-    std::uint64_t max_bytes();         // the cap in bytes (SQLite's own maximum when none)
-    std::uint64_t used_bytes();        // pages in use (not free) x page size
+    std::uint64_t max_bytes();   // the cap in bytes (SQLite's own maximum when none)
+    std::uint64_t used_bytes();  // pages in use (not free) x page size
     // Free bytes on the file system of the file (for unprivileged users); UINT64_MAX in memory.
     std::uint64_t disk_available_bytes() const;
+
+    // ---- space: the reserve, the ballast, read-only (no-ops in memory) -------------------
+    // Writes that add data (append_samples, rename; the server's admission and the import
+    // call check_reserve first) must leave `reserve_bytes` free on the file's disk (0: they
+    // may fill it). `ballast_bytes` (0: none) is a preallocated file "<path>.ballast": when a
+    // write that ends or frees something (a run's end, set_result, mark_deleting, purge_step,
+    // reclaim, checkpoint, marking interrupted runs) fails with SQLITE_FULL, the store
+    // deletes it and tries that write once more, so that a delete and its purge can proceed
+    // on a full disk. It counts as part of the reserve. While it is released, writes that
+    // add data are refused; it is made again (restore_ballast, check_reserve) once the disk
+    // has room for it. set_space makes it now when there is room. The WAL is kept small
+    // (checkpointed every kWalCheckpointPages, truncated to kWalLimitBytes) so that a
+    // checkpoint fits in the ballast.
+    static constexpr int kWalCheckpointPages = 64;             // 4 MiB of 64 KiB pages
+    static constexpr std::int64_t kWalLimitBytes = 8ll << 20;  // WAL size kept after a checkpoint
+    void set_space(std::uint64_t reserve_bytes, std::uint64_t ballast_bytes);
+    // Throws Error::disk_full (full() true: the server's 507) naming the disk, its free bytes
+    // and the reserve when writing `bytes_about_to_write` more would leave less than the
+    // reserve, when the ballast is released and cannot be made again, or when the store is
+    // read-only. Never touches the database; thread-safe. `operation` starts the message.
+    void check_reserve(std::uint64_t bytes_about_to_write, const std::string& operation = "write");
+    bool ballast_held() const;
+    // Makes the ballast again when it was released and the disk has room; true when held
+    // (or none is configured).
+    bool restore_ballast();
+    // True when the open could not store its own writes (marking interrupted runs) because
+    // the disk is full: reads work, writes that add data are refused with the reason, runs
+    // left `running` are not marked yet. try_writable() tries those writes again.
+    bool read_only() const;
+    std::string read_only_reason() const;
+    // Retries the open's writes when read-only; true once the store is writable (then
+    // unscored_interrupted() lists the runs it marked). Throws Error on a fault that is not
+    // a full disk.
+    bool try_writable();
 
     // An interrupted run's end, from what its samples say: started + `seconds` (the time of
     // its last stored sample). False when it has no start time.
@@ -216,8 +253,7 @@ public:
 
     // Calls fn for each stored chunk in row order; `data` is row-major rows x cols and valid
     // only during the call. False when the run does not exist.
-    using ChunkFn = std::function<void(std::int64_t first_index, const double* data,
-                                       std::int64_t rows, int cols)>;
+    using ChunkFn = std::function<void(std::int64_t first_index, const double* data, std::int64_t rows, int cols)>;
     bool for_each_chunk(std::int64_t id, const ChunkFn& fn);
 
     // A range read, for consumers that take a run piece by piece (the HTTP CSV stream): calls
@@ -228,8 +264,7 @@ public:
     // Returns the index one past the last row delivered, == from_index when there is nothing
     // from there on (from_index at or past sample_count), or -1 when the run does not exist.
     // Throws std::invalid_argument when from_index < 0.
-    std::int64_t read_rows(std::int64_t id, std::int64_t from_index, std::int64_t max_rows,
-                           const ChunkFn& fn);
+    std::int64_t read_rows(std::int64_t id, std::int64_t from_index, std::int64_t max_rows, const ChunkFn& fn);
 
     // ---- identifications (db/identification_rows.cpp) -----------------------------------
     // A new one, status running, with the stored runs it reads; returns its id.
@@ -247,10 +282,18 @@ public:
 
 private:
     void mark_interrupted();
+    // Runs `write` (which takes the lock itself); on SQLITE_FULL releases the ballast, when
+    // held, and runs it once more.
+    template <class F>
+    auto freeing(const std::string& operation, F&& write) -> decltype(write());
+    // Deletes the ballast file, logging why (once per release); false when none was held.
+    bool release_ballast(const std::string& why);
+    bool on_disk() const;
+    std::string ballast_path() const { return path_ + ".ballast"; }
     // Takes the lock, runs `sql` (a samples query bound with ?1 = id, ?2 = index, giving
     // first_index, row_count, cols, data) and decodes its first row; false when it has none.
-    bool read_chunk(const char* sql, std::int64_t id, std::int64_t index, std::int64_t& first,
-                    std::int64_t& rows, int& cols, std::vector<double>& data);
+    bool read_chunk(const char* sql, std::int64_t id, std::int64_t index, std::int64_t& first, std::int64_t& rows,
+                    int& cols, std::vector<double>& data);
     bool run_exists(std::int64_t id, const char* operation);
 
     std::string path_;
@@ -260,6 +303,12 @@ private:
     Database db_;
     std::mutex mutex_;  // serializes every use of db_
     std::vector<std::int64_t> interrupted_;
+    // The space policy; guarded by space_mutex_ (never held while taking mutex_).
+    mutable std::mutex space_mutex_;
+    std::uint64_t reserve_bytes_ = 0, ballast_bytes_ = 0;
+    bool ballast_held_ = false;
+    bool read_only_ = false;
+    std::string read_only_reason_;
 };
 
 }  // namespace fulcrum::db

@@ -15,6 +15,9 @@ struct sqlite3;
 
 namespace fulcrum::db {
 
+// Throws the Error for result code `rc` on connection `db` (below).
+[[noreturn]] void throw_sqlite_error(sqlite3* db, const std::string& operation, int rc);
+
 class Error : public std::runtime_error {
 public:
     // SQLite reported `code` (an extended result code, see sqlite.org/rescode.html) and
@@ -22,6 +25,9 @@ public:
     Error(const std::string& operation, const std::string& message, int code);
     // A failure found by Fulcrum's own code: code() is 0.
     Error(const std::string& operation, const std::string& message);
+    // A write refused by Fulcrum's own space check (the disk reserve, a read-only store):
+    // full() is true (code() is SQLITE_FULL) and the message has no code, as it is ours.
+    static Error disk_full(const std::string& operation, const std::string& message);
 
     const std::string& operation() const noexcept { return operation_; }
     // The SQLite extended result code, 0 when the error is not SQLite's.
@@ -30,12 +36,19 @@ public:
     // the same call may succeed later. Everything else (SQLITE_FULL, I/O errors, ...) is not
     // expected to pass by itself.
     bool transient() const noexcept;
-    // SQLITE_FULL: the disk, or the cap set by PRAGMA max_page_count, is full.
+    // SQLITE_FULL: the disk, or the cap set by PRAGMA max_page_count, is full; also an I/O
+    // error whose system error was ENOSPC (growing the WAL index, say).
     bool full() const noexcept;
 
 private:
+    struct Ours {};
+    Error(Ours, const std::string& operation, const std::string& message, int code);
+
+    friend void throw_sqlite_error(sqlite3* db, const std::string& operation, int rc);
+
     std::string operation_;
     int code_ = 0;
+    bool no_space_ = false;  // an I/O error from ENOSPC
 };
 
 // Throws the Error for result code `rc` on connection `db`: its message is
