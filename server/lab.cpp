@@ -121,6 +121,9 @@ void Lab::admit(const requests::PreparedRun& run) {
                         "", "memory"};
     // Stored as 8-byte doubles in 64 KiB pages, about a tenth more with the chunk records.
     const double stored = static_cast<double>(bytes) * 1.1 + (1 << 20);
+    // The store's own check first (a read-only store, the reserve, a released ballast), then
+    // the disk as this run's estimate sees it.
+    store_->check_reserve(static_cast<std::uint64_t>(stored), "start a run");
     const std::uint64_t free_disk = store_->disk_available_bytes();
     if (free_disk != UINT64_MAX && static_cast<double>(free_disk) < stored + static_cast<double>(c.disk_reserve_bytes))
         throw HttpError{507, "the disk holding the database has " + mib(static_cast<double>(free_disk)) +
@@ -140,10 +143,15 @@ void Lab::admit(const requests::PreparedRun& run) {
 Lab::Lab(Server& server, const std::string& db_path)
     : server_(server), store_(std::make_unique<db::RunStore>(db_path)), rigs_(server.config().serial_ports) {
     if (server_.config().max_db_bytes) store_->set_max_bytes(server_.config().max_db_bytes);
+    store_->set_space(server_.config().disk_reserve_bytes, server_.config().store_ballast_bytes);
+    if (store_->read_only())
+        log::warn("lab", "the run store is read-only: " + store_->read_only_reason() +
+                             "; runs and imports are refused (507) until space is freed on its disk; reads work");
     manager_ = std::make_unique<RunManager>(*this, 20);  // 20 samples = 20 ms at 1 kHz per frame
     // Recovery and purges run in the background: the server listens at once.
     janitor_ = std::make_unique<StoreJanitor>(
-        *store_, [this](std::int64_t id) { return manager_->running(id); }, server_.config().max_samples_per_run);
+        *store_, [this](std::int64_t id) { return manager_->running(id); }, server_.config().max_samples_per_run,
+        [this] { store_lost_ends(); });
     identify_ = std::make_unique<IdentifyJobs>(server_, *store_);
     add_routes();
 }
@@ -233,7 +241,93 @@ void Lab::on_finished(std::int64_t id, const std::string& status, const nlohmann
     server_.state().send(topic(id), done_frame(status, result.value("metrics", nlohmann::json()), error));
 }
 
-nlohmann::json Lab::row_json(const db::RunRow& r) const {
+void Lab::on_end_lost(std::int64_t id, const std::string& status, const nlohmann::json& result,
+                      const std::string& error, const std::string& why) {
+    {
+        std::lock_guard<std::mutex> lock(lost_mutex_);
+        lost_ends_[id] = LostEnd{status, error, why, result};
+    }
+    {
+        std::lock_guard<std::mutex> lock(live_mutex_);
+        live_.erase(id);
+    }
+    const std::string shown = "the run ended " + status + " but its end could not be stored (" + why +
+                              "); it is stored when the disk has room";
+    log::error("lab",
+               "lost the run's end (" + status + (error.empty() ? "" : ": " + error) +
+                   ", its metrics and timing): " + why +
+                   "; it shows as interrupted and is stored when the disk has room, else the next start "
+                   "marks it interrupted",
+               {0, id});
+    server_.state().send(topic(id), done_frame("interrupted", result.value("metrics", nlohmann::json()), shown));
+}
+
+void Lab::apply_lost_end(db::RunRow& row) const {
+    if (db::is_final_status(row.status)) return;
+    if (store_->read_only()) {
+        // Left running by a process that died; marked interrupted once the disk has room.
+        row.error = "the process ended while the run was " + row.status +
+                    " (not stored yet: the store is read-only, its disk is full)";
+        row.status = "interrupted";
+        return;
+    }
+    std::lock_guard<std::mutex> lock(lost_mutex_);
+    const auto it = lost_ends_.find(row.id);
+    if (it == lost_ends_.end()) return;
+    row.status = "interrupted";
+    row.error = "the run ended " + it->second.status + (it->second.error.empty() ? "" : " (" + it->second.error + ")") +
+                " but its end could not be stored: " + it->second.why + "; it is stored when the disk has room";
+}
+
+std::optional<db::RunRow> Lab::get_run(std::int64_t id) {
+    auto row = store_->get(id);
+    if (row) apply_lost_end(*row);
+    return row;
+}
+
+void Lab::store_lost_ends() {
+    std::map<std::int64_t, LostEnd> ends;
+    {
+        std::lock_guard<std::mutex> lock(lost_mutex_);
+        ends = lost_ends_;
+    }
+    for (const auto& [id, end] : ends) {
+        try {
+            store_->set_result(id, end.result.value("K", nlohmann::json()),
+                               end.result.value("timing", nlohmann::json()),
+                               end.result.value("metrics", nlohmann::json()));
+            store_->set_status(id, end.status, end.error);
+        } catch (const db::Error&) {
+            continue;  // still full: said once when it was lost; tried again at the next tick
+        }
+        {
+            std::lock_guard<std::mutex> lock(lost_mutex_);
+            lost_ends_.erase(id);
+        }
+        log::info("lab", "the run's end (" + end.status + ") is stored now that the disk has room", {0, id});
+    }
+}
+
+nlohmann::json Lab::store_json() {
+    const bool read_only = store_->read_only();
+    const std::uint64_t free_bytes = store_->disk_available_bytes();
+    nlohmann::json j = {{"store", read_only ? "read_only" : "ok"},
+                        {"path", store_->path()},
+                        {"free_bytes", free_bytes == UINT64_MAX ? nlohmann::json() : nlohmann::json(free_bytes)},
+                        {"reserve_bytes", server_.config().disk_reserve_bytes},
+                        {"ballast_bytes", server_.config().store_ballast_bytes},
+                        {"ballast_held", store_->ballast_held()}};
+    if (read_only) j["reason"] = store_->read_only_reason();
+    {
+        std::lock_guard<std::mutex> lock(lost_mutex_);
+        j["unstored_ends"] = lost_ends_.size();
+    }
+    return j;
+}
+
+nlohmann::json Lab::row_json(const db::RunRow& stored) const {
+    db::RunRow r = stored;
+    apply_lost_end(r);
     nlohmann::json j = {{"id", r.id},           {"created", r.created}, {"name", r.name},
                         {"status", r.status},   {"plant", r.plant},     {"samples", r.sample_count},
                         {"columns", r.columns}, {"K", r.K},             {"timing", r.timing},
@@ -314,6 +408,9 @@ void Lab::add_routes() {
         log::info("lab", "rig " + p.at("id") + " reset by the user: its fault is cleared");
         return json_response(200, j);
     });
+    router.add("GET", "/api/store", guarded([this](const Request&, const Params&) {
+        return json_response(200, store_json());
+    }));
     router.add("GET", "/api/runs", guarded([this](const Request& req, const Params&) {
         const auto q = query_of(req.target);
         const auto limit = int_param(q, "limit", 50, 1, 1000), offset = int_param(q, "offset", 0, 0, 1LL << 40);
@@ -356,7 +453,7 @@ void Lab::add_routes() {
     }));
     router.add("POST", "/api/runs/{id}/stop", guarded([this](const Request&, const Params& p) {
         const std::int64_t id = run_id(p);
-        const auto row = store_->get(id);
+        const auto row = get_run(id);
         if (!row) throw HttpError{404, "no run " + p.at("id"), "id", "not_found"};
         if (!manager_->stop(id)) {
             if (manager_->running(id))
@@ -443,7 +540,7 @@ void Lab::add_routes() {
     }));
     router.add_websocket("/ws/runs/{id}", [this](const Request& req, const Params& p) {
         const std::int64_t id = run_id(p);
-        const auto row = store_->get(id);
+        const auto row = get_run(id);
         if (!row) throw HttpError{404, "no run " + p.at("id"), "id", "not_found"};
         const auto q = query_of(req.target);
         const std::string from = q.count("from") ? q.at("from") : "start";
@@ -456,7 +553,7 @@ void Lab::add_routes() {
                 piece.next = from_row;
                 // Status first, rows second: a run that was over at this moment has all its
                 // rows stored, so the read below gets them all before done goes out.
-                const auto r = store_->get(id);
+                const auto r = get_run(id);
                 if (!r) {
                     piece.caught_up = true;
                     return piece;
@@ -493,7 +590,7 @@ void Lab::add_routes() {
                 // from=now: nothing to replay, but a run that is already over says so.
                 ReplayPiece piece;
                 piece.caught_up = true;
-                const auto r = store_->get(id);
+                const auto r = get_run(id);
                 if (r && db::is_final_status(r->status)) piece.frames.push_back(done_frame(r->status, r->metrics, r->error));
                 return piece;
             };

@@ -33,10 +33,19 @@
 //
 // Faults while a run is stored (RunSink): a busy store is retried without losing rows; a
 // permanent failure (disk full) ends the run `failed` with the reason, its stored samples kept
-// and scored, the input zeroed.
+// and scored, the input zeroed. A run's end the store cannot take for RunManager::kEndRetryS
+// (or at shutdown, past RunManager::kShutdownWaitS) is kept here: the run shows as
+// `interrupted` with the reason, and its real end is stored once the disk has room (the next
+// start marks it interrupted otherwise).
+//
+// Space (db::RunStore::set_space): disk_reserve_bytes and store_ballast_bytes from the
+// config; GET /api/store says {"store": "ok" | "read_only", "reason", "free_bytes",
+// "reserve_bytes", "ballast_bytes", "ballast_held"}. A store opened on a full disk is
+// read-only (writes 507) until space returns; the janitor then makes it writable.
 #include <map>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <string>
 
 #include "db/run_store.hpp"
@@ -63,12 +72,20 @@ public:
                     std::size_t cols) override;
     void on_finished(std::int64_t id, const std::string& status, const nlohmann::json& result,
                      const std::string& error) override;
+    void on_end_lost(std::int64_t id, const std::string& status, const nlohmann::json& result, const std::string& error,
+                     const std::string& why) override;
 
 private:
     void add_routes();
     // Answers 400/429/503/507 for a run the limits refuse (see the header comment).
     void admit(const requests::PreparedRun& run);
     nlohmann::json row_json(const db::RunRow& row) const;
+    // The store's row, with the end of a run whose end could not be stored (lost_ends_).
+    std::optional<db::RunRow> get_run(std::int64_t id);
+    void apply_lost_end(db::RunRow& row) const;
+    // Stores the ends kept in lost_ends_ (the janitor's tick); those it cannot stay.
+    void store_lost_ends();
+    nlohmann::json store_json();
 
     Server& server_;
     std::unique_ptr<db::RunStore> store_;
@@ -84,6 +101,13 @@ private:
     };
     std::mutex live_mutex_;
     std::map<std::int64_t, std::shared_ptr<const LiveRun>> live_;
+    // Ends of runs the store could not take (on_end_lost), until it can.
+    struct LostEnd {
+        std::string status, error, why;
+        nlohmann::json result;
+    };
+    mutable std::mutex lost_mutex_;
+    std::map<std::int64_t, LostEnd> lost_ends_;
 };
 
 }  // namespace fulcrum::server

@@ -74,10 +74,39 @@ std::size_t RunManager::active() const {
     return runs_.size();
 }
 
-void RunManager::stop_all() {
+void RunManager::stop_all(double timeout_s) {
     std::unique_lock<std::mutex> lock(mutex_);
     for (auto& [id, r] : runs_) r->stop = true;
-    cv_.wait(lock, [this] { return runs_.empty(); });
+    if (cv_.wait_for(lock, std::chrono::duration<double>(timeout_s), [this] { return runs_.empty(); })) return;
+    // The sink cannot take what is left (a full or held disk): the loops have stopped (input
+    // at zero); their ends go to on_end_lost in the writer's next pass.
+    log::error("runs", std::to_string(runs_.size()) + " runs' data did not reach the store within " +
+                           std::to_string(timeout_s).substr(0, 4) + " s of the stop; giving up on it");
+    giving_up_ = true;
+    const bool gone = cv_.wait_for(lock, std::chrono::seconds(2), [this] { return runs_.empty(); });
+    giving_up_ = false;
+    if (!gone)
+        log::error("runs",
+                   std::to_string(runs_.size()) + " runs' loops have not ended 2 s after the stop; left running");
+}
+
+bool RunManager::give_up(const Run& r, std::chrono::steady_clock::time_point now) const {
+    if (!r.done.load(std::memory_order_acquire)) return false;  // its loop runs: wait for its safe stop
+    if (r.end_failed && now - r.end_failed_since >= std::chrono::duration<double>(kEndRetryS)) return true;
+    return giving_up_ && (r.end_failed || r.busy || r.sink_failed);
+}
+
+void RunManager::abandon(Run& r) {
+    std::string why = r.last_failure;
+    if (r.delivered < r.recording->rows())
+        why += "; rows " + std::to_string(r.delivered) + " to " + std::to_string(r.recording->rows() - 1) +
+               " were not stored";
+    try {
+        sink_.on_end_lost(r.id, r.status, r.result, r.error, why);
+    } catch (const std::exception& e) {
+        log::error("runs", "the run's end was given up (" + why + ") and the sink failed to take note: " + e.what(),
+                   {0, r.id});
+    }
 }
 
 bool RunManager::drain(Run& r) {
@@ -140,11 +169,13 @@ bool RunManager::drain(Run& r) {
 void RunManager::sink_failed(Run& r, const std::exception* e, bool busy) {
     const auto now = std::chrono::steady_clock::now();
     const std::string what = e ? e->what() : "a non-exception was thrown";
+    r.last_failure = what;
     if (busy) {
         // Nothing is lost: the rows stay in the recording and are offered again.
         if (!r.busy)
-            log::warn("runs", "the store is busy (" + what + "); rows from " + std::to_string(r.delivered) +
-                                  " wait in memory and are offered again",
+            log::warn("runs",
+                      "the store is busy (" + what + "); rows from " + std::to_string(r.delivered) +
+                          " wait in memory and are offered again",
                       {0, r.id});
         if (!r.busy) r.busy_since = now;
         r.busy = true;
@@ -157,16 +188,23 @@ void RunManager::sink_failed(Run& r, const std::exception* e, bool busy) {
             r.sink_failed = true;
             r.sink_error = what;
             r.stop = true;  // the safe stop zeroes the input; the loop ends within a sample
-            log::error("runs", "storing the run failed at row " + std::to_string(r.delivered) + ": " + what +
-                                   "; the run is stopped (input to zero), its stored samples are kept and scored",
+            log::error("runs",
+                       "storing the run failed at row " + std::to_string(r.delivered) + ": " + what +
+                           "; the run is stopped (input to zero), its stored samples are kept and scored",
                        {0, r.id});
             r.next_try = now;  // deliver the end as soon as the loop has stopped
         }
         return;
     }
-    // on_finished itself failed: the run is over, its end waits here and is offered again.
-    if (!r.end_failed)
-        log::error("runs", "the run's end could not be stored (" + what + "); retrying every second", {0, r.id});
+    // on_finished itself failed: the run is over, its end waits here and is offered again,
+    // for kEndRetryS (then give_up).
+    if (!r.end_failed) {
+        log::error("runs",
+                   "the run's end could not be stored (" + what + "); retrying every second for " +
+                       std::to_string(static_cast<int>(kEndRetryS)) + " s",
+                   {0, r.id});
+        r.end_failed_since = now;
+    }
     r.end_failed = true;
 }
 
@@ -185,16 +223,17 @@ void RunManager::writer() {
         std::vector<std::int64_t> delivered;
         const auto now = std::chrono::steady_clock::now();
         for (const auto& r : active) {
-            if (now < r->next_try) continue;
+            if (now < r->next_try && !(giving_up_ && give_up(*r, now))) continue;
             bool over = false;
             try {
                 over = drain(*r);
                 if (r->busy) {
-                    log::info("runs", "the store took rows again after " +
-                                          std::to_string(std::chrono::duration_cast<std::chrono::milliseconds>(
-                                                             std::chrono::steady_clock::now() - r->busy_since)
-                                                             .count()) +
-                                          " ms; nothing was lost",
+                    log::info("runs",
+                              "the store took rows again after " +
+                                  std::to_string(std::chrono::duration_cast<std::chrono::milliseconds>(
+                                                     std::chrono::steady_clock::now() - r->busy_since)
+                                                     .count()) +
+                                  " ms; nothing was lost",
                               {0, r->id});
                     r->busy = false;
                 }
@@ -204,6 +243,10 @@ void RunManager::writer() {
                 sink_failed(*r, &e, false);
             } catch (...) {
                 sink_failed(*r, nullptr, false);
+            }
+            if (!over && give_up(*r, std::chrono::steady_clock::now())) {
+                abandon(*r);
+                over = true;
             }
             if (over) {
                 r->thread.join();  // the loop has returned: this is immediate
@@ -229,7 +272,8 @@ void RunManager::loop(Run& state) {
         status = outcome.status();
         error = outcome.error;
         if (outcome.safe_stop != core::RigStatus::ok) {
-            error += (error.empty() ? "" : "; ") + std::string("the safe stop reported ") + core::to_string(outcome.safe_stop);
+            error += (error.empty() ? "" : "; ") + std::string("the safe stop reported ") +
+                     core::to_string(outcome.safe_stop);
             // A physical rig that did not confirm its stop is not known to be safe: a fault.
             if (run.hardware) {
                 status = "failed";

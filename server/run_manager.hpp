@@ -22,8 +22,8 @@
 #include <map>
 #include <memory>
 #include <mutex>
-#include <stdexcept>
 #include <nlohmann/json.hpp>
+#include <stdexcept>
 #include <string>
 #include <thread>
 #include <vector>
@@ -57,10 +57,22 @@ public:
     // (summarized over the rows the sink took, when a permanent failure ended the run).
     virtual void on_finished(std::int64_t id, const std::string& status, const nlohmann::json& result,
                              const std::string& error) = 0;
+    // The manager gave up on delivering the run's end (on_finished kept failing for
+    // RunManager::kEndRetryS, or stop_all's wait ran out): `why` is the last failure. The run
+    // is no longer the manager's (running() is false); the sink says what was lost, once.
+    virtual void on_end_lost(std::int64_t id, const std::string& status, const nlohmann::json& result,
+                             const std::string& error, const std::string& why) = 0;
 };
 
 class RunManager {
 public:
+    // How long a run's end (on_finished) is offered again, every second, when the sink fails
+    // permanently (a full disk) before it is given up (on_end_lost).
+    static constexpr double kEndRetryS = 10.0;
+    // How long stop_all waits for the runs' data to reach the sink before it gives up on
+    // those the sink cannot take (their ends go to on_end_lost, their untaken rows are lost).
+    static constexpr double kShutdownWaitS = 3.0;
+
     explicit RunManager(RunSink& sink, std::size_t batch_rows = 100);
     ~RunManager();  // stops every run (input to zero, status stopped) and joins
     RunManager(const RunManager&) = delete;
@@ -83,15 +95,17 @@ public:
     // True until the run's end (status, result) has reached the sink.
     bool running(std::int64_t id) const;
     std::size_t active() const;
-    // Stops every run and waits for their data to reach the sink.
-    void stop_all();
+    // Stops every run and waits, at most about timeout_s (+ 2 s for the writer's last pass),
+    // for their data to reach the sink; past it, a run whose loop has ended but whose data
+    // the sink keeps refusing is given up (on_end_lost). Never waits forever on the sink.
+    void stop_all(double timeout_s = kShutdownWaitS);
 
 private:
     struct Run {
         std::int64_t id = 0;
         bool realtime = false;
-        std::size_t bytes = 0;          // of its recording
-        requests::PreparedRun prepared; // the loop thread's until done, then the writer's
+        std::size_t bytes = 0;           // of its recording
+        requests::PreparedRun prepared;  // the loop thread's until done, then the writer's
         std::thread thread;
         std::unique_ptr<core::Recording> recording;
         std::atomic<bool> stop{false};
@@ -100,13 +114,14 @@ private:
         nlohmann::json result;
         // Writer thread only:
         bool started_sent = false;
-        std::int64_t delivered = 0;     // rows the sink took
-        bool sink_failed = false;       // a permanent failure: no more rows are offered
+        std::int64_t delivered = 0;  // rows the sink took
+        bool sink_failed = false;    // a permanent failure: no more rows are offered
         std::string sink_error;
-        bool final_ready = false;       // status/result adjusted for a sink failure
-        bool busy = false;              // the sink said busy and has not taken a call since
-        bool end_failed = false;        // on_finished failed (logged once)
-        std::chrono::steady_clock::time_point busy_since, next_try;
+        bool final_ready = false;  // status/result adjusted for a sink failure
+        bool busy = false;         // the sink said busy and has not taken a call since
+        bool end_failed = false;   // on_finished failed (logged once)
+        std::string last_failure;  // what the sink said last, for on_end_lost
+        std::chrono::steady_clock::time_point busy_since, next_try, end_failed_since;
     };
     void loop(Run& state);
     void writer();
@@ -115,13 +130,20 @@ private:
     bool drain(Run& r);
     // After a call to the sink for `r` threw: retry later, or end the run.
     void sink_failed(Run& r, const std::exception* e, bool busy);
+    // True when `r` (its loop ended) is to be given up: its end failed for kEndRetryS, or
+    // stop_all ran out of time while the sink refused it.
+    bool give_up(const Run& r, std::chrono::steady_clock::time_point now) const;
+    // Hands the end of a run given up to the sink's on_end_lost (which must not throw; a
+    // throw is logged).
+    void abandon(Run& r);
 
     RunSink& sink_;
     std::size_t batch_rows_;
-    mutable std::mutex mutex_;          // runs_, quit_; never taken by a loop thread
-    std::condition_variable cv_;        // wakes the writer (start, quit) and stop_all (a run delivered)
+    mutable std::mutex mutex_;    // runs_, quit_; never taken by a loop thread
+    std::condition_variable cv_;  // wakes the writer (start, quit) and stop_all (a run delivered)
     std::map<std::int64_t, std::shared_ptr<Run>> runs_;  // until the writer has delivered the end
     bool quit_ = false;
+    std::atomic<bool> giving_up_{false};  // stop_all's wait ran out
     std::thread writer_;
 };
 

@@ -56,6 +56,11 @@ struct Config {
     // samples would not fit is a 507. max_db_bytes caps the file itself (0: no cap).
     std::uint64_t disk_reserve_bytes = 64ull << 20;
     std::uint64_t max_db_bytes = 0;
+    // A preallocated file beside the database (<db>.ballast) that the store deletes when the
+    // disk is full, so that a run's end, a delete and its purge can still be stored; made
+    // again when space returns (db::RunStore::set_space). 0: none (a delete may then fail on
+    // a full disk).
+    std::uint64_t store_ballast_bytes = 8ull << 20;
 
     // The physical rigs this server offers (fulcrum serve --rig PORT): serial ports under /dev/.
     // A run spec may name only these (server/rig_registry.hpp).

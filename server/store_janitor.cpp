@@ -1,5 +1,6 @@
 #include "server/store_janitor.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <exception>
@@ -10,9 +11,9 @@
 
 namespace fulcrum::server {
 
-StoreJanitor::StoreJanitor(db::RunStore& store, std::function<bool(std::int64_t)> busy,
-                           std::int64_t max_recovery_rows)
-    : store_(store), busy_(std::move(busy)), max_recovery_rows_(max_recovery_rows) {
+StoreJanitor::StoreJanitor(db::RunStore& store, std::function<bool(std::int64_t)> busy, std::int64_t max_recovery_rows,
+                           std::function<void()> tick)
+    : store_(store), busy_(std::move(busy)), max_recovery_rows_(max_recovery_rows), tick_(std::move(tick)) {
     recover_ = store_.unscored_interrupted();
     for (const std::int64_t id : store_.deleting_runs()) queue_.push_back(id);
     thread_ = std::thread([this] { run(); });
@@ -37,8 +38,7 @@ void StoreJanitor::purge(std::int64_t id) {
 
 bool StoreJanitor::idle(double timeout_s) {
     std::unique_lock<std::mutex> lock(mutex_);
-    return cv_.wait_for(lock, std::chrono::duration<double>(timeout_s),
-                        [this] { return !working_ && queue_.empty(); });
+    return cv_.wait_for(lock, std::chrono::duration<double>(timeout_s), [this] { return !working_ && queue_.empty(); });
 }
 
 bool StoreJanitor::pause(int ms) {
@@ -46,7 +46,7 @@ bool StoreJanitor::pause(int ms) {
     return !cv_.wait_for(lock, std::chrono::milliseconds(ms), [this] { return quit_; });
 }
 
-void StoreJanitor::run() {
+void StoreJanitor::recover_all() {
     for (const std::int64_t id : recover_) {
         {
             std::lock_guard<std::mutex> lock(mutex_);
@@ -59,11 +59,21 @@ void StoreJanitor::run() {
             log::warn("lab", std::string("interrupted run kept without metrics: ") + e.what(), {0, id});
         }
     }
+    recover_.clear();
+}
+
+void StoreJanitor::run() {
+    recover_all();
     std::unique_lock<std::mutex> lock(mutex_);
     working_ = false;
     cv_.notify_all();
     for (;;) {
-        cv_.wait(lock, [this] { return quit_ || !queue_.empty(); });
+        if (!cv_.wait_for(lock, std::chrono::seconds(1), [this] { return quit_ || !queue_.empty(); })) {
+            lock.unlock();
+            maintain();
+            lock.lock();
+            continue;
+        }
         if (quit_) return;
         const std::int64_t id = queue_.front();
         queue_.pop_front();
@@ -72,14 +82,41 @@ void StoreJanitor::run() {
         try {
             purge_now(id);
         } catch (const std::exception& e) {
-            // Still marked deleting: hidden, and resumed at the next start.
-            log::error("lab", std::string("deleting the run's samples stopped, resumed at the next start: ") + e.what(),
-                       {0, id});
+            // Still marked deleting: hidden, and tried again in kRetryS (or at the next start).
+            if (std::find(failed_.begin(), failed_.end(), id) == failed_.end()) {
+                log::error("lab",
+                           std::string("deleting the run's samples stopped (") + e.what() + "); tried again every " +
+                               std::to_string(static_cast<int>(kRetryS)) + " s",
+                           {0, id});
+                failed_.push_back(id);
+            }
+            retry_at_ =
+                std::chrono::steady_clock::now() +
+                std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(kRetryS));
         }
         lock.lock();
         working_ = false;
         cv_.notify_all();
     }
+}
+
+void StoreJanitor::maintain() {
+    try {
+        if (store_.read_only() && store_.try_writable()) {
+            // Space came back: the runs the open could not mark are marked now; score them.
+            recover_ = store_.unscored_interrupted();
+            recover_all();
+        }
+        if (!store_.read_only()) store_.restore_ballast();
+    } catch (const std::exception& e) {
+        log::error("lab", std::string("the store's space check failed: ") + e.what());
+    }
+    if (!failed_.empty() && std::chrono::steady_clock::now() >= retry_at_) {
+        std::lock_guard<std::mutex> lock(mutex_);
+        for (const std::int64_t id : failed_) queue_.push_back(id);
+        failed_.clear();
+    }
+    if (tick_) tick_();
 }
 
 void StoreJanitor::recover(std::int64_t id) {
@@ -99,9 +136,8 @@ void StoreJanitor::recover(std::int64_t id) {
         throw std::runtime_error("its stored columns are not the layout its spec gives today");
     std::vector<double> rows;
     rows.reserve(static_cast<std::size_t>(row->sample_count) * row->columns.size());
-    store_.for_each_chunk(id, [&](std::int64_t, const double* d, std::int64_t n, int cols) {
-        rows.insert(rows.end(), d, d + n * cols);
-    });
+    store_.for_each_chunk(
+        id, [&](std::int64_t, const double* d, std::int64_t n, int cols) { rows.insert(rows.end(), d, d + n * cols); });
     const auto rec = core::Recording::from_rows(run.layout, rows);
     rows = {};
     nlohmann::json result = requests::summarize(run, *rec);
@@ -120,6 +156,26 @@ void StoreJanitor::recover(std::int64_t id) {
               {0, id});
 }
 
+void StoreJanitor::reclaim_all() {
+    // A vacuum step moves up to `step` pages into the WAL before the file shrinks at the
+    // checkpoint: on a full disk, smaller steps, each checkpointed.
+    std::int64_t step = kReclaimPages;
+    for (;;) {
+        std::int64_t free_pages = 0;
+        try {
+            free_pages = store_.reclaim(step);
+        } catch (const db::Error& e) {
+            if (!e.full() || step == 1) throw;
+            step = std::max<std::int64_t>(1, step / 8);
+            store_.checkpoint();
+            continue;
+        }
+        if (free_pages == 0) return;
+        if (step < kReclaimPages) store_.checkpoint();
+        if (!pause(1)) return;
+    }
+}
+
 void StoreJanitor::purge_now(std::int64_t id) {
     const auto t0 = std::chrono::steady_clock::now();
     // A run deleted while running is stopped by the caller; its loop ends within a sample and
@@ -136,15 +192,14 @@ void StoreJanitor::purge_now(std::int64_t id) {
         // The store's mutex is free between steps: the writer and the API go first.
         if (!pause(1)) return;
     }
-    std::int64_t free_pages = 0;
-    while ((free_pages = store_.reclaim(kReclaimPages)) > 0)
-        if (!pause(1)) return;
+    reclaim_all();
     store_.checkpoint();
     const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     const std::uint64_t after = store_.used_bytes();
-    log::info("lab", "deleted run purged: " + std::to_string(chunks) + " sample chunks in " + std::to_string(steps) +
-                         " steps, " + std::to_string(s).substr(0, 5) + " s; " +
-                         std::to_string((before > after ? before - after : 0) >> 20) + " MiB given back to the disk",
+    log::info("lab",
+              "deleted run purged: " + std::to_string(chunks) + " sample chunks in " + std::to_string(steps) +
+                  " steps, " + std::to_string(s).substr(0, 5) + " s; " +
+                  std::to_string((before > after ? before - after : 0) >> 20) + " MiB given back to the disk",
               {0, id});
 }
 

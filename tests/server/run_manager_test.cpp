@@ -39,6 +39,13 @@ public:
         r.result = result;
         r.error = error;
     }
+    void on_end_lost(std::int64_t id, const std::string& status, const json&, const std::string& error,
+                     const std::string& why) override {
+        std::lock_guard<std::mutex> lock(m_);
+        auto& r = runs_[id];
+        r.status = "lost:" + status;
+        r.error = error + " | " + why;
+    }
     struct Run {
         bool started = false, gaps = false;
         std::vector<double> rows;
@@ -216,4 +223,55 @@ TEST_CASE("server safe stop when the rig fails mid-run: failed, with the rig's r
     CHECK(r.rows.size() / r.cols == 300);  // the samples before the fault are kept
     CHECK(r.result["metrics"].is_object());
     check_safe_stop(*journal);
+}
+
+namespace {
+// A store that cannot take a run's end (a full disk), or, when `busy_rows`, any row at all (a
+// file another process holds): what the manager must give up on instead of waiting forever.
+class RefusingSink : public MemorySink {
+public:
+    explicit RefusingSink(bool busy_rows) : busy_rows_(busy_rows) {}
+    void on_samples(std::int64_t id, std::int64_t first, const double* rows, std::int64_t n, std::size_t cols) override {
+        if (busy_rows_) throw fulcrum::server::SinkBusy("database is locked");
+        MemorySink::on_samples(id, first, rows, n, cols);
+    }
+    void on_finished(std::int64_t, const std::string&, const json&, const std::string&) override {
+        throw std::runtime_error("set run status: database or disk is full (13)");
+    }
+
+private:
+    bool busy_rows_;
+};
+}  // namespace
+
+TEST_CASE("a run whose end the sink cannot take is given up after kEndRetryS, not retried forever", "[run_manager]") {
+    RefusingSink sink(false);
+    RunManager rm(sink);
+    const auto t0 = std::chrono::steady_clock::now();
+    rm.start(1, fulcrum::requests::prepare_run(lqr1(1)));
+    wait_done(rm, 1, RunManager::kEndRetryS + 10);
+    const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    CHECK_FALSE(rm.running(1));
+    CHECK(s >= RunManager::kEndRetryS - 0.5);
+    CHECK(s < RunManager::kEndRetryS + 5);
+    const auto r = sink.get(1);
+    CHECK(r.status == "lost:completed");
+    CHECK_THAT(r.error, Catch::Contains("database or disk is full"));
+    CHECK(r.rows.size() / 13 == 1001);  // every row was taken; only the end was lost
+}
+
+TEST_CASE("stop_all gives up on a sink that stays busy after its bound, saying which rows were lost",
+          "[run_manager]") {
+    RefusingSink sink(true);
+    RunManager rm(sink);
+    rm.start(1, fulcrum::requests::prepare_run(lqr1(20, true)));
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+    const auto t0 = std::chrono::steady_clock::now();
+    rm.stop_all(1.0);
+    const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    CHECK(s < 4);  // 1 s, then the writer's next pass
+    CHECK_FALSE(rm.running(1));
+    const auto r = sink.get(1);
+    CHECK(r.status == "lost:stopped");
+    CHECK_THAT(r.error, Catch::Contains("database is locked") && Catch::Contains("were not stored"));
 }
