@@ -256,3 +256,24 @@ TEST_CASE("after kill -9 the server listens before recovering, and an interrupte
     CHECK(recovered != std::string::npos);
     CHECK(listening < recovered);
 }
+
+TEST_CASE("SIGTERM while another process holds the database stops within a bound, saying what was lost",
+          "[server][store]") {
+    ServeFixture s;
+    const Reply created = s.post("/api/runs", seesaw_run(30, true));
+    REQUIRE(created.status == 201);
+    std::this_thread::sleep_for(std::chrono::seconds(1));
+    RawDb other(s.db);
+    other.exec("BEGIN EXCLUSIVE");  // held past the shutdown: the store can never write again
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+    const auto t0 = std::chrono::steady_clock::now();
+    const bool clean = s.stop();  // SIGTERM, and up to 20 s for the exit
+    const double stop_s = seconds_since(t0);
+    other.exec("COMMIT");
+    INFO("SIGTERM to exit: " << stop_s << " s");
+    INFO(s.log());
+    CHECK(clean);
+    CHECK(stop_s < 10);  // it waited for the store forever before
+    CHECK_THAT(s.log(), Contains("lost the run's end"));
+    CHECK_THAT(s.log(), Contains("were not stored"));
+}
