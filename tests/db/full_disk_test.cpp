@@ -31,10 +31,8 @@ struct SmallDisk {
         char p[] = "/tmp/fulcrum-db-full-XXXXXX";
         REQUIRE(mkdtemp(p) != nullptr);
         path = p;
-        if (::mount("tmpfs", path.c_str(), "tmpfs", 0, "size=16m") == 0)
-            mounted = true;
-        else
-            why = std::string("mount -t tmpfs -o size=16m tmpfs ") + path + ": " + std::strerror(errno);
+        if (::mount("tmpfs", path.c_str(), "tmpfs", 0, "size=16m") == 0) mounted = true;
+        else why = std::string("mount -t tmpfs -o size=16m tmpfs ") + path + ": " + std::strerror(errno);
     }
     ~SmallDisk() {
         if (mounted) ::umount2(path.c_str(), MNT_DETACH);
@@ -107,9 +105,10 @@ TEST_CASE("run store: on a full disk the ballast lets a delete through and the p
     CHECK(std::filesystem::exists(path + ".ballast"));
 }
 
-TEST_CASE("run store: check_reserve names the disk and the reserve; a store opened on a full disk is read-only "
-          "until space returns",
-          "[db][full_disk]") {
+TEST_CASE(
+    "run store: check_reserve names the disk and the reserve; a store opened on a full disk is read-only "
+    "until space returns",
+    "[db][full_disk]") {
     SmallDisk disk;
     if (!disk.mounted) {
         WARN("skipped: " << disk.why);

@@ -61,10 +61,8 @@ struct Tmpfs {
         if (!mkdtemp(p)) throw std::runtime_error("mkdtemp failed");
         path = p;
         const std::string options = "size=" + std::to_string(mib) + "m";
-        if (::mount("tmpfs", path.c_str(), "tmpfs", 0, options.c_str()) == 0)
-            mounted = true;
-        else
-            why = std::string("mount -t tmpfs -o ") + options + " tmpfs " + path + ": " + std::strerror(errno);
+        if (::mount("tmpfs", path.c_str(), "tmpfs", 0, options.c_str()) == 0) mounted = true;
+        else why = std::string("mount -t tmpfs -o ") + options + " tmpfs " + path + ": " + std::strerror(errno);
     }
     ~Tmpfs() {
         if (mounted) ::umount2(path.c_str(), MNT_DETACH);
@@ -107,10 +105,10 @@ struct Tmpfs {
     }
 };
 
-#define REQUIRE_TMPFS(fs)                                                   \
-    if (!(fs).ok()) {                                                       \
+#define REQUIRE_TMPFS(fs)                                                  \
+    if (!(fs).ok()) {                                                      \
         WARN("skipped: this test needs a tmpfs of its own: " << (fs).why); \
-        return;                                                             \
+        return;                                                            \
     }
 
 // The body of an import of `rows` rows of the Qube (4 columns, about 40 bytes a row): a
@@ -126,7 +124,8 @@ nlohmann::json qube_import(int rows, const std::string& name) {
             {"name", name},
             {"file", name + ".csv"},
             {"csv", csv.str()},
-            {"columns", {{"t", "time_ms"}, {"outputs", {{"arm", "arm_deg"}, {"pendulum", "pend_rad"}}}, {"input", "volts"}}},
+            {"columns",
+             {{"t", "time_ms"}, {"outputs", {{"arm", "arm_deg"}, {"pendulum", "pend_rad"}}}, {"input", "volts"}}},
             {"units", {{"time_ms", "ms"}, {"arm_deg", "deg"}}}};
 }
 
@@ -204,9 +203,8 @@ TEST_CASE("full disk: with disk_reserve_bytes=0 a disk filled by imports still t
     CHECK(total_runs(s) == 0);
     // The purges, vacuum and checkpoint give the runs' pages back to the file system; the
     // test's own filler file is still there, so what comes back is the store's.
-    const bool back = eventually(30, [&] {
-        return fs.free_bytes() > 20'000'000 && std::filesystem::file_size(fs.db()) < 2'000'000;
-    });
+    const bool back =
+        eventually(30, [&] { return fs.free_bytes() > 20'000'000 && std::filesystem::file_size(fs.db()) < 2'000'000; });
     const std::uint64_t db_bytes = std::filesystem::file_size(fs.db());
     INFO("deletes took " << delete_s << " s; free after: " << fs.free_bytes() << " bytes; database " << db_bytes
                          << " bytes");
