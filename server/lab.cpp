@@ -224,7 +224,13 @@ void Lab::on_finished(std::int64_t id, const std::string& status, const nlohmann
                            result.value("metrics", nlohmann::json()));
     } catch (const db::Error& e) {
         if (e.transient()) throw SinkBusy(e.what());
-        log::error("lab", std::string("the run's metrics could not be stored: ") + e.what(), {0, id});
+        // Once per run: a full disk makes the manager offer this end again every second.
+        bool first = false;
+        {
+            std::lock_guard<std::mutex> lock(lost_mutex_);
+            first = metrics_failed_.insert(id).second;
+        }
+        if (first) log::error("lab", std::string("the run's metrics could not be stored: ") + e.what(), {0, id});
         stored_error += (stored_error.empty() ? "" : "; ") + std::string("its metrics could not be stored: ") + e.what();
     }
     try {

@@ -46,6 +46,7 @@
 #include <memory>
 #include <mutex>
 #include <optional>
+#include <set>
 #include <string>
 
 #include "db/run_store.hpp"
@@ -108,6 +109,7 @@ private:
     };
     mutable std::mutex lost_mutex_;
     std::map<std::int64_t, LostEnd> lost_ends_;
+    std::set<std::int64_t> metrics_failed_;  // runs whose metrics failed to store (logged once)
 };
 
 }  // namespace fulcrum::server
