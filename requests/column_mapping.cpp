@@ -1,6 +1,8 @@
 #include "requests/column_mapping.hpp"
 
 #include <algorithm>
+#include <charconv>
+#include <cmath>
 #include <map>
 
 #include "core/constants.hpp"
@@ -39,13 +41,10 @@ std::string read_unit(const json& units, const std::string& column, const std::s
     return units.is_object() && units.contains(column) && units[column].is_string() ? units[column].get<std::string>() : si;
 }
 
-// The mapped column; an exported run's "theta_rad" answers to "theta" read in rad.
-const std::vector<double>& column_of(const CsvTable& table, const std::string& column, const std::string& field,
-                                     const std::string& name, const std::string& unit) {
-    const int c = table.find(column, unit);
-    if (c < 0)
-        throw RequestError(field, name + " has no column \"" + column + "\"; its columns: " + table.names_list(), "value");
-    return table.columns[static_cast<std::size_t>(c)];
+std::string format_cell(double v) {
+    char b[32];
+    const auto r = std::to_chars(b, b + sizeof b, v);
+    return std::string(b, r.ptr);
 }
 
 }  // namespace
@@ -67,6 +66,26 @@ double unit_factor(const json& units, const std::string& column, const std::stri
     if (unit == si) return 1.0;
     throw RequestError(field, "column \"" + column + "\" is read as " + si + " and cannot be converted from \"" + unit + "\"", "value");
 }
+
+namespace {
+
+// The mapped column, resolved against the header; an exported run's "theta_rad" answers to
+// "theta" read in rad. index -1 when it is missing and optional.
+ResolvedColumn resolve(const json& units, const std::vector<std::string>& names, const std::string& column,
+                       const std::string& si, const std::string& field, const std::string& name, bool required) {
+    ResolvedColumn c;
+    c.column = column;
+    c.si = si;
+    c.unit = read_unit(units, column, si);
+    c.field = field;
+    c.index = find_column(names, column, c.unit);
+    if (c.index < 0 && required)
+        throw RequestError(field, name + " has no column \"" + column + "\"; its columns: " + names_list(names), "value");
+    c.factor = unit_factor(units, column, si);
+    return c;
+}
+
+}  // namespace
 
 ColumnMapping column_mapping_from_json(const json& request, const core::Plant& plant, bool allow_excitation) {
     const auto names = plant.state_names();
@@ -95,43 +114,69 @@ ColumnMapping column_mapping_from_json(const json& request, const core::Plant& p
     return m;
 }
 
+ResolvedColumns resolve_columns(const core::Plant& plant, const std::vector<std::string>& names, const std::string& name,
+                                const ColumnMapping& m, bool need_input) {
+    const auto state_names = plant.state_names();
+    const auto state_units = plant.state_units();
+    ResolvedColumns r;
+    r.t = resolve(m.units, names, m.t, "s", "columns.t", name, true);
+    r.input = resolve(m.units, names, m.input, "V", "columns.input", name, need_input);
+    if (!m.excitation.empty()) r.excitation = resolve(m.units, names, m.excitation, "V", "columns.excitation", name, true);
+    for (const auto& [s, mapped] : m.outputs) {
+        const std::string& sname = state_names[static_cast<std::size_t>(s)];
+        const std::string& si = state_units[static_cast<std::size_t>(s)];
+        std::string column = mapped;
+        if (column.empty())
+            column = find_column(names, sname + "_meas", read_unit(m.units, sname + "_meas", si)) >= 0 ? sname + "_meas" : sname;
+        r.outputs.push_back(resolve(m.units, names, column, si, "columns.outputs." + sname, name, true));
+        r.states.push_back(s);
+    }
+    return r;
+}
+
+double to_si(const ResolvedColumn& c, double value, std::int64_t row, std::size_t line, std::string_view text) {
+    const double v = value * c.factor;
+    if (std::isfinite(v) || !std::isfinite(value)) return v;
+    throw RequestError(c.field, "column " + quote_cell(c.column) + " row " + std::to_string(row) +
+                                    (line ? " (line " + std::to_string(line) + ")" : std::string()) + ": " +
+                                    (text.empty() ? format_cell(value) : std::string(text.substr(0, kCsvQuoteChars))) +
+                                    " " + c.unit + " is not finite in " + c.si,
+                       "non_finite");
+}
+
+RequestError time_not_increasing(const std::string& name, const std::string& column, std::int64_t row, std::size_t line,
+                                 std::string_view now, std::string_view before) {
+    return RequestError("columns.t", name + ": time column \"" + column + "\" is not increasing at data row " +
+                                         std::to_string(row) + " (line " + std::to_string(line) + ": " +
+                                         std::string(now.substr(0, kCsvQuoteChars)) + " after " +
+                                         std::string(before.substr(0, kCsvQuoteChars)) + ")",
+                        "value");
+}
+
 MappedRun map_columns(const core::Plant& plant, const CsvTable& table, const std::string& name, const ColumnMapping& m,
                       bool need_input) {
-    const auto names = plant.state_names();
-    const auto state_units = plant.state_units();
-    MappedRun r;
+    const ResolvedColumns cols = resolve_columns(plant, table.names, name, m, need_input);
     const Eigen::Index N = static_cast<Eigen::Index>(table.rows());
-    const auto& t = column_of(table, m.t, "columns.t", name, read_unit(m.units, m.t, "s"));
-    const double ft = unit_factor(m.units, m.t, "s");
-    r.t.resize(N);
-    for (Eigen::Index k = 0; k < N; ++k) r.t(k) = t[static_cast<std::size_t>(k)] * ft;
+    // Column c of the table in SI, every value finite after the scaling (the table's are before).
+    const auto scaled = [&](const ResolvedColumn& c) {
+        const auto& raw = table.columns[static_cast<std::size_t>(c.index)];
+        Eigen::VectorXd out(N);
+        for (Eigen::Index k = 0; k < N; ++k) out(k) = to_si(c, raw[static_cast<std::size_t>(k)], k + 1, 0, {});
+        return out;
+    };
+    MappedRun r;
+    r.t = scaled(cols.t);
+    const auto& t = table.columns[static_cast<std::size_t>(cols.t.index)];
     for (Eigen::Index k = 1; k < N; ++k)
         if (!(r.t(k) > r.t(k - 1)))
-            throw RequestError("columns.t", name + ": time column \"" + m.t + "\" is not increasing at data row " +
-                                                std::to_string(k + 1) + " (line " + std::to_string(k + 2) + ": " +
-                                                core::format_number(t[static_cast<std::size_t>(k)]) + " after " +
-                                                core::format_number(t[static_cast<std::size_t>(k - 1)]) + ")",
-                               "value");
-    if (need_input || table.find(m.input, read_unit(m.units, m.input, "V")) >= 0) {
-        const auto& u = column_of(table, m.input, "columns.input", name, read_unit(m.units, m.input, "V"));
-        r.u = Eigen::Map<const Eigen::VectorXd>(u.data(), N) * unit_factor(m.units, m.input, "V");
-    }
-    if (!m.excitation.empty()) {
-        const auto& x = column_of(table, m.excitation, "columns.excitation", name, read_unit(m.units, m.excitation, "V"));
-        r.excitation = Eigen::Map<const Eigen::VectorXd>(x.data(), N) * unit_factor(m.units, m.excitation, "V");
-    }
-    r.y.resize(N, static_cast<Eigen::Index>(m.outputs.size()));
-    for (std::size_t j = 0; j < m.outputs.size(); ++j) {
-        const Eigen::Index s = m.outputs[j].first;
-        const std::string& sname = names[static_cast<std::size_t>(s)];
-        std::string column = m.outputs[j].second;
-        const std::string& si = state_units[static_cast<std::size_t>(s)];
-        if (column.empty()) column = table.find(sname + "_meas", read_unit(m.units, sname + "_meas", si)) >= 0 ? sname + "_meas" : sname;
-        const auto& y = column_of(table, column, "columns.outputs." + sname, name, read_unit(m.units, column, si));
-        r.y.col(static_cast<Eigen::Index>(j)) =
-            Eigen::Map<const Eigen::VectorXd>(y.data(), N) * unit_factor(m.units, column, state_units[static_cast<std::size_t>(s)]);
-        r.outputs.push_back(s);
-    }
+            throw time_not_increasing(name, m.t, k + 1, static_cast<std::size_t>(k + 2),
+                                      core::format_number(t[static_cast<std::size_t>(k)]),
+                                      core::format_number(t[static_cast<std::size_t>(k - 1)]));
+    if (cols.input.index >= 0) r.u = scaled(cols.input);
+    if (cols.excitation.index >= 0) r.excitation = scaled(cols.excitation);
+    r.y.resize(N, static_cast<Eigen::Index>(cols.outputs.size()));
+    for (std::size_t j = 0; j < cols.outputs.size(); ++j) r.y.col(static_cast<Eigen::Index>(j)) = scaled(cols.outputs[j]);
+    r.outputs = cols.states;
     return r;
 }
 

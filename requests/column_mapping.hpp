@@ -8,8 +8,10 @@
 // Errors are RequestErrors naming the field ("columns.outputs.arm", "units.arm_deg",
 // "columns.t") and the file ("run.csv has no column \"arm\"; its columns: t, theta, u").
 #include <Eigen/Dense>
+#include <cstdint>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <string_view>
 #include <utility>
 #include <vector>
 
@@ -29,6 +31,34 @@ struct ColumnMapping {
 // Reads "columns" and "units" of `request` (both optional; keys t, outputs, input, and
 // excitation when allow_excitation).
 ColumnMapping column_mapping_from_json(const nlohmann::json& request, const core::Plant& plant, bool allow_excitation);
+
+// Where each mapped column of a file is (by its header, `names`) and how it is scaled to SI.
+struct ResolvedColumn {
+    int index = -1;          // in the header; -1: an optional column the file does not have
+    std::string column;      // as mapped ("arm_deg")
+    std::string unit, si;    // read in (the mapping's "units", else si) and converted to
+    double factor = 1.0;     // unit -> si
+    std::string field;       // for errors: "columns.t", "columns.input", "columns.outputs.arm"
+};
+struct ResolvedColumns {
+    ResolvedColumn t, input, excitation;  // input.index -1: none (when not needed); excitation: only when mapped
+    std::vector<ResolvedColumn> outputs;  // one per output, in the mapping's order
+    std::vector<Eigen::Index> states;     // state index of each output
+};
+// RequestError naming the field when a mapped column is missing (the input only when
+// need_input) or a unit does not fit; `name` is the file's.
+ResolvedColumns resolve_columns(const core::Plant& plant, const std::vector<std::string>& names, const std::string& name,
+                                const ColumnMapping& mapping, bool need_input);
+
+// A cell's value in SI: value * c.factor, or (not finite after the scaling, e.g. 1e308 rev in
+// rad) RequestError(c.field, "column 'arm_rev' row 12 (line 13): 1e308 rev is not finite in
+// rad", "non_finite"). `text` is the cell as written, `line` its line (0: not known).
+double to_si(const ResolvedColumn& c, double value, std::int64_t row, std::size_t line, std::string_view text);
+
+// The error for time that does not increase: "run.csv: time column "t" is not increasing at
+// data row 5 (line 6: 0.002 after 0.003)", field "columns.t".
+RequestError time_not_increasing(const std::string& name, const std::string& column, std::int64_t row, std::size_t line,
+                                 std::string_view now, std::string_view before);
 
 // The table's data in SI units. Time strictly increasing (else "columns.t" with the data row
 // and the file's line); the input read when need_input or present; y one column per output.

@@ -1,25 +1,27 @@
 #include "requests/csv_reader.hpp"
 
-#include "core/runtime/csv_writer.hpp"
-
-#include <cerrno>
 #include <cctype>
+#include <cerrno>
 #include <charconv>
 #include <cmath>
 #include <cstring>
 #include <fstream>
 #include <set>
 
+#include "core/runtime/csv_writer.hpp"
+
 namespace fulcrum::requests {
 
 namespace {
 
-bool is_blank(const std::string& s) { return s.find_first_not_of(" \t\r\n\f\v") == std::string::npos; }
+constexpr const char* kSpace = " \t\r\n\f\v";
 
-std::string trim(const std::string& s) {
-    const auto b = s.find_first_not_of(" \t\r\n\f\v");
-    if (b == std::string::npos) return "";
-    const auto e = s.find_last_not_of(" \t\r\n\f\v");
+bool is_blank(std::string_view s) { return s.find_first_not_of(kSpace) == std::string_view::npos; }
+
+std::string_view trim(std::string_view s) {
+    const auto b = s.find_first_not_of(kSpace);
+    if (b == std::string_view::npos) return {};
+    const auto e = s.find_last_not_of(kSpace);
     return s.substr(b, e - b + 1);
 }
 
@@ -33,74 +35,168 @@ char detect_delimiter(const std::string& header) {
     return ',';
 }
 
-struct Cell {
-    std::string text;
-    bool quoted = false;
-};
+}  // namespace
 
-// Splits one line into cells; a cell may be "quoted" with "" for a quote. Throws a message
-// (without the location, added by the caller) on an unterminated quote or text after one.
-std::vector<Cell> split(const std::string& line, char delim) {
-    std::vector<Cell> cells;
-    std::size_t i = 0;
+bool StreamLines::next(std::string& line) {
+    if (std::getline(in_, line)) return true;
+    if (in_.bad()) throw RequestError("csv", "the file could not be read to its end (a read error)", "input");
+    return false;
+}
+
+bool TextLines::next(std::string& line) {
+    if (pos_ >= text_.size()) return false;
+    const std::size_t end = text_.find('\n', pos_);
+    const std::size_t stop = end == std::string_view::npos ? text_.size() : end;
+    line.assign(text_.data() + pos_, stop - pos_);
+    pos_ = end == std::string_view::npos ? text_.size() : end + 1;
+    return true;
+}
+
+int find_column(const std::vector<std::string>& names, const std::string& name, const std::string& unit) {
+    for (std::size_t j = 0; j < names.size(); ++j)
+        if (names[j] == name) return static_cast<int>(j);
+    if (unit.empty()) return -1;
+    const std::string with_unit = core::csv_column_name(name, unit);
+    for (std::size_t j = 0; j < names.size(); ++j)
+        if (names[j] == with_unit) return static_cast<int>(j);
+    return -1;
+}
+
+std::string names_list(const std::vector<std::string>& names) {
+    std::string s;
+    for (const auto& n : names) s += (s.empty() ? "" : ", ") + n;
+    return s;
+}
+
+std::string quote_cell(std::string_view text) {
+    if (text.size() <= kCsvQuoteChars) return "'" + std::string(text) + "'";
+    std::size_t cut = kCsvQuoteChars;
+    // Not inside a UTF-8 sequence: back up over continuation bytes (10xxxxxx).
+    while (cut > 0 && (static_cast<unsigned char>(text[cut]) & 0xC0) == 0x80) --cut;
+    return "'" + std::string(text.substr(0, cut)) + "...' (" + std::to_string(text.size()) + " characters)";
+}
+
+CsvReader::CsvReader(CsvLines& lines, std::string source, bool allow_non_finite)
+    : lines_(lines), source_(std::move(source)), allow_non_finite_(allow_non_finite) {
+    if (!next_line()) throw RequestError("csv", source_ + ": the file is empty; a header row is needed", "input");
+    delim_ = detect_delimiter(line_);
+    try {
+        split_cells();
+    } catch (const std::string& why) {
+        throw RequestError("csv", where() + " (header): " + why, "input");
+    }
+    std::set<std::string> seen;
+    for (std::size_t j = 0; j < cells_.size(); ++j) {
+        // A quoted name keeps its spaces; "" inside it is one quote.
+        std::string name;
+        const std::string_view raw = text(j);
+        for (std::size_t i = 0; i < raw.size(); ++i) {
+            name += raw[i];
+            if (raw[i] == '"' && i + 1 < raw.size() && raw[i + 1] == '"') ++i;
+        }
+        if (name.empty())
+            throw RequestError("csv", where() + " (header): column " + std::to_string(j + 1) + " has no name", "input");
+        if (!seen.insert(name).second)
+            throw RequestError("csv", where() + " (header): column name " + quote_cell(name) + " appears twice",
+                               "input");
+        names_.push_back(std::move(name));
+    }
+    values_.assign(names_.size(), 0.0);
+}
+
+std::string CsvReader::where() const { return source_ + ": line " + std::to_string(line_no_); }
+
+bool CsvReader::next_line() {
+    while (lines_.next(line_)) {
+        ++line_no_;
+        if (!line_.empty() && line_.back() == '\r') line_.pop_back();
+        if (line_no_ == 1 && line_.rfind("\xEF\xBB\xBF", 0) == 0) line_.erase(0, 3);
+        if (!is_blank(line_)) return true;
+    }
+    return false;
+}
+
+// Cells of line_ as (offset, length): a "quoted" cell without its quotes ("" inside kept as
+// is), an unquoted one without the spaces around it. Throws a message (without the location,
+// added by the caller) on an unterminated quote or text after one.
+void CsvReader::split_cells() {
+    cells_.clear();
+    const std::string& line = line_;
     const std::size_t n = line.size();
+    std::size_t i = 0;
     while (true) {
-        Cell cell;
-        while (i < n && (line[i] == ' ' || (line[i] == '\t' && delim != '\t'))) ++i;
+        while (i < n && (line[i] == ' ' || (line[i] == '\t' && delim_ != '\t'))) ++i;
         if (i < n && line[i] == '"') {
-            cell.quoted = true;
-            ++i;
+            const std::size_t start = ++i;
             bool closed = false;
             while (i < n) {
                 if (line[i] == '"') {
                     if (i + 1 < n && line[i + 1] == '"') {
-                        cell.text += '"';
                         i += 2;
                         continue;
                     }
-                    ++i;
                     closed = true;
                     break;
                 }
-                cell.text += line[i++];
+                ++i;
             }
             if (!closed) throw std::string("unterminated quote");
-            while (i < n && line[i] != delim) {
+            cells_.emplace_back(start, i - start);
+            ++i;  // the closing quote
+            while (i < n && line[i] != delim_) {
                 if (!std::isspace(static_cast<unsigned char>(line[i])))
                     throw std::string("unexpected text after a closing quote");
                 ++i;
             }
         } else {
             const std::size_t start = i;
-            while (i < n && line[i] != delim) ++i;
-            cell.text = trim(line.substr(start, i - start));
+            while (i < n && line[i] != delim_) ++i;
+            const std::string_view cell = trim(std::string_view(line).substr(start, i - start));
+            cells_.emplace_back(cell.empty() ? start : static_cast<std::size_t>(cell.data() - line.data()),
+                                cell.size());
         }
-        cells.push_back(std::move(cell));
         if (i >= n) break;
         ++i;  // the delimiter
     }
-    return cells;
 }
 
-std::string quote(const std::string& s) { return "'" + s + "'"; }
-
-}  // namespace
-
-int CsvTable::find(const std::string& name) const {
-    for (std::size_t j = 0; j < names.size(); ++j)
-        if (names[j] == name) return static_cast<int>(j);
-    return -1;
+bool CsvReader::next_row() {
+    if (!next_line()) return false;
+    try {
+        split_cells();
+    } catch (const std::string& why) {
+        throw RequestError("csv", where() + ": " + why, "input");
+    }
+    if (cells_.size() != names_.size())
+        throw RequestError("csv",
+                           where() + ": " + std::to_string(cells_.size()) + " field(s) but the header has " +
+                               std::to_string(names_.size()) + " column(s) (" + names_list(names_) + ")",
+                           "input");
+    ++row_;
+    parse_cells();
+    return true;
 }
 
-int CsvTable::find(const std::string& name, const std::string& unit) const {
-    const int exact = find(name);
-    return exact >= 0 || unit.empty() ? exact : find(core::csv_column_name(name, unit));
-}
-
-std::string CsvTable::names_list() const {
-    std::string s;
-    for (const auto& n : names) s += (s.empty() ? "" : ", ") + n;
-    return s;
+void CsvReader::parse_cells() {
+    for (std::size_t j = 0; j < cells_.size(); ++j) {
+        const std::string_view cell = trim(text(j));
+        const std::string& name = names_[j];
+        const auto at = [&] { return where() + ", column " + quote_cell(name) + ": "; };
+        if (cell.empty()) throw RequestError(name, at() + "empty cell; every cell must be a number", "value");
+        const char* b = cell.data();
+        const char* e = b + cell.size();
+        if (*b == '+' && e - b > 1) ++b;
+        double v = 0.0;
+        const auto res = std::from_chars(b, e, v);
+        if (res.ec == std::errc::result_out_of_range)
+            throw RequestError(name, at() + "number out of range " + quote_cell(cell), "non_finite");
+        if (res.ec != std::errc() || res.ptr != e)
+            throw RequestError(name, at() + "not a number " + quote_cell(cell), "value");
+        if (!allow_non_finite_ && !std::isfinite(v))
+            throw RequestError(name, at() + "not finite " + quote_cell(cell) + "; every number must be finite",
+                               "non_finite");
+        values_[j] = v;
+    }
 }
 
 CsvTable read_csv(const std::string& path) {
@@ -110,77 +206,13 @@ CsvTable read_csv(const std::string& path) {
 }
 
 CsvTable read_csv(std::istream& in, const std::string& source) {
+    StreamLines lines(in);
+    CsvReader reader(lines, source);
     CsvTable table;
-    std::string line;
-    std::size_t line_no = 0;
-    char delim = ',';
-    bool have_header = false;
-    auto where = [&](std::size_t ln) { return source + ": line " + std::to_string(ln); };
-
-    while (std::getline(in, line)) {
-        ++line_no;
-        if (!line.empty() && line.back() == '\r') line.pop_back();
-        if (line_no == 1 && line.rfind("\xEF\xBB\xBF", 0) == 0) line.erase(0, 3);
-        if (is_blank(line)) continue;
-
-        if (!have_header) {
-            delim = detect_delimiter(line);
-            std::vector<Cell> cells;
-            try {
-                cells = split(line, delim);
-            } catch (const std::string& why) {
-                throw RequestError("csv", where(line_no) + " (header): " + why, "input");
-            }
-            std::set<std::string> seen;
-            for (std::size_t j = 0; j < cells.size(); ++j) {
-                const std::string name = cells[j].quoted ? cells[j].text : trim(cells[j].text);
-                if (name.empty())
-                    throw RequestError("csv", where(line_no) + " (header): column " + std::to_string(j + 1) +
-                                                  " has no name",
-                                       "input");
-                if (!seen.insert(name).second)
-                    throw RequestError("csv", where(line_no) + " (header): column name " + quote(name) +
-                                                  " appears twice",
-                                       "input");
-                table.names.push_back(name);
-            }
-            table.columns.assign(table.names.size(), {});
-            have_header = true;
-            continue;
-        }
-
-        std::vector<Cell> cells;
-        try {
-            cells = split(line, delim);
-        } catch (const std::string& why) {
-            throw RequestError("csv", where(line_no) + ": " + why, "input");
-        }
-        if (cells.size() != table.names.size())
-            throw RequestError("csv", where(line_no) + ": " + std::to_string(cells.size()) + " field(s) but the header has " +
-                                          std::to_string(table.names.size()) + " column(s) (" + table.names_list() + ")",
-                               "input");
-        for (std::size_t j = 0; j < cells.size(); ++j) {
-            const std::string& name = table.names[j];
-            const std::string text = trim(cells[j].text);
-            const std::string at = where(line_no) + ", column " + quote(name) + ": ";
-            if (text.empty()) throw RequestError(name, at + "empty cell; every cell must be a number", "value");
-            const char* b = text.data();
-            const char* e = b + text.size();
-            if (*b == '+' && e - b > 1) ++b;
-            double v = 0.0;
-            const auto res = std::from_chars(b, e, v);
-            if (res.ec == std::errc::result_out_of_range)
-                throw RequestError(name, at + "number out of range " + quote(text), "non_finite");
-            if (res.ec != std::errc() || res.ptr != e)
-                throw RequestError(name, at + "not a number " + quote(text), "value");
-            if (!std::isfinite(v))
-                throw RequestError(name, at + "not finite " + quote(text) + "; every number must be finite",
-                                   "non_finite");
-            table.columns[j].push_back(v);
-        }
-    }
-    if (in.bad()) throw RequestError("csv", source + ": read error after line " + std::to_string(line_no), "input");
-    if (!have_header) throw RequestError("csv", source + ": the file is empty; a header row is needed", "input");
+    table.names = reader.names();
+    table.columns.assign(table.names.size(), {});
+    while (reader.next_row())
+        for (std::size_t j = 0; j < table.names.size(); ++j) table.columns[j].push_back(reader.value(j));
     return table;
 }
 

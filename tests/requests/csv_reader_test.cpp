@@ -5,7 +5,9 @@
 #include <sstream>
 #include <unistd.h>
 
+#include "requests/column_mapping.hpp"
 #include "requests/csv_reader.hpp"
+#include "requests/plant_request.hpp"
 
 using fulcrum::requests::CsvTable;
 using fulcrum::requests::read_csv;
@@ -113,4 +115,41 @@ TEST_CASE("csv: reading a file, and a missing one", "[csv]") {
         CHECK(e.kind() == "input");
         CHECK_THAT(std::string(e.what()), Contains("cannot open CSV file \"/nonexistent/run.csv\""));
     }
+}
+
+TEST_CASE("csv: a bad cell is quoted short, however long it is", "[csv]") {
+    const std::string cell(10000, 'x');
+    try {
+        parse("t,theta\n0," + cell + "\n");
+        FAIL("no error");
+    } catch (const RequestError& e) {
+        const std::string what = e.what();
+        CHECK(e.field() == "theta");
+        CHECK_THAT(what, Contains("line 2, column 'theta': not a number 'xxxx"));
+        CHECK_THAT(what, Contains("...' (10000 characters)"));
+        CHECK(what.size() < 200);
+    }
+}
+
+TEST_CASE("csv: a value its unit makes infinite is an error naming the column and the row (identify's reading)",
+          "[csv][units]") {
+    std::string text = "t,arm_rev,pend_rad,u\n";
+    for (int k = 1; k <= 20; ++k) text += std::to_string(k) + "," + (k == 12 ? "1e308" : "0.25") + ",0.1,0\n";
+    const CsvTable table = parse(text);
+    const auto plant = fulcrum::requests::plant_from_json({{"plant", "qube"}});
+    const nlohmann::json request = {{"columns", {{"outputs", {{"arm", "arm_rev"}, {"pendulum", "pend_rad"}}}}},
+                                    {"units", {{"arm_rev", "rev"}}}};
+    const auto mapping = fulcrum::requests::column_mapping_from_json(request, *plant, false);
+    try {
+        fulcrum::requests::map_columns(*plant, table, "run.csv", mapping, true);
+        FAIL("no error: 1e308 rev was taken as a number of radians");
+    } catch (const RequestError& e) {
+        CHECK(e.field() == "columns.outputs.arm");
+        CHECK(e.kind() == "non_finite");
+        CHECK_THAT(std::string(e.what()), Contains("column 'arm_rev' row 12") && Contains("1e+308 rev is not finite in rad"));
+    }
+    // The rows before it, scaled and finite.
+    text = "t,arm_rev,pend_rad,u\n1,0.25,0.1,0\n2,0.5,0.1,0\n";
+    const auto ok = fulcrum::requests::map_columns(*plant, parse(text), "run.csv", mapping, true);
+    CHECK(ok.y(1, 0) == Approx(3.14159265358979).epsilon(1e-12));
 }
