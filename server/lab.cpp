@@ -84,6 +84,27 @@ std::string mib(double bytes) {
     return b;
 }
 
+// A new run's (or import's) samples of `bytes` (rows x columns x 8) against the disk, less
+// disk_reserve_bytes, and max_db_bytes: a 507 when they would not fit.
+void admit_storage(db::RunStore& store, const Config& c, std::size_t bytes) {
+    // Stored as 8-byte doubles in 64 KiB pages, about a tenth more with the chunk records.
+    const double stored = static_cast<double>(bytes) * 1.1 + (1 << 20);
+    const std::uint64_t free_disk = store.disk_available_bytes();
+    if (free_disk != UINT64_MAX && static_cast<double>(free_disk) < stored + static_cast<double>(c.disk_reserve_bytes))
+        throw HttpError{507, "the disk holding the database has " + mib(static_cast<double>(free_disk)) +
+                                 " free; this run's samples need about " + mib(stored) + " and " +
+                                 mib(static_cast<double>(c.disk_reserve_bytes)) + " are kept free (limit disk_reserve_bytes)",
+                        "", "storage"};
+    if (c.max_db_bytes) {
+        const std::uint64_t used = store.used_bytes();
+        if (static_cast<double>(used) + stored > static_cast<double>(c.max_db_bytes))
+            throw HttpError{507, "the database holds " + mib(static_cast<double>(used)) + " of its " +
+                                     mib(static_cast<double>(c.max_db_bytes)) + " (limit max_db_bytes); this run's samples "
+                                     "need about " + mib(stored) + ": delete old runs first",
+                            "", "storage"};
+    }
+}
+
 }  // namespace
 
 void Lab::admit(const requests::PreparedRun& run) {
@@ -119,22 +140,7 @@ void Lab::admit(const requests::PreparedRun& run) {
                                  mib(static_cast<double>(c.max_recording_bytes)) +
                                  " allowed (limit max_recording_bytes); wait for a run to end or shorten this one",
                         "", "memory"};
-    // Stored as 8-byte doubles in 64 KiB pages, about a tenth more with the chunk records.
-    const double stored = static_cast<double>(bytes) * 1.1 + (1 << 20);
-    const std::uint64_t free_disk = store_->disk_available_bytes();
-    if (free_disk != UINT64_MAX && static_cast<double>(free_disk) < stored + static_cast<double>(c.disk_reserve_bytes))
-        throw HttpError{507, "the disk holding the database has " + mib(static_cast<double>(free_disk)) +
-                                 " free; this run's samples need about " + mib(stored) + " and " +
-                                 mib(static_cast<double>(c.disk_reserve_bytes)) + " are kept free (limit disk_reserve_bytes)",
-                        "", "storage"};
-    if (c.max_db_bytes) {
-        const std::uint64_t used = store_->used_bytes();
-        if (static_cast<double>(used) + stored > static_cast<double>(c.max_db_bytes))
-            throw HttpError{507, "the database holds " + mib(static_cast<double>(used)) + " of its " +
-                                     mib(static_cast<double>(c.max_db_bytes)) + " (limit max_db_bytes); this run's samples "
-                                     "need about " + mib(stored) + ": delete old runs first",
-                            "", "storage"};
-    }
+    admit_storage(*store_, c, bytes);
 }
 
 Lab::Lab(Server& server, const std::string& db_path)
@@ -248,7 +254,9 @@ nlohmann::json Lab::row_json(const db::RunRow& r) const {
 
 void Lab::add_routes() {
     Router& router = server_.router();
-    add_import_route(router, *store_, server_.config());
+    add_import_route(router, *store_, server_.config(),
+                     {[this] { return manager_->load().recording_bytes; },
+                      [this](std::size_t bytes) { admit_storage(*store_, server_.config(), bytes); }});
     identify_->add_routes();
     router.add("POST", "/api/runs", guarded([this](const Request& req, const Params&) {
         nlohmann::json body = parse_json_body(req.body, server_.config().max_json_depth);

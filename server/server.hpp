@@ -52,6 +52,10 @@ struct Config {
     // Memory for the recordings of the runs in progress (each holds its run's rows until it
     // is stored and scored); a run that would pass it is a 503.
     std::size_t max_recording_bytes = std::size_t{1} << 30;
+    // Request body of POST /api/runs/import (the CSV's text in JSON): 1.5 GiB, so that a run of
+    // max_samples_per_run rows as the console exports it fits (13 columns, at most 25 bytes a
+    // cell: 1.3 GB). The rows it becomes count in max_recording_bytes while they are held.
+    std::size_t max_import_bytes = std::size_t{3} << 29;
     // Free disk the database's file system must keep after a new run's samples: a run whose
     // samples would not fit is a 507. max_db_bytes caps the file itself (0: no cap).
     std::uint64_t disk_reserve_bytes = 64ull << 20;
