@@ -131,6 +131,15 @@ TEST_CASE(
     CHECK(mismatches == 0);
     CHECK(unknown == 20001 * 8);  // 4 true states and 4 estimates a row
 
+    // The imported run's own export ("nan" for what nobody knows) imports as well, the same.
+    const Reply second_export = get(s.port, "/api/runs/" + std::to_string(again) + "/samples.csv");
+    const Reply third = s.post("/api/runs/import", {{"plant", "seesaw"}, {"csv", second_export.body}});
+    INFO(third.body.substr(0, 400));
+    REQUIRE(third.status == 201);
+    const Reply third_export =
+        get(s.port, "/api/runs/" + std::to_string(third.json_body().at("id").get<std::int64_t>()) + "/samples.csv");
+    CHECK(third_export.body == second_export.body);
+
     // One row past the cap: refused at that row, naming the limit; nothing stored.
     std::string over = exported.body;
     over += "20.001000" + original.back().substr(original.back().find(',')) + "\n";
@@ -139,7 +148,7 @@ TEST_CASE(
     CHECK(refused.json_body().at("kind") == "too_large");
     CHECK_THAT(refused.json_body().at("error").get<std::string>(),
                Contains("max_samples_per_run") && Contains("line 20003"));
-    CHECK(runs_total(s.port) == 2);
+    CHECK(runs_total(s.port) == 3);
 }
 
 TEST_CASE(
