@@ -60,8 +60,70 @@ bool match(const std::vector<std::string>& pattern, const std::vector<std::strin
     return true;
 }
 
-bool starts_with_segment(const std::string& path, const std::string& prefix) {
-    return path == prefix || path.rfind(prefix + "/", 0) == 0;
+}  // namespace
+
+// What a request-target names (RFC 9112, section 3.2). The one parse both the guard (is
+// this /api or /ws, so token and CSRF checks apply) and the route table read: a target the
+// two could read differently ("api/runs" once matched /api/runs past the token check) is
+// refused here instead.
+struct RequestTarget {
+    enum class Form { origin, absolute, asterisk };
+    Form form = Form::origin;
+    std::string origin;     // "/path?query", the target in origin-form ("" for "*")
+    std::string authority;  // absolute-form's "host:port" (lower case): it stands for Host
+    std::string path;       // `origin` without its query
+    std::vector<std::string> segments;
+    std::string error;  // why the server does not answer this target; "" when it does
+};
+
+namespace {
+
+RequestTarget parse_target(const std::string& target) {
+    RequestTarget t;
+    if (target == "*") {
+        t.form = RequestTarget::Form::asterisk;
+        return t;
+    }
+    std::string rest = target;
+    if (lower(target.substr(0, 7)) == "http://") {
+        // A proxy's form, which a server must accept: reduced to its path, its authority
+        // checked as the Host (RFC 9112, 3.2.2: the Host field is then ignored).
+        const std::size_t end = target.find_first_of("/?#", 7);
+        t.form = RequestTarget::Form::absolute;
+        t.authority = lower(target.substr(7, end == std::string::npos ? std::string::npos : end - 7));
+        rest = end == std::string::npos ? "/" : target.substr(end);
+        if (rest[0] != '/') rest = "/" + rest;  // "http://h?q", "http://h#f": the path is "/"
+        if (t.authority.empty() || t.authority.find('@') != std::string::npos) {
+            t.error = "the absolute-form target \"" + target + "\" needs an authority host[:port] without user info";
+            return t;
+        }
+    } else if (target.empty() || target[0] != '/') {
+        t.error =
+            "a request-target must begin with '/' (origin-form), or be an absolute http:// URI, or '*' "
+            "(OPTIONS only); got \"" +
+            target + "\"";
+        return t;
+    }
+    t.origin = rest;
+    t.path = rest.substr(0, rest.find('?'));
+    t.segments = split_path(t.path);
+    return t;
+}
+
+// The guard's question: does the target go to /api or /ws, which need the token.
+bool is_api(const RequestTarget& t) {
+    return !t.segments.empty() && (t.segments.front() == "api" || t.segments.front() == "ws");
+}
+
+Response bad_target(const RequestTarget& t) { return error_response(400, t.error, "target", "target"); }
+
+// A request with an absolute-form target as if it had come in origin-form: what handlers see
+// (route_params reads the query from `target`), its authority as its Host.
+Request as_origin_form(const Request& request, const RequestTarget& t) {
+    Request r = request;
+    r.target = t.origin;
+    r.headers["host"] = t.authority;
+    return r;
 }
 
 // Length-independent comparison, so the token cannot be guessed byte by byte from timings.
@@ -209,10 +271,11 @@ void Router::add(const std::string& method, const std::string& pattern, Handler 
 }
 
 bool Router::is_heavy(const Request& request) const {
-    const auto segments = split_path(request.path());
+    const RequestTarget t = parse_target(request.target);
+    if (!t.error.empty()) return false;  // answered 400 at once
     for (const auto& route : routes_) {
         Params params;
-        if (route.heavy && route.method == request.method && match(route.pattern, segments, params)) return true;
+        if (route.heavy && route.method == request.method && match(route.pattern, t.segments, params)) return true;
     }
     return false;
 }
@@ -228,10 +291,11 @@ void Router::set_body_limit(const std::string& method, const std::string& patter
 }
 
 std::size_t Router::body_limit(const Request& request, std::size_t fallback) const {
-    const auto segments = split_path(request.path());
+    const RequestTarget t = parse_target(request.target);
+    if (!t.error.empty()) return fallback;
     for (const auto& route : routes_) {
         Params params;
-        if (route.body_limit && route.method == request.method && match(route.pattern, segments, params))
+        if (route.body_limit && route.method == request.method && match(route.pattern, t.segments, params))
             return route.body_limit;
     }
     return fallback;
@@ -329,16 +393,24 @@ Response Router::handle(const Request& request) const {
 }
 
 Response Router::dispatch(const Request& request) const {
-    const std::string path = request.path();
+    const RequestTarget t = parse_target(request.target);
+    if (!t.error.empty()) return bad_target(t);
+    if (t.form == RequestTarget::Form::absolute) return dispatch(as_origin_form(request, t), t);
+    return dispatch(request, t);
+}
+
+Response Router::dispatch(const Request& request, const RequestTarget& t) const {
     if (auto refused = refuse_host(request)) return *refused;
-    const bool api = starts_with_segment(path, "/api") || starts_with_segment(path, "/ws");
+    if (t.form == RequestTarget::Form::asterisk) return server_options(request);
+    const std::string& path = t.path;
+    const bool api = is_api(t);
     if (api && !authorized(request))
         return error_response(401, "missing or wrong bearer token (Authorization: Bearer ...)", "Authorization", "auth");
     if (api)
         if (auto refused = refuse_cross_site(request)) return *refused;
 
     const std::string method = request.method == "HEAD" ? "GET" : request.method;
-    const auto segments = split_path(path);
+    const auto& segments = t.segments;
     std::vector<std::string> allowed;
     for (const auto& route : routes_) {
         Params params;
@@ -368,6 +440,21 @@ Response Router::dispatch(const Request& request) const {
         return r;
     }
     return serve_static(request, path);
+}
+
+Response Router::server_options(const Request& request) const {
+    if (request.method != "OPTIONS")
+        return error_response(400, "'*' is a request-target for OPTIONS only, not " + request.method, "target",
+                              "target");
+    std::vector<std::string> methods;
+    for (const auto& route : routes_)
+        if (std::find(methods.begin(), methods.end(), route.method) == methods.end()) methods.push_back(route.method);
+    std::string allow;
+    for (const auto& m : methods) allow += (allow.empty() ? "" : ", ") + m + (m == "GET" ? ", HEAD" : "");
+    Response r;
+    r.status = 204;
+    r.headers.emplace_back("Allow", allow);
+    return r;
 }
 
 Response Router::serve_static(const Request&, const std::string& path) const {
@@ -407,9 +494,18 @@ Response Router::serve_static(const Request&, const std::string& path) const {
 }
 
 WebSocketDecision Router::websocket(const Request& request) const {
+    const RequestTarget t = parse_target(request.target);
+    if (!t.error.empty()) return {bad_target(t), {}};
+    if (t.form == RequestTarget::Form::asterisk)
+        return {error_response(400, "'*' is a target for OPTIONS only", "target", "target"), {}};
+    if (t.form == RequestTarget::Form::absolute) return websocket(as_origin_form(request, t), t);
+    return websocket(request, t);
+}
+
+WebSocketDecision Router::websocket(const Request& request, const RequestTarget& t) const {
     WebSocketDecision d;
     try {
-        const std::string path = request.path();
+        const std::string& path = t.path;
         if (auto refused = refuse_host(request)) {
             d.reject = std::move(refused);
             return d;
@@ -425,10 +521,9 @@ WebSocketDecision Router::websocket(const Request& request) const {
             d.reject = error_response(403, "WebSocket origin \"" + origin + "\" not allowed", "Origin", "origin");
             return d;
         }
-        const auto segments = split_path(path);
         for (const auto& ws : ws_routes_) {
             Params params;
-            if (match(ws.pattern, segments, params)) {
+            if (match(ws.pattern, t.segments, params)) {
                 d.route = ws.handler(request, params);
                 return d;
             }

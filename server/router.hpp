@@ -7,7 +7,12 @@
 // Routes are a table of (method, path pattern, handler); a pattern segment "{name}" matches
 // one non-empty path segment, percent-decoded, handed to the handler as params.at("name"):
 //   router.add("GET", "/api/runs/{id}", [](const Request&, const Params& p) { ... });
-// Dispatch order: Host header (without a token: only this server's loopback names, so a page
+// Dispatch order: the request-target (RFC 9112, 3.2): origin-form "/path?query"; absolute-form
+// "http://host:port/path?query", answered as its path with its authority as the Host (the
+// Host field is ignored then); "*" for OPTIONS only (204 with Allow); anything else, "api/runs"
+// without its slash included, is a 400 {"field": "target", "kind": "target"}. One parse
+// decides both whether the request is /api or /ws and which route it goes to -> Host header
+// (without a token: only this server's loopback names, so a page
 // that rebinds its DNS name to 127.0.0.1 is refused) -> bearer token (every /api and /ws
 // request, when a token is configured) -> cross-site checks on state-changing requests (POST,
 // PUT, PATCH, DELETE: an Origin that is not this server's, or Sec-Fetch-Site: cross-site, is a
@@ -138,6 +143,8 @@ bool percent_decode(const std::string& in, std::string& out);
 // Content type by file extension (html, js, css, json, png, svg, ...).
 std::string content_type_for(const std::string& path);
 
+struct RequestTarget;  // router.cpp's one parse of a request-target
+
 class Router {
 public:
     struct Options {
@@ -192,6 +199,10 @@ private:
     };
 
     Response dispatch(const Request& request) const;
+    Response dispatch(const Request& request, const RequestTarget& target) const;
+    WebSocketDecision websocket(const Request& request, const RequestTarget& target) const;
+    // OPTIONS * (RFC 9110, 9.3.7): 204 with the methods the route table has in Allow.
+    Response server_options(const Request& request) const;
     Response serve_static(const Request& request, const std::string& path) const;
     bool authorized(const Request& request) const;
     // The Host / Origin / Content-Type checks of the header comment; an error answer or none.

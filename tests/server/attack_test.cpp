@@ -312,3 +312,92 @@ TEST_CASE("past max_connections a new connection gets a 503 and is closed, the o
     std::this_thread::sleep_for(std::chrono::milliseconds(200));
     CHECK(get(s.port, "/api/health").status == 200);
 }
+
+TEST_CASE("a request-target without its leading slash is a 400, not a way past the token, CSRF and Host checks",
+          "[server][attack]") {
+    TempDir d;
+    const std::string secret = "s3cret-of-the-lab";
+    std::ofstream(d.path + "/token") << secret << "\n";
+    ServeFixture s({"--token-file", d.path + "/token"});
+    const std::map<std::string, std::string> auth{{"Authorization", "Bearer " + secret}};
+    const Reply created = call(s.port, http::verb::post, "/api/runs", seesaw_run(1, false).dump(), auth);
+    REQUIRE(created.status == 201);
+    const std::string id = std::to_string(created.json_body().at("id").get<int>());
+    REQUIRE(s.wait_final(std::stoll(id), 60, auth).at("status") == "completed");
+
+    // Without the slash (each of these answered the API without the token before), with the
+    // token or without: one parse reads the target, and this is not one the server answers.
+    for (const bool with_token : {false, true}) {
+        INFO((with_token ? "with the token" : "without the token"));
+        const auto h = with_token ? auth : std::map<std::string, std::string>{};
+        const Reply list = get(s.port, "api/runs", h);
+        CHECK(list.status == 400);
+        CHECK(list.json_body().at("field") == "target");
+        CHECK(list.json_body().at("kind") == "target");
+        CHECK(call(s.port, http::verb::post, "api/runs", seesaw_run(1, false).dump(), h).status == 400);
+        CHECK(call(s.port, http::verb::delete_, "api/runs/" + id, "", h).status == 400);
+        CHECK(call(s.port, http::verb::post, "api/rigs/serial-ttyACM0/reset", "", h).status == 400);
+        CHECK(call(s.port, http::verb::get, "api/health", "", h).status == 400);
+        CHECK(upgrade(s.port, "ws/runs/" + id, h).status == 400);
+    }
+    // Nothing was started or deleted.
+    const Reply after = get(s.port, "/api/runs", auth);
+    REQUIRE(after.status == 200);
+    CHECK(after.json_body().at("total") == 1);
+
+    // Forms that were refused already stay refused: not the API, and no such file.
+    for (const char* target : {"//api/runs", "/./api/runs", "/%61pi/runs", "//api/health"}) {
+        INFO(target);
+        const Reply r = get(s.port, target);
+        CHECK(r.status == 404);
+        CHECK(r.body.find("\"total\"") == std::string::npos);
+    }
+
+    // The absolute form (a proxy's, which RFC 9112 says a server must accept) is its path,
+    // under the same token check.
+    const std::string here = "http://127.0.0.1:" + std::to_string(s.port);
+    CHECK(get(s.port, here + "/api/runs").status == 401);
+    const Reply absolute = get(s.port, here + "/api/runs?limit=5", auth);
+    REQUIRE(absolute.status == 200);
+    CHECK(absolute.json_body().at("total") == 1);
+    CHECK(absolute.json_body().at("limit") == 5);  // the query came along
+    CHECK(call(s.port, http::verb::delete_, here + "/api/runs/" + id, "", auth).status == 200);
+    CHECK(get(s.port, "/api/runs/" + id, auth).status == 404);
+    CHECK(get(s.port, "HTTP://127.0.0.1:" + std::to_string(s.port), auth).status != 400);  // "/": the page
+    CHECK(get(s.port, "http:///api/runs", auth).status == 400);                            // no authority
+    CHECK(get(s.port, "https://127.0.0.1/api/runs", auth).status == 400);
+
+    // "*" is a target for OPTIONS only.
+    const Reply options = call(s.port, http::verb::options, "*");
+    CHECK(options.status == 204);
+    CHECK_THAT(options.header("Allow"), Contains("GET") && Contains("POST") && Contains("DELETE"));
+    CHECK(get(s.port, "*").status == 400);
+    CHECK(call(s.port, http::verb::post, "*", "{}", auth).status == 400);
+    REQUIRE(s.alive());
+}
+
+TEST_CASE("an absolute-form target's authority passes the Host rules: without a token only loopback names",
+          "[server][attack]") {
+    ServeFixture s;
+    const std::string port = std::to_string(s.port);
+    // The authority stands for the Host (RFC 9112, 3.2.2): a rebinding name there is refused
+    // whatever the Host field says.
+    const Reply foreign = get(s.port, "http://attacker.example:" + port + "/api/runs");
+    CHECK(foreign.status == 403);
+    CHECK(foreign.json_body().at("field") == "Host");
+    CHECK(call(s.port, http::verb::post, "http://attacker.example:" + port + "/api/runs", seesaw_run(1, false).dump())
+              .status == 403);
+    CHECK(get(s.port, "http://127.0.0.1:1/api/runs").status == 403);
+    const Reply own = get(s.port, "http://localhost:" + port + "/api/runs", {{"Host", "attacker.example"}});
+    CHECK(own.status == 200);
+    CHECK(own.json_body().at("total") == 0);
+    // Absolute-form requests are checked like the others for CSRF and then answered.
+    CHECK(call(s.port, http::verb::post, "http://127.0.0.1:" + port + "/api/runs", seesaw_run(1, false).dump(),
+               {{"Origin", "http://evil.example"}})
+              .status == 403);
+    CHECK(
+        call(s.port, http::verb::post, "http://127.0.0.1:" + port + "/api/runs", seesaw_run(1, false).dump()).status ==
+        201);
+    CHECK(get(s.port, "api/runs").status == 400);
+    CHECK(get(s.port, "/api/runs").json_body().at("total") == 1);
+}

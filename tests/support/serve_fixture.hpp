@@ -48,12 +48,16 @@ struct ServeFixture {
     Reply post(const std::string& target, const nlohmann::json& body, const std::map<std::string, std::string>& h = {}) {
         return call(port, http::verb::post, target, body.dump(), h);
     }
-    nlohmann::json run(std::int64_t id) { return get(port, "/api/runs/" + std::to_string(id)).json_body(); }
-    // Polls until the run is over with its metrics stored (or timeout_s passes).
-    nlohmann::json wait_final(std::int64_t id, double timeout_s = 60) {
+    nlohmann::json run(std::int64_t id, const std::map<std::string, std::string>& h = {}) {
+        return get(port, "/api/runs/" + std::to_string(id), h).json_body();
+    }
+    // Polls until the run is over with its metrics stored (or timeout_s passes); `h`: the
+    // Authorization of a server with a token.
+    nlohmann::json wait_final(std::int64_t id, double timeout_s = 60,
+                              const std::map<std::string, std::string>& h = {}) {
         const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
         for (;;) {
-            nlohmann::json r = run(id);
+            nlohmann::json r = run(id, h);
             const std::string s = r.value("status", "");
             if ((s != "running" && s != "queued" && !r["metrics"].is_null()) || std::chrono::steady_clock::now() > until)
                 return r;
