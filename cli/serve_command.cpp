@@ -29,7 +29,8 @@ const char* const kServeUsage =
     "  the token may also come from the environment: FULCRUM_TOKEN (--token is visible to every user in ps)\n"
     "  limits (docs/api.md): max_json_depth, max_states, max_connections, worker_threads, max_queued_heavy,\n"
     "  max_name_bytes, max_runs, max_realtime_runs, max_identify_jobs, max_identify_samples, min_realtime_dt_s, max_samples_per_run,\n"
-    "  max_recording_bytes, disk_reserve_bytes, max_db_bytes, body_limit, ws_queue_bytes";
+    "  max_recording_bytes, disk_reserve_bytes, max_db_bytes, body_limit, ws_queue_bytes, ws_max_queue_bytes,\n"
+    "  max_connections_per_client, header_timeout_s";
 
 // --limit NAME=VALUE onto the config; false (with `why`) for an unknown name or a bad value.
 bool set_limit(server::Config& c, const std::string& arg, std::string& why) {
@@ -71,6 +72,9 @@ bool set_limit(server::Config& c, const std::string& arg, std::string& why) {
     if (name == "max_db_bytes") return whole(c.max_db_bytes, 0);
     if (name == "body_limit") return whole(c.body_limit, 1);
     if (name == "ws_queue_bytes") return whole(c.ws_queue_bytes, 1);
+    if (name == "ws_max_queue_bytes") return whole(c.ws_max_queue_bytes, 1);
+    if (name == "max_connections_per_client") return whole(c.max_connections_per_client, 1);
+    if (name == "header_timeout_s") return whole(c.header_timeout_s, 1);
     if (name == "min_realtime_dt_s") {
         if (!(v > 0 && v < 1)) {
             why = "--limit min_realtime_dt_s must be in (0, 1) s";

@@ -9,6 +9,7 @@
 #include <chrono>
 #include <cstdio>
 #include <functional>
+#include <limits>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -45,9 +46,36 @@ public:
     }
 
 private:
+    // The header first, under its own deadline (a client that trickles it a byte at a time
+    // holds a connection for header_timeout_s at most; an idle keep-alive connection closes
+    // after as long), then the body, whose limit depends on the route the header names.
     void do_read() {
         parser_.emplace();
-        parser_->body_limit(ctx_->body_limit);
+        // No limit yet: Beast checks a Content-Length against it while parsing the header,
+        // before the route is known; on_header checks it against the route's own. (Not
+        // boost::none: Beast 1.74 compares the length with the optional, and every length is
+        // more than none.)
+        parser_->body_limit(std::numeric_limits<std::uint64_t>::max());
+        body_limit_ = ctx_->body_limit;
+        reading_header_ = true;
+        stream_.expires_after(std::chrono::seconds(ctx_->header_timeout_s));
+        http::async_read_header(
+            stream_, buffer_, *parser_,
+            [self = shared_from_this()](beast::error_code ec, std::size_t) { self->on_header(ec); });
+    }
+
+    void on_header(beast::error_code ec) {
+        if (ec) return on_read(ec);
+        reading_header_ = false;
+        const auto& msg = parser_->get();
+        Request probe;
+        probe.method = std::string(msg.method_string());
+        probe.target = std::string(msg.target());
+        body_limit_ = ctx_->router->body_limit(probe, ctx_->body_limit);
+        if (const auto length = parser_->content_length(); length && *length > body_limit_)
+            return on_read(http::error::body_limit);
+        parser_->body_limit(body_limit_);
+        if (parser_->is_done()) return on_read({});
         stream_.expires_after(std::chrono::seconds(ctx_->read_timeout_s));
         http::async_read(stream_, buffer_, *parser_,
                          [self = shared_from_this()](beast::error_code ec, std::size_t) { self->on_read(ec); });
@@ -57,15 +85,20 @@ private:
         if (ec == http::error::end_of_stream || ec == net::error::eof) return do_shutdown();
         if (ec == http::error::body_limit) {
             begin_request();
-            return send_error(413, "request body over the limit of " + std::to_string(ctx_->body_limit) + " bytes",
-                              "body", "too_large");
+            return send_error(413, "request body over the limit of " + std::to_string(body_limit_) + " bytes", "body",
+                              "too_large");
         }
         if (ec == beast::error::timeout || ec == net::error::operation_aborted || ec == net::error::connection_reset) {
             // Between requests this is an idle keep-alive connection ending: normal. Within
-            // one, the client is gone with its request unanswered.
+            // one, the client is gone with its request unanswered, or too slow to send its
+            // header (slowloris: the deadline is what frees the connection).
             if (parser_->got_some()) {
                 begin_request();
-                end_request(log::Level::warn, "client went away before its request was read: " + ec.message());
+                end_request(log::Level::warn, ec == beast::error::timeout && reading_header_
+                                                  ? "request header not complete within " +
+                                                        std::to_string(ctx_->header_timeout_s) +
+                                                        " s (header_timeout_s), connection closed"
+                                                  : "client went away before its request was read: " + ec.message());
             }
             return;
         }
@@ -98,7 +131,8 @@ private:
                 }
                 stream_.expires_never();
                 run_websocket_session(stream_.release_socket(), req, std::move(d.route), ctx_->state,
-                                      {ctx_->body_limit, ctx_->ws_queue_bytes}, std::move(slot_));
+                                      {ctx_->body_limit, ctx_->ws_queue_bytes, ctx_->ws_max_queue_bytes},
+                                      std::move(slot_));
                 current_.id = 0;  // the WebSocket session logs the rest under the same id
                 return;
             }
@@ -378,6 +412,8 @@ private:
     bool chunked_ = true;
     std::array<char, 16384> scratch_{};
     std::size_t drained_ = 0;
+    std::size_t body_limit_ = 0;   // of the request being read: its route's (Router::body_limit)
+    bool reading_header_ = false;  // under header_timeout_s, not yet read_timeout_s
     unsigned version_ = 11;
     bool keep_alive_ = true;
     bool drain_ = false;
@@ -392,6 +428,30 @@ private:
 };
 
 }  // namespace
+
+bool ClientConnections::try_add(const std::string& address, std::size_t limit) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    std::size_t& n = open_[address];
+    if (n >= limit) {
+        if (n == 0) open_.erase(address);
+        return false;
+    }
+    ++n;
+    return true;
+}
+
+void ClientConnections::remove(const std::string& address) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    const auto it = open_.find(address);
+    if (it == open_.end()) return;
+    if (--it->second == 0) open_.erase(it);  // the map holds only addresses with connections
+}
+
+std::size_t ClientConnections::count(const std::string& address) const {
+    std::lock_guard<std::mutex> lock(mutex_);
+    const auto it = open_.find(address);
+    return it == open_.end() ? 0 : it->second;
+}
 
 void run_http_session(net::ip::tcp::socket socket, std::shared_ptr<const ServerContext> context,
                       std::shared_ptr<ConnectionSlot> slot) {

@@ -3,6 +3,7 @@
 #include <boost/asio/post.hpp>
 #include <boost/asio/strand.hpp>
 #include <algorithm>
+#include <string>
 
 #include "core/log/logger.hpp"
 
@@ -59,31 +60,61 @@ void Listener::on_accept(boost::system::error_code ec, net::ip::tcp::socket sock
     last_error_ = {};
     pause_ = std::chrono::milliseconds(0);
     if (ctx_->connections->load() >= ctx_->max_connections) {
-        refuse(socket);
-    } else {
-        if (refused_ > 0) {
-            log::warn("http", std::to_string(refused_) + " connections were refused over the limit of " +
-                                  std::to_string(ctx_->max_connections) + " (max_connections)");
-            refused_ = 0;
-        }
-        run_http_session(std::move(socket), ctx_, std::make_shared<ConnectionSlot>(ctx_->connections));
+        if (refused_++ == 0)
+            log::warn("http", "connection refused: " + std::to_string(ctx_->max_connections) +
+                                  " connections are open (max_connections); further refusals are counted");
+        refuse(socket, "too many open connections (limit max_connections)");
+        return do_accept();
     }
+    // One client's share: an attacker holding connections open (slowloris) cannot take the
+    // others' (a class behind one NAT shares an address, hence a share and not one or two).
+    const std::string address = client_address(socket);
+    if (!ctx_->clients->try_add(address, ctx_->max_connections_per_client)) {
+        if (refused_client_++ == 0)
+            log::warn("http", "connection refused: " + address + " has " +
+                                  std::to_string(ctx_->max_connections_per_client) +
+                                  " connections open (max_connections_per_client); further refusals are counted");
+        refuse(socket, "too many open connections from your address (limit max_connections_per_client)");
+        return do_accept();
+    }
+    log_refusals();
+    run_http_session(std::move(socket), ctx_,
+                     std::make_shared<ConnectionSlot>(ctx_->connections, ctx_->clients, address));
     do_accept();
 }
 
-void Listener::refuse(net::ip::tcp::socket& socket) {
+void Listener::log_refusals() {
+    if (refused_ > 0)
+        log::warn("http", std::to_string(refused_) + " connections were refused over the limit of " +
+                              std::to_string(ctx_->max_connections) + " (max_connections)");
+    if (refused_client_ > 0)
+        log::warn("http", std::to_string(refused_client_) + " connections were refused over a client's limit of " +
+                              std::to_string(ctx_->max_connections_per_client) + " (max_connections_per_client)");
+    refused_ = refused_client_ = 0;
+}
+
+std::string Listener::client_address(const net::ip::tcp::socket& socket) {
+    boost::system::error_code ec;
+    const auto endpoint = socket.remote_endpoint(ec);
+    if (ec) return "unknown";  // gone already: its session ends at its first read
+    auto address = endpoint.address();
+    // A dual-stack socket sees an IPv4 client as ::ffff:a.b.c.d: the same client either way.
+    if (address.is_v6() && address.to_v6().is_v4_mapped())
+        address = net::ip::make_address_v4(net::ip::v4_mapped, address.to_v6());
+    return address.to_string();
+}
+
+void Listener::refuse(net::ip::tcp::socket& socket, const std::string& why) {
     // A fixed answer written without waiting (it fits any socket buffer), then closed: the
     // client learns why, and the server holds nothing for it.
-    if (refused_++ == 0)
-        log::warn("http", "connection refused: " + std::to_string(ctx_->max_connections) +
-                              " connections are open (max_connections); further refusals are counted");
-    static const char kBusy[] =
+    const std::string body = "{\"error\":\"" + why + "\",\"field\":\"\",\"kind\":\"busy\"}";
+    const std::string answer =
         "HTTP/1.1 503 Service Unavailable\r\nContent-Type: application/json\r\nConnection: close\r\n"
-        "Retry-After: 1\r\nContent-Length: 86\r\n\r\n"
-        "{\"error\":\"too many open connections (limit max_connections)\",\"field\":\"\",\"kind\":\"busy\"}";
+        "Retry-After: 1\r\nContent-Length: " +
+        std::to_string(body.size()) + "\r\n\r\n" + body;
     boost::system::error_code ignored;
     socket.non_blocking(true, ignored);
-    socket.write_some(net::buffer(kBusy, sizeof kBusy - 1), ignored);
+    socket.write_some(net::buffer(answer), ignored);
     socket.shutdown(net::ip::tcp::socket::shutdown_both, ignored);
     socket.close(ignored);
 }

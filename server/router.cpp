@@ -258,12 +258,6 @@ Router::Router(Options options) : options_(std::move(options)) {
         limits.max_states = options_.max_states;
         return json_response(200, requests::design(parse_json_body(r.body, options_.max_json_depth), limits));
     }, true);
-    add_websocket("/ws/echo", [](const Request&, const Params&) {
-        WebSocketRoute route;
-        route.topic = "echo";
-        route.on_text = [](const std::string& text, const std::function<void(std::string)>& reply) { reply(text); };
-        return route;
-    });
 }
 
 void Router::add(const std::string& method, const std::string& pattern, Handler handler, bool heavy) {

@@ -160,8 +160,9 @@ public:
         std::size_t max_states = 50;      // states of a model given as matrices to /api/design
     };
 
-    // With the built-in routes: /api/health, /api/plants, /api/plants/{id}, /api/design,
-    // and the WebSocket /ws/echo.
+    // With the built-in routes: /api/health, /api/plants, /api/plants/{id},
+    // /api/plants/{id}/model, /api/design. (No WebSocket route: a test that needs an echo
+    // adds its own.)
     explicit Router(Options options);
 
     // `heavy`: the handler may take long (design, preparing a run): the session runs it on the

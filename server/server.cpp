@@ -64,6 +64,11 @@ void Server::start() {
                                  "Pass --token SECRET (clients send \"Authorization: Bearer SECRET\"), "
                                  "or bind 127.0.0.1");
 
+    if (s.config.ws_max_queue_bytes < s.config.ws_queue_bytes)
+        throw std::runtime_error("fulcrum serve: ws_max_queue_bytes (" + std::to_string(s.config.ws_max_queue_bytes) +
+                                 ") is under ws_queue_bytes (" + std::to_string(s.config.ws_queue_bytes) +
+                                 "): a slow client would be closed instead of losing samples frames");
+
     s.ioc = std::make_unique<net::io_context>(static_cast<int>(s.config.threads ? s.config.threads : 1));
     try {
         s.acceptor = std::make_shared<Listener>(*s.ioc, net::ip::tcp::endpoint(address, s.config.port));
@@ -97,7 +102,10 @@ void Server::start() {
     ctx->state = s.state;
     ctx->body_limit = s.config.body_limit;
     ctx->ws_queue_bytes = s.config.ws_queue_bytes;
+    ctx->ws_max_queue_bytes = s.config.ws_max_queue_bytes;
+    ctx->header_timeout_s = s.config.header_timeout_s;
     ctx->max_connections = s.config.max_connections;
+    ctx->max_connections_per_client = s.config.max_connections_per_client;
     ctx->max_queued_heavy = s.config.max_queued_heavy;
     s.workers = std::make_unique<net::thread_pool>(s.config.worker_threads ? s.config.worker_threads : 1);
     ctx->workers = s.workers.get();

@@ -30,11 +30,20 @@ struct Config {
     // Bytes of samples frames that may wait for one WebSocket client before newer ones are
     // dropped for it: 1 MiB is about 4 s of a 1 kHz run, so a slow client stays near live.
     std::size_t ws_queue_bytes = 1u << 20;
+    // Bytes of frames of any kind waiting for one WebSocket client: past it the client is
+    // closed (a client that sends and never reads its answers). At least ws_queue_bytes.
+    std::size_t ws_max_queue_bytes = 4u << 20;
 
     // ---- limits (docs/api.md lists each with its default) -------------------------------
     std::size_t max_json_depth = 64;      // request bodies nested deeper: 400 before parsing on
     std::size_t max_states = 50;          // states of a model given as matrices (/api/design)
     std::size_t max_connections = 512;    // open HTTP + WebSocket connections; past it: 503, closed
+    // Open connections from one client address; past it: 503, closed. A class behind one NAT
+    // shares an address (a dashboard holds a few connections each).
+    std::size_t max_connections_per_client = 64;
+    // Seconds a connection has to send a request's whole header, idle keep-alive time
+    // included: a client that trickles it (slowloris) is closed after it.
+    std::size_t header_timeout_s = 5;
     std::size_t worker_threads = 2;       // the pool that answers heavy requests (design, new runs)
     std::size_t max_queued_heavy = 64;    // heavy requests waiting for it; past it: 503
     std::size_t max_name_bytes = 200;     // a run's name (POST and PATCH)
@@ -71,7 +80,8 @@ public:
 
     // Binds and starts the threads. Throws std::runtime_error with a clear message when the
     // host is not loopback and no token is set, when the host is not an IP address or
-    // "localhost", or when the bind fails (port in use, ...).
+    // "localhost", when ws_max_queue_bytes is under ws_queue_bytes, or when the bind fails
+    // (port in use, ...).
     void start();
     // Closes the listener and every connection and joins the threads; idempotent.
     void stop();

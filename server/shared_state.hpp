@@ -1,5 +1,5 @@
 #pragma once
-// The live WebSocket sessions of one server, by topic ("echo", "run:<id>" for a run's
+// The live WebSocket sessions of one server, by topic ("run:<id>" for a run's
 // sample stream). Sessions join when their handshake completes and leave from their
 // destructor. send() copies the topic's session list under the mutex and queues the
 // message on each session outside it; each session writes from its own queue on its own

@@ -26,13 +26,14 @@ class BeastWebSocketSession final : public WebSocketSession,
                                     public std::enable_shared_from_this<BeastWebSocketSession> {
 public:
     BeastWebSocketSession(net::ip::tcp::socket socket, const Request& upgrade, WebSocketRoute route,
-                          std::shared_ptr<SharedState> state, std::size_t queue_bytes,
+                          std::shared_ptr<SharedState> state, const WebSocketLimits& limits,
                           std::shared_ptr<ConnectionSlot> slot)
         : slot_(std::move(slot)),
           ws_(std::move(socket)),
           route_(std::move(route)),
           state_(std::move(state)),
-          queue_limit_(queue_bytes),
+          queue_limit_(limits.queue_bytes),
+          close_limit_(limits.max_queue_bytes),
           request_id_(upgrade.id),
           path_(upgrade.path()) {}
 
@@ -148,7 +149,9 @@ private:
             // While replaying, the store holds this frame and the replay will bring it; after,
             // only rows past what this client has.
             if (replaying_ || done_sent_ || (next_row_ >= 0 && f.end_index <= next_row_)) return;
-            if (queued_bytes_ > queue_limit_) {
+            // Past the drop limit, or where the frame would take the queue past the close
+            // limit: a samples frame is dropped, never the reason a client is closed.
+            if (queued_bytes_ > queue_limit_ || queued_bytes_ + f.text->size() > close_limit_) {
                 if (dropped_total_ == 0)
                     log::info("ws", route_.topic + ": slow client, samples frames dropped from row " +
                                         std::to_string(f.first_index) + " (totals when it closes)",
@@ -170,16 +173,14 @@ private:
 
     void enqueue(Frame f) {
         if (close_sent_) return;
-        if (queue_.size() >= kMaxQueue) {
-            // Too slow a reader even for frames that cannot be dropped: end it rather than
-            // grow without bound.
-            set_end("too slow a reader: " + std::to_string(kMaxQueue) + " frames queued, connection closed", true);
-            queue_.clear();
-            queued_bytes_ = 0;
-            beast::error_code ignored;
-            ws_.next_layer().socket().close(ignored);
-            return;
-        }
+        // Too slow a reader even for frames that cannot be dropped (a client that sends and
+        // never reads what it is answered): end it rather than grow without bound. By bytes
+        // as well as by count: 4,096 answers of 1 MiB were 4 GiB. A frame into an empty
+        // queue always goes, so one frame larger than the cap is still sent.
+        if (queue_.size() >= kMaxQueue) return drop_client(std::to_string(kMaxQueue) + " frames queued (kMaxQueue)");
+        if (!queue_.empty() && queued_bytes_ + f.text->size() > close_limit_)
+            return drop_client(std::to_string(queued_bytes_ + f.text->size()) + " bytes queued, over " +
+                               std::to_string(close_limit_) + " (ws_max_queue_bytes)");
         if (dropped_frames_ > 0) {
             // Tell the client what it lost before it gets anything newer.
             const nlohmann::json notice = {{"type", "dropped"},
@@ -192,6 +193,19 @@ private:
             push(std::make_shared<const std::string>(notice.dump()));
         }
         push(std::move(f.text));
+    }
+
+    void drop_client(const std::string& why) {
+        log::warn("ws", route_.topic + ": too slow a reader, connection closed: " + why, {request_id_});
+        set_end("too slow a reader: " + why + ", connection closed", true);
+        // The front frame is the one being written: it lives until that write ends (aborted
+        // by the close below).
+        if (!queue_.empty()) queue_.erase(queue_.begin() + 1, queue_.end());
+        queued_bytes_ = queue_.empty() ? 0 : queue_.front()->size();
+        replaying_ = false;
+        close_sent_ = true;  // queue nothing more; the pending read and write end with the socket
+        beast::error_code ignored;
+        ws_.next_layer().socket().close(ignored);
     }
 
     void push(std::shared_ptr<const std::string> text) {
@@ -298,7 +312,8 @@ private:
     std::size_t queued_bytes_ = 0;
     WebSocketRoute route_;
     std::shared_ptr<SharedState> state_;
-    std::size_t queue_limit_;
+    std::size_t queue_limit_;   // samples frames are dropped past it
+    std::size_t close_limit_;   // any frame past it closes the client
     bool failed_ = false;       // the replay failed: an error frame, then close 1011
     std::uint64_t request_id_;  // of the upgrade request, for the log lines
     std::string path_;          // of the upgrade request, without its query (?token=)
@@ -330,7 +345,7 @@ void run_websocket_session(net::ip::tcp::socket socket, const Request& upgrade, 
     beast::error_code ignored;
     socket.set_option(net::socket_base::send_buffer_size(256 * 1024), ignored);
     auto s = std::make_shared<BeastWebSocketSession>(std::move(socket), upgrade, std::move(route), std::move(state),
-                                                     limits.queue_bytes, std::move(slot));
+                                                     limits, std::move(slot));
     // The socket's executor is the session's strand: start there.
     net::dispatch(s->executor(), [s, req = std::move(req), limit = limits.message_bytes]() mutable {
         s->start(std::move(req), limit);

@@ -10,7 +10,9 @@
 // SharedState::note_dropped, per topic). Before the next frame it does get, it receives
 //   {"type": "dropped", "frames": k, "rows": r, "resume_index": i, "total_frames": K}
 // so it knows rows are missing up to i. `message` and `done` frames are never dropped; a
-// client that lets kMaxQueue of those pile up is closed. After `done` the session closes.
+// client that lets WebSocketLimits::max_queue_bytes (or kMaxQueue frames) of them pile up is
+// closed, with a warn line: a client that sends and never reads its answers costs the server
+// that much memory at most. After `done` the session closes.
 //
 // Log lines carry the id of the upgrade request: info when the handshake is done and when
 // the session ends (why, frames sent, samples frames dropped, how long), warn instead when
@@ -42,8 +44,9 @@ public:
 // the handshake, joins route.topic in `state`, replays with route.replay, runs route.on_text
 // for each text frame.
 struct WebSocketLimits {
-    std::size_t message_bytes = 1u << 20;  // largest frame read from the client
-    std::size_t queue_bytes = 1u << 20;    // samples frames waiting before new ones are dropped
+    std::size_t message_bytes = 1u << 20;    // largest frame read from the client
+    std::size_t queue_bytes = 1u << 20;      // samples frames waiting before new ones are dropped
+    std::size_t max_queue_bytes = 4u << 20;  // frames of any kind waiting; past it the client is closed
 };
 // `slot` counts the connection while the session lives (server/http_session.hpp).
 class ConnectionSlot;

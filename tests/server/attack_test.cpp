@@ -1,11 +1,14 @@
 // The lab server attacked as an outsider would, on loopback with the default settings: each
 // case is one that took the server down, let another site drive it, or answered input with a
-// 500 before issue 10. Every one runs against the real `fulcrum serve` process.
+// 500 before issue 10 (or, from the network layer's points of issue 19, let a target without
+// its slash past the token, grew without bound for a client that never read, or locked
+// everyone out with slow headers). Every one runs against the real `fulcrum serve` process.
 #include <sys/socket.h>
 
 #include <atomic>
 #include <catch2/catch.hpp>
 #include <chrono>
+#include <cstdio>
 #include <fstream>
 #include <string>
 #include <thread>
@@ -269,8 +272,9 @@ TEST_CASE("design of a model past max_states is refused at once, heavy work leav
 
 TEST_CASE("out of file descriptors the server backs off instead of spinning, and serves again after",
           "[server][attack]") {
-    // 64 descriptors: the database, the log files and a few dozen connections.
-    ServeFixture s({}, {}, 64);
+    // 64 descriptors: the database, the log files and a few dozen connections (all from
+    // 127.0.0.1, so its per-client share is lifted: the descriptors must run out first).
+    ServeFixture s({"--limit", "max_connections_per_client=1000"}, {}, 64);
     std::vector<int> held;
     for (int i = 0; i < 100; ++i)
         if (const int fd = open_raw_connection(s.port); fd >= 0) held.push_back(fd);
@@ -400,4 +404,118 @@ TEST_CASE("an absolute-form target's authority passes the Host rules: without a 
         201);
     CHECK(get(s.port, "api/runs").status == 400);
     CHECK(get(s.port, "/api/runs").json_body().at("total") == 1);
+}
+
+TEST_CASE("fulcrum serve has no /ws/echo, a client flooding a run's stream and never reading leaves memory bounded",
+          "[server][attack]") {
+    ServeFixture s;
+    // The echo grew the server from 14 to 325 MB in 3 s; it was a test route.
+    CHECK(upgrade(s.port, "/ws/echo").status == 404);
+    const Reply started = s.post("/api/runs", seesaw_run(30, true));
+    REQUIRE(started.status == 201);
+    const std::int64_t id = started.json_body().at("id");
+    const long rss0 = proc_status_kib(s.child->pid(), "VmRSS");
+    WsClient flood;
+    flood.connect(s.port, "/ws/runs/" + std::to_string(id));
+    const std::string frame(1000 * 1000, 'x');  // under the 1 MiB message limit
+    int sent = 0;
+    long peak = rss0;
+    const auto t0 = std::chrono::steady_clock::now();
+    try {
+        for (; sent < 400 && seconds_since(t0) < 4; ++sent) {
+            flood.write(frame);
+            if (sent % 20 == 0) peak = std::max(peak, proc_status_kib(s.child->pid(), "VmRSS"));
+        }
+    } catch (const std::exception& e) {
+        INFO("the server closed the flood: " << e.what());
+    }
+    peak = std::max(peak, proc_status_kib(s.child->pid(), "VmRSS"));
+    std::printf("run stream flood: %d frames of 1 MB in %.1f s; server RSS %ld -> %ld MiB\n", sent, seconds_since(t0),
+                rss0 / 1024, peak / 1024);
+    INFO("sent " << sent << " frames of 1 MB in " << seconds_since(t0) << " s; server RSS " << rss0 / 1024 << " -> "
+                 << peak / 1024 << " MiB");
+    CHECK(sent > 20);
+    CHECK(peak - rss0 < 64 * 1024);
+    CHECK(get(s.port, "/api/health").status == 200);
+    call(s.port, http::verb::post, "/api/runs/" + std::to_string(id) + "/stop");
+    CHECK(s.wait_final(id).at("status") == "stopped");
+}
+
+TEST_CASE("slowloris: a client trickling headers is closed at the header deadline, and cannot lock another out",
+          "[server][attack]") {
+    ServeFixture s;
+    SECTION("one slow header is dropped after header_timeout_s (5 s), not after the 30 s body timeout") {
+        const int fd = open_raw_connection(s.port);
+        REQUIRE(fd >= 0);
+        const std::string head = "GET /api/health HTTP/1.1\r\nHost: 127.0.0.1\r\nX-Slow: ";
+        REQUIRE(send(fd, head.data(), head.size(), MSG_NOSIGNAL) == static_cast<ssize_t>(head.size()));
+        const auto t0 = std::chrono::steady_clock::now();
+        bool closed = false;
+        while (!closed && seconds_since(t0) < 15) {  // a byte every 500 ms, 30 at most
+            std::this_thread::sleep_for(std::chrono::milliseconds(500));
+            char c;
+            const ssize_t n = recv(fd, &c, 1, MSG_DONTWAIT | MSG_PEEK);
+            closed = n == 0 || (n < 0 && errno != EAGAIN && errno != EWOULDBLOCK) ||
+                     send(fd, "a", 1, MSG_NOSIGNAL | MSG_DONTWAIT) != 1;
+        }
+        const double took = seconds_since(t0);
+        close(fd);
+        std::printf("slow header: closed by the server after %.1f s\n", took);
+        INFO("closed after " << took << " s");
+        CHECK(closed);
+        CHECK(took >= 4.0);
+        CHECK(took < 12.0);
+        CHECK_THAT(s.log(), Contains("header_timeout_s"));
+    }
+    SECTION("520 slow connections from one address, a health check from another answered within 1 s") {
+        SlowHeaders attacker(s.port, 520);  // from 127.0.0.1, a byte every 500 ms on each
+        std::atomic<bool> stop{false};
+        std::atomic<std::size_t> most_open{0};
+        std::thread attack([&] {
+            for (int i = 0; i < 30 && !stop; ++i) {  // 15 s at most
+                most_open = std::max<std::size_t>(most_open, attacker.step());
+                for (int k = 0; k < 20 && !stop; ++k) std::this_thread::sleep_for(std::chrono::milliseconds(25));
+            }
+        });
+        std::this_thread::sleep_for(std::chrono::milliseconds(1500));  // the attacker holds what it can
+        int ok = 0, slow = 0;
+        double worst = 0;
+        std::string last;
+        for (int i = 0; i < 20; ++i) {  // 20 checks over about 5 s, each its own connection
+            const auto t0 = std::chrono::steady_clock::now();
+            try {
+                const Reply r = call_from("127.0.0.2", s.port, http::verb::get, "/api/health");
+                const double took = seconds_since(t0);
+                worst = std::max(worst, took);
+                if (r.status == 200) ++ok;
+                else last = std::to_string(r.status) + " " + r.body;
+                if (took >= 1.0) ++slow;
+            } catch (const std::exception& e) {
+                last = e.what();
+            }
+            std::this_thread::sleep_for(std::chrono::milliseconds(250));
+        }
+        // The attacker's own address is at its share (tried a few times: its connections
+        // all reach the header deadline together and are reopened a moment later).
+        Reply own;
+        for (int i = 0; i < 5 && own.status != 503; ++i) {
+            own = get(s.port, "/api/health");
+            std::this_thread::sleep_for(std::chrono::milliseconds(100));
+        }
+        stop = true;
+        attack.join();
+        std::printf(
+            "slowloris: attacker held up to %zu connections, %zu closed or refused; health checks from "
+            "127.0.0.2: %d/20 answered 200, worst %.3f s\n",
+            most_open.load(), attacker.closed(), ok, worst);
+        INFO("attacker held up to " << most_open.load() << " connections, " << attacker.closed()
+                                    << " closed or refused; worst health check " << worst
+                                    << " s; last failure: " << last);
+        CHECK(ok == 20);
+        CHECK(slow == 0);
+        CHECK(own.status == 503);
+        CHECK_THAT(own.body, Contains("max_connections_per_client"));
+        CHECK_THAT(s.log(), Contains("max_connections_per_client"));
+    }
+    CHECK(s.alive());
 }

@@ -21,6 +21,7 @@
 #include "requests/design.hpp"
 #include "server/router.hpp"
 #include "server/server.hpp"
+#include "support/child_process.hpp"
 #include "support/http_client.hpp"
 #include "support/seed_values.hpp"
 
@@ -43,15 +44,27 @@ fs::path make_web_root() {
     return base;
 }
 
+// The WebSocket these tests talk to: text frames echoed back, sessions on topic "echo".
+// The served product has no such route (a client that sends and never reads made it grow
+// without bound); the tests add it to their own Server.
+void add_echo(fulcrum::server::Router& router) {
+    router.add_websocket("/ws/echo", [](const fulcrum::server::Request&, const fulcrum::server::Params&) {
+        fulcrum::server::WebSocketRoute route;
+        route.topic = "echo";
+        route.on_text = [](const std::string& text, const std::function<void(std::string)>& reply) { reply(text); };
+        return route;
+    });
+}
+
 struct Fixture {
-    Fixture(std::string token = "") {
+    Fixture(std::string token = "", Config c = {}) {
         base = make_web_root();
-        Config c;
         c.host = "127.0.0.1";
         c.port = 0;
         c.web_root = (base / "web").string();
         c.token = std::move(token);
         server = std::make_unique<Server>(c);
+        add_echo(server->router());
         server->start();
         port = server->port();
     }
@@ -349,6 +362,56 @@ TEST_CASE("/ws/echo round trips with several concurrent clients, SharedState rea
     while (f.server->state().count("echo") != kClients - 1 && std::chrono::steady_clock::now() < gone)
         std::this_thread::sleep_for(std::chrono::milliseconds(5));
     CHECK(f.server->state().count("echo") == kClients - 1);
+}
+
+TEST_CASE("a WebSocket client that sends and never reads is closed once its queue passes ws_max_queue_bytes",
+          "[server]") {
+    namespace flog = fulcrum::log;
+    std::vector<std::string> lines;
+    std::mutex m;
+    const flog::Level before = flog::level();
+    flog::set_level(flog::Level::info);
+    flog::set_sink([&](std::string_view l) {
+        std::lock_guard<std::mutex> lock(m);
+        lines.emplace_back(l);
+    });
+    const long rss0 = proc_status_kib(::getpid(), "VmRSS");
+    long peak = rss0;
+    int sent = 0;
+    std::string why;
+    {
+        Fixture f;  // the defaults: ws_max_queue_bytes 4 MiB
+        WsClient c;
+        c.connect(f.port, "/ws/echo");
+        const std::string frame(512 * 1024, 'e');  // each answered with as much
+        const auto t0 = std::chrono::steady_clock::now();
+        // 200 frames (100 MiB of answers) or 20 s: before the cap by bytes, 4,096 answers could
+        // queue (2 GiB of them here).
+        try {
+            for (; sent < 200 && std::chrono::steady_clock::now() - t0 < std::chrono::seconds(20); ++sent) {
+                c.write(frame);
+                if (sent % 10 == 0) peak = std::max(peak, proc_status_kib(::getpid(), "VmRSS"));
+            }
+        } catch (const std::exception& e) {
+            why = e.what();
+        }
+        peak = std::max(peak, proc_status_kib(::getpid(), "VmRSS"));
+        CHECK(get(f.port, "/api/health").status == 200);  // the others are served
+    }
+    flog::set_sink(nullptr);
+    flog::set_level(before);
+    std::printf("echo flood: %d frames of 512 KiB sent, then \"%s\"; RSS %ld -> %ld MiB\n", sent, why.c_str(),
+                rss0 / 1024, peak / 1024);
+    INFO("sent " << sent << " frames of 512 KiB, then: " << why << "; this process's RSS " << rss0 / 1024 << " -> "
+                 << peak / 1024 << " MiB");
+    CHECK(sent < 200);
+    CHECK_FALSE(why.empty());
+    CHECK(peak - rss0 < 64 * 1024);
+    std::lock_guard<std::mutex> lock(m);
+    CHECK(std::count_if(lines.begin(), lines.end(), [](const std::string& l) {
+              return l.find("too slow a reader") != std::string::npos &&
+                     l.find("ws_max_queue_bytes") != std::string::npos;
+          }) >= 1);
 }
 
 TEST_CASE("Server::stop() returns promptly with clients still connected", "[server]") {

@@ -34,10 +34,16 @@ struct Reply {
     }
 };
 
-inline Reply call(unsigned short port, http::verb method, const std::string& target, const std::string& body = "",
-           const std::map<std::string, std::string>& headers = {}) {
+// One request from the client address `source` ("127.0.0.2": a second client on Linux
+// loopback; "" for any), the target sent as given ("api/runs", "*", "http://h:p/api/runs").
+inline Reply call_from(const std::string& source, unsigned short port, http::verb method, const std::string& target,
+                       const std::string& body = "", const std::map<std::string, std::string>& headers = {}) {
     net::io_context ioc;
     beast::tcp_stream stream(ioc);
+    if (!source.empty()) {
+        stream.socket().open(net::ip::tcp::v4());
+        stream.socket().bind(net::ip::tcp::endpoint(net::ip::make_address(source), 0));
+    }
     stream.connect(net::ip::tcp::endpoint(net::ip::make_address("127.0.0.1"), port));
     stream.expires_after(std::chrono::seconds(20));
     http::request<http::string_body> req{method, target, 11};
@@ -63,6 +69,11 @@ inline Reply call(unsigned short port, http::verb method, const std::string& tar
     beast::error_code ignored;
     stream.socket().shutdown(net::ip::tcp::socket::shutdown_both, ignored);
     return r;
+}
+
+inline Reply call(unsigned short port, http::verb method, const std::string& target, const std::string& body = "",
+                  const std::map<std::string, std::string>& headers = {}) {
+    return call_from("", port, method, target, body, headers);
 }
 
 inline Reply get(unsigned short port, const std::string& target, const std::map<std::string, std::string>& headers = {}) {

@@ -6,6 +6,7 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <cerrno>
 #include <chrono>
 #include <memory>
 #include <nlohmann/json.hpp>
@@ -76,10 +77,20 @@ inline double seconds_since(std::chrono::steady_clock::time_point t0) {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
-// A bare TCP connection to 127.0.0.1:port (that sends nothing): its descriptor, or -1.
-inline int open_raw_connection(unsigned short port) {
+// A bare TCP connection to 127.0.0.1:port (that sends nothing) from the client address
+// `source` (another loopback address: a second client): its descriptor, or -1.
+inline int open_raw_connection(unsigned short port, const char* source = nullptr) {
     const int fd = socket(AF_INET, SOCK_STREAM, 0);
     if (fd < 0) return -1;
+    if (source) {
+        sockaddr_in from{};
+        from.sin_family = AF_INET;
+        if (inet_pton(AF_INET, source, &from.sin_addr) != 1 ||
+            bind(fd, reinterpret_cast<sockaddr*>(&from), sizeof from) != 0) {
+            close(fd);
+            return -1;
+        }
+    }
     sockaddr_in addr{};
     addr.sin_family = AF_INET;
     addr.sin_port = htons(port);
@@ -88,6 +99,63 @@ inline int open_raw_connection(unsigned short port) {
     close(fd);
     return -1;
 }
+
+// Slowloris: up to `count` connections from `source` that each send a request header a byte
+// at a time and never end it. step() sends the next byte on each and reopens (up to `count`)
+// those the server closed or refused; the destructor closes them all.
+class SlowHeaders {
+public:
+    SlowHeaders(unsigned short port, std::size_t count, const char* source = nullptr)
+        : port_(port), source_(source), fds_(count, -1) {}
+    ~SlowHeaders() {
+        for (const int fd : fds_)
+            if (fd >= 0) close(fd);
+    }
+    SlowHeaders(const SlowHeaders&) = delete;
+    SlowHeaders& operator=(const SlowHeaders&) = delete;
+
+    // Returns how many connections were open (none of them answered or closed) before it.
+    std::size_t step() {
+        std::size_t open = 0;
+        for (int& fd : fds_) {
+            if (fd >= 0 && !still_waiting(fd)) {
+                close(fd);
+                fd = -1;
+                ++closed_;
+            }
+            if (fd >= 0) {
+                ++open;
+                if (send(fd, "a", 1, MSG_NOSIGNAL | MSG_DONTWAIT) != 1) {
+                    close(fd);
+                    fd = -1;
+                    ++closed_;
+                }
+                continue;
+            }
+            fd = open_raw_connection(port_, source_);
+            static const char kStart[] = "GET /api/health HTTP/1.1\r\nHost: 127.0.0.1\r\nX-Slow: ";
+            if (fd >= 0 && send(fd, kStart, sizeof kStart - 1, MSG_NOSIGNAL | MSG_DONTWAIT) < 0) {
+                close(fd);
+                fd = -1;
+            }
+        }
+        return open;
+    }
+    std::size_t closed() const { return closed_; }  // by the server (or refused), since the start
+
+private:
+    // Nothing came back: no answer (a 503, a 408), no end of stream, no reset.
+    static bool still_waiting(int fd) {
+        char c;
+        const ssize_t n = recv(fd, &c, 1, MSG_DONTWAIT | MSG_PEEK);
+        return n < 0 && (errno == EAGAIN || errno == EWOULDBLOCK);
+    }
+
+    unsigned short port_;
+    const char* source_;
+    std::vector<int> fds_;
+    std::size_t closed_ = 0;
+};
 
 // Seesaw LQR1 (seed 000): `duration_s` long, real-time or fast, at dt_s.
 inline nlohmann::json seesaw_run(double duration_s, bool realtime, double dt_s = 0.001) {
