@@ -1,6 +1,8 @@
 // The soak of issue 10: for FULCRUM_SOAK_S seconds (60 by default; CI runs 30), mixed valid
-// and malformed requests, fast runs up to the limits, deletes of large runs and slow
-// WebSocket clients, while one 1 kHz real-time run is watched from start to end. The server
+// and malformed requests (issue 19: targets without their slash, foreign absolute-form
+// targets), fast runs up to the limits, deletes of large runs, slow WebSocket clients, a
+// WebSocket flood on a run's stream and slow headers from a second address (slowloris),
+// while one 1 kHz real-time run is watched from start to end. The server
 // must never exit, its memory must stay bounded, no input may get a 500, and every run must
 // end in a final status with its samples. Registered on its own (RUN_SERIAL): it loads both
 // cores. The figures it prints are in the README.
@@ -43,7 +45,7 @@ Bad malformed(std::mt19937& rng, unsigned short port) {
                                       "/metrics", "/duration_s", "/dt_s", "/x0", "/actuator/saturation_v",
                                       "/controller/Q_diag", "/controller", "/plant", "/seed", "/rtol"};
     const std::vector<json> values = {nullptr, true, 5, -1e308, "x", json::array(), {1}, json::object(), {{"a", 1}}};
-    switch (rng() % 8) {
+    switch (rng() % 10) {
         case 0: {  // type confusion
             json spec = base;
             spec[json::json_pointer(paths[rng() % paths.size()])] = values[rng() % values.size()];
@@ -74,6 +76,14 @@ Bad malformed(std::mt19937& rng, unsigned short port) {
             }
             return {http::verb::post, "/api/design", json{{"model", {{"A", A}, {"B", B}}}, {"R", 1}}.dump(), {}};
         }
+        case 8: {  // a target without its slash (answered past the token check before issue 19)
+            const char* targets[] = {"api/runs", "api/runs/1", "ws/runs/1", "api/health"};
+            const http::verb verbs[] = {http::verb::get, http::verb::delete_, http::verb::get, http::verb::post};
+            const std::size_t k = rng() % 4;
+            return {verbs[k], targets[k], verbs[k] == http::verb::post ? base.dump() : "", {}};
+        }
+        case 9:  // an absolute-form target naming another host: its authority is the Host
+            return {http::verb::get, "http://attacker.example:" + std::to_string(port) + "/api/runs", "", {}};
         default: {  // a run the limits refuse
             json spec = rng() % 2 ? seesaw_run(3600, false, 1e-4) : seesaw_run(1, true, 1e-8);
             return {http::verb::post, "/api/runs", spec.dump(), {}};
@@ -89,7 +99,8 @@ TEST_CASE("soak: mixed load for a minute, one 1 kHz run watched throughout", "[s
     std::atomic<bool> stop{false};
     std::atomic<long> peak_rss_kib{0};
     std::atomic<int> five_hundreds{0}, bad_requests{0}, unexpected{0}, fast_runs{0}, refused_runs{0}, deletes{0},
-        slow_clients{0};
+        slow_clients{0}, floods{0};
+    std::atomic<std::size_t> slow_headers_closed{0};
     std::mutex ids_mutex;
     std::set<std::int64_t> kept_ids;
     std::vector<std::string> notes;
@@ -204,6 +215,34 @@ TEST_CASE("soak: mixed load for a minute, one 1 kHz run watched throughout", "[s
         }
     });
 
+    // Slowloris from a second address (127.0.0.2): 100 connections trickling headers a byte
+    // every 500 ms, reopened as the header deadline or the per-client cap closes them. The
+    // clients above, on 127.0.0.1, must not notice.
+    load.emplace_back([&] {
+        SlowHeaders attacker(s.port, 100, "127.0.0.2");
+        while (!stop) {
+            attacker.step();
+            for (int k = 0; k < 20 && !stop; ++k) std::this_thread::sleep_for(std::chrono::milliseconds(25));
+        }
+        slow_headers_closed = attacker.closed();
+    });
+    // A WebSocket flood on a real route: 512 KiB frames sent to the watched run's stream for
+    // 2 s, nothing read, then the next client.
+    load.emplace_back([&] {
+        const std::string frame(512 * 1024, 'f');
+        while (!stop) {
+            try {
+                WsClient ws;
+                ws.connect(s.port, "/ws/runs/" + std::to_string(rt_id));
+                ++floods;
+                const auto until = steady::now() + std::chrono::seconds(2);
+                for (int k = 0; k < 200 && steady::now() < until && !stop; ++k) ws.write(frame);
+            } catch (const std::exception& e) {
+                note(std::string("flood client: ") + e.what());
+            }
+        }
+    });
+
     // The bare loop beside the server, in this process, under the same load: what the machine
     // allows a 1 kHz loop, to read the served run's figures against.
     json bare_timing;
@@ -237,15 +276,16 @@ TEST_CASE("soak: mixed load for a minute, one 1 kHz run watched throughout", "[s
         if (r.value("samples", 0) != 20001) ++short_runs;
     }
     const json timing = rt_run.at("timing");
-    std::printf("soak %.0f s: peak RSS %.0f MiB; %d malformed requests (%d 5xx, %d unexpected), %d fast runs "
-                "(%d refused at the limits), %d large runs deleted, %d slow clients; real-time run %s, %lld/%lld "
-                "samples watched, overruns %s, lateness p99 %s us, max %s us\n",
-                duration, peak_rss_kib / 1024.0, bad_requests.load(), five_hundreds.load(), unexpected.load(),
-                fast_runs.load(), refused_runs.load(), deletes.load(), slow_clients.load(),
-                rt_run.value("status", "?").c_str(), static_cast<long long>(watched_rows),
-                static_cast<long long>(rt_rows), timing.value("overruns", json()).dump().c_str(),
-                timing.value("lateness_p99_us", json()).dump().c_str(),
-                timing.value("lateness_max_us", json()).dump().c_str());
+    std::printf(
+        "soak %.0f s: peak RSS %.0f MiB; %d malformed requests (%d 5xx, %d unexpected), %d fast runs "
+        "(%d refused at the limits), %d large runs deleted, %d slow clients, %d WebSocket floods, %zu slow-header "
+        "connections closed; real-time run %s, %lld/%lld "
+        "samples watched, overruns %s, lateness p99 %s us, max %s us\n",
+        duration, peak_rss_kib / 1024.0, bad_requests.load(), five_hundreds.load(), unexpected.load(), fast_runs.load(),
+        refused_runs.load(), deletes.load(), slow_clients.load(), floods.load(), slow_headers_closed.load(),
+        rt_run.value("status", "?").c_str(), static_cast<long long>(watched_rows), static_cast<long long>(rt_rows),
+        timing.value("overruns", json()).dump().c_str(), timing.value("lateness_p99_us", json()).dump().c_str(),
+        timing.value("lateness_max_us", json()).dump().c_str());
     std::printf("bare 1 kHz loop beside it (this process, same load): %s samples, overruns %s, lateness p99 %s us, "
                 "max %s us\n",
                 bare_timing.value("samples", json()).dump().c_str(), bare_timing.value("overruns", json()).dump().c_str(),
@@ -262,6 +302,8 @@ TEST_CASE("soak: mixed load for a minute, one 1 kHz run watched throughout", "[s
     CHECK(bad_requests > 100);
     CHECK(fast_runs > 10);
     CHECK(deletes >= 1);
+    CHECK(floods >= 1);
+    CHECK(slow_headers_closed > 0);  // the header deadline (or the cap) closed them
     CHECK(not_final == 0);
     CHECK(short_runs == 0);
     CHECK(rt_run.at("status") == "completed");
