@@ -230,6 +230,10 @@ private:
         if (r.content_type.rfind("application/json", 0) == 0) res.set(http::field::cache_control, "no-store");
         for (const auto& [name, value] : r.headers) res.set(name, value);
         res.keep_alive(keep_alive_);
+        // The next request's header must come within header_timeout_s: clients that read the
+        // hint (node's fetch, ...) close an idle connection before the server does, so none
+        // sends a request on a connection the server is closing.
+        if (keep_alive_) res.set("Keep-Alive", "timeout=" + std::to_string(ctx_->header_timeout_s));
     }
 
     void write(const Response& r, bool head) {

@@ -95,6 +95,7 @@ TEST_CASE("GET /api/health answers ok with the version", "[server]") {
     const Reply r = get(f.port, "/api/health");
     CHECK(r.status == 200);
     CHECK(r.header("Content-Type") == "application/json");
+    CHECK(r.header("Keep-Alive") == "timeout=5");  // the header deadline, so clients close idle ones first
     CHECK(r.json_body() == json({{"status", "ok"}, {"version", "0.1.0"}}));
 }
 
