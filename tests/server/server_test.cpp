@@ -11,6 +11,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <map>
 #include <mutex>
 #include <string>
@@ -57,7 +58,8 @@ void add_echo(fulcrum::server::Router& router) {
 }
 
 struct Fixture {
-    Fixture(std::string token = "", Config c = {}) {
+    // `routes`: more routes for the test, added before start().
+    Fixture(std::string token = "", Config c = {}, const std::function<void(fulcrum::server::Router&)>& routes = {}) {
         base = make_web_root();
         c.host = "127.0.0.1";
         c.port = 0;
@@ -65,6 +67,7 @@ struct Fixture {
         c.token = std::move(token);
         server = std::make_unique<Server>(c);
         add_echo(server->router());
+        if (routes) routes(server->router());
         server->start();
         port = server->port();
     }
@@ -413,6 +416,32 @@ TEST_CASE("a WebSocket client that sends and never reads is closed once its queu
               return l.find("too slow a reader") != std::string::npos &&
                      l.find("ws_max_queue_bytes") != std::string::npos;
           }) >= 1);
+}
+
+TEST_CASE("a route's own body limit is asked once its header is read: bigger bodies there, 413 elsewhere", "[server]") {
+    Config c;
+    c.body_limit = 64 * 1024;
+    Fixture f("", c, [](fulcrum::server::Router& router) {
+        // The shape of the import of a run's CSV: a route whose bodies may pass body_limit.
+        router.add("POST", "/api/upload/{name}", [](const fulcrum::server::Request& r, const fulcrum::server::Params&) {
+            return fulcrum::server::json_response(200, {{"bytes", r.body.size()}});
+        });
+        router.set_body_limit("POST", "/api/upload/{name}", 1u << 20);
+    });
+    const std::string big = "\"" + std::string(512 * 1024, 'b') + "\"";  // 8 x body_limit, JSON
+    const Reply up = call(f.port, http::verb::post, "/api/upload/x", big);
+    REQUIRE(up.status == 200);
+    CHECK(up.json_body().at("bytes") == big.size());
+    const Reply other = call(f.port, http::verb::post, "/api/design", big);
+    CHECK(other.status == 413);
+    CHECK_THAT(other.json_body().at("error").get<std::string>(), Catch::Contains("65536"));
+    const Reply over = call(f.port, http::verb::post, "/api/upload/x", "\"" + std::string(2u << 20, 'b') + "\"");
+    CHECK(over.status == 413);
+    CHECK_THAT(over.json_body().at("error").get<std::string>(), Catch::Contains("1048576"));
+    // The same route under another method, or a target the router refuses, keeps body_limit.
+    CHECK(call(f.port, http::verb::put, "/api/upload/x", big).status == 413);
+    CHECK(call(f.port, http::verb::post, "api/upload/x", big).status == 413);
+    CHECK(call(f.port, http::verb::post, "/api/upload/x", "{}").status == 200);
 }
 
 TEST_CASE("Server::stop() returns promptly with clients still connected", "[server]") {
