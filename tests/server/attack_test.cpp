@@ -1,12 +1,15 @@
 // The lab server attacked as an outsider would, on loopback with the default settings: each
 // case is one that took the server down, let another site drive it, or answered input with a
-// 500 before issue 10. Every one runs against the real `fulcrum serve` process.
+// 500 before issue 10 (or, from the network layer's points of issue 19, let a target without
+// its slash past the token, grew without bound for a client that never read, or locked
+// everyone out with slow headers). Every one runs against the real `fulcrum serve` process.
 #include <sys/socket.h>
 #include <sys/stat.h>
 
 #include <atomic>
 #include <catch2/catch.hpp>
 #include <chrono>
+#include <cstdio>
 #include <fstream>
 #include <string>
 #include <thread>
@@ -271,8 +274,9 @@ TEST_CASE("design of a model past max_states is refused at once, heavy work leav
 
 TEST_CASE("out of file descriptors the server backs off instead of spinning, and serves again after",
           "[server][attack]") {
-    // 64 descriptors: the database, the log files and a few dozen connections.
-    ServeFixture s({}, {}, 64);
+    // 64 descriptors: the database, the log files and a few dozen connections (all from
+    // 127.0.0.1, so its per-client share is lifted: the descriptors must run out first).
+    ServeFixture s({"--limit", "max_connections_per_client=1000"}, {}, 64);
     std::vector<int> held;
     for (int i = 0; i < 100; ++i)
         if (const int fd = open_raw_connection(s.port); fd >= 0) held.push_back(fd);
@@ -313,4 +317,207 @@ TEST_CASE("past max_connections a new connection gets a 503 and is closed, the o
     for (const int fd : held) close(fd);
     std::this_thread::sleep_for(std::chrono::milliseconds(200));
     CHECK(get(s.port, "/api/health").status == 200);
+}
+
+TEST_CASE("a request-target without its leading slash is a 400, not a way past the token, CSRF and Host checks",
+          "[server][attack]") {
+    TempDir d;
+    const std::string secret = "s3cret-of-the-lab";
+    std::ofstream(d.path + "/token") << secret << "\n";
+    ServeFixture s({"--token-file", d.path + "/token"});
+    const std::map<std::string, std::string> auth{{"Authorization", "Bearer " + secret}};
+    const Reply created = call(s.port, http::verb::post, "/api/runs", seesaw_run(1, false).dump(), auth);
+    REQUIRE(created.status == 201);
+    const std::string id = std::to_string(created.json_body().at("id").get<int>());
+    REQUIRE(s.wait_final(std::stoll(id), 60, auth).at("status") == "completed");
+
+    // Without the slash (each of these answered the API without the token before), with the
+    // token or without: one parse reads the target, and this is not one the server answers.
+    for (const bool with_token : {false, true}) {
+        INFO((with_token ? "with the token" : "without the token"));
+        const auto h = with_token ? auth : std::map<std::string, std::string>{};
+        const Reply list = get(s.port, "api/runs", h);
+        CHECK(list.status == 400);
+        CHECK(list.json_body().at("field") == "target");
+        CHECK(list.json_body().at("kind") == "target");
+        CHECK(call(s.port, http::verb::post, "api/runs", seesaw_run(1, false).dump(), h).status == 400);
+        CHECK(call(s.port, http::verb::delete_, "api/runs/" + id, "", h).status == 400);
+        CHECK(call(s.port, http::verb::post, "api/rigs/serial-ttyACM0/reset", "", h).status == 400);
+        CHECK(call(s.port, http::verb::get, "api/health", "", h).status == 400);
+        CHECK(upgrade(s.port, "ws/runs/" + id, h).status == 400);
+    }
+    // Nothing was started or deleted.
+    const Reply after = get(s.port, "/api/runs", auth);
+    REQUIRE(after.status == 200);
+    CHECK(after.json_body().at("total") == 1);
+
+    // Forms that were refused already stay refused: not the API, and no such file.
+    for (const char* target : {"//api/runs", "/./api/runs", "/%61pi/runs", "//api/health"}) {
+        INFO(target);
+        const Reply r = get(s.port, target);
+        CHECK(r.status == 404);
+        CHECK(r.body.find("\"total\"") == std::string::npos);
+    }
+
+    // The absolute form (a proxy's, which RFC 9112 says a server must accept) is its path,
+    // under the same token check.
+    const std::string here = "http://127.0.0.1:" + std::to_string(s.port);
+    CHECK(get(s.port, here + "/api/runs").status == 401);
+    const Reply absolute = get(s.port, here + "/api/runs?limit=5", auth);
+    REQUIRE(absolute.status == 200);
+    CHECK(absolute.json_body().at("total") == 1);
+    CHECK(absolute.json_body().at("limit") == 5);  // the query came along
+    CHECK(call(s.port, http::verb::delete_, here + "/api/runs/" + id, "", auth).status == 200);
+    CHECK(get(s.port, "/api/runs/" + id, auth).status == 404);
+    CHECK(get(s.port, "HTTP://127.0.0.1:" + std::to_string(s.port), auth).status != 400);  // "/": the page
+    CHECK(get(s.port, "http:///api/runs", auth).status == 400);                            // no authority
+    CHECK(get(s.port, "https://127.0.0.1/api/runs", auth).status == 400);
+
+    // "*" is a target for OPTIONS only.
+    const Reply options = call(s.port, http::verb::options, "*");
+    CHECK(options.status == 204);
+    CHECK_THAT(options.header("Allow"), Contains("GET") && Contains("POST") && Contains("DELETE"));
+    CHECK(get(s.port, "*").status == 400);
+    CHECK(call(s.port, http::verb::post, "*", "{}", auth).status == 400);
+    REQUIRE(s.alive());
+}
+
+TEST_CASE("an absolute-form target's authority passes the Host rules: without a token only loopback names",
+          "[server][attack]") {
+    ServeFixture s;
+    const std::string port = std::to_string(s.port);
+    // The authority stands for the Host (RFC 9112, 3.2.2): a rebinding name there is refused
+    // whatever the Host field says.
+    const Reply foreign = get(s.port, "http://attacker.example:" + port + "/api/runs");
+    CHECK(foreign.status == 403);
+    CHECK(foreign.json_body().at("field") == "Host");
+    CHECK(call(s.port, http::verb::post, "http://attacker.example:" + port + "/api/runs", seesaw_run(1, false).dump())
+              .status == 403);
+    CHECK(get(s.port, "http://127.0.0.1:1/api/runs").status == 403);
+    const Reply own = get(s.port, "http://localhost:" + port + "/api/runs", {{"Host", "attacker.example"}});
+    CHECK(own.status == 200);
+    CHECK(own.json_body().at("total") == 0);
+    // Absolute-form requests are checked like the others for CSRF and then answered.
+    CHECK(call(s.port, http::verb::post, "http://127.0.0.1:" + port + "/api/runs", seesaw_run(1, false).dump(),
+               {{"Origin", "http://evil.example"}})
+              .status == 403);
+    CHECK(
+        call(s.port, http::verb::post, "http://127.0.0.1:" + port + "/api/runs", seesaw_run(1, false).dump()).status ==
+        201);
+    CHECK(get(s.port, "api/runs").status == 400);
+    CHECK(get(s.port, "/api/runs").json_body().at("total") == 1);
+}
+
+TEST_CASE("fulcrum serve has no /ws/echo, a client flooding a run's stream and never reading leaves memory bounded",
+          "[server][attack]") {
+    ServeFixture s;
+    // The echo grew the server from 14 to 325 MB in 3 s; it was a test route.
+    CHECK(upgrade(s.port, "/ws/echo").status == 404);
+    const Reply started = s.post("/api/runs", seesaw_run(30, true));
+    REQUIRE(started.status == 201);
+    const std::int64_t id = started.json_body().at("id");
+    const long rss0 = proc_status_kib(s.child->pid(), "VmRSS");
+    WsClient flood;
+    flood.connect(s.port, "/ws/runs/" + std::to_string(id));
+    const std::string frame(1000 * 1000, 'x');  // under the 1 MiB message limit
+    int sent = 0;
+    long peak = rss0;
+    const auto t0 = std::chrono::steady_clock::now();
+    try {
+        for (; sent < 400 && seconds_since(t0) < 4; ++sent) {
+            flood.write(frame);
+            if (sent % 20 == 0) peak = std::max(peak, proc_status_kib(s.child->pid(), "VmRSS"));
+        }
+    } catch (const std::exception& e) {
+        INFO("the server closed the flood: " << e.what());
+    }
+    peak = std::max(peak, proc_status_kib(s.child->pid(), "VmRSS"));
+    std::printf("run stream flood: %d frames of 1 MB in %.1f s; server RSS %ld -> %ld MiB\n", sent, seconds_since(t0),
+                rss0 / 1024, peak / 1024);
+    INFO("sent " << sent << " frames of 1 MB in " << seconds_since(t0) << " s; server RSS " << rss0 / 1024 << " -> "
+                 << peak / 1024 << " MiB");
+    CHECK(sent > 20);
+    CHECK(peak - rss0 < 64 * 1024);
+    CHECK(get(s.port, "/api/health").status == 200);
+    call(s.port, http::verb::post, "/api/runs/" + std::to_string(id) + "/stop");
+    CHECK(s.wait_final(id).at("status") == "stopped");
+}
+
+TEST_CASE("slowloris: a client trickling headers is closed at the header deadline, and cannot lock another out",
+          "[server][attack]") {
+    ServeFixture s;
+    SECTION("one slow header is dropped after header_timeout_s (5 s), not after the 30 s body timeout") {
+        const int fd = open_raw_connection(s.port);
+        REQUIRE(fd >= 0);
+        const std::string head = "GET /api/health HTTP/1.1\r\nHost: 127.0.0.1\r\nX-Slow: ";
+        REQUIRE(send(fd, head.data(), head.size(), MSG_NOSIGNAL) == static_cast<ssize_t>(head.size()));
+        const auto t0 = std::chrono::steady_clock::now();
+        bool closed = false;
+        while (!closed && seconds_since(t0) < 15) {  // a byte every 500 ms, 30 at most
+            std::this_thread::sleep_for(std::chrono::milliseconds(500));
+            char c;
+            const ssize_t n = recv(fd, &c, 1, MSG_DONTWAIT | MSG_PEEK);
+            closed = n == 0 || (n < 0 && errno != EAGAIN && errno != EWOULDBLOCK) ||
+                     send(fd, "a", 1, MSG_NOSIGNAL | MSG_DONTWAIT) != 1;
+        }
+        const double took = seconds_since(t0);
+        close(fd);
+        std::printf("slow header: closed by the server after %.1f s\n", took);
+        INFO("closed after " << took << " s");
+        CHECK(closed);
+        CHECK(took >= 4.0);
+        CHECK(took < 12.0);
+        CHECK_THAT(s.log(), Contains("header_timeout_s"));
+    }
+    SECTION("520 slow connections from one address, a health check from another answered within 1 s") {
+        SlowHeaders attacker(s.port, 520);  // from 127.0.0.1, a byte every 500 ms on each
+        std::atomic<bool> stop{false};
+        std::atomic<std::size_t> most_open{0};
+        std::thread attack([&] {
+            for (int i = 0; i < 30 && !stop; ++i) {  // 15 s at most
+                most_open = std::max<std::size_t>(most_open, attacker.step());
+                for (int k = 0; k < 20 && !stop; ++k) std::this_thread::sleep_for(std::chrono::milliseconds(25));
+            }
+        });
+        std::this_thread::sleep_for(std::chrono::milliseconds(1500));  // the attacker holds what it can
+        int ok = 0, slow = 0;
+        double worst = 0;
+        std::string last;
+        for (int i = 0; i < 20; ++i) {  // 20 checks over about 5 s, each its own connection
+            const auto t0 = std::chrono::steady_clock::now();
+            try {
+                const Reply r = call_from("127.0.0.2", s.port, http::verb::get, "/api/health");
+                const double took = seconds_since(t0);
+                worst = std::max(worst, took);
+                if (r.status == 200) ++ok;
+                else last = std::to_string(r.status) + " " + r.body;
+                if (took >= 1.0) ++slow;
+            } catch (const std::exception& e) {
+                last = e.what();
+            }
+            std::this_thread::sleep_for(std::chrono::milliseconds(250));
+        }
+        // The attacker's own address is at its share (tried a few times: its connections
+        // all reach the header deadline together and are reopened a moment later).
+        Reply own;
+        for (int i = 0; i < 5 && own.status != 503; ++i) {
+            own = get(s.port, "/api/health");
+            std::this_thread::sleep_for(std::chrono::milliseconds(100));
+        }
+        stop = true;
+        attack.join();
+        std::printf(
+            "slowloris: attacker held up to %zu connections, %zu closed or refused; health checks from "
+            "127.0.0.2: %d/20 answered 200, worst %.3f s\n",
+            most_open.load(), attacker.closed(), ok, worst);
+        INFO("attacker held up to " << most_open.load() << " connections, " << attacker.closed()
+                                    << " closed or refused; worst health check " << worst
+                                    << " s; last failure: " << last);
+        CHECK(ok == 20);
+        CHECK(slow == 0);
+        CHECK(own.status == 503);
+        CHECK_THAT(own.body, Contains("max_connections_per_client"));
+        CHECK_THAT(s.log(), Contains("max_connections_per_client"));
+    }
+    CHECK(s.alive());
 }

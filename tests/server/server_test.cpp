@@ -11,6 +11,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <map>
 #include <mutex>
 #include <string>
@@ -21,6 +22,7 @@
 #include "requests/design.hpp"
 #include "server/router.hpp"
 #include "server/server.hpp"
+#include "support/child_process.hpp"
 #include "support/http_client.hpp"
 #include "support/seed_values.hpp"
 
@@ -43,15 +45,29 @@ fs::path make_web_root() {
     return base;
 }
 
+// The WebSocket these tests talk to: text frames echoed back, sessions on topic "echo".
+// The served product has no such route (a client that sends and never reads made it grow
+// without bound); the tests add it to their own Server.
+void add_echo(fulcrum::server::Router& router) {
+    router.add_websocket("/ws/echo", [](const fulcrum::server::Request&, const fulcrum::server::Params&) {
+        fulcrum::server::WebSocketRoute route;
+        route.topic = "echo";
+        route.on_text = [](const std::string& text, const std::function<void(std::string)>& reply) { reply(text); };
+        return route;
+    });
+}
+
 struct Fixture {
-    Fixture(std::string token = "") {
+    // `routes`: more routes for the test, added before start().
+    Fixture(std::string token = "", Config c = {}, const std::function<void(fulcrum::server::Router&)>& routes = {}) {
         base = make_web_root();
-        Config c;
         c.host = "127.0.0.1";
         c.port = 0;
         c.web_root = (base / "web").string();
         c.token = std::move(token);
         server = std::make_unique<Server>(c);
+        add_echo(server->router());
+        if (routes) routes(server->router());
         server->start();
         port = server->port();
     }
@@ -82,6 +98,7 @@ TEST_CASE("GET /api/health answers ok with the version", "[server]") {
     const Reply r = get(f.port, "/api/health");
     CHECK(r.status == 200);
     CHECK(r.header("Content-Type") == "application/json");
+    CHECK(r.header("Keep-Alive") == "timeout=5");  // the header deadline, so clients close idle ones first
     CHECK(r.json_body() == json({{"status", "ok"}, {"version", "0.1.0"}}));
 }
 
@@ -349,6 +366,82 @@ TEST_CASE("/ws/echo round trips with several concurrent clients, SharedState rea
     while (f.server->state().count("echo") != kClients - 1 && std::chrono::steady_clock::now() < gone)
         std::this_thread::sleep_for(std::chrono::milliseconds(5));
     CHECK(f.server->state().count("echo") == kClients - 1);
+}
+
+TEST_CASE("a WebSocket client that sends and never reads is closed once its queue passes ws_max_queue_bytes",
+          "[server]") {
+    namespace flog = fulcrum::log;
+    std::vector<std::string> lines;
+    std::mutex m;
+    const flog::Level before = flog::level();
+    flog::set_level(flog::Level::info);
+    flog::set_sink([&](std::string_view l) {
+        std::lock_guard<std::mutex> lock(m);
+        lines.emplace_back(l);
+    });
+    const long rss0 = proc_status_kib(::getpid(), "VmRSS");
+    long peak = rss0;
+    int sent = 0;
+    std::string why;
+    {
+        Fixture f;  // the defaults: ws_max_queue_bytes 4 MiB
+        WsClient c;
+        c.connect(f.port, "/ws/echo");
+        const std::string frame(512 * 1024, 'e');  // each answered with as much
+        const auto t0 = std::chrono::steady_clock::now();
+        // 200 frames (100 MiB of answers) or 20 s: before the cap by bytes, 4,096 answers could
+        // queue (2 GiB of them here).
+        try {
+            for (; sent < 200 && std::chrono::steady_clock::now() - t0 < std::chrono::seconds(20); ++sent) {
+                c.write(frame);
+                if (sent % 10 == 0) peak = std::max(peak, proc_status_kib(::getpid(), "VmRSS"));
+            }
+        } catch (const std::exception& e) {
+            why = e.what();
+        }
+        peak = std::max(peak, proc_status_kib(::getpid(), "VmRSS"));
+        CHECK(get(f.port, "/api/health").status == 200);  // the others are served
+    }
+    flog::set_sink(nullptr);
+    flog::set_level(before);
+    std::printf("echo flood: %d frames of 512 KiB sent, then \"%s\"; RSS %ld -> %ld MiB\n", sent, why.c_str(),
+                rss0 / 1024, peak / 1024);
+    INFO("sent " << sent << " frames of 512 KiB, then: " << why << "; this process's RSS " << rss0 / 1024 << " -> "
+                 << peak / 1024 << " MiB");
+    CHECK(sent < 200);
+    CHECK_FALSE(why.empty());
+    CHECK(peak - rss0 < 64 * 1024);
+    std::lock_guard<std::mutex> lock(m);
+    CHECK(std::count_if(lines.begin(), lines.end(), [](const std::string& l) {
+              return l.find("too slow a reader") != std::string::npos &&
+                     l.find("ws_max_queue_bytes") != std::string::npos;
+          }) >= 1);
+}
+
+TEST_CASE("a route's own body limit is asked once its header is read: bigger bodies there, 413 elsewhere", "[server]") {
+    Config c;
+    c.body_limit = 64 * 1024;
+    Fixture f("", c, [](fulcrum::server::Router& router) {
+        // The shape of the import of a run's CSV: a route whose bodies may pass body_limit.
+        router.add("POST", "/api/upload/{name}", [](const fulcrum::server::Request& r, const fulcrum::server::Params&) {
+            return fulcrum::server::json_response(200, {{"bytes", r.body.size()}});
+        });
+        router.set_body_limit("POST", "/api/upload/{name}", 1u << 20);
+    });
+    const std::string big = "\"" + std::string(512 * 1024, 'b') + "\"";  // 8 x body_limit, JSON
+    const Reply up = call(f.port, http::verb::post, "/api/upload/x", big);
+    REQUIRE(up.status == 200);
+    CHECK(up.json_body().at("bytes") == big.size());
+    const Reply other = call(f.port, http::verb::post, "/api/design", big);
+    CHECK(other.status == 413);
+    CHECK_THAT(other.json_body().at("error").get<std::string>(), Catch::Contains("65536"));
+    const Reply over = call(f.port, http::verb::post, "/api/upload/x", "\"" + std::string(2u << 20, 'b') + "\"");
+    CHECK(over.status == 413);
+    CHECK_THAT(over.json_body().at("error").get<std::string>(), Catch::Contains("1048576"));
+    // The same route under another method, or a target the router refuses, keeps body_limit.
+    CHECK(call(f.port, http::verb::put, "/api/upload/x", big).status == 413);
+    CHECK(call(f.port, http::verb::post, "api/upload/x", big).status == 413);
+    CHECK(call(f.port, http::verb::post, "/api/upload/x", "{}").status == 200);
 }
 
 TEST_CASE("Server::stop() returns promptly with clients still connected", "[server]") {
