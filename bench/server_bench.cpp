@@ -158,7 +158,14 @@ void BM_websocket_fanout(benchmark::State& state) {
         fulcrum::server::Config c;
         c.port = 0;
         c.ws_queue_bytes = 64u << 20;  // measure throughput, not the drop policy
+        c.ws_max_queue_bytes = c.ws_queue_bytes;
         fulcrum::server::Server server(c);
+        // The product has no test route: the bench adds its own topic to broadcast on.
+        server.router().add_websocket("/ws/fanout", [](const fulcrum::server::Request&, const fulcrum::server::Params&) {
+            fulcrum::server::WebSocketRoute route;
+            route.topic = "fanout";
+            return route;
+        });
         server.start();
         std::vector<std::thread> threads;
         std::atomic<int> ready{0};
@@ -168,7 +175,7 @@ void BM_websocket_fanout(benchmark::State& state) {
                 net::io_context ioc;
                 beast::websocket::stream<beast::tcp_stream> ws(ioc);
                 beast::get_lowest_layer(ws).connect(net::ip::tcp::endpoint(net::ip::make_address("127.0.0.1"), port));
-                ws.handshake("127.0.0.1:" + std::to_string(port), "/ws/echo");
+                ws.handshake("127.0.0.1:" + std::to_string(port), "/ws/fanout");
                 ++ready;
                 beast::flat_buffer buf;
                 for (int k = 0; k < n_frames; ++k) {
@@ -179,10 +186,10 @@ void BM_websocket_fanout(benchmark::State& state) {
                     ++received;
                 }
             });
-        while (ready < clients || server.state().count("echo") < static_cast<std::size_t>(clients))
+        while (ready < clients || server.state().count("fanout") < static_cast<std::size_t>(clients))
             std::this_thread::yield();
         const auto t0 = std::chrono::steady_clock::now();
-        for (int k = 0; k < n_frames; ++k) server.state().send("echo", frame);
+        for (int k = 0; k < n_frames; ++k) server.state().send("fanout", frame);
         for (auto& t : threads) t.join();
         const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
         state.SetIterationTime(s);

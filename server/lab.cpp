@@ -422,6 +422,13 @@ void Lab::add_routes() {
         log::info("lab", "rig " + p.at("id") + " reset by the user: its fault is cleared");
         return json_response(200, j);
     });
+    // The health check says whether the store takes writes (a store opened read-only on a full
+    // disk is still a live server: 200, "store": "read_only" with the reason).
+    router.set_health_fields([this] {
+        nlohmann::json j = {{"store", store_->read_only() ? "read_only" : "ok"}};
+        if (store_->read_only()) j["store_reason"] = store_->read_only_reason();
+        return j;
+    });
     router.add("GET", "/api/store", guarded([this](const Request&, const Params&) {
         return json_response(200, store_json());
     }));

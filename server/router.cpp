@@ -224,8 +224,10 @@ std::string content_type_for(const std::string& path) {
 // ---- router ---------------------------------------------------------------------------
 
 Router::Router(Options options) : options_(std::move(options)) {
-    add("GET", "/api/health", [version = options_.version](const Request&, const Params&) {
-        return json_response(200, {{"status", "ok"}, {"version", version}});
+    add("GET", "/api/health", [this](const Request&, const Params&) {
+        json j = {{"status", "ok"}, {"version", options_.version}};
+        if (health_fields_) j.update(health_fields_());
+        return json_response(200, j);
     });
     add("GET", "/api/plants", [](const Request&, const Params&) {
         json list = json::array();

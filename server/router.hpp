@@ -171,6 +171,9 @@ public:
     void add_websocket(const std::string& pattern, WebSocketHandler handler);
     void set_allowed_origins(std::vector<std::string> origins) { options_.allowed_origins = std::move(origins); }
     void set_allowed_hosts(std::vector<std::string> hosts) { options_.allowed_hosts = std::move(hosts); }
+    // Fields GET /api/health adds to {"status", "version"} (the lab's store: "store": "ok" or
+    // "read_only" with its reason); set before the server starts, called on every health check.
+    void set_health_fields(std::function<nlohmann::json()> fields) { health_fields_ = std::move(fields); }
     // Whether the route `request` goes to was added heavy (answered off the network threads).
     bool is_heavy(const Request& request) const;
     // A route whose body may pass the server's body_limit (the import of a run's CSV): the
@@ -212,6 +215,7 @@ private:
     bool origin_allowed(const Request& request, const std::string& origin) const;
 
     Options options_;
+    std::function<nlohmann::json()> health_fields_;
     std::vector<Route> routes_;
     std::vector<WsRoute> ws_routes_;
 };

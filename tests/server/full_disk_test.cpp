@@ -297,6 +297,11 @@ TEST_CASE("full disk: a server started on a full disk is read-only, says so, and
     INFO(store.dump());
     CHECK(store.value("store", "") == "read_only");
     CHECK_THAT(store.value("reason", ""), Contains("full"));
+    // The health check stays 200 (the server is alive) and says so too.
+    const Reply health = get(s.port, "/api/health");
+    CHECK(health.status == 200);
+    CHECK(health.json_body().value("store", "") == "read_only");
+    CHECK_THAT(health.json_body().value("store_reason", ""), Contains("full"));
     // Reads work; writes are refused with a 507 that says why.
     CHECK(total_runs(s) == 1);
     CHECK(s.run(id).value("status", "") == "interrupted");
@@ -307,6 +312,7 @@ TEST_CASE("full disk: a server started on a full disk is read-only, says so, and
     // marked interrupted in the file and scored from its samples.
     fs.remove();
     CHECK(eventually(10, [&] { return get(s.port, "/api/store").json_body().value("store", "") == "ok"; }));
+    CHECK(get(s.port, "/api/health").json_body().value("store", "") == "ok");
     nlohmann::json run;
     CHECK(eventually(20, [&] {
         run = s.run(id);
