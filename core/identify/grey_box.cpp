@@ -123,9 +123,8 @@ public:
         if (s.iteration == 0 && !r_.cost.empty()) return ceres::SOLVER_CONTINUE;
         if (s.step_is_successful || s.iteration == 0) r_.cost.push_back(s.cost);
         r_.iterations = s.iteration;
-        if (!o_.on_iteration) return ceres::SOLVER_CONTINUE;
         GreyBoxIteration it{s.iteration, s.cost, s.gradient_max_norm, s.step_norm};
-        if (o_.on_iteration(it)) return ceres::SOLVER_CONTINUE;
+        if (!cancelled(o_.simulation) && (!o_.on_iteration || o_.on_iteration(it))) return ceres::SOLVER_CONTINUE;
         r_.cancelled = true;
         return ceres::SOLVER_ABORT;
     }
@@ -207,6 +206,23 @@ void resolve_guesses(const Plant& plant, const std::vector<ParameterGuess>& gues
                                                                   " at once: name it in one place");
 }
 
+// The result of a search cancelled (GreyBoxOptions::simulation.cancel) before it ended: the
+// parameters at z, no statistics (they would need more model evaluations).
+GreyBoxResult cancelled_at(GreyBoxResult result, const std::vector<double>& z) {
+    for (std::size_t j = 0; j < result.parameters.size() && j < z.size(); ++j) {
+        EstimatedParameter& ep = result.parameters[j];
+        ep.value = ep.log ? std::exp(z[j]) : z[j];
+    }
+    result.cancelled = true;
+    result.converged = false;
+    result.termination = "cancelled";
+    result.correlation =
+        Eigen::MatrixXd::Constant(static_cast<Eigen::Index>(z.size()), static_cast<Eigen::Index>(z.size()),
+                                  std::numeric_limits<double>::quiet_NaN());
+    result.warnings.push_back("cancelled before the search ended: the estimate so far, without standard errors");
+    return result;
+}
+
 }  // namespace
 
 void check_guesses(const Plant& plant, const std::vector<ParameterGuess>& guesses) {
@@ -225,7 +241,10 @@ GreyBoxResult estimate_grey_box(const Plant& plant, const std::vector<Experiment
     if (!unsupported.empty()) throw ValueError("plant", "cannot estimate parameters: " + unsupported);
     if (experiments.empty()) throw ValueError("data", "no experiment to estimate from");
     const Eigen::Index n = plant.n();
-    for (const Experiment& e : experiments) check_experiment(e, n, loop);
+    for (const Experiment& e : experiments) {
+        check_experiment(e, n, loop);
+        check_substeps(e, options.simulation);
+    }
     if (guesses.empty()) throw ValueError("estimate", "nothing to estimate: name at least one parameter");
     if (!(options.segment_s >= 0.0) || !std::isfinite(options.segment_s))
         throw ValueError("segment_s", "segment_s must be 0 (one segment) or a positive length in seconds");
@@ -313,6 +332,7 @@ GreyBoxResult estimate_grey_box(const Plant& plant, const std::vector<Experiment
         std::vector<double> r(static_cast<std::size_t>(b.cost->rows()));
         const double* ps[2] = {z.data(), b.x0};
         if (!b.cost->Evaluate(ps, r.data(), nullptr)) {
+            if (cancelled(options.simulation)) return cancelled_at(std::move(result), z);
             const Experiment& e = experiments[b.experiment];
             throw ValueError("estimate", "the model diverges on " + e.name + " from t = " + format_number(e.t(b.cost->k0())) +
                                              " s with the initial guesses" +
@@ -338,6 +358,7 @@ GreyBoxResult estimate_grey_box(const Plant& plant, const std::vector<Experiment
         problem.SetParameterBlockConstant(z.data());
         so.max_num_iterations = 50;
         ceres::Solve(so, &problem, &summary);
+        if (cancelled(options.simulation)) return cancelled_at(std::move(result), z);
         problem.SetParameterBlockVariable(z.data());
     }
     Progress progress(options, result);
@@ -347,6 +368,9 @@ GreyBoxResult estimate_grey_box(const Plant& plant, const std::vector<Experiment
     ceres::Solve(so, &problem, &summary);
     result.termination = summary.message;
     result.converged = summary.termination_type == ceres::CONVERGENCE;
+    // Cancelled inside a model evaluation: Ceres saw the evaluation fail (a failed step, or
+    // FAILURE at its first); the estimate is z as it stands, without statistics.
+    if (cancelled(options.simulation)) return cancelled_at(std::move(result), z);
     if (summary.termination_type == ceres::FAILURE)
         throw ValueError("estimate", "the search failed: " + summary.message);
 

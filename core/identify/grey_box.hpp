@@ -56,7 +56,8 @@ struct GreyBoxOptions {
     double function_tolerance = 1e-10;      // relative cost change that ends the search
     double parameter_tolerance = 1e-10;
     // Called after every iteration; returning false cancels the search (the result so far,
-    // with cancelled = true).
+    // with cancelled = true). simulation.cancel stops it sooner, inside a model evaluation:
+    // then the result holds the parameters so far and no statistics (cancelled = true).
     std::function<bool(const GreyBoxIteration&)> on_iteration;
 };
 
@@ -87,11 +88,11 @@ struct GreyBoxResult {
 };
 
 // Throws ValueError naming "estimate.<name>" (unknown name, a guess outside its bounds, min >= max,
-// a value the plant refuses, a tie to an unknown or estimated parameter), "plant" (no sensitivity model), "<experiment>.<field>"
-// (check_experiment), "estimate" (more unknown directions than kMaxSensitivities, nothing to
-// estimate), "segment_s" (negative, or shorter than 2 samples).
-// The checks estimate_grey_box makes of the guesses, alone (before a job is queued): names,
-// bounds, the guess inside them, ties. Throws as estimate_grey_box.
+// a value the plant refuses, a tie to an unknown or estimated parameter), "plant" (no sensitivity model),
+// "<experiment>.<field>" (check_experiment), "<experiment>.t" (a gap past simulation.max_substeps, check_substeps),
+// "estimate" (more unknown directions than kMaxSensitivities, nothing to estimate), "segment_s" (negative, or shorter
+// than 2 samples). The checks estimate_grey_box makes of the guesses, alone (before a job is queued): names, bounds,
+// the guess inside them, ties. Throws as estimate_grey_box.
 void check_guesses(const Plant& plant, const std::vector<ParameterGuess>& guesses);
 
 GreyBoxResult estimate_grey_box(const Plant& plant, const std::vector<Experiment>& experiments, const LoopModel& loop,

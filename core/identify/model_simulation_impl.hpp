@@ -58,7 +58,8 @@ struct SensitivityRhs {
 };
 
 // Simulates samples k0 .. k1 (inclusive) of e from x (the state at t_k0), calling
-// visit(k, x) at each sample before stepping on. Returns false at the first non-finite state.
+// visit(k, x) at each sample before stepping on. Returns false at the first non-finite state,
+// and within one substep of opt.cancel being set (the caller tells the two apart by the flag).
 template <class S, class Rhs, class Visit>
 bool simulate(const Rhs& rhs, const Plant& plant, const Experiment& e, const LoopModel& loop, const SimulationOptions& opt,
               Eigen::Index k0, Eigen::Index k1, std::vector<S>& x, Visit&& visit) {
@@ -89,6 +90,7 @@ bool simulate(const Rhs& rhs, const Plant& plant, const Experiment& e, const Loo
         const int s = substeps(dt, opt);
         const double h = dt / s;
         for (int j = 0; j < s; ++j) {
+            if (cancelled(opt)) return false;
             rhs(x.data(), u, k1v.data());
             for (std::size_t i = 0; i < n; ++i) tmp[i] = x[i] + (0.5 * h) * k1v[i];
             rhs(tmp.data(), u, k2v.data());
