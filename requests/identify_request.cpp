@@ -96,7 +96,8 @@ DataSource csv_files_in(const std::string& dir) {
     return [dir](const json& entry, const std::string& field) { return csv_source(entry, field, dir); };
 }
 
-PreparedIdentification prepare_identification(const json& request, const DataSource& source) {
+PreparedIdentification prepare_identification(const json& request, const DataSource& source,
+                                              std::int64_t max_substeps_per_sample) {
     return as_request_error([&] {
         require_object(request, "spec");
         reject_unknown_keys(request, {"plant", "parameter_set", "params", "data", "validation", "columns", "units", "loop",
@@ -252,6 +253,7 @@ PreparedIdentification prepare_identification(const json& request, const DataSou
         step.max = 0.1;
         step.unit = " s";
         p.options.simulation.max_step_s = number_in(options, "max_step_s", 1e-3, "options.max_step_s", step);
+        p.options.simulation.max_substeps = max_substeps_per_sample;
         NumberRange iters;
         iters.min = 1;
         iters.max = 1000;
@@ -278,13 +280,23 @@ PreparedIdentification prepare_identification(const json& request, const DataSou
             } catch (const core::Error& err) {
                 throw RequestError(field, err.what(), error_kind(err));
             }
+            // A gap in t the model would integrate for hours: refused before anything runs.
+            try {
+                core::check_substeps(*e, p.options.simulation);
+            } catch (const core::Error& err) {
+                throw RequestError(field, field + ": " + err.what(), "too_large");
+            }
         }
         return p;
     });
 }
 
 namespace {
+void add_fits(const PreparedIdentification& p, const core::Plant& model, const std::vector<Eigen::VectorXd>& starts,
+              json& out);
+
 json identify_report(PreparedIdentification& p, const std::function<bool(const core::GreyBoxIteration&)>& on_iteration) {
+    bool cancelled = false;
     json out = {{"plant", p.plant->id()}, {"loop", p.loop.closed ? "closed" : "open"}};
     std::unique_ptr<core::Plant> model = p.plant->clone();
     std::vector<Eigen::VectorXd> starts;
@@ -294,6 +306,7 @@ json identify_report(PreparedIdentification& p, const std::function<bool(const c
         core::GreyBoxOptions o = p.options;
         o.on_iteration = on_iteration;
         const core::GreyBoxResult r = core::estimate_grey_box(*p.plant, p.data, p.loop, p.estimate, o);
+        cancelled = r.cancelled;
         if (!r.identifiable && !r.cancelled)
             throw RequestError("estimate", "the data cannot identify this parameter set: " + r.not_identifiable,
                                "not_identifiable");
@@ -331,39 +344,62 @@ json identify_report(PreparedIdentification& p, const std::function<bool(const c
         out["residuals"] = r.residuals;
         out["unknowns"] = r.unknowns;
         out["reciprocal_condition"] = r.reciprocal_condition;
-        starts = r.x0;
+        if (r.x0.size() == starts.size()) starts = r.x0;
     } else {
         out["warnings"] = json::array();
         // A validation with "x0": "estimate": each run's start fitted alone.
-        if (p.estimate_x0)
-            for (std::size_t i = 0; i < p.data.size(); ++i)
-                starts[i] = core::estimate_start_state(*model, p.data[i], p.loop, p.options.simulation).x0;
+        if (p.estimate_x0 && !cancelled) {
+            try {
+                for (std::size_t i = 0; i < p.data.size(); ++i)
+                    starts[i] = core::estimate_start_state(*model, p.data[i], p.loop, p.options.simulation).x0;
+            } catch (const core::SimulationCancelled&) {
+                cancelled = true;
+            }
+        }
     }
     out["parameters"] = parameters;
     json x0s = json::array();
     for (const auto& x : starts) x0s.push_back(std::vector<double>(x.data(), x.data() + x.size()));
     out["x0"] = x0s;
-    // The fits: the estimation data from their (estimated) starts, the validation data from theirs.
+    json params = json::object();
+    for (const auto& q : model->parameters()) params[q.name] = q.value;
+    out["params"] = params;
+    // Cancelled: the work ends here, the fits are not computed (each is a model simulation).
+    if (!cancelled) {
+        try {
+            add_fits(p, *model, starts, out);
+            return out;
+        } catch (const core::SimulationCancelled&) {
+            cancelled = true;
+        }
+    }
+    out["cancelled"] = true;
+    out["warnings"].push_back("cancelled: the model's fits to the data were not computed");
+    return out;
+}
+
+// The fits: the estimation data from their (estimated) starts, the validation data from theirs.
+void add_fits(const PreparedIdentification& p, const core::Plant& model, const std::vector<Eigen::VectorXd>& starts,
+              json& out) {
     json est = json::array(), val = json::array();
     for (std::size_t i = 0; i < p.data.size(); ++i) {
         core::Experiment e = p.data[i];
         e.x0 = starts[i];
-        est.push_back(fit_json(core::validate_model(*model, e, p.loop, p.options.simulation), e));
+        est.push_back(fit_json(core::validate_model(model, e, p.loop, p.options.simulation), e));
     }
     json vx0s = json::array();
     for (core::Experiment e : p.validation) {
-        if (p.estimate_validation_x0) e.x0 = core::estimate_start_state(*model, e, p.loop, p.options.simulation).x0;
+        if (p.estimate_validation_x0) e.x0 = core::estimate_start_state(model, e, p.loop, p.options.simulation).x0;
         vx0s.push_back(std::vector<double>(e.x0.data(), e.x0.data() + e.x0.size()));
-        val.push_back(fit_json(core::validate_model(*model, e, p.loop, p.options.simulation), e));
+        val.push_back(fit_json(core::validate_model(model, e, p.loop, p.options.simulation), e));
     }
     out["validation_x0"] = vx0s;
-    out["fit"] = {{"estimation", est}, {"validation", val}, {"normalization", "fit_percent = 100 (1 - ||y - y_hat|| / ||y - mean(y)||) "
-                                                                              "(MATLAB's compare); fit_percent_seed003 divides the RMS error "
-                                                                              "by |mean(y)| (seed 003 eq. 21)"}};
-    json params = json::object();
-    for (const auto& q : model->parameters()) params[q.name] = q.value;
-    out["params"] = params;
-    return out;
+    out["fit"] = {{"estimation", est},
+                  {"validation", val},
+                  {"normalization",
+                   "fit_percent = 100 (1 - ||y - y_hat|| / ||y - mean(y)||) "
+                   "(MATLAB's compare); fit_percent_seed003 divides the RMS error "
+                   "by |mean(y)| (seed 003 eq. 21)"}};
 }
 
 // The core names its options bare ("segment_s"); the spec has them under "options".

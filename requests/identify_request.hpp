@@ -58,11 +58,17 @@ struct PreparedIdentification {
     std::vector<std::int64_t> estimation_runs, validation_runs;  // the stored runs read
 };
 
-// Everything checked before anything is fitted.
-PreparedIdentification prepare_identification(const nlohmann::json& request, const DataSource& source = csv_file_source);
+// Everything checked before anything is fitted. `max_substeps_per_sample` bounds the RK4
+// substeps one sample interval of any data entry may need (a gap of t in the data, at
+// options.max_step_s): past it a RequestError naming the entry ("data[0]"), kind too_large.
+PreparedIdentification prepare_identification(
+    const nlohmann::json& request, const DataSource& source = csv_file_source,
+    std::int64_t max_substeps_per_sample = core::kDefaultMaxSubstepsPerSample);
 
 // The fit (or, with nothing to estimate, the validation) and its report (docs/cli.md).
-// on_iteration as GreyBoxOptions::on_iteration (null: none).
+// on_iteration as GreyBoxOptions::on_iteration (null: none). A cancel flag set in
+// prepared.options.simulation.cancel stops the work within a model substep: the report then
+// says "cancelled": true with the estimate so far and no fits.
 nlohmann::json identify(PreparedIdentification& prepared,
                         const std::function<bool(const core::GreyBoxIteration&)>& on_iteration = nullptr);
 
