@@ -64,8 +64,10 @@ std::int64_t RunStore::create_identification(const std::string& name, const std:
 
 bool RunStore::finish_identification(std::int64_t id, const std::string& status, const nlohmann::json& result,
                                      const std::string& error) {
-    if (status != "completed" && status != "cancelled" && status != "failed")
-        throw std::invalid_argument("an identification ends completed, cancelled or failed, not \"" + status + "\"");
+    // interrupted: the server stopped during the job (with the estimate so far).
+    if (status != "completed" && status != "cancelled" && status != "failed" && status != "interrupted")
+        throw std::invalid_argument("an identification ends completed, cancelled, failed or interrupted, not \"" +
+                                    status + "\"");
     std::lock_guard<std::mutex> lock(mutex_);
     Statement st(db_, "UPDATE identifications SET status=?2, result=?3, error=?4, finished=" FULCRUM_NOW " WHERE id=?1",
                  "finish identification");

@@ -2,7 +2,9 @@
 
 #include <chrono>
 
+#include "core/identify/model_simulation.hpp"
 #include "core/log/logger.hpp"
+#include "db/sqlite/error.hpp"
 #include "requests/design.hpp"
 #include "requests/identify_request.hpp"
 #include "requests/signal_request.hpp"
@@ -14,6 +16,33 @@ namespace fulcrum::server {
 namespace {
 
 std::string job_topic(std::int64_t id) { return "identify:" + std::to_string(id); }
+
+// How long a job's end is offered again to a store that does not take it, then how long once
+// the server stops (its shutdown deadline is 4 s, cli/serve_command.cpp).
+constexpr auto kStoreRetry = std::chrono::seconds(5);
+constexpr auto kStoreRetryStopping = std::chrono::seconds(1);
+// Ended jobs whose result the store never took, kept in memory for GET and the WebSocket.
+constexpr std::size_t kMaxUnstored = 16;
+
+// The store's own faults as answers, as the runs API gives them (server/lab.cpp): busy
+// (another process holds the file) a 503 to retry, full a 507.
+Handler store_guarded(Handler h) {
+    return [h = std::move(h)](const Request& req, const Params& p) -> Response {
+        try {
+            return h(req, p);
+        } catch (const db::Error& e) {
+            if (e.transient())
+                throw HttpError{
+                    503,
+                    std::string("the run store is busy (another process holds the database); try again: ") + e.what(),
+                    "", "busy"};
+            if (e.full())
+                throw HttpError{507, std::string("the run store is full (disk or max_db_bytes): ") + e.what(), "",
+                                "storage"};
+            throw;
+        }
+    };
+}
 
 Frame iteration_frame(const nlohmann::json& message, std::int64_t index) {
     Frame f;
@@ -110,14 +139,41 @@ IdentifyJobs::IdentifyJobs(Server& server, db::RunStore& store) : server_(server
 
 IdentifyJobs::~IdentifyJobs() {
     cancel_all();
-    std::lock_guard<std::mutex> lock(jobs_mutex_);
-    for (auto& [id, job] : jobs_)
+    std::map<std::int64_t, std::shared_ptr<Job>> jobs;
+    {
+        std::lock_guard<std::mutex> lock(jobs_mutex_);
+        jobs.swap(jobs_);
+    }
+    // Each ends within a model substep and a bounded store retry (kStoreRetryStopping).
+    for (auto& [id, job] : jobs)
         if (job->thread.joinable()) job->thread.join();
+    // An end the store never took: offered once more, else the next start marks it interrupted.
+    for (auto& [id, job] : jobs) {
+        if (job->stored) continue;
+        try {
+            store_.finish_identification(id, "failed", job->result, job->error);
+            log::info("identify", "the job's end was stored at shutdown (failed: " + job->error + ")", {0, id});
+        } catch (const std::exception& e) {
+            log::error("identify",
+                       std::string("the job's end is lost (") + e.what() + "); the next start marks it interrupted",
+                       {0, id});
+        }
+    }
 }
 
 void IdentifyJobs::cancel_all() {
     std::lock_guard<std::mutex> lock(jobs_mutex_);
-    for (auto& [id, job] : jobs_) job->cancel = true;
+    stopping_ = true;
+    for (auto& [id, job] : jobs_) {
+        job->stopping = true;
+        job->cancel = true;
+    }
+}
+
+std::size_t IdentifyJobs::running_jobs() const {
+    std::size_t n = 0;
+    for (const auto& [id, job] : jobs_) n += job->finished ? 0 : 1;
+    return n;
 }
 
 std::shared_ptr<IdentifyJobs::Job> IdentifyJobs::find_job(std::int64_t id) {
@@ -127,17 +183,45 @@ std::shared_ptr<IdentifyJobs::Job> IdentifyJobs::find_job(std::int64_t id) {
 }
 
 void IdentifyJobs::reap_finished() {
+    std::size_t unstored = 0;
     for (auto it = jobs_.begin(); it != jobs_.end();) {
-        if (it->second->finished) {
-            if (it->second->thread.joinable()) it->second->thread.join();
+        Job& job = *it->second;
+        if (job.finished && job.thread.joinable()) job.thread.join();  // it has returned: immediate
+        if (job.finished && !job.stored) ++unstored;
+        if (job.finished && job.stored) {
             it = jobs_.erase(it);
+        } else {
+            ++it;
+        }
+    }
+    // The oldest unstored ends go first (ids grow): their rows say running until the next start.
+    for (auto it = jobs_.begin(); unstored > kMaxUnstored && it != jobs_.end();) {
+        if (it->second->finished && !it->second->stored) {
+            log::warn("identify",
+                      "the job's end, never stored, is dropped from memory (more than " + std::to_string(kMaxUnstored) +
+                          " such): " + it->second->error,
+                      {0, it->first});
+            it = jobs_.erase(it);
+            --unstored;
         } else {
             ++it;
         }
     }
 }
 
-nlohmann::json IdentifyJobs::row_json(const db::IdentificationRow& r, bool with_result) const {
+nlohmann::json IdentifyJobs::row_json(const db::IdentificationRow& stored, bool with_result) {
+    // A job whose end the store never took: its row says running; the end in memory is the truth.
+    db::IdentificationRow r = stored;
+    bool unstored = false;
+    if (r.status == "running") {
+        if (const std::shared_ptr<Job> job = find_job(r.id); job && job->finished) {
+            std::lock_guard<std::mutex> lock(job->mutex);
+            r.status = job->status;
+            r.error = job->error;
+            r.result = job->result;
+            unstored = !job->stored;
+        }
+    }
     nlohmann::json j = {{"id", r.id},
                         {"created", r.created},
                         {"name", r.name},
@@ -146,6 +230,7 @@ nlohmann::json IdentifyJobs::row_json(const db::IdentificationRow& r, bool with_
                         {"runs", {{"estimation", r.estimation_runs}, {"validation", r.validation_runs}}}};
     if (r.finished) j["finished"] = *r.finished;
     if (!r.error.empty()) j["error"] = r.error;
+    if (unstored) j["stored"] = false;
     if (with_result) {
         j["spec"] = r.spec;
         j["result"] = r.result;
@@ -163,6 +248,8 @@ void IdentifyJobs::run(std::shared_ptr<Job> job, std::shared_ptr<PreparedJob> p)
     const auto t0 = std::chrono::steady_clock::now();
     std::string status = "completed", error;
     nlohmann::json result;
+    // Read before every model substep: a cancel stops the work within one.
+    p->prepared.options.simulation.cancel = &job->cancel;
     try {
         result = requests::identify(p->prepared, [this, job](const core::GreyBoxIteration& it) {
             const nlohmann::json m = {{"type", "iteration"}, {"iteration", it.iteration}, {"cost", it.cost},
@@ -177,6 +264,8 @@ void IdentifyJobs::run(std::shared_ptr<Job> job, std::shared_ptr<PreparedJob> p)
             return !job->cancel.load();
         });
         if (result.value("cancelled", false)) status = "cancelled";
+    } catch (const core::SimulationCancelled&) {
+        status = "cancelled";  // identify reports a cancel itself; this is a backstop
     } catch (const requests::RequestError& e) {
         // What only the fit can find (a set the data cannot identify, a model that diverges
         // from the guesses): the job fails with the field named.
@@ -188,87 +277,161 @@ void IdentifyJobs::run(std::shared_ptr<Job> job, std::shared_ptr<PreparedJob> p)
         error = std::string("internal error (please report it): ") + e.what();
         log::error("identify", error, {0, job->id});
     }
+    // A server that stops ends its jobs interrupted (the user did not cancel them), with the
+    // estimate so far.
+    if (status == "cancelled" && job->stopping) {
+        status = "interrupted";
+        error = "the server stopped during the identification; the estimate so far is kept";
+    }
     const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     if (result.is_object() && status != "failed") result["wall_s"] = seconds;
-    try {
-        store_.finish_identification(job->id, status, result, error);
-    } catch (const std::exception& e) {
-        log::error("identify", std::string("the result could not be stored: ") + e.what(), {0, job->id});
-        error += (error.empty() ? "" : "; ") + std::string("the result could not be stored: ") + e.what();
+    std::string why;
+    const bool stored = store_end(*job, status, result, error, why);
+    std::string shown_status = status, shown_error = error;
+    if (!stored) {
+        shown_status = "failed";
+        shown_error = "the identification ended " + status + (error.empty() ? "" : " (" + error + ")") +
+                      " but its result could not be stored (" + why +
+                      "): this answer is its only copy, kept until the server stops";
     }
     log::info("identify", "identification " + status + " in " + std::to_string(seconds) + " s" + (error.empty() ? "" : ": " + error),
               {0, job->id});
+    {
+        std::lock_guard<std::mutex> lock(job->mutex);
+        job->status = shown_status;
+        job->error = shown_error;
+        job->result = result;
+        job->stored = stored;
+    }
     job->finished = true;
-    server_.state().send(job_topic(job->id), job_done_frame(status, result, error));
+    server_.state().send(job_topic(job->id), job_done_frame(shown_status, result, shown_error));
+}
+
+bool IdentifyJobs::store_end(Job& job, const std::string& status, const nlohmann::json& result,
+                             const std::string& error, std::string& why) {
+    const auto t0 = std::chrono::steady_clock::now();
+    for (int attempt = 1;; ++attempt) {
+        bool transient = false;
+        try {
+            store_.finish_identification(job.id, status, result, error);
+            if (attempt > 1)
+                log::info("identify", "the store took the job's end after " + std::to_string(attempt) + " tries",
+                          {0, job.id});
+            return true;
+        } catch (const db::Error& e) {
+            why = e.what();
+            transient = e.transient();
+        } catch (const std::exception& e) {
+            why = e.what();
+        }
+        const auto window = job.stopping ? kStoreRetryStopping : kStoreRetry;
+        const auto waited = std::chrono::steady_clock::now() - t0;
+        if (waited >= window) {
+            log::error("identify",
+                       "the job's end (" + status + ") could not be stored after " + std::to_string(attempt) +
+                           " tries: " + why + "; it is kept in memory until the server stops",
+                       {0, job.id});
+            return false;
+        }
+        if (attempt == 1)
+            log::warn("identify",
+                      "the job's end could not be stored (" + why + "); retrying" +
+                          (transient ? " every 100 ms" : " every 500 ms"),
+                      {0, job.id});
+        std::this_thread::sleep_for(transient ? std::chrono::milliseconds(100) : std::chrono::milliseconds(500));
+    }
 }
 
 void IdentifyJobs::add_routes() {
     Router& router = server_.router();
-    router.add("POST", "/api/identify", [this](const Request& req, const Params&) {
-        const nlohmann::json body = parse_json_body(req.body, server_.config().max_json_depth);
-        if (!body.is_object()) throw HttpError{400, "the identify spec must be a JSON object (docs/cli.md, \"identify\")", "body", "value"};
-        std::string name;
-        if (body.contains("name")) {
-            if (!body["name"].is_string()) throw HttpError{400, "name must be a string", "name", "value"};
-            name = body["name"].get<std::string>();
-            check_name(name, server_.config().max_name_bytes);
-        }
-        auto prepared = std::make_shared<PreparedJob>();
-        const std::int64_t limit = server_.config().max_identify_samples;
-        prepared->prepared =
-            requests::prepare_identification(body, stored_runs(store_, std::make_shared<std::int64_t>(limit), limit));  // a 400 for any bad field
-        std::lock_guard<std::mutex> lock(jobs_mutex_);
-        reap_finished();
-        if (jobs_.size() >= server_.config().max_identify_jobs)
-            throw HttpError{429, std::to_string(jobs_.size()) + " identification(s) running, the most at once (limit "
-                                     "max_identify_jobs): wait for it to end or cancel it",
-                            "", "busy"};
-        auto job = std::make_shared<Job>();
-        job->id = store_.create_identification(name, prepared->prepared.plant->id(), body, prepared->prepared.estimation_runs,
-                                               prepared->prepared.validation_runs);
-        jobs_[job->id] = job;
-        job->thread = std::thread([this, job, prepared] { run(job, prepared); });
-        log::info("identify", "identification of " + std::to_string(prepared->prepared.estimate.size()) + " " +
-                                  prepared->prepared.plant->id() + " parameter(s) from " +
-                                  std::to_string(prepared->prepared.data.size()) + " run(s) started",
-                  {0, job->id});
-        return json_response(202, {{"id", job->id}, {"status", "running"}});
-    }, true);
-    router.add("GET", "/api/identify", [this](const Request& req, const Params&) {
-        const auto q = query_of(req.target);
-        const auto limit = int_param(q, "limit", 50, 1, 1000), offset = int_param(q, "offset", 0, 0, 1LL << 40);
-        nlohmann::json list = nlohmann::json::array();
-        for (const auto& r : store_.list_identifications(limit, offset)) list.push_back(row_json(r, false));
-        return json_response(200, {{"identifications", list}, {"total", store_.count_identifications()}, {"limit", limit},
-                                   {"offset", offset}});
-    });
-    router.add("GET", "/api/identify/{id}", [this](const Request&, const Params& p) {
-        const std::int64_t id = id_param(p, "identification");
-        const auto row = store_.get_identification(id);
-        if (!row) throw HttpError{404, "no identification " + p.at("id"), "id", "not_found"};
-        nlohmann::json j = row_json(*row, true);
-        const std::shared_ptr<Job> job = find_job(id);
-        if (job && row->status == "running") {
-            std::lock_guard<std::mutex> lock(job->mutex);
-            nlohmann::json cost = nlohmann::json::array();
-            for (const auto& m : job->iterations) cost.push_back(m["cost"]);
-            j["progress"] = {{"iterations", job->iterations.size()}, {"cost", cost}, {"cancelling", job->cancel.load()}};
-        }
-        return json_response(200, j);
-    });
-    router.add("POST", "/api/identify/{id}/cancel", [this](const Request&, const Params& p) {
-        const std::int64_t id = id_param(p, "identification");
-        std::lock_guard<std::mutex> lock(jobs_mutex_);
-        const auto it = jobs_.find(id);
-        if (it == jobs_.end() || it->second->finished) {
-            const auto row = store_.get_identification(id);
-            if (!row) throw HttpError{404, "no identification " + p.at("id"), "id", "not_found"};
-            throw HttpError{409, "identification " + p.at("id") + " is not running (status " + row->status + ")", "id", "conflict"};
-        }
-        it->second->cancel = true;
-        log::info("identify", "identification cancelled by the user: it ends after the iteration in progress", {0, id});
-        return json_response(202, {{"id", id}, {"status", "cancelling"}});
-    });
+    router.add("POST", "/api/identify", store_guarded([this](const Request& req, const Params&) {
+                   const nlohmann::json body = parse_json_body(req.body, server_.config().max_json_depth);
+                   if (!body.is_object())
+                       throw HttpError{400, "the identify spec must be a JSON object (docs/cli.md, \"identify\")",
+                                       "body", "value"};
+                   std::string name;
+                   if (body.contains("name")) {
+                       if (!body["name"].is_string()) throw HttpError{400, "name must be a string", "name", "value"};
+                       name = body["name"].get<std::string>();
+                       check_name(name, server_.config().max_name_bytes);
+                   }
+                   auto prepared = std::make_shared<PreparedJob>();
+                   const std::int64_t limit = server_.config().max_identify_samples;
+                   prepared->prepared = requests::prepare_identification(
+                       body, stored_runs(store_, std::make_shared<std::int64_t>(limit), limit),
+                       server_.config().max_substeps_per_sample);  // a 400 for any bad field
+                   std::lock_guard<std::mutex> lock(jobs_mutex_);
+                   if (stopping_)
+                       throw HttpError{503, "the server is stopping: no new identification starts", "", "busy"};
+                   reap_finished();
+                   if (running_jobs() >= server_.config().max_identify_jobs)
+                       throw HttpError{429,
+                                       std::to_string(running_jobs()) +
+                                           " identification(s) running, the most at once (limit "
+                                           "max_identify_jobs): wait for it to end or cancel it",
+                                       "", "busy"};
+                   auto job = std::make_shared<Job>();
+                   job->id = store_.create_identification(name, prepared->prepared.plant->id(), body,
+                                                          prepared->prepared.estimation_runs,
+                                                          prepared->prepared.validation_runs);
+                   jobs_[job->id] = job;
+                   job->thread = std::thread([this, job, prepared] { run(job, prepared); });
+                   log::info("identify",
+                             "identification of " + std::to_string(prepared->prepared.estimate.size()) + " " +
+                                 prepared->prepared.plant->id() + " parameter(s) from " +
+                                 std::to_string(prepared->prepared.data.size()) + " run(s) started",
+                             {0, job->id});
+                   return json_response(202, {{"id", job->id}, {"status", "running"}});
+               }),
+               true);
+    router.add("GET", "/api/identify", store_guarded([this](const Request& req, const Params&) {
+                   const auto q = query_of(req.target);
+                   const auto limit = int_param(q, "limit", 50, 1, 1000),
+                              offset = int_param(q, "offset", 0, 0, 1LL << 40);
+                   nlohmann::json list = nlohmann::json::array();
+                   for (const auto& r : store_.list_identifications(limit, offset)) list.push_back(row_json(r, false));
+                   return json_response(200, {{"identifications", list},
+                                              {"total", store_.count_identifications()},
+                                              {"limit", limit},
+                                              {"offset", offset}});
+               }));
+    router.add("GET", "/api/identify/{id}", store_guarded([this](const Request&, const Params& p) {
+                   const std::int64_t id = id_param(p, "identification");
+                   const auto row = store_.get_identification(id);
+                   if (!row) throw HttpError{404, "no identification " + p.at("id"), "id", "not_found"};
+                   nlohmann::json j = row_json(*row, true);
+                   const std::shared_ptr<Job> job = find_job(id);
+                   if (job && j.at("status") == "running") {
+                       std::lock_guard<std::mutex> lock(job->mutex);
+                       nlohmann::json cost = nlohmann::json::array();
+                       for (const auto& m : job->iterations) cost.push_back(m["cost"]);
+                       j["progress"] = {
+                           {"iterations", job->iterations.size()}, {"cost", cost}, {"cancelling", job->cancel.load()}};
+                   }
+                   return json_response(200, j);
+               }));
+    router.add("POST", "/api/identify/{id}/cancel", store_guarded([this](const Request&, const Params& p) {
+                   const std::int64_t id = id_param(p, "identification");
+                   std::shared_ptr<Job> job;
+                   {
+                       std::lock_guard<std::mutex> lock(jobs_mutex_);
+                       const auto it = jobs_.find(id);
+                       if (it != jobs_.end() && !it->second->finished) {
+                           it->second->cancel = true;
+                           job = it->second;
+                       }
+                   }
+                   if (!job) {
+                       const auto row = store_.get_identification(id);
+                       if (!row) throw HttpError{404, "no identification " + p.at("id"), "id", "not_found"};
+                       throw HttpError{409,
+                                       "identification " + p.at("id") + " is not running (status " +
+                                           row_json(*row, false).at("status").get<std::string>() + ")",
+                                       "id", "conflict"};
+                   }
+                   log::info("identify", "identification cancelled by the user: it ends within a model step", {0, id});
+                   return json_response(202, {{"id", id}, {"status", "cancelling"}});
+               }));
     router.add_websocket("/ws/identify/{id}", [this](const Request&, const Params& p) {
         const std::int64_t id = id_param(p, "identification");
         if (!store_.get_identification(id)) throw HttpError{404, "no identification " + p.at("id"), "id", "not_found"};
@@ -281,7 +444,11 @@ void IdentifyJobs::add_routes() {
             const auto row = store_.get_identification(id);
             std::vector<nlohmann::json> its;
             const std::shared_ptr<Job> job = find_job(id);
-            const bool over = !row || row->status != "running";
+            // Over in the store, or ended in memory (an end the store did not take, or one
+            // being stored right now: its done frame is sent live too, and the session stops
+            // at the first).
+            const bool ended_in_memory = job && job->finished;
+            const bool over = !row || row->status != "running" || ended_in_memory;
             if (job) {
                 std::lock_guard<std::mutex> lock(job->mutex);
                 its = job->iterations;
@@ -295,7 +462,12 @@ void IdentifyJobs::add_routes() {
                 piece.frames.push_back(iteration_frame(its[static_cast<std::size_t>(k)], k));
             piece.next = std::max<std::int64_t>(from, static_cast<std::int64_t>(its.size()));
             piece.caught_up = true;
-            if (over && row) piece.frames.push_back(job_done_frame(row->status, row->result, row->error));
+            if (over && row && ended_in_memory && row->status == "running") {
+                std::lock_guard<std::mutex> lock(job->mutex);
+                piece.frames.push_back(job_done_frame(job->status, job->result, job->error));
+            } else if (over && row) {
+                piece.frames.push_back(job_done_frame(row->status, row->result, row->error));
+            }
             return piece;
         };
         return route;

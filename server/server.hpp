@@ -47,6 +47,9 @@ struct Config {
     // Samples one identification may read from the store, all its runs together (each sample
     // costs the fit about 2 outputs x (parameters + states) x 8 bytes of Jacobian): 400 past it.
     std::int64_t max_identify_samples = 400'000;
+    // RK4 substeps one sample interval of an identification's data may need (a gap in t at
+    // options.max_step_s): 400 past it, before the job starts (a 1e5 s gap at 1 ms is 1e8).
+    std::int64_t max_substeps_per_sample = 10'000;
     double min_realtime_dt_s = 1e-4;      // 10 kHz: a real-time run's shortest sample period
     std::int64_t max_samples_per_run = 4'000'000;  // rows a run may record (4,000 s at 1 kHz)
     // Memory for the recordings of the runs in progress (each holds its run's rows until it
