@@ -2,8 +2,13 @@
 
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/signal_set.hpp>
+#include <unistd.h>
+
+#include <atomic>
 #include <cerrno>
+#include <chrono>
 #include <cmath>
+#include <condition_variable>
 #include <csignal>
 #include <cstdlib>
 #include <cstring>
@@ -11,8 +16,10 @@
 #include <type_traits>
 #include <exception>
 #include <iostream>
+#include <mutex>
 #include <stdexcept>
 #include <string>
+#include <thread>
 
 #include "cli/output.hpp"
 #include "core/log/logger.hpp"
@@ -28,7 +35,8 @@ const char* const kServeUsage =
     "  --rig PORT: a serial rig (the Arduino pendulum's firmware) runs may name as rig.port, e.g. /dev/ttyACM0\n"
     "  the token may also come from the environment: FULCRUM_TOKEN (--token is visible to every user in ps)\n"
     "  limits (docs/api.md): max_json_depth, max_states, max_connections, worker_threads, max_queued_heavy,\n"
-    "  max_name_bytes, max_runs, max_realtime_runs, max_identify_jobs, max_identify_samples, min_realtime_dt_s, max_samples_per_run,\n"
+    "  max_name_bytes, max_runs, max_realtime_runs, max_identify_jobs, max_identify_samples, max_substeps_per_sample,\n"
+    "  min_realtime_dt_s, max_samples_per_run,\n"
     "  max_recording_bytes, disk_reserve_bytes, max_db_bytes, body_limit, ws_queue_bytes";
 
 // --limit NAME=VALUE onto the config; false (with `why`) for an unknown name or a bad value.
@@ -65,6 +73,7 @@ bool set_limit(server::Config& c, const std::string& arg, std::string& why) {
     if (name == "max_realtime_runs") return whole(c.max_realtime_runs, 0);
     if (name == "max_identify_jobs") return whole(c.max_identify_jobs, 1);
     if (name == "max_identify_samples") return whole(c.max_identify_samples, 2);
+    if (name == "max_substeps_per_sample") return whole(c.max_substeps_per_sample, 1);
     if (name == "max_samples_per_run") return whole(c.max_samples_per_run, 1);
     if (name == "max_recording_bytes") return whole(c.max_recording_bytes, 0);
     if (name == "disk_reserve_bytes") return whole(c.disk_reserve_bytes, 0);
@@ -101,6 +110,50 @@ void say(const std::string& message) {
     log::info("serve", message);
     std::cout << "fulcrum serve: " << message << std::endl;
 }
+
+// The backstop of a stop: armed at the signal, it ends the process (status 1) when the stop
+// has not finished by the deadline, whatever hangs (a store write, a thread that does not
+// join), saying once what it abandons. The store marks what was left running interrupted at
+// the next start; the file lock goes with the process.
+class ShutdownDeadline {
+public:
+    ShutdownDeadline() = default;
+    ShutdownDeadline(const ShutdownDeadline&) = delete;
+    ShutdownDeadline& operator=(const ShutdownDeadline&) = delete;
+    ~ShutdownDeadline() {
+        {
+            std::lock_guard<std::mutex> lock(mutex_);
+            done_ = true;
+        }
+        cv_.notify_all();
+        if (thread_.joinable()) thread_.join();
+    }
+    void arm(std::chrono::steady_clock::duration after) {
+        const auto until = std::chrono::steady_clock::now() + after;
+        thread_ = std::thread([this, until, after] {
+            std::unique_lock<std::mutex> lock(mutex_);
+            if (cv_.wait_until(lock, until, [this] { return done_; })) return;
+            const auto ms = std::chrono::duration_cast<std::chrono::milliseconds>(after).count();
+            log::error("serve", "the stop did not finish within " + std::to_string(ms) + " ms of the signal: " +
+                                    "abandoning " + phase_.load() + "; exiting now (status 1), the next start marks " +
+                                    "anything left running interrupted");
+            std::cout.flush();
+            ::_exit(1);
+        });
+    }
+    // What the stop is doing now, for the deadline's message (a string literal).
+    void phase(const char* what) { phase_ = what; }
+
+private:
+    std::mutex mutex_;
+    std::condition_variable cv_;
+    bool done_ = false;
+    std::atomic<const char*> phase_{"the stop"};
+    std::thread thread_;
+};
+
+// A stop ends within this of the signal, a second before a supervisor's usual 5 s.
+constexpr auto kStopDeadline = std::chrono::seconds(4);
 
 }  // namespace
 
@@ -166,6 +219,9 @@ int serve_command(int argc, char** argv) {
         }
     }
 
+    // Outlives the server and the lab below: their destructors (joining the identification
+    // jobs, closing the store) are within the deadline too.
+    ShutdownDeadline deadline;
     try {
         server::Server srv(config);
         // The run store and the runs API; a run left running by a crash is marked
@@ -185,14 +241,20 @@ int serve_command(int argc, char** argv) {
             std::to_string(srv.port()) + (config.token.empty() ? "" : " (bearer token required)") +
             (config.web_root.empty() ? "" : ", web root " + config.web_root));
         signals_ioc.run();
+        deadline.arm(kStopDeadline);
         say("signal " + std::to_string(received) + ", stopping");
-        lab.stop_all();  // running runs stop safely (input to zero) and are stored as stopped
+        // Running runs stop safely (input to zero) and are stored as stopped; identification
+        // jobs end within a model substep and are stored as interrupted.
+        deadline.phase("stopping the runs and identification jobs");
+        lab.stop_all();
+        deadline.phase("closing the server's connections");
         srv.stop();
-        say("stopped");
-        return 0;
+        deadline.phase("joining the identification jobs and closing the store");
     } catch (const std::exception& e) {
         return print_error(e.what(), "", "serve", 2);
     }
+    say("stopped");
+    return 0;
 }
 
 }  // namespace fulcrum::cli
