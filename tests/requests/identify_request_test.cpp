@@ -5,6 +5,7 @@
 // and the conversion are what is tested.
 #include "requests/identify_request.hpp"
 
+#include <atomic>
 #include <catch2/catch.hpp>
 #include <cmath>
 #include <cstdio>
@@ -263,4 +264,31 @@ TEST_CASE("identify request: bad inputs name the field", "[identify][errors]") {
         s.erase("data");
         expect_field(s, "data", "give a list of runs");
     }
+}
+
+TEST_CASE(
+    "identify request: a gap in t needing more than max_substeps_per_sample RK4 substeps a sample is refused naming "
+    "the entry, the rows and the limit; a cancel flag stops the work within a substep",
+    "[identify][issue19]") {
+    Files files;
+    const std::string path = temp_path("gap");
+    files.paths = {path};
+    {
+        std::ofstream out(path);
+        out << "time_ms,arm_deg,pend_rad,volts\n0,0,3.14159,0\n1e8,0,3.14159,0\n2e8,0,3.14159,0\n";
+    }
+    json spec = base_spec(path);
+    spec["estimate"] = json::object();
+    expect_field(spec, "data[0]", "max_substeps_per_sample");
+    spec["estimate"] = {{"b_r", {{"initial", 0.005}}}};
+    expect_field(spec, "data[0]", "between rows 0 and 1");
+    // The limit as given: at 1e9 the same data are accepted, and a set cancel flag ends the
+    // fit at its first substep (the estimate so far, no fits) instead of 1e8 substeps a sample.
+    auto p = fulcrum::requests::prepare_identification(spec, fulcrum::requests::csv_file_source, 1'000'000'000);
+    std::atomic<bool> cancel{true};
+    p.options.simulation.cancel = &cancel;
+    const json r = fulcrum::requests::identify(p);
+    CHECK(r.at("cancelled") == true);
+    CHECK(r.at("parameters").at("b_r").at("value").get<double>() == Approx(0.005));
+    CHECK_FALSE(r.contains("fit"));
 }

@@ -2,6 +2,9 @@
 // stored and exported like any run, then identified from the store over the real API, the
 // cost streamed over a real WebSocket, cancelled, refused when busy; the store's rows checked.
 // The data are synthetic QUBE runs with known parameters (tests/support/synthetic_qube.hpp).
+#include <sqlite3.h>
+
+#include <atomic>
 #include <catch2/catch.hpp>
 #include <chrono>
 #include <cmath>
@@ -13,6 +16,7 @@
 #include "server/lab.hpp"
 #include "server/server.hpp"
 #include "support/http_client.hpp"
+#include "support/serve_fixture.hpp"
 #include "support/synthetic_qube.hpp"
 
 namespace {
@@ -353,4 +357,230 @@ TEST_CASE("identify over the API, closed loop: a balancing QUBE run with a PRBS 
     // without the stored run's excitation would sit still and fit well under 99 %.
     for (const char* out : {"arm", "pendulum"})
         CHECK(j.at("result").at("fit").at("estimation").at(0).at("outputs").at(out).at("fit_percent").get<double>() > 99.0);
+}
+
+// ---- issue 19: bounded jobs against the real `fulcrum serve` process -----------------------
+
+namespace {
+
+using fulcrum::test::ServeFixture;
+
+// A second connection to the server's file from this (another) process, holding its write
+// lock while it lives (BEGIN IMMEDIATE), as another program would.
+struct WriteLock {
+    sqlite3* db = nullptr;
+    explicit WriteLock(const std::string& path) {
+        REQUIRE(sqlite3_open(path.c_str(), &db) == SQLITE_OK);
+        sqlite3_busy_timeout(db, 10000);
+        REQUIRE(sqlite3_exec(db, "BEGIN IMMEDIATE", nullptr, nullptr, nullptr) == SQLITE_OK);
+    }
+    ~WriteLock() {
+        sqlite3_exec(db, "ROLLBACK", nullptr, nullptr, nullptr);
+        sqlite3_close(db);
+    }
+};
+
+// The pendulum hanging at rest, the input 0, `rows` samples `dt_ms` apart (time_ms may jump:
+// `times_ms` overrides the even spacing).
+std::string resting_csv(int rows, double dt_ms, const std::vector<double>& times_ms = {}) {
+    std::ostringstream out;
+    out << std::setprecision(17) << "time_ms,arm_deg,pend_rad,volts\n";
+    for (int k = 0; k < rows; ++k)
+        out << (times_ms.empty() ? k * dt_ms : times_ms[static_cast<std::size_t>(k)]) << ",0,3.141592653589793,0\n";
+    return out.str();
+}
+
+std::int64_t import_run(ServeFixture& s, const std::string& csv) {
+    const auto r = s.post("/api/runs/import", import_body(csv));
+    INFO(r.body);
+    REQUIRE(r.status == 201);
+    return r.json_body().at("id").get<std::int64_t>();
+}
+
+// A fit whose every model evaluation takes seconds: 300 samples 0.1 s apart at max_step_s
+// 1e-5 are 10,000 RK4 substeps a sample (the default max_substeps_per_sample, allowed),
+// 3 million an evaluation on the Sensitivity scalar.
+nlohmann::json slow_spec(std::int64_t run) {
+    return {{"plant", "qube"},
+            {"data", {{{"run_id", run}}}},
+            {"estimate", {{"b_r", {{"initial", 0.005}, {"min", 1e-5}, {"max", 0.1}}}}},
+            {"options", {{"max_step_s", 1e-5}}}};
+}
+
+nlohmann::json identification(ServeFixture& s, std::int64_t id) {
+    return fulcrum::test::get(s.port, "/api/identify/" + std::to_string(id)).json_body();
+}
+
+// Polls until the job is no longer running or `timeout_s` passes; the seconds it took.
+double wait_not_running(ServeFixture& s, std::int64_t id, double timeout_s, nlohmann::json& j) {
+    const auto t0 = std::chrono::steady_clock::now();
+    for (;;) {
+        j = identification(s, id);
+        if (j.value("status", "") != "running" || fulcrum::test::seconds_since(t0) > timeout_s)
+            return fulcrum::test::seconds_since(t0);
+        std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+}
+
+// The WebSocket's messages until "done" or `timeout_s`: the read runs on a thread of its own
+// and the socket is shut when the time passes (a blocking read has no timeout of its own).
+nlohmann::json read_until_done(fulcrum::test::WsClient& ws, double timeout_s) {
+    nlohmann::json done;
+    std::atomic<bool> over{false};
+    std::thread reader([&] {
+        try {
+            for (int i = 0; i < 100'000; ++i) {
+                const nlohmann::json m = nlohmann::json::parse(ws.read());
+                if (m.value("type", "") == "done") {
+                    done = m;
+                    break;
+                }
+            }
+        } catch (const std::exception&) {
+            // the socket was shut by the timeout below, or the server closed it: no done
+        }
+        over = true;
+    });
+    const auto t0 = std::chrono::steady_clock::now();
+    while (!over && fulcrum::test::seconds_since(t0) < timeout_s)
+        std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    if (!over) {
+        boost::system::error_code ec;
+        fulcrum::test::beast::get_lowest_layer(ws.ws).socket().shutdown(boost::asio::ip::tcp::socket::shutdown_both,
+                                                                        ec);
+    }
+    reader.join();
+    return done;
+}
+
+}  // namespace
+
+TEST_CASE(
+    "identify: data with a gap needing more than max_substeps_per_sample substeps a sample are a 400 naming the entry "
+    "and the limit, for a fit and for a validation (\"estimate\": {})",
+    "[server][identify][errors][issue19]") {
+    ServeFixture s;
+    // Rows at t = 0, 1e5 and 2e5 s: 1e8 substeps of 1 ms a sample, before issue 19 hours of a core.
+    const std::int64_t gap = import_run(s, resting_csv(3, 0, {0, 1e8, 2e8}));
+    for (const nlohmann::json& estimate : {nlohmann::json{{"b_r", {{"initial", 0.005}}}}, nlohmann::json::object()}) {
+        INFO(estimate.dump());
+        const auto r =
+            s.post("/api/identify", {{"plant", "qube"}, {"data", {{{"run_id", gap}}}}, {"estimate", estimate}});
+        INFO(r.body);
+        CHECK(r.status == 400);
+        const nlohmann::json j = nlohmann::json::parse(r.body, nullptr, false);
+        CHECK(j.value("field", "") == "data[0]");
+        CHECK(j.value("kind", "") == "too_large");
+        CHECK_THAT(j.value("error", ""), Catch::Contains("max_substeps_per_sample") && Catch::Contains("10000") &&
+                                             Catch::Contains("between rows 0 and 1"));
+    }
+    // Nothing was started: the list is empty.
+    CHECK(fulcrum::test::get(s.port, "/api/identify").json_body().at("total") == 0);
+    // The limit is a limit: raised, the same data are accepted (and the job cancelled at once).
+    ServeFixture raised({"--limit", "max_substeps_per_sample=1000000000"});
+    const std::int64_t again = import_run(raised, resting_csv(3, 0, {0, 1e8, 2e8}));
+    const auto ok = raised.post(
+        "/api/identify", {{"plant", "qube"}, {"data", {{{"run_id", again}}}}, {"estimate", nlohmann::json::object()}});
+    INFO(ok.body);
+    REQUIRE(ok.status == 202);
+    const std::int64_t id = ok.json_body().at("id");
+    CHECK(raised.post("/api/identify/" + std::to_string(id) + "/cancel", nlohmann::json::object()).status == 202);
+    nlohmann::json j;
+    wait_not_running(raised, id, 10, j);
+    CHECK(j.at("status") == "cancelled");
+}
+
+TEST_CASE("identify: a job whose model evaluations take seconds is cancelled within 1 s",
+          "[server][identify][issue19]") {
+    ServeFixture s;
+    const std::int64_t run = import_run(s, resting_csv(300, 100));
+    const auto started = s.post("/api/identify", slow_spec(run));
+    INFO(started.body);
+    REQUIRE(started.status == 202);
+    const std::int64_t id = started.json_body().at("id");
+    std::this_thread::sleep_for(std::chrono::milliseconds(500));  // inside the first evaluation
+    REQUIRE(identification(s, id).at("status") == "running");
+    const auto t0 = std::chrono::steady_clock::now();
+    REQUIRE(s.post("/api/identify/" + std::to_string(id) + "/cancel", nlohmann::json::object()).status == 202);
+    nlohmann::json j;
+    const double latency_s = wait_not_running(s, id, 30, j);
+    (void)t0;
+    WARN("cancel to status " << j.value("status", "") << ": " << latency_s << " s");
+    CHECK(j.at("status") == "cancelled");
+    CHECK(latency_s < 1.0);
+    CHECK(j.at("result").at("cancelled") == true);
+    CHECK(j.at("result").at("parameters").contains("b_r"));  // the estimate so far
+}
+
+TEST_CASE("identify while another process holds the database's write lock answers 503 busy, as runs do",
+          "[server][identify][store][issue19]") {
+    ServeFixture s;
+    const std::int64_t run = import_run(s, resting_csv(50, 10));
+    {
+        WriteLock other(s.db);
+        const auto r =
+            s.post("/api/identify",
+                   {{"plant", "qube"}, {"data", {{{"run_id", run}}}}, {"estimate", nlohmann::json::object()}});
+        INFO(r.body);
+        CHECK(r.status == 503);
+        CHECK(nlohmann::json::parse(r.body, nullptr, false).value("kind", "") == "busy");
+        // The runs API says the same.
+        CHECK(s.post("/api/runs", fulcrum::test::seesaw_run(1, false)).status == 503);
+    }
+    // Released: the same request is taken.
+    const auto r = s.post("/api/identify",
+                          {{"plant", "qube"}, {"data", {{{"run_id", run}}}}, {"estimate", nlohmann::json::object()}});
+    CHECK(r.status == 202);
+}
+
+TEST_CASE(
+    "identify: a result the store cannot take is retried, and one it never takes ends the job (never running) with "
+    "the WebSocket's done saying so",
+    "[server][identify][store][issue19]") {
+    ServeFixture s;
+    const std::int64_t run = import_run(s, resting_csv(300, 100));
+    SECTION("the store busy for 1 s: the end is stored when it is released") {
+        const auto started = s.post("/api/identify", slow_spec(run));
+        REQUIRE(started.status == 202);
+        const std::int64_t id = started.json_body().at("id");
+        std::this_thread::sleep_for(std::chrono::milliseconds(300));
+        {
+            WriteLock other(s.db);
+            REQUIRE(s.post("/api/identify/" + std::to_string(id) + "/cancel", nlohmann::json::object()).status == 202);
+            std::this_thread::sleep_for(std::chrono::seconds(1));
+        }
+        nlohmann::json j;
+        wait_not_running(s, id, 10, j);
+        CHECK(j.at("status") == "cancelled");
+        CHECK_FALSE(j.contains("stored"));
+        CHECK(s.stop());
+        s.start();  // the stored row, not memory
+        CHECK(identification(s, id).at("status") == "cancelled");
+    }
+    SECTION("the store busy for good: the job ends failed in memory, the WebSocket gets done") {
+        const auto started = s.post("/api/identify", slow_spec(run));
+        REQUIRE(started.status == 202);
+        const std::int64_t id = started.json_body().at("id");
+        fulcrum::test::WsClient ws;
+        ws.connect(s.port, "/ws/identify/" + std::to_string(id));
+        std::this_thread::sleep_for(std::chrono::milliseconds(300));
+        nlohmann::json done, j;
+        {
+            WriteLock other(s.db);
+            REQUIRE(s.post("/api/identify/" + std::to_string(id) + "/cancel", nlohmann::json::object()).status == 202);
+            done = read_until_done(ws, 15);
+            wait_not_running(s, id, 15, j);
+        }
+        INFO(done.dump());
+        REQUIRE(done.value("type", "") == "done");
+        CHECK(done.at("status") == "failed");
+        CHECK_THAT(done.value("error", ""), Catch::Contains("could not be stored"));
+        CHECK(j.at("status") == "failed");
+        CHECK(j.value("stored", true) == false);
+        CHECK_THAT(j.value("error", ""), Catch::Contains("could not be stored"));
+        // Released, then stopped: the end kept in memory goes to the store at the stop.
+        CHECK(s.stop());
+        s.start();
+        CHECK(identification(s, id).at("status") == "failed");
+    }
 }
