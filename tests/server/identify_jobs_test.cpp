@@ -455,10 +455,8 @@ nlohmann::json read_until_done(fulcrum::test::WsClient& ws, double timeout_s) {
 
 }  // namespace
 
-TEST_CASE(
-    "identify: data with a gap needing more than max_substeps_per_sample substeps a sample are a 400 naming the entry "
-    "and the limit, for a fit and for a validation (\"estimate\": {})",
-    "[server][identify][errors][issue19]") {
+TEST_CASE("identify: a gap in t past max_substeps_per_sample is a 400 naming the entry and the limit, estimate {} too",
+          "[server][identify][errors][issue19]") {
     ServeFixture s;
     // Rows at t = 0, 1e5 and 2e5 s: 1e8 substeps of 1 ms a sample, before issue 19 hours of a core.
     const std::int64_t gap = import_run(s, resting_csv(3, 0, {0, 1e8, 2e8}));
@@ -512,7 +510,7 @@ TEST_CASE("identify: a job whose model evaluations take seconds is cancelled wit
     CHECK(j.at("result").at("parameters").contains("b_r"));  // the estimate so far
 }
 
-TEST_CASE("identify while another process holds the database's write lock answers 503 busy, as runs do",
+TEST_CASE("identify while another process holds the write lock answers 503 busy, as runs do",
           "[server][identify][store][issue19]") {
     ServeFixture s;
     const std::int64_t run = import_run(s, resting_csv(50, 10));
@@ -533,10 +531,8 @@ TEST_CASE("identify while another process holds the database's write lock answer
     CHECK(r.status == 202);
 }
 
-TEST_CASE(
-    "identify: a result the store cannot take is retried, and one it never takes ends the job (never running) with "
-    "the WebSocket's done saying so",
-    "[server][identify][store][issue19]") {
+TEST_CASE("identify: an end the store cannot take is retried; one it never takes ends the job, the WebSocket gets done",
+          "[server][identify][store][issue19]") {
     ServeFixture s;
     const std::int64_t run = import_run(s, resting_csv(300, 100));
     SECTION("the store busy for 1 s: the end is stored when it is released") {
