@@ -21,6 +21,8 @@ std::string job_topic(std::int64_t id) { return "identify:" + std::to_string(id)
 // the server stops (its shutdown deadline is 4 s, cli/serve_command.cpp).
 constexpr auto kStoreRetry = std::chrono::seconds(5);
 constexpr auto kStoreRetryStopping = std::chrono::seconds(1);
+// How long a stop waits for the jobs to end (each within a model substep and kStoreRetryStopping).
+constexpr auto kStopWait = std::chrono::seconds(2);
 // Ended jobs whose result the store never took, kept in memory for GET and the WebSocket.
 constexpr std::size_t kMaxUnstored = 16;
 
@@ -162,11 +164,24 @@ IdentifyJobs::~IdentifyJobs() {
 }
 
 void IdentifyJobs::cancel_all() {
-    std::lock_guard<std::mutex> lock(jobs_mutex_);
-    stopping_ = true;
-    for (auto& [id, job] : jobs_) {
-        job->stopping = true;
-        job->cancel = true;
+    std::vector<std::shared_ptr<Job>> jobs;
+    {
+        std::lock_guard<std::mutex> lock(jobs_mutex_);
+        stopping_ = true;
+        for (auto& [id, job] : jobs_) {
+            job->stopping = true;
+            job->cancel = true;
+            jobs.push_back(job);
+        }
+    }
+    // Not under the lock: GET and the WebSocket's replay look jobs up meanwhile.
+    const auto until = std::chrono::steady_clock::now() + kStopWait;
+    for (const auto& job : jobs) {
+        while (!job->returned && std::chrono::steady_clock::now() < until)
+            std::this_thread::sleep_for(std::chrono::milliseconds(5));
+        if (!job->returned)
+            log::warn("identify", "the job has not ended 2 s after the stop; the server stops without its done frame",
+                      {0, job->id});
     }
 }
 
@@ -305,6 +320,7 @@ void IdentifyJobs::run(std::shared_ptr<Job> job, std::shared_ptr<PreparedJob> p)
     }
     job->finished = true;
     server_.state().send(job_topic(job->id), job_done_frame(shown_status, result, shown_error));
+    job->returned = true;
 }
 
 bool IdentifyJobs::store_end(Job& job, const std::string& status, const nlohmann::json& result,

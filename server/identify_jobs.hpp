@@ -42,7 +42,8 @@ public:
 
     void add_routes();
     // The server stops: every job is cancelled (it ends `interrupted` within a model substep)
-    // and new ones are refused (503).
+    // and new ones are refused (503). Waits (at most 2 s) for the jobs to have sent their
+    // done frames, so none is sent while the server closes its sessions.
     void cancel_all();
 
 private:
@@ -51,6 +52,7 @@ private:
         // cancel: the user's or the server's (read inside every model substep); stopping: the
         // server's, so the job ends `interrupted`, not `cancelled`.
         std::atomic<bool> cancel{false}, stopping{false}, finished{false};
+        std::atomic<bool> returned{false};       // run() is over, its done frame sent (cancel_all waits for it)
         std::mutex mutex;                        // guards iterations and the end below
         std::vector<nlohmann::json> iterations;  // one message each, as sent
         // Once finished: the end as the job's clients see it; stored == false when the store
