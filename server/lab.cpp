@@ -171,8 +171,14 @@ Lab::~Lab() {
 bool Lab::maintenance_idle(double timeout_s) { return janitor_->idle(timeout_s); }
 
 void Lab::stop_all() {
+    // Both at once: a job ends within a model substep, a run within a sample, and each then
+    // waits a bounded time for the store (RunManager::kShutdownWaitS + 1 s, the jobs' 2 s).
+    // Overlapped, the whole stop stays inside fulcrum serve's 4 s deadline after the signal.
+    std::thread jobs([this] {
+        if (identify_) identify_->cancel_all();
+    });
     if (manager_) manager_->stop_all();
-    if (identify_) identify_->cancel_all();
+    jobs.join();
 }
 
 void Lab::on_started(std::int64_t id) {

@@ -83,7 +83,7 @@ void RunManager::stop_all(double timeout_s) {
     log::error("runs", std::to_string(runs_.size()) + " runs' data did not reach the store within " +
                            std::to_string(timeout_s).substr(0, 4) + " s of the stop; giving up on it");
     giving_up_ = true;
-    const bool gone = cv_.wait_for(lock, std::chrono::seconds(2), [this] { return runs_.empty(); });
+    const bool gone = cv_.wait_for(lock, std::chrono::seconds(1), [this] { return runs_.empty(); });
     giving_up_ = false;
     if (!gone)
         log::error("runs",

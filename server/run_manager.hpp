@@ -71,7 +71,7 @@ public:
     static constexpr double kEndRetryS = 10.0;
     // How long stop_all waits for the runs' data to reach the sink before it gives up on
     // those the sink cannot take (their ends go to on_end_lost, their untaken rows are lost).
-    static constexpr double kShutdownWaitS = 3.0;
+    static constexpr double kShutdownWaitS = 2.0;
 
     explicit RunManager(RunSink& sink, std::size_t batch_rows = 100);
     ~RunManager();  // stops every run (input to zero, status stopped) and joins
@@ -95,7 +95,7 @@ public:
     // True until the run's end (status, result) has reached the sink.
     bool running(std::int64_t id) const;
     std::size_t active() const;
-    // Stops every run and waits, at most about timeout_s (+ 2 s for the writer's last pass),
+    // Stops every run and waits, at most about timeout_s (+ 1 s for the writer's last pass),
     // for their data to reach the sink; past it, a run whose loop has ended but whose data
     // the sink keeps refusing is given up (on_end_lost). Never waits forever on the sink.
     void stop_all(double timeout_s = kShutdownWaitS);
