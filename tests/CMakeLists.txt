@@ -94,7 +94,10 @@ add_test(NAME test_names_have_no_semicolons
 
 # The dashboard end to end: node's test runner drives Debian's Chromium with playwright-core
 # (node_modules, from `npm ci`) against a real `fulcrum serve`. Screenshots of every step go
-# to build/web-artifacts/.
+# to build/web-artifacts/. NODE_EXECUTABLE is a cache variable, node on PATH by default: point
+# the suites at another node with -DNODE_EXECUTABLE=/path/to/node (Debian 12's own 18.20 beside
+# a newer one, say: the suites must pass on both, and web/js/package.json makes the dashboard's
+# .js files ES modules for Node 18, which does not detect the syntax).
 find_program(NODE_EXECUTABLE node REQUIRED)
 foreach(suite dashboard realtime keyboard design_input run_input scope token test_plant rig identify verdict snippets reuse layout help a11y analysis)
   add_test(NAME "web: ${suite}"
