@@ -36,7 +36,8 @@ find_package(nlohmann_json 3.11 REQUIRED)
 # matrices are 4 x 4 to 10 x 10, so those threads only cost (kernel time in every fast run),
 # and its CPU-specific kernels could move the last bits of results the tests pin. Static
 # archives make every binary the same whatever the alternatives select on the machine that
-# runs it; tests/core/runtime/blas_threads_test.cpp fails if a threaded BLAS gets loaded.
+# runs it; tests/core/runtime/blas_threads_test.cpp fails if a threaded BLAS gets loaded
+# (Ceres' own libblas.so.3: below).
 # (The normal variables below shadow any cached SLICOT_LIBRARY of an older build directory.)
 set(FULCRUM_LIBDIR /usr/lib/${CMAKE_LIBRARY_ARCHITECTURE})
 find_file(FULCRUM_REFERENCE_LAPACK liblapack.a PATHS ${FULCRUM_LIBDIR}/lapack NO_DEFAULT_PATH)
@@ -49,6 +50,28 @@ endif()
 set(SLICOT_LIBRARY ${FULCRUM_SLICOT_STATIC})
 # gfortran's runtime (found by the compiler driver in GCC's own directory) and libm after them.
 set(LAPACK_LIBRARIES ${FULCRUM_REFERENCE_LAPACK} ${FULCRUM_REFERENCE_BLAS} gfortran m)
+# The shared libraries that load libblas.so.3 and liblapack.so.3 themselves: Debian's Ceres
+# (core/identify) needs liblapack.so.3, and its CHOLMOD and SPQR both, found through their
+# RUNPATH $ORIGIN, i.e. /usr/lib/<arch>/libblas.so.3, the alternatives' link: OpenBLAS on a
+# machine with numpy or scipy, whose threads start when it is mapped, before main (so neither
+# a call at start-up nor an environment set in main can stop them; a re-exec with
+# OPENBLAS_NUM_THREADS=1 could, at the cost of a second start of every process and of OpenBLAS
+# still in it). Instead the loader never picks OpenBLAS: every program names the reference
+# libblas.so.3 and liblapack.so.3 itself (NEEDED, at the end of its link line, so that the
+# static archives above still resolve our own calls), and finds them through a DT_RPATH
+# (--disable-new-dtags) on their own directories. The program's NEEDED are mapped before any
+# library's, so a library's later request for libblas.so.3 gets the one mapped already; and a
+# DT_RPATH, unlike a DT_RUNPATH, is searched before LD_LIBRARY_PATH, so neither the
+# alternatives nor LD_LIBRARY_PATH bring OpenBLAS in (the suite's "OpenBLAS on the library
+# path" test runs blas_threads_test with LD_LIBRARY_PATH on OpenBLAS's directory).
+find_file(FULCRUM_REFERENCE_BLAS_SO libblas.so.3 PATHS ${FULCRUM_LIBDIR}/blas NO_DEFAULT_PATH)
+find_file(FULCRUM_REFERENCE_LAPACK_SO liblapack.so.3 PATHS ${FULCRUM_LIBDIR}/lapack NO_DEFAULT_PATH)
+if(NOT FULCRUM_REFERENCE_BLAS_SO OR NOT FULCRUM_REFERENCE_LAPACK_SO)
+  message(FATAL_ERROR "the reference libblas.so.3 or liblapack.so.3 is missing: "
+                      "apt-get install libblas3 liblapack3 (scripts/install-deps.sh)")
+endif()
+set(CMAKE_CXX_STANDARD_LIBRARIES
+    "-Wl,--disable-new-dtags -Wl,-rpath,${FULCRUM_LIBDIR}/blas:${FULCRUM_LIBDIR}/lapack -Wl,--push-state,--no-as-needed ${FULCRUM_REFERENCE_BLAS_SO} ${FULCRUM_REFERENCE_LAPACK_SO} -Wl,--pop-state")
 
 add_compile_options(-Wall -Wextra -Wpedantic)
 if(FULCRUM_FUZZ)

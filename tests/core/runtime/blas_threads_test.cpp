@@ -1,7 +1,12 @@
 // The numerics never start threads: the matrices are 4 x 4, and a threaded BLAS (OpenBLAS,
 // which Debian's alternatives pick for libblas.so.3 once it is installed) starts its pool when
 // it is loaded and lets it spin after each call. The top CMakeLists.txt links the reference
-// BLAS and LAPACK statically for this reason; this test fails if a build loads a threaded one.
+// BLAS and LAPACK statically for this reason, and makes the loader give Ceres' own
+// libblas.so.3 and liblapack.so.3 the reference ones too (their directories by DT_RPATH);
+// this test fails if a build loads a threaded one, or OpenBLAS at all (whose pool is one
+// thread fewer than the cores: none on a machine of one). tests/CMakeLists.txt runs it a second
+// time with OpenBLAS's directory first in LD_LIBRARY_PATH, so that it cannot pass because the
+// machine's alternatives happen to pick another BLAS.
 //
 // Counted in a fresh process (this program re-run on the hidden child test below): a pool is
 // started when the library is loaded, so only a new process shows it, and nothing that other
@@ -82,6 +87,7 @@ TEST_CASE("child: a design and a simulated run leave the process with its one th
                 blas_libraries_mapped().c_str());
     INFO("BLAS/LAPACK shared libraries mapped: " << blas_libraries_mapped());
     CHECK(threads == 1);
+    CHECK(blas_libraries_mapped().find("openblas") == std::string::npos);
 }
 
 TEST_CASE("the numerics start no threads (no threaded BLAS is loaded)", "[blas][threads]") {
