@@ -17,6 +17,13 @@ packages=(
   libslicot-dev          # Riccati fallback and cross-checks (SB02OD, SB01BD)
   libceres-dev           # grey-box identification (core/identify): bounded least squares, covariance
   liblapack-dev libblas-dev gfortran
+  libblas3 liblapack3    # the reference libblas.so.3 / liblapack.so.3 that Ceres' libraries are given (top CMakeLists.txt)
+  # Test-only: OpenBLAS, which the suite offers to every program through LD_LIBRARY_PATH to show
+  # that it stays out ("the numerics start no threads, OpenBLAS first on the library path").
+  # Installing it makes it the libblas.so.3 / liblapack.so.3 alternative (priority 100), as on a
+  # student's laptop with numpy; the build does not depend on that choice, so it is left as apt
+  # makes it.
+  libopenblas0-pthread
   curl                   # an independent HTTP client in the server tests
   clang libclang-rt-14-dev  # libFuzzer and the sanitizers for fuzz/
   chromium               # the dashboard's end-to-end tests (driven by playwright-core)

@@ -20,6 +20,15 @@ target_compile_definitions(core_tests PRIVATE ${FULCRUM_TEST_DEFS})
 # double, matrix exponentials), and two cores finish smaller batches more evenly.
 set_target_properties(core_tests PROPERTIES UNITY_BUILD_BATCH_SIZE 6)
 catch_discover_tests(core_tests TEST_PREFIX "core: " EXTRA_ARGS --warn NoTests)
+# "The numerics start no threads" again with OpenBLAS's directory first in LD_LIBRARY_PATH (the
+# pthread build, which scripts/install-deps.sh installs for this test): whatever the machine's
+# libblas.so.3 alternative, OpenBLAS is offered to every library that loads libblas.so.3, and
+# the test fails unless the build keeps it out (top CMakeLists.txt). It fails too when OpenBLAS
+# is not there, rather than pass without it.
+set(FULCRUM_OPENBLAS_DIR ${FULCRUM_LIBDIR}/openblas-pthread)
+add_test(NAME "core: the numerics start no threads, OpenBLAS first on the library path"
+         COMMAND sh -c "test -e \"$1/libblas.so.3\" || { echo \"no OpenBLAS in $1: apt-get install libopenblas0-pthread (scripts/install-deps.sh)\"; exit 1; }; LD_LIBRARY_PATH=\"$1\" exec \"$2\" 'the numerics start no threads*' --warn NoTests"
+                 sh ${FULCRUM_OPENBLAS_DIR} $<TARGET_FILE:core_tests>)
 
 # The drivers: the serial frame shared with the firmware (drivers/protocol), the serial line
 # and the pseudo-terminal (drivers/serial).
