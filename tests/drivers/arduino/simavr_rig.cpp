@@ -32,7 +32,8 @@
 // Events (--events, one JSON object a line, "t_s" in emulated seconds):
 //   start {pty, x0}, uart {baud, bits}, pwm {pwm}, state {x, pwm} every 10 ms,
 //   unplug {pwm, last_host_frame_s: when the host's last whole frame reached the MCU,
-//   host_frame_gap_before_us: the longest gap between its frames in the 50 ms before},
+//   host_frame_gap_before_us: the longest gap between its frames in the 50 ms before,
+//   host_frames_s: when each of its frames of the last 10 ms reached the MCU},
 //   behind {lag_ms}, error {what}; at exit pwm_zero_after_unplug {pwm_zero_after_unplug_ms: from
 //   the unplug to the PWM's last change, to 0, with none after; 0 when it was 0 already}, end {summary}.
 // Summary (stderr, and the end event): emulated_s, wall_s, speed (emulated / wall s), cpu_s,
@@ -657,8 +658,12 @@ void Rig::unplug() {
     for (std::size_t i = 1; i < recent_host_frames_.size(); ++i)
         if (t_of(recent_host_frames_[i]) > *unplugged_at_s_ - 0.05)
             gap_before = std::max(gap_before, t_of(recent_host_frames_[i] - recent_host_frames_[i - 1]) * 1e6);
+    json frames = json::array();
+    for (const avr_cycle_count_t f : recent_host_frames_)
+        if (t_of(f) > *unplugged_at_s_ - 0.01) frames.push_back(t_of(f));
     event({{"event", "unplug"},
            {"t_s", *unplugged_at_s_},
+           {"host_frames_s", frames},
            {"pwm", pwm_},
            {"last_host_frame_s", last_host_frame_ ? json(t_of(last_host_frame_)) : json(nullptr)},
            {"host_frame_gap_before_us", gap_before}});

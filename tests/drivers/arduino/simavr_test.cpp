@@ -677,9 +677,31 @@ TEST_CASE("simavr: unplugged while balancing, the chip's PWM is 0 within 3 perio
         INFO("PWM 0 " << ms << " ms after the unplug, " << after_beat_ms << " ms after the last heartbeat");
         CHECK(unplug_at - last_beat < 2.5e-3);  // it was beating until then
         CHECK(ms >= 0);
-        // Not before 2 ticks after it: the main loop takes a tick before the received bytes
-        // waiting beside it, so the first of the 3 may have come just before that HEARTBEAT.
-        CHECK(after_beat_ms > 1.0);
+        // Not while the host was beating: the third silent tick counts from the last HEARTBEAT
+        // the main loop took out of the UART ring, which is not when it reached the chip. One
+        // can wait there part of a period (the loop is 70 % busy, and takes a tick before the
+        // bytes beside it), so the last one or two may have arrived and not been counted when
+        // the 0 comes: the 0 may follow the last arrival by less than a period (0.76 ms on a
+        // loaded machine). What holds whatever the host's timing: the chip had counted none for
+        // 2 ticks, so in the 3.5 ms before the 0 the host's frames (the rig's emulated clock of
+        // their stop bits) have a silence of 2 periods less such a wait (a tick's reads and
+        // u = -K x, at most 0.5 ms, and the bytes ahead of it): 1.25 ms with a margin. A chip
+        // that zeroes while the frames come every period (silences of one period, p99 1.15 ms
+        // under load) fails this; a late host only lengthens the silence.
+        const auto& arrived = unplug[0]["host_frames_s"];
+        REQUIRE(arrived.size() >= 5);  // the rig's record of the last 10 ms of frames
+        REQUIRE(arrived.back().get<double>() == Approx(last_beat).margin(1e-9));
+        const double zero_s = zero[0]["t_s"].get<double>();
+        double silence_ms = 0, from = zero_s - 3.5e-3;
+        for (const auto& a : arrived) {
+            const double t = a.get<double>();
+            if (t <= from) continue;
+            silence_ms = std::max(silence_ms, (t - from) * 1e3);
+            from = t;
+        }
+        silence_ms = std::max(silence_ms, (zero_s - from) * 1e3);
+        INFO("the host's longest silence in the 3.5 ms before the 0: " << silence_ms << " ms");
+        CHECK(silence_ms > 1.25);
         CHECK(after_beat_ms <= 3.5);
         CHECK(ms <= 3.5);
         int before = 0, after = 0;
@@ -692,7 +714,8 @@ TEST_CASE("simavr: unplugged while balancing, the chip's PWM is 0 within 3 perio
         CHECK(after == 0);
         CHECK(summary["pwm_zero_after_unplug_ms"].get<double>() == Approx(ms));
         CHECK(summary["emulated_s"].get<double>() > unplug_at + 0.1);
-        std::printf("unplug: PWM 0 %.3f ms after the line went, %.3f ms after the last heartbeat\n", ms, after_beat_ms);
+        std::printf("unplug: PWM 0 %.3f ms after the line went, %.3f ms after the last heartbeat, after a %.3f ms "
+                    "silence of the host\n", ms, after_beat_ms, silence_ms);
         return;
     }
 }
