@@ -26,26 +26,6 @@ constexpr auto kStopWait = std::chrono::seconds(2);
 // Ended jobs whose result the store never took, kept in memory for GET and the WebSocket.
 constexpr std::size_t kMaxUnstored = 16;
 
-// The store's own faults as answers, as the runs API gives them (server/lab.cpp): busy
-// (another process holds the file) a 503 to retry, full a 507.
-Handler store_guarded(Handler h) {
-    return [h = std::move(h)](const Request& req, const Params& p) -> Response {
-        try {
-            return h(req, p);
-        } catch (const db::Error& e) {
-            if (e.transient())
-                throw HttpError{
-                    503,
-                    std::string("the run store is busy (another process holds the database); try again: ") + e.what(),
-                    "", "busy"};
-            if (e.full())
-                throw HttpError{507, std::string("the run store is full (disk or max_db_bytes): ") + e.what(), "",
-                                "storage"};
-            throw;
-        }
-    };
-}
-
 Frame iteration_frame(const nlohmann::json& message, std::int64_t index) {
     Frame f;
     // Numbered like a run's rows, so the session's replay-then-live hand-over sends each

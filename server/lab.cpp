@@ -51,23 +51,6 @@ Frame done_frame(const std::string& status, const nlohmann::json& metrics, const
     return f;
 }
 
-// The store's own faults as answers: busy (another process holds the file) is a 503 to
-// retry, full a 507; anything else stays a 500 (the router logs it).
-Handler guarded(Handler h) {
-    return [h = std::move(h)](const Request& req, const Params& p) -> Response {
-        try {
-            return h(req, p);
-        } catch (const db::Error& e) {
-            if (e.transient())
-                throw HttpError{503, std::string("the run store is busy (another process holds the database); try again: ") +
-                                         e.what(), "", "busy"};
-            if (e.full())
-                throw HttpError{507, std::string("the run store is full (disk or max_db_bytes): ") + e.what(), "",
-                                "storage"};
-            throw;
-        }
-    };
-}
 
 // Where a run's samples came from, by its spec: an imported file ("source"), a rig (its
 // driver), else the simulator.
@@ -364,7 +347,7 @@ void Lab::add_routes() {
                      {[this] { return manager_->load().recording_bytes; },
                       [this](std::size_t bytes) { admit_storage(*store_, server_.config(), bytes); }});
     identify_->add_routes();
-    router.add("POST", "/api/runs", guarded([this](const Request& req, const Params&) {
+    router.add("POST", "/api/runs", store_guarded([this](const Request& req, const Params&) {
         nlohmann::json body = parse_json_body(req.body, server_.config().max_json_depth);
         if (!body.is_object()) throw HttpError{400, "the run spec must be a JSON object", "body", "value"};
         if (body.contains("realtime") && !body["realtime"].is_boolean())
@@ -435,10 +418,10 @@ void Lab::add_routes() {
         if (store_->read_only()) j["store_reason"] = store_->read_only_reason();
         return j;
     });
-    router.add("GET", "/api/store", guarded([this](const Request&, const Params&) {
+    router.add("GET", "/api/store", store_guarded([this](const Request&, const Params&) {
         return json_response(200, store_json());
     }));
-    router.add("GET", "/api/runs", guarded([this](const Request& req, const Params&) {
+    router.add("GET", "/api/runs", store_guarded([this](const Request& req, const Params&) {
         const auto q = query_of(req.target);
         const auto limit = int_param(q, "limit", 50, 1, 1000), offset = int_param(q, "offset", 0, 0, 1LL << 40);
         const std::string plant = q.count("plant") ? q.at("plant") : "", status = q.count("status") ? q.at("status") : "";
@@ -456,7 +439,7 @@ void Lab::add_routes() {
         return json_response(200, {{"runs", runs}, {"total", store_->count(plant, status, verdict)}, {"limit", limit},
                                    {"offset", offset}});
     }));
-    router.add("GET", "/api/runs/{id}", guarded([this](const Request&, const Params& p) {
+    router.add("GET", "/api/runs/{id}", store_guarded([this](const Request&, const Params& p) {
         const auto row = store_->get(run_id(p));
         if (!row) throw HttpError{404, "no run " + p.at("id"), "id", "not_found"};
         nlohmann::json j = row_json(*row);
@@ -465,7 +448,7 @@ void Lab::add_routes() {
                        {"frames_dropped", server_.state().dropped(topic(row->id))}};
         return json_response(200, j);
     }));
-    router.add("PATCH", "/api/runs/{id}", guarded([this](const Request& req, const Params& p) {
+    router.add("PATCH", "/api/runs/{id}", store_guarded([this](const Request& req, const Params& p) {
         const std::int64_t id = run_id(p);
         const nlohmann::json body = parse_json_body(req.body, server_.config().max_json_depth);
         if (!body.is_object()) throw HttpError{400, "expected a JSON object like {\"name\": \"...\"}", "body", "value"};
@@ -478,7 +461,7 @@ void Lab::add_routes() {
         if (!store_->rename(id, name)) throw HttpError{404, "no run " + p.at("id"), "id", "not_found"};
         return json_response(200, row_json(*store_->get(id)));
     }));
-    router.add("POST", "/api/runs/{id}/stop", guarded([this](const Request&, const Params& p) {
+    router.add("POST", "/api/runs/{id}/stop", store_guarded([this](const Request&, const Params& p) {
         const std::int64_t id = run_id(p);
         const auto row = get_run(id);
         if (!row) throw HttpError{404, "no run " + p.at("id"), "id", "not_found"};
@@ -490,7 +473,7 @@ void Lab::add_routes() {
         }
         return json_response(202, {{"id", id}, {"status", "stopping"}});
     }));
-    router.add("DELETE", "/api/runs/{id}", guarded([this](const Request&, const Params& p) {
+    router.add("DELETE", "/api/runs/{id}", store_guarded([this](const Request&, const Params& p) {
         const std::int64_t id = run_id(p);
         // Hidden at once; stopped (input to zero) when running; its samples go in the
         // background, in bounded steps, and the disk is given back (StoreJanitor).
@@ -501,7 +484,7 @@ void Lab::add_routes() {
                              "; its samples are purged in the background", {0, id});
         return json_response(200, {{"id", id}, {"deleted", true}});
     }));
-    router.add("GET", "/api/runs/{id}/samples.csv", guarded([this](const Request&, const Params& p) {
+    router.add("GET", "/api/runs/{id}/samples.csv", store_guarded([this](const Request&, const Params& p) {
         const std::int64_t id = run_id(p);
         // Checked here, before the streaming answer exists, so an unknown run is a plain JSON 404.
         const auto row = store_->get(id);

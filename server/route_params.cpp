@@ -3,6 +3,8 @@
 #include <charconv>
 #include <sstream>
 
+#include "db/sqlite/error.hpp"
+
 namespace fulcrum::server {
 
 std::int64_t id_param(const Params& p, const std::string& what) {
@@ -48,6 +50,23 @@ void check_name(const std::string& name, std::size_t max_bytes) {
         throw HttpError{400, "name is " + std::to_string(name.size()) + " bytes; at most " + std::to_string(max_bytes) +
                                  " (limit max_name_bytes)",
                         "name", "too_large"};
+}
+
+Handler store_guarded(Handler h) {
+    return [h = std::move(h)](const Request& req, const Params& p) -> Response {
+        try {
+            return h(req, p);
+        } catch (const db::Error& e) {
+            if (e.transient())
+                throw HttpError{
+                    503, std::string("the run store is busy (another process holds the database); try again: ") + e.what(),
+                    "", "busy"};
+            if (e.full())
+                throw HttpError{507, std::string("the run store is full (disk or max_db_bytes): ") + e.what(), "",
+                                "storage"};
+            throw;
+        }
+    };
 }
 
 }  // namespace fulcrum::server

@@ -19,4 +19,9 @@ std::int64_t int_param(const std::map<std::string, std::string>& q, const std::s
 // A run's or an identification's name: a 400 naming "name" past max_bytes (limit max_name_bytes).
 void check_name(const std::string& name, std::size_t max_bytes);
 
+// `h` with the store's own faults as answers, for every route on the run store: busy (another
+// process holds the file) a 503 `busy` to retry, full a 507 `storage`; any other error goes on
+// (a 500 the router logs).
+Handler store_guarded(Handler h);
+
 }  // namespace fulcrum::server

@@ -23,111 +23,18 @@
 #include <thread>
 #include <vector>
 
+#include "support/import_bodies.hpp"
+#include "support/raw_sqlite.hpp"
 #include "support/serve_fixture.hpp"
+#include "support/tmpfs.hpp"
 
 namespace {
 using namespace fulcrum::test;
 using Catch::Matchers::Contains;
 
-// A plain SQLite connection of the test's own to the server's file.
-struct RawSqlite {
-    sqlite3* db = nullptr;
-    explicit RawSqlite(const std::string& path) {
-        REQUIRE(sqlite3_open(path.c_str(), &db) == SQLITE_OK);
-        sqlite3_busy_timeout(db, 10000);
-    }
-    ~RawSqlite() { sqlite3_close(db); }
-    // Copies the WAL into the file and truncates it to 0 bytes (checked on the file).
-    void checkpoint(const std::string& path) {
-        // A connection learns that the file is in WAL mode when it first reads it; before
-        // that a checkpoint does nothing.
-        REQUIRE(sqlite3_exec(db, "SELECT count(*) FROM sqlite_master", nullptr, nullptr, nullptr) == SQLITE_OK);
-        int log = 0, done = 0;
-        const int rc = sqlite3_wal_checkpoint_v2(db, nullptr, SQLITE_CHECKPOINT_TRUNCATE, &log, &done);
-        INFO("checkpoint: " << sqlite3_errmsg(db));
-        REQUIRE(rc == SQLITE_OK);
-        REQUIRE(std::filesystem::file_size(path + "-wal") == 0);
-    }
-};
-
-// A tmpfs of `mib` MiB mounted on a fresh folder, unmounted (and the folder removed) by the
-// destructor. ok() is false, with why, when mounting is not permitted.
-struct Tmpfs {
-    std::string path;
-    bool mounted = false;
-    std::string why;
-    explicit Tmpfs(int mib) {
-        char p[] = "/tmp/fulcrum-full-disk-XXXXXX";
-        if (!mkdtemp(p)) throw std::runtime_error("mkdtemp failed");
-        path = p;
-        const std::string options = "size=" + std::to_string(mib) + "m";
-        if (::mount("tmpfs", path.c_str(), "tmpfs", 0, options.c_str()) == 0) mounted = true;
-        else why = std::string("mount -t tmpfs -o ") + options + " tmpfs " + path + ": " + std::strerror(errno);
-    }
-    ~Tmpfs() {
-        if (mounted) ::umount2(path.c_str(), MNT_DETACH);
-        ::rmdir(path.c_str());
-    }
-    bool ok() const { return mounted; }
-    std::string db() const { return path + "/fulcrum.db"; }
-    // Free bytes for an unprivileged writer, from the kernel (statvfs).
-    std::uint64_t free_bytes() const {
-        struct statvfs st {};
-        REQUIRE(::statvfs(path.c_str(), &st) == 0);
-        return static_cast<std::uint64_t>(st.f_bavail) * st.f_frsize;
-    }
-    // Fills the disk to the last byte with a file of the test's own; its bytes.
-    std::uint64_t fill(const std::string& name = "filler") const {
-        const std::string file = path + "/" + name;
-        const int fd = ::open(file.c_str(), O_WRONLY | O_CREAT | O_APPEND | O_CLOEXEC, 0644);
-        REQUIRE(fd >= 0);
-        std::vector<char> block(64 * 1024, 'x');
-        std::uint64_t written = 0;
-        for (std::size_t size = block.size(); size > 0; size /= 2)
-            for (;;) {
-                const ssize_t n = ::write(fd, block.data(), size);
-                if (n <= 0) break;
-                written += static_cast<std::uint64_t>(n);
-            }
-        ::close(fd);
-        return written;
-    }
-    void remove(const std::string& name = "filler") const { std::filesystem::remove(path + "/" + name); }
-    // Leaves the store at `db` no byte at all, as a disk another program filled: its WAL
-    // emptied (a checkpoint from a connection of this process, which stays open so that the
-    // WAL keeps no slack to reuse), its ballast file gone, then every free byte taken.
-    std::unique_ptr<RawSqlite> take_everything(const std::string& db) const {
-        auto raw = std::make_unique<RawSqlite>(db);
-        raw->checkpoint(db);
-        std::filesystem::remove(db + ".ballast");
-        fill();
-        return raw;
-    }
-};
-
-#define REQUIRE_TMPFS(fs)                                                  \
-    if (!(fs).ok()) {                                                      \
-        WARN("skipped: this test needs a tmpfs of its own: " << (fs).why); \
-        return;                                                            \
-    }
-
-// The body of an import of `rows` rows of the Qube (4 columns, about 40 bytes a row): a
-// 2 ms sweep; `rows` = 18,000 is about 0.8 MB of body (body_limit is 1 MiB) and 1.9 MB stored.
-nlohmann::json qube_import(int rows, const std::string& name) {
-    std::ostringstream csv;
-    csv.precision(10);
-    csv << "time_ms,arm_deg,pend_rad,volts\n";
-    for (int k = 0; k < rows; ++k)
-        csv << 2 * k << "," << 20 * std::sin(k * 1e-3) << "," << 3.1 + 0.01 * std::cos(k * 1e-2) << ","
-            << 0.5 * std::sin(k * 3e-3) << "\n";
-    return {{"plant", "qube"},
-            {"name", name},
-            {"file", name + ".csv"},
-            {"csv", csv.str()},
-            {"columns",
-             {{"t", "time_ms"}, {"outputs", {{"arm", "arm_deg"}, {"pendulum", "pend_rad"}}}, {"input", "volts"}}},
-            {"units", {{"time_ms", "ms"}, {"arm_deg", "deg"}}}};
-}
+// An import of `rows` rows of the Qube (4 columns, about 40 bytes a row): `rows` = 18,000
+// is about 0.8 MB of body and 1.9 MB stored.
+nlohmann::json qube_import(int rows, const std::string& name) { return logger_import(logger_csv(rows), name); }
 
 std::int64_t total_runs(ServeFixture& s) { return get(s.port, "/api/runs").json_body().at("total"); }
 

@@ -16,6 +16,7 @@
 #include "server/lab.hpp"
 #include "server/server.hpp"
 #include "support/http_client.hpp"
+#include "support/raw_sqlite.hpp"
 #include "support/serve_fixture.hpp"
 #include "support/synthetic_qube.hpp"
 
@@ -368,16 +369,9 @@ using fulcrum::test::ServeFixture;
 // A second connection to the server's file from this (another) process, holding its write
 // lock while it lives (BEGIN IMMEDIATE), as another program would.
 struct WriteLock {
-    sqlite3* db = nullptr;
-    explicit WriteLock(const std::string& path) {
-        REQUIRE(sqlite3_open(path.c_str(), &db) == SQLITE_OK);
-        sqlite3_busy_timeout(db, 10000);
-        REQUIRE(sqlite3_exec(db, "BEGIN IMMEDIATE", nullptr, nullptr, nullptr) == SQLITE_OK);
-    }
-    ~WriteLock() {
-        sqlite3_exec(db, "ROLLBACK", nullptr, nullptr, nullptr);
-        sqlite3_close(db);
-    }
+    fulcrum::test::RawSqlite raw;
+    explicit WriteLock(const std::string& path) : raw(path) { raw.exec("BEGIN IMMEDIATE"); }
+    ~WriteLock() { raw.try_exec("ROLLBACK"); }
 };
 
 // The pendulum hanging at rest, the input 0, `rows` samples `dt_ms` apart (time_ms may jump:

@@ -17,47 +17,13 @@
 
 #include "server/lab.hpp"
 #include "server/server.hpp"
+#include "support/raw_sqlite.hpp"
+#include "support/import_bodies.hpp"
 #include "support/serve_fixture.hpp"
 
 namespace {
 using namespace fulcrum::test;
 using Catch::Matchers::Contains;
-
-// A second connection to the server's file, from this (another) process.
-struct ImportRawDb {
-    sqlite3* db = nullptr;
-    explicit ImportRawDb(const std::string& path) {
-        REQUIRE(sqlite3_open(path.c_str(), &db) == SQLITE_OK);
-        sqlite3_busy_timeout(db, 10000);
-    }
-    ~ImportRawDb() { sqlite3_close(db); }
-    bool exec(const std::string& sql) { return sqlite3_exec(db, sql.c_str(), nullptr, nullptr, nullptr) == SQLITE_OK; }
-};
-
-// A logger's file of the Qube: time in ms, the arm in degrees, the pendulum in rad, volts;
-// `rows` rows of fixed-width numbers (about 40 bytes a row).
-std::string logger_csv(std::int64_t rows) {
-    std::string out = "time_ms,arm_deg,pend_rad,volts\n";
-    out.reserve(static_cast<std::size_t>(rows) * 44 + 64);
-    char line[96];
-    for (std::int64_t k = 0; k < rows; ++k) {
-        const double t = static_cast<double>(k);
-        std::snprintf(line, sizeof line, "%.3f,%.6f,%.9f,%.4f\n", t, 10.0 * std::sin(t * 1e-3),
-                      0.05 * std::cos(t * 2e-3), std::sin(t * 5e-3));
-        out += line;
-    }
-    return out;
-}
-
-nlohmann::json logger_import(const std::string& csv) {
-    return {{"plant", "qube"},
-            {"name", "logged"},
-            {"file", "logged.csv"},
-            {"csv", csv},
-            {"columns",
-             {{"t", "time_ms"}, {"outputs", {{"arm", "arm_deg"}, {"pendulum", "pend_rad"}}}, {"input", "volts"}}},
-            {"units", {{"time_ms", "ms"}, {"arm_deg", "deg"}}}};
-}
 
 // VmHWM (the peak resident set) or VmRSS of a process, in bytes, from /proc/PID/status.
 std::size_t proc_status_bytes(pid_t pid, const std::string& key) {
@@ -226,8 +192,8 @@ TEST_CASE("import: while another process holds the database, tried again, then a
     ServeFixture s;
     const nlohmann::json body = logger_import(logger_csv(2'000));
     {
-        ImportRawDb other(s.db);
-        REQUIRE(other.exec("BEGIN IMMEDIATE"));
+        RawSqlite other(s.db);
+        REQUIRE(other.try_exec("BEGIN IMMEDIATE"));
         const auto t0 = std::chrono::steady_clock::now();
         const Reply r = s.post("/api/runs/import", body);
         const double took = seconds_since(t0);
@@ -237,15 +203,15 @@ TEST_CASE("import: while another process holds the database, tried again, then a
         CHECK(took > 1.0);   // tried again, not refused at the first busy answer
         CHECK(took < 10.0);  // a bounded number of times
         CHECK(runs_total(s.port) == 0);
-        REQUIRE(other.exec("COMMIT"));
+        REQUIRE(other.try_exec("COMMIT"));
     }
     CHECK(runs_total(s.port) == 0);
     // A hold shorter than the tries: waited out.
     std::thread holder([&] {
-        ImportRawDb other(s.db);
-        REQUIRE(other.exec("BEGIN IMMEDIATE"));
+        RawSqlite other(s.db);
+        REQUIRE(other.try_exec("BEGIN IMMEDIATE"));
         std::this_thread::sleep_for(std::chrono::milliseconds(700));
-        REQUIRE(other.exec("COMMIT"));
+        REQUIRE(other.try_exec("COMMIT"));
     });
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
     const Reply r = s.post("/api/runs/import", body);

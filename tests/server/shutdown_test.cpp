@@ -6,12 +6,14 @@
 #include <sys/wait.h>
 
 #include <catch2/catch.hpp>
+#include <memory>
 #include <chrono>
 #include <iomanip>
 #include <sstream>
 #include <string>
 #include <thread>
 
+#include "support/raw_sqlite.hpp"
 #include "support/serve_fixture.hpp"
 
 namespace {
@@ -89,15 +91,14 @@ TEST_CASE("SIGTERM with the store held by another process: the process ends with
     REQUIRE(created.status == 201);
     const std::int64_t id = created.json_body().at("id");
     std::this_thread::sleep_for(std::chrono::milliseconds(500));
-    sqlite3* other = nullptr;
-    REQUIRE(sqlite3_open(s.db.c_str(), &other) == SQLITE_OK);
-    REQUIRE(sqlite3_exec(other, "BEGIN IMMEDIATE", nullptr, nullptr, nullptr) == SQLITE_OK);
+    auto other = std::make_unique<fulcrum::test::RawSqlite>(s.db);
+    other->exec("BEGIN IMMEDIATE");
     bool exited = false;
     int status = -1;
     const double took = terminate(s, exited, status);
     WARN("SIGTERM to exit with the store held: " << took << " s, status " << (exited ? WEXITSTATUS(status) : -1));
-    sqlite3_exec(other, "ROLLBACK", nullptr, nullptr, nullptr);
-    sqlite3_close(other);
+    other->try_exec("ROLLBACK");
+    other.reset();
     INFO(s.log());
     REQUIRE(exited);
     CHECK(took < kStopBoundS);

@@ -2,6 +2,7 @@
 // and malformed requests (issue 19: targets without their slash, foreign absolute-form
 // targets), fast runs up to the limits, deletes of large runs, slow WebSocket clients, a
 // WebSocket flood on a run's stream and slow headers from a second address (slowloris),
+// and imports into a second server whose disk (a 40 MB tmpfs) they fill, deleted on its 507,
 // while one 1 kHz real-time run is watched from start to end. The server
 // must never exit, its memory must stay bounded, no input may get a 500, and every run must
 // end in a final status with its samples. Registered on its own (RUN_SERIAL): it loads both
@@ -11,6 +12,7 @@
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
+#include <memory>
 #include <mutex>
 #include <random>
 #include <set>
@@ -19,7 +21,9 @@
 #include <vector>
 
 #include "requests/run_request.hpp"
+#include "support/import_bodies.hpp"
 #include "support/serve_fixture.hpp"
+#include "support/tmpfs.hpp"
 
 namespace {
 using namespace fulcrum::test;
@@ -99,7 +103,7 @@ TEST_CASE("soak: mixed load for a minute, one 1 kHz run watched throughout", "[s
     std::atomic<bool> stop{false};
     std::atomic<long> peak_rss_kib{0};
     std::atomic<int> five_hundreds{0}, bad_requests{0}, unexpected{0}, fast_runs{0}, refused_runs{0}, deletes{0},
-        slow_clients{0}, floods{0};
+        slow_clients{0}, floods{0}, imports{0}, imports_full{0}, full_deletes{0};
     std::atomic<std::size_t> slow_headers_closed{0};
     std::mutex ids_mutex;
     std::set<std::int64_t> kept_ids;
@@ -243,6 +247,46 @@ TEST_CASE("soak: mixed load for a minute, one 1 kHz run watched throughout", "[s
         }
     });
 
+    // Imports onto a full disk: a second server on a 40 MB tmpfs with no reserve, so that the
+    // imports fill it to the last page; on its 507 the oldest import is deleted, which must
+    // work at 100 % (the ballast) and give the space back. Every answer is a 201 or a
+    // documented 503 / 507 / 429, never another 5xx.
+    Tmpfs disk(40);
+    std::unique_ptr<ServeFixture> full;
+    if (disk.ok()) full = std::make_unique<ServeFixture>(std::vector<std::string>{"--limit", "disk_reserve_bytes=0"},
+                                                         std::vector<std::string>{}, 0, disk.db());
+    else WARN("no full-disk imports in this soak: " << disk.why);
+    if (full)
+        load.emplace_back([&] {
+            std::vector<std::int64_t> stored;
+            int k = 0;
+            const nlohmann::json body = logger_import(logger_csv(18'000), "filler");
+            while (!stop) {
+                const Reply r = full->post("/api/runs/import", body);
+                ++k;
+                if (r.status == 201) {
+                    ++imports;
+                    stored.push_back(r.json_body().at("id").get<std::int64_t>());
+                } else if (r.status == 507 && !stored.empty()) {
+                    ++imports_full;
+                    const std::int64_t oldest = stored.front();
+                    stored.erase(stored.begin());
+                    const Reply del = call(full->port, http::verb::delete_, "/api/runs/" + std::to_string(oldest));
+                    if (del.status == 200) ++full_deletes;
+                    else {
+                        ++unexpected;
+                        note("delete on a full disk -> " + std::to_string(del.status) + " " + del.body.substr(0, 200));
+                    }
+                } else if (r.status >= 500 && r.status != 503 && r.status != 507) {
+                    ++five_hundreds;
+                    note("import -> " + std::to_string(r.status) + " " + r.body.substr(0, 200));
+                } else if (r.status != 503 && r.status != 507 && r.status != 429) {
+                    ++unexpected;
+                    note("import " + std::to_string(k) + " -> " + std::to_string(r.status) + " " + r.body.substr(0, 200));
+                }
+            }
+        });
+
     // The bare loop beside the server, in this process, under the same load: what the machine
     // allows a 1 kHz loop, to read the served run's figures against.
     json bare_timing;
@@ -279,10 +323,11 @@ TEST_CASE("soak: mixed load for a minute, one 1 kHz run watched throughout", "[s
     std::printf(
         "soak %.0f s: peak RSS %.0f MiB; %d malformed requests (%d 5xx, %d unexpected), %d fast runs "
         "(%d refused at the limits), %d large runs deleted, %d slow clients, %d WebSocket floods, %zu slow-header "
-        "connections closed; real-time run %s, %lld/%lld "
+        "connections closed, %d imports onto a 40 MB disk (%d refused full, %d deleted at 100 %%); real-time run %s, %lld/%lld "
         "samples watched, overruns %s, lateness p99 %s us, max %s us\n",
         duration, peak_rss_kib / 1024.0, bad_requests.load(), five_hundreds.load(), unexpected.load(), fast_runs.load(),
         refused_runs.load(), deletes.load(), slow_clients.load(), floods.load(), slow_headers_closed.load(),
+        imports.load(), imports_full.load(), full_deletes.load(),
         rt_run.value("status", "?").c_str(), static_cast<long long>(watched_rows), static_cast<long long>(rt_rows),
         timing.value("overruns", json()).dump().c_str(), timing.value("lateness_p99_us", json()).dump().c_str(),
         timing.value("lateness_max_us", json()).dump().c_str());
@@ -304,6 +349,13 @@ TEST_CASE("soak: mixed load for a minute, one 1 kHz run watched throughout", "[s
     CHECK(deletes >= 1);
     CHECK(floods >= 1);
     CHECK(slow_headers_closed > 0);  // the header deadline (or the cap) closed them
+    if (full) {
+        INFO(full->log().substr(full->log().size() > 4000 ? full->log().size() - 4000 : 0));
+        CHECK(full->alive());
+        CHECK(imports_full > 0);             // the disk was full at least once ...
+        CHECK(full_deletes == imports_full);  // ... and each delete on it worked
+        CHECK(full->stop());
+    }
     CHECK(not_final == 0);
     CHECK(short_runs == 0);
     CHECK(rt_run.at("status") == "completed");

@@ -15,6 +15,7 @@
 
 #include "db/run_store.hpp"
 #include "requests/run_request.hpp"
+#include "support/raw_sqlite.hpp"
 #include "support/serve_fixture.hpp"
 
 namespace {
@@ -22,22 +23,6 @@ using namespace fulcrum::test;
 using Catch::Matchers::Contains;
 
 // A second connection to the server's file, from this (another) process.
-struct RawDb {
-    sqlite3* db = nullptr;
-    explicit RawDb(const std::string& path) {
-        REQUIRE(sqlite3_open(path.c_str(), &db) == SQLITE_OK);
-        sqlite3_busy_timeout(db, 10000);
-    }
-    ~RawDb() { sqlite3_close(db); }
-    void exec(const std::string& sql) {
-        char* err = nullptr;
-        const int rc = sqlite3_exec(db, sql.c_str(), nullptr, nullptr, &err);
-        INFO(sql << ": " << (err ? err : ""));
-        sqlite3_free(err);
-        REQUIRE(rc == SQLITE_OK);
-    }
-};
-
 std::uintmax_t file_bytes(const std::string& db) {
     std::uintmax_t total = 0;
     for (const char* suffix : {"", "-wal"}) {
@@ -64,7 +49,7 @@ TEST_CASE("another process holding the database for 7 s costs a real-time run no
     const std::int64_t id = created.json_body().at("id");
     std::this_thread::sleep_for(std::chrono::seconds(1));
     {
-        RawDb other(s.db);
+        RawSqlite other(s.db);
         other.exec("BEGIN EXCLUSIVE");
         // Far past the store's busy timeout: the writer is told "busy" many times over.
         const auto t0 = std::chrono::steady_clock::now();
@@ -102,7 +87,7 @@ TEST_CASE("a database that fills up mid-run ends the run failed, its stored samp
     {
         // Another writer takes the file past the server's 20 MB cap: its next page is refused
         // with SQLITE_FULL, as on a full disk.
-        RawDb other(s.db);
+        RawSqlite other(s.db);
         other.exec("CREATE TABLE ballast(b BLOB); INSERT INTO ballast VALUES(zeroblob(30000000))");
     }
     const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(20);
@@ -180,7 +165,7 @@ TEST_CASE("a replay that meets a damaged chunk ends with an error frame and clos
     const std::int64_t id = created.json_body().at("id");
     REQUIRE(s.wait_final(id).at("status") == "completed");
     {
-        RawDb other(s.db);
+        RawSqlite other(s.db);
         other.exec("UPDATE samples SET data = x'00112233' WHERE run_id = " + std::to_string(id));
     }
     WsClient ws;
@@ -263,7 +248,7 @@ TEST_CASE("SIGTERM while another process holds the database stops within a bound
     const Reply created = s.post("/api/runs", seesaw_run(30, true));
     REQUIRE(created.status == 201);
     std::this_thread::sleep_for(std::chrono::seconds(1));
-    RawDb other(s.db);
+    RawSqlite other(s.db);
     other.exec("BEGIN EXCLUSIVE");  // held past the shutdown: the store can never write again
     std::this_thread::sleep_for(std::chrono::milliseconds(300));
     const auto t0 = std::chrono::steady_clock::now();
