@@ -74,7 +74,13 @@ void admit_storage(db::RunStore& store, const Config& c, std::size_t bytes) {
     const double stored = static_cast<double>(bytes) * 1.1 + (1 << 20);
     // The store's own check first (a read-only store, the reserve, a released ballast), then
     // the disk as this estimate sees it.
-    store.check_reserve(static_cast<std::uint64_t>(stored), "store a run's samples");
+    try {
+        store.check_reserve(static_cast<std::uint64_t>(stored), "store a run's samples");
+    } catch (const db::Error& e) {
+        // An admission's answer, for the import route too (outside the runs' store_guarded).
+        if (e.full()) throw HttpError{507, e.what(), "", "storage"};
+        throw;
+    }
     const std::uint64_t free_disk = store.disk_available_bytes();
     if (free_disk != UINT64_MAX && static_cast<double>(free_disk) < stored + static_cast<double>(c.disk_reserve_bytes))
         throw HttpError{507, "the disk holding the database has " + mib(static_cast<double>(free_disk)) +

@@ -106,7 +106,7 @@ TEST_CASE("run store: on a full disk the ballast lets a delete through and the p
 }
 
 TEST_CASE(
-    "run store: check_reserve names the disk and the reserve; a store opened on a full disk is read-only "
+    "run store: check_reserve names the disk and the reserve, and a store opened on a full disk is read-only "
     "until space returns",
     "[db][full_disk]") {
     SmallDisk disk;

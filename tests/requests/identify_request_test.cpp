@@ -268,7 +268,7 @@ TEST_CASE("identify request: bad inputs name the field", "[identify][errors]") {
 
 TEST_CASE(
     "identify request: a gap in t needing more than max_substeps_per_sample RK4 substeps a sample is refused naming "
-    "the entry, the rows and the limit; a cancel flag stops the work within a substep",
+    "the entry, the rows and the limit, and a cancel flag stops the work within a substep",
     "[identify][issue19]") {
     Files files;
     const std::string path = temp_path("gap");

@@ -324,6 +324,7 @@ TEST_CASE("a request-target without its leading slash is a 400, not a way past t
     TempDir d;
     const std::string secret = "s3cret-of-the-lab";
     std::ofstream(d.path + "/token") << secret << "\n";
+    REQUIRE(::chmod((d.path + "/token").c_str(), 0600) == 0);  // --token-file refuses a file others may read
     ServeFixture s({"--token-file", d.path + "/token"});
     const std::map<std::string, std::string> auth{{"Authorization", "Bearer " + secret}};
     const Reply created = call(s.port, http::verb::post, "/api/runs", seesaw_run(1, false).dump(), auth);

@@ -525,7 +525,7 @@ TEST_CASE("identify while another process holds the write lock answers 503 busy,
     CHECK(r.status == 202);
 }
 
-TEST_CASE("identify: an end the store cannot take is retried; one it never takes ends the job, the WebSocket gets done",
+TEST_CASE("identify: an end the store cannot take is retried, and one it never takes ends the job, the WebSocket gets done",
           "[server][identify][store][issue19]") {
     ServeFixture s;
     const std::int64_t run = import_run(s, resting_csv(300, 100));
