@@ -97,9 +97,11 @@ target_include_directories(fulcrum_test_serve PRIVATE ${CMAKE_CURRENT_SOURCE_DIR
 target_link_libraries(fulcrum_test_serve PRIVATE fulcrum_cli)
 
 # catch_discover_tests splits a test name at ';' into two ctest entries that run nothing and
-# pass; this check fails the suite when a name has one.
+# pass or fail as "No test cases matched"; this check fails the suite when a name has one.
 add_test(NAME test_names_have_no_semicolons
-         COMMAND sh -c "! grep -rn --include=*_test.cpp 'TEST_CASE(\"[^\"]*;' '${CMAKE_CURRENT_SOURCE_DIR}'")
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/support/check_test_names.sh $<TARGET_FILE:core_tests>
+                 $<TARGET_FILE:drivers_tests> $<TARGET_FILE:cli_tests> $<TARGET_FILE:requests_tests>
+                 $<TARGET_FILE:db_tests> $<TARGET_FILE:server_tests>)
 
 # The dashboard end to end: node's test runner drives Debian's Chromium with playwright-core
 # (node_modules, from `npm ci`) against a real `fulcrum serve`. Screenshots of every step go
