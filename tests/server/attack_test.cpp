@@ -107,10 +107,7 @@ TEST_CASE("the token may come from a file or the environment, never the process 
           "[server][attack]") {
     TempDir d;
     const std::string secret = "s3cret-from-a-file";
-    {
-        std::ofstream(d.path + "/token") << secret << "\n";
-    }
-    REQUIRE(::chmod((d.path + "/token").c_str(), 0600) == 0);  // --token-file refuses a file others may read
+    write_token_file(d.path, secret);
     for (int how = 0; how < 2; ++how) {
         INFO((how == 0 ? "--token-file" : "FULCRUM_TOKEN"));
         ServeFixture s(how == 0 ? std::vector<std::string>{"--token-file", d.path + "/token"} : std::vector<std::string>{},
@@ -323,8 +320,7 @@ TEST_CASE("a request-target without its leading slash is a 400, not a way past t
           "[server][attack]") {
     TempDir d;
     const std::string secret = "s3cret-of-the-lab";
-    std::ofstream(d.path + "/token") << secret << "\n";
-    REQUIRE(::chmod((d.path + "/token").c_str(), 0600) == 0);  // --token-file refuses a file others may read
+    write_token_file(d.path, secret);
     ServeFixture s({"--token-file", d.path + "/token"});
     const std::map<std::string, std::string> auth{{"Authorization", "Bearer " + secret}};
     const Reply created = call(s.port, http::verb::post, "/api/runs", seesaw_run(1, false).dump(), auth);

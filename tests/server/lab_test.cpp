@@ -16,6 +16,7 @@
 #include "requests/run_request.hpp"
 #include "server/lab.hpp"
 #include "server/server.hpp"
+#include "support/log_capture.hpp"
 #include "support/http_client.hpp"
 #include "support/seed_values.hpp"
 #include "support/test_plant.hpp"
@@ -612,8 +613,7 @@ TEST_CASE("crash recovery reads stored rows by the layout, and refuses columns t
             store.append_samples(id, 0, rows.data(), kept, static_cast<int>(layout.width()));
         }
     }  // the process "dies" with both runs running
-    std::vector<std::string> logged;
-    fulcrum::log::set_sink([&](std::string_view l) { logged.emplace_back(l); });
+    fulcrum::test::LogCapture log(fulcrum::log::level());
     {
         Config c;
         c.port = 0;
@@ -632,7 +632,8 @@ TEST_CASE("crash recovery reads stored rows by the layout, and refuses columns t
         CHECK(b->metrics.is_null());  // kept, samples and all, but not scored by the wrong columns
         CHECK(b->sample_count == kept);
     }
-    fulcrum::log::set_sink(nullptr);
+    log.stop();
+    const auto logged = log.lines();
     const bool warned = std::any_of(logged.begin(), logged.end(), [&](const std::string& l) {
         return l.find("[run " + std::to_string(bad) + "]") != std::string::npos &&
                l.find("not the layout") != std::string::npos;

@@ -24,6 +24,7 @@
 #include "server/server.hpp"
 #include "support/child_process.hpp"
 #include "support/http_client.hpp"
+#include "support/log_capture.hpp"
 #include "support/seed_values.hpp"
 
 namespace {
@@ -370,15 +371,7 @@ TEST_CASE("/ws/echo round trips with several concurrent clients, SharedState rea
 
 TEST_CASE("a WebSocket client that sends and never reads is closed once its queue passes ws_max_queue_bytes",
           "[server]") {
-    namespace flog = fulcrum::log;
-    std::vector<std::string> lines;
-    std::mutex m;
-    const flog::Level before = flog::level();
-    flog::set_level(flog::Level::info);
-    flog::set_sink([&](std::string_view l) {
-        std::lock_guard<std::mutex> lock(m);
-        lines.emplace_back(l);
-    });
+    fulcrum::test::LogCapture log;
     const long rss0 = proc_status_kib(::getpid(), "VmRSS");
     long peak = rss0;
     int sent = 0;
@@ -402,8 +395,7 @@ TEST_CASE("a WebSocket client that sends and never reads is closed once its queu
         peak = std::max(peak, proc_status_kib(::getpid(), "VmRSS"));
         CHECK(get(f.port, "/api/health").status == 200);  // the others are served
     }
-    flog::set_sink(nullptr);
-    flog::set_level(before);
+    log.stop();
     std::printf("echo flood: %d frames of 512 KiB sent, then \"%s\"; RSS %ld -> %ld MiB\n", sent, why.c_str(),
                 rss0 / 1024, peak / 1024);
     INFO("sent " << sent << " frames of 512 KiB, then: " << why << "; this process's RSS " << rss0 / 1024 << " -> "
@@ -411,7 +403,7 @@ TEST_CASE("a WebSocket client that sends and never reads is closed once its queu
     CHECK(sent < 200);
     CHECK_FALSE(why.empty());
     CHECK(peak - rss0 < 64 * 1024);
-    std::lock_guard<std::mutex> lock(m);
+    const auto lines = log.lines();
     CHECK(std::count_if(lines.begin(), lines.end(), [](const std::string& l) {
               return l.find("too slow a reader") != std::string::npos &&
                      l.find("ws_max_queue_bytes") != std::string::npos;
@@ -476,29 +468,16 @@ TEST_CASE("curl, an independent client, gets /api/health", "[server]") {
 }
 
 TEST_CASE("each request is logged once at its end, without its query string or headers", "[server][log]") {
-    namespace flog = fulcrum::log;
-    std::vector<std::string> lines;
-    std::mutex m;
-    const flog::Level before = flog::level();
-    flog::set_level(flog::Level::info);
-    flog::set_sink([&](std::string_view l) {
-        std::lock_guard<std::mutex> lock(m);
-        lines.emplace_back(l);
-    });
+    fulcrum::test::LogCapture log;
     {
         Fixture f;
         CHECK(get(f.port, "/api/health?token=sekrit-123", {{"Authorization", "Bearer sekrit-456"}}).status == 200);
         CHECK(call(f.port, http::verb::post, "/api/design", "{not json").status == 400);
     }
-    flog::set_sink(nullptr);
-    flog::set_level(before);
-    std::lock_guard<std::mutex> lock(m);
-    const auto count = [&](const std::string& needle) {
-        return std::count_if(lines.begin(), lines.end(), [&](const std::string& l) { return l.find(needle) != std::string::npos; });
-    };
-    CHECK(count("http: GET /api/health 200") == 1);
-    CHECK(count("http: POST /api/design 400") == 1);
-    CHECK(count("sekrit") == 0);
-    CHECK(count("[req ") >= 2);
-    for (const auto& l : lines) CHECK(std::count(l.begin(), l.end(), '\n') == 1);  // one line each
+    log.stop();
+    CHECK(log.count("http: GET /api/health 200") == 1);
+    CHECK(log.count("http: POST /api/design 400") == 1);
+    CHECK(log.count("sekrit") == 0);
+    CHECK(log.count("[req ") >= 2);
+    for (const auto& l : log.lines()) CHECK(std::count(l.begin(), l.end(), '\n') == 1);  // one line each
 }

@@ -4,12 +4,15 @@
 #include <arpa/inet.h>
 #include <netinet/in.h>
 #include <sys/socket.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <cerrno>
 #include <chrono>
+#include <fstream>
 #include <memory>
 #include <nlohmann/json.hpp>
+#include <stdexcept>
 #include <string>
 #include <thread>
 #include <vector>
@@ -156,6 +159,18 @@ private:
     std::vector<int> fds_;
     std::size_t closed_ = 0;
 };
+
+// A --token-file in `dir` holding `secret`, mode 0600 (fulcrum serve refuses one others may
+// read, as ssh does a key); its path.
+inline std::string write_token_file(const std::string& dir, const std::string& secret) {
+    const std::string path = dir + "/token";
+    {
+        std::ofstream out(path);
+        out << secret << "\n";
+    }
+    if (::chmod(path.c_str(), 0600) != 0) throw std::runtime_error("chmod 600 " + path + " failed");
+    return path;
+}
 
 // Seesaw LQR1 (seed 000): `duration_s` long, real-time or fast, at dt_s.
 inline nlohmann::json seesaw_run(double duration_s, bool realtime, double dt_s = 0.001) {
