@@ -150,8 +150,8 @@ RunRow read_row(const Statement& st) {
     return r;
 }
 
-// The lock of an on-disk file, its parent folders made first. In-memory databases and
-// "file:" URIs (whose file name is not the path) take none.
+// The lock of an on-disk file, its parent folders made first. In-memory databases take none;
+// "file:" URIs take none here because Database refuses them (their file name is not the path).
 std::optional<FileLock> lock_for(const std::string& path) {
     if (path.empty() || path == ":memory:" || path.rfind("file:", 0) == 0) return std::nullopt;
     const auto parent = std::filesystem::path(path).parent_path();

@@ -66,7 +66,8 @@
 // interrupted_on_open() so the server can compute their metrics from the stored samples and
 // set_result() them.
 //
-// One store per file at a time: the constructor takes the FileLock on "<path>.lock" and
+// One store per file at a time: the constructor takes the FileLock on the file itself (its
+// inode: a symlink, a hard link or another relative path meet the same lock) and
 // throws db::Error naming the holder's pid when another store (this process or another) has
 // the file open, so a second server cannot mark the first one's live runs interrupted.
 // ":memory:" and "file:" URIs take no lock.
@@ -272,7 +273,7 @@ public:
                                        const std::vector<std::int64_t>& estimation_runs,
                                        const std::vector<std::int64_t>& validation_runs);
     // Its end: completed (with the result), cancelled (with the result so far, or null),
-    // failed (with the error). std::invalid_argument on another status; false: no such id.
+    // interrupted (a server stop: the result so far), failed (with the error). std::invalid_argument on another status; false: no such id.
     bool finish_identification(std::int64_t id, const std::string& status, const nlohmann::json& result,
                                const std::string& error = "");
     std::optional<IdentificationRow> get_identification(std::int64_t id);
