@@ -18,8 +18,8 @@
 #include <chrono>
 #include <filesystem>
 #include <fstream>
-#include <sstream>
 #include <nlohmann/json.hpp>
+#include <sstream>
 #include <thread>
 #include <vector>
 
@@ -161,11 +161,12 @@ void BM_websocket_fanout(benchmark::State& state) {
         c.ws_max_queue_bytes = c.ws_queue_bytes;
         fulcrum::server::Server server(c);
         // The product has no test route: the bench adds its own topic to broadcast on.
-        server.router().add_websocket("/ws/fanout", [](const fulcrum::server::Request&, const fulcrum::server::Params&) {
-            fulcrum::server::WebSocketRoute route;
-            route.topic = "fanout";
-            return route;
-        });
+        server.router().add_websocket("/ws/fanout",
+                                      [](const fulcrum::server::Request&, const fulcrum::server::Params&) {
+                                          fulcrum::server::WebSocketRoute route;
+                                          route.topic = "fanout";
+                                          return route;
+                                      });
         server.start();
         std::vector<std::thread> threads;
         std::atomic<int> ready{0};
@@ -213,10 +214,12 @@ void BM_sqlite_append(benchmark::State& state) {
         std::filesystem::remove_all(dir);
         fulcrum::db::RunStore store((dir / "bench.db").string());
         json layout = json::array();
-        for (int i = 0; i < cols; ++i) layout.push_back({{"name", "c" + std::to_string(i)}, {"unit", ""}, {"role", "state"}});
+        for (int i = 0; i < cols; ++i)
+            layout.push_back({{"name", "c" + std::to_string(i)}, {"unit", ""}, {"role", "state"}});
         const auto id = store.create_run("bench", "seesaw", json::object(), layout);
         const auto t0 = std::chrono::steady_clock::now();
-        for (std::int64_t first = 0; first < rows; first += batch) store.append_samples(id, first, data.data(), batch, cols);
+        for (std::int64_t first = 0; first < rows; first += batch)
+            store.append_samples(id, first, data.data(), batch, cols);
         const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
         state.SetIterationTime(s);
         state.counters["rows_per_s"] = static_cast<double>(rows) / s;

@@ -22,8 +22,8 @@
 #include "core/runtime/csv_writer.hpp"
 #include "requests/design.hpp"
 #include "requests/identify_request.hpp"
-#include "requests/run_request.hpp"
 #include "requests/json_parse.hpp"
+#include "requests/run_request.hpp"
 
 namespace {
 
@@ -112,17 +112,15 @@ nlohmann::json parse_spec(const std::string& text, const std::string& path) {
         throw InputError{"spec \"" + path + "\": " + e.what(), "SPEC"};
     } catch (const nlohmann::json::out_of_range& e) {
         // 1e999 and the like: the parser refuses numbers that overflow a double.
-        throw InputError{"spec \"" + path + "\" has a number that is not finite (" + e.what() +
-                             "); every number must be finite",
-                         "SPEC"};
+        throw InputError{
+            "spec \"" + path + "\" has a number that is not finite (" + e.what() + "); every number must be finite",
+            "SPEC"};
     } catch (const nlohmann::json::exception& e) {
         throw InputError{"spec \"" + path + "\" is not valid JSON: " + e.what() +
                              " (JSON has no NaN or Infinity: every number must be finite)",
                          "SPEC"};
     }
 }
-
-
 
 // Runs a command body and turns its exceptions into the CLI's answers: exit 2 for bad
 // input (the file, the JSON, a field), exit 1 for a fault of Fulcrum's own.
@@ -166,14 +164,14 @@ int simulate_command(int argc, char** argv) {
             if (!csv) throw InputError{"writing CSV file \"" + csv_path + "\" failed", "--csv"};
             // The columns as the file's header names them (each with its unit).
             nlohmann::json columns = nlohmann::json::array();
-            for (const auto& c : sim.run.layout.columns()) columns.push_back(fulcrum::core::csv_column_name(c.name, c.unit));
+            for (const auto& c : sim.run.layout.columns())
+                columns.push_back(fulcrum::core::csv_column_name(c.name, c.unit));
             out["csv"] = {{"path", csv_path}, {"columns", columns}, {"rows", sim.recording->rows()}};
         }
         std::cout << readable(out) << "\n";
         return 0;
     });
 }
-
 
 // fulcrum identify SPEC.json [--progress]
 int identify_command(int argc, char** argv) {
@@ -192,12 +190,16 @@ int identify_command(int argc, char** argv) {
         const nlohmann::json spec = parse_spec(read_spec(spec_path), spec_path);
         // Relative CSV paths are the spec file's neighbours.
         const std::size_t slash = spec_path.find_last_of('/');
-        const std::string dir = slash == std::string::npos ? std::string(".") : spec_path.substr(0, slash == 0 ? 1 : slash);
+        const std::string dir =
+            slash == std::string::npos ? std::string(".") : spec_path.substr(0, slash == 0 ? 1 : slash);
         auto prepared = fulcrum::requests::prepare_identification(spec, fulcrum::requests::csv_files_in(dir));
         std::function<bool(const fulcrum::core::GreyBoxIteration&)> report;
         if (progress)
             report = [](const fulcrum::core::GreyBoxIteration& it) {
-                std::cerr << nlohmann::json{{"iteration", it.iteration}, {"cost", it.cost}, {"gradient_norm", it.gradient_norm}}.dump()
+                std::cerr << nlohmann::json{{"iteration", it.iteration},
+                                            {"cost", it.cost},
+                                            {"gradient_norm", it.gradient_norm}}
+                                 .dump()
                           << "\n";
                 return true;
             };

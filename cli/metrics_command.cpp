@@ -25,7 +25,6 @@ namespace {
 const char* const kMetricsUsage =
     "usage: fulcrum metrics --csv FILE --signal NAME [--band 0.05] [--window 10] [--limit-deg NAME=DEG ...]";
 
-
 // A finite number > 0, the whole text; else ArgError naming `field`.
 double positive_number(const std::string& text, const std::string& flag, const std::string& field) {
     const auto v = parse_finite(text);
@@ -74,8 +73,8 @@ Args parse_args(int argc, char** argv) {
             if (eq == std::string::npos || eq == 0)
                 throw ArgError{"--limit-deg takes NAME=DEGREES (e.g. pendulum=3), got '" + spec + "'", "limit-deg",
                                "value"};
-            a.limits_deg[spec.substr(0, eq)] = positive_number(spec.substr(eq + 1), "--limit-deg " + spec.substr(0, eq),
-                                                               "limit-deg");
+            a.limits_deg[spec.substr(0, eq)] =
+                positive_number(spec.substr(eq + 1), "--limit-deg " + spec.substr(0, eq), "limit-deg");
         } else {
             throw ArgError{"unknown argument '" + std::string(argv[i]) + "'; " + kMetricsUsage, "args", "usage"};
         }
@@ -124,9 +123,9 @@ int metrics_command(int argc, char** argv) {
             throw ArgError{"--signal must name a measured column, not the time 't'; columns: " + table.names_list(),
                            "signal", "value"};
         if (column_index(table, args.signal) < 0)
-            throw ArgError{"unknown signal '" + args.signal + "': \"" + args.csv + "\" has the columns " +
-                               table.names_list(),
-                           "signal", "value"};
+            throw ArgError{
+                "unknown signal '" + args.signal + "': \"" + args.csv + "\" has the columns " + table.names_list(),
+                "signal", "value"};
         for (const auto& kv : args.limits_deg)
             if (kv.first == "t" || column_index(table, kv.first) < 0)
                 throw ArgError{"--limit-deg names unknown signal '" + kv.first + "'; columns: " + table.names_list(),
@@ -142,7 +141,9 @@ int metrics_command(int argc, char** argv) {
         }
         // A signal named bare ("theta") is the column with its unit ("theta_rad", the header
         // Fulcrum's CSV writes): the metrics name the column as the file has it.
-        const auto column = [&](const std::string& name) { return table.names[static_cast<std::size_t>(column_index(table, name))]; };
+        const auto column = [&](const std::string& name) {
+            return table.names[static_cast<std::size_t>(column_index(table, name))];
+        };
         requests::RunMetricsOptions options;
         options.band = args.band;
         options.window_s = args.window_s;

@@ -15,14 +15,14 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
-#include <fstream>
-#include <type_traits>
 #include <exception>
+#include <fstream>
 #include <iostream>
 #include <mutex>
 #include <stdexcept>
 #include <string>
 #include <thread>
+#include <type_traits>
 
 #include "cli/output.hpp"
 #include "core/log/logger.hpp"
@@ -39,7 +39,8 @@ const char* const kServeUsage =
     "  the token may also come from the environment: FULCRUM_TOKEN (--token is visible to every user in ps)\n"
     "  limits (docs/api.md): max_json_depth, max_states, max_connections, worker_threads, max_queued_heavy,\n"
     "  max_name_bytes, max_runs, max_realtime_runs, max_identify_jobs, max_identify_samples, max_substeps_per_sample,\n"
-    "  min_realtime_dt_s, max_samples_per_run, max_recording_bytes, disk_reserve_bytes, max_db_bytes, store_ballast_bytes,\n"
+    "  min_realtime_dt_s, max_samples_per_run, max_recording_bytes, disk_reserve_bytes, max_db_bytes, "
+    "store_ballast_bytes,\n"
     "  body_limit, max_import_bytes, ws_queue_bytes, ws_max_queue_bytes, max_connections_per_client, header_timeout_s";
 
 // --limit NAME=VALUE onto the config; false (with `why`) for an unknown name or a bad value.
@@ -229,9 +230,8 @@ int serve_command(int argc, char** argv) {
         const std::string a = argv[i];
         if (is_help_flag(a)) return print_usage(kServeUsage);
         const bool has_value = i + 1 < argc;
-        if (!has_value &&
-            (a == "--host" || a == "--port" || a == "--db" || a == "--web" || a == "--token" || a == "--log-level" ||
-             a == "--token-file" || a == "--limit" || a == "--rig"))
+        if (!has_value && (a == "--host" || a == "--port" || a == "--db" || a == "--web" || a == "--token" ||
+                           a == "--log-level" || a == "--token-file" || a == "--limit" || a == "--rig"))
             return print_error(std::string(a) + " needs a value; " + kServeUsage, a, "usage", 2);
         if (a == "--host") config.host = argv[++i];
         else if (a == "--db") config.db_path = argv[++i];
@@ -240,8 +240,9 @@ int serve_command(int argc, char** argv) {
         else if (a == "--rig") {
             const std::string port = argv[++i];
             if (port.rfind("/dev/", 0) != 0 || port.size() > 200)
-                return print_error("--rig \"" + port.substr(0, 200) + "\" must be a device path under /dev/, like /dev/ttyACM0",
-                                   "--rig", "usage", 2);
+                return print_error(
+                    "--rig \"" + port.substr(0, 200) + "\" must be a device path under /dev/, like /dev/ttyACM0",
+                    "--rig", "usage", 2);
             config.serial_ports.push_back(port);
         } else if (a == "--token-file") {
             try {
@@ -252,8 +253,7 @@ int serve_command(int argc, char** argv) {
         } else if (a == "--limit") {
             std::string why;
             if (!set_limit(config, argv[++i], why)) return print_error(why, "--limit", "usage", 2);
-        }
-        else if (a == "--log-level") {
+        } else if (a == "--log-level") {
             if (const int rc = set_log_level(argv[++i])) return rc;
         } else if (a == "--port") {
             const std::string v = argv[++i];

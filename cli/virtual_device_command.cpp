@@ -46,7 +46,8 @@ double finite_number(const std::string& text, const std::string& flag, const std
 
 unsigned long long whole_number(const std::string& text, const std::string& flag, unsigned long long max) {
     if (const auto v = parse_whole(text, max)) return *v;
-    throw ArgError{flag + " must be a whole number from 0 to " + std::to_string(max) + ", got '" + text + "'", flag, "value"};
+    throw ArgError{flag + " must be a whole number from 0 to " + std::to_string(max) + ", got '" + text + "'", flag,
+                   "value"};
 }
 
 struct Args {
@@ -61,8 +62,8 @@ struct Args {
 Eigen::Vector4d parse_x0(const std::string& text, const std::string& flag, double scale) {
     const auto parts = split_commas(text);
     if (parts.size() != 4)
-        throw ArgError{flag + " takes 4 numbers, arm,pendulum,arm_dot,pendulum_dot, got " + std::to_string(parts.size()) +
-                           " in '" + text + "'",
+        throw ArgError{flag + " takes 4 numbers, arm,pendulum,arm_dot,pendulum_dot, got " +
+                           std::to_string(parts.size()) + " in '" + text + "'",
                        flag, "value"};
     static const char* const names[4] = {"arm", "pendulum", "arm_dot", "pendulum_dot"};
     Eigen::Vector4d x;
@@ -93,7 +94,9 @@ Args parse_args(int argc, char** argv) {
         if (flag == "--plant") {
             a.plant = take();
         } else if (flag == "--x0" || flag == "--x0-deg") {
-            if (have_x0) throw ArgError{"give the start state once, with --x0 (rad, rad/s) or --x0-deg (deg, deg/s)", flag, "usage"};
+            if (have_x0)
+                throw ArgError{"give the start state once, with --x0 (rad, rad/s) or --x0-deg (deg, deg/s)", flag,
+                               "usage"};
             have_x0 = true;
             a.device.x0 = parse_x0(take(), flag, flag == "--x0" ? 1.0 : kPi / 180.0);
         } else if (flag == "--zero-counts") {
@@ -124,8 +127,9 @@ Args parse_args(int argc, char** argv) {
             throw ArgError{"unknown argument '" + std::string(argv[i]) + "'; " + kUsage, "args", "usage"};
         }
     }
-    if (!a.plant) throw ArgError{"--plant is required (the plants with a serial device: furuta); " + std::string(kUsage),
-                                 "--plant", "usage"};
+    if (!a.plant)
+        throw ArgError{"--plant is required (the plants with a serial device: furuta); " + std::string(kUsage),
+                       "--plant", "usage"};
     if (std::find(kSerialPlants.begin(), kSerialPlants.end(), *a.plant) == kSerialPlants.end()) {
         const auto known = core::plant_ids();
         const bool is_plant = std::find(known.begin(), known.end(), *a.plant) != known.end();
@@ -141,52 +145,54 @@ nlohmann::json summary(const drivers::VirtualDeviceStats& s, const Args& a, cons
                        const std::string& stopped_by) {
     using nlohmann::json;
     const auto or_null = [](double v) { return v < 0 ? json(nullptr) : json(v); };
-    return {{"plant", *a.plant},
-            {"path", path},
-            {"stopped_by", stopped_by},
-            {"seed", a.device.seed},
-            {"faults", a.fault_specs},
-            {"ticks", s.ticks},
-            {"time_s", s.time_s},
-            {"period_us", s.period_us},
-            {"frames_sent", s.frames_sent},
-            {"frames_received", s.frames_received},
-            {"bytes_sent", s.bytes_sent},
-            {"bytes_received", s.bytes_received},
-            {"rx_bad_frames", s.rx_bad_frames},
-            {"faults_injected", s.faults_injected},
-            {"bytes_dropped", s.bytes_dropped},
-            {"frames_corrupted", s.frames_corrupted},
-            {"garbage_bursts", s.garbage_bursts},
-            {"garbage_bytes", s.garbage_bytes},
-            {"stalled_ticks", s.stalled_ticks},
-            {"bytes_lost_stalled", s.bytes_lost_stalled},
-            {"running", s.running},
-            {"pwm", s.pwm},
-            {"latched", {{"watchdog", (s.latched & FS_FLAG_WATCHDOG) != 0}, {"limit", (s.latched & FS_FLAG_LIMIT) != 0}}},
-            {"late_commands", s.late_commands},
-            {"missed_commands", s.missed_commands},
-            {"stale_commands", s.stale_commands},
-            {"parity_errors", s.parity_errors},
-            {"bytes_unsent", s.bytes_unsent},
-            {"unplugged", s.unplugged},
-            {"unplug_time_s", or_null(s.unplug_time_s)},
-            {"pwm_at_unplug", s.unplugged ? json(s.pwm_at_unplug) : json(nullptr)},
-            {"pwm_zero_after_unplug_ms", or_null(s.pwm_zero_after_unplug_ms)},
-            {"late_ticks", s.late_ticks},
-            {"max_lateness_us", s.max_lateness_us},
-            {"sched_fifo", s.sched_fifo},
-            {"plant_diverged", s.plant_diverged},
-            {"halted", s.halted ? json(s.halted) : json(nullptr)},
-            {"state",
-             {{"arm", s.state[0]}, {"pendulum", s.state[1]}, {"arm_dot", s.state[2]}, {"pendulum_dot", s.state[3]}}}};
+    return {
+        {"plant", *a.plant},
+        {"path", path},
+        {"stopped_by", stopped_by},
+        {"seed", a.device.seed},
+        {"faults", a.fault_specs},
+        {"ticks", s.ticks},
+        {"time_s", s.time_s},
+        {"period_us", s.period_us},
+        {"frames_sent", s.frames_sent},
+        {"frames_received", s.frames_received},
+        {"bytes_sent", s.bytes_sent},
+        {"bytes_received", s.bytes_received},
+        {"rx_bad_frames", s.rx_bad_frames},
+        {"faults_injected", s.faults_injected},
+        {"bytes_dropped", s.bytes_dropped},
+        {"frames_corrupted", s.frames_corrupted},
+        {"garbage_bursts", s.garbage_bursts},
+        {"garbage_bytes", s.garbage_bytes},
+        {"stalled_ticks", s.stalled_ticks},
+        {"bytes_lost_stalled", s.bytes_lost_stalled},
+        {"running", s.running},
+        {"pwm", s.pwm},
+        {"latched", {{"watchdog", (s.latched & FS_FLAG_WATCHDOG) != 0}, {"limit", (s.latched & FS_FLAG_LIMIT) != 0}}},
+        {"late_commands", s.late_commands},
+        {"missed_commands", s.missed_commands},
+        {"stale_commands", s.stale_commands},
+        {"parity_errors", s.parity_errors},
+        {"bytes_unsent", s.bytes_unsent},
+        {"unplugged", s.unplugged},
+        {"unplug_time_s", or_null(s.unplug_time_s)},
+        {"pwm_at_unplug", s.unplugged ? json(s.pwm_at_unplug) : json(nullptr)},
+        {"pwm_zero_after_unplug_ms", or_null(s.pwm_zero_after_unplug_ms)},
+        {"late_ticks", s.late_ticks},
+        {"max_lateness_us", s.max_lateness_us},
+        {"sched_fifo", s.sched_fifo},
+        {"plant_diverged", s.plant_diverged},
+        {"halted", s.halted ? json(s.halted) : json(nullptr)},
+        {"state",
+         {{"arm", s.state[0]}, {"pendulum", s.state[1]}, {"arm_dot", s.state[2]}, {"pendulum_dot", s.state[3]}}}};
 }
 
 // Waits for SIGINT or SIGTERM (blocked in every thread, so they queue for this one), or until
 // duration_s has passed: the name of what ended the run.
 std::string wait_for_end(const sigset_t& signals, const std::optional<double>& duration_s) {
-    const auto until = std::chrono::steady_clock::now() + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
-                                                              std::chrono::duration<double>(duration_s.value_or(0)));
+    const auto until =
+        std::chrono::steady_clock::now() + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                               std::chrono::duration<double>(duration_s.value_or(0)));
     for (;;) {
         int sig = 0;
         if (!duration_s) {
@@ -236,8 +242,7 @@ int virtual_device_command(int argc, char** argv) {
     } catch (const core::Error& e) {
         return print_error(e.what(), "--x0", "value", 2);
     }
-    if (!device->start())
-        return print_error("cannot start the virtual device: " + device->error(), "", "internal", 1);
+    if (!device->start()) return print_error("cannot start the virtual device: " + device->error(), "", "internal", 1);
     std::cout << device->path() << std::endl;  // the first line, flushed: a host waits for it
 
     const std::string stopped_by = wait_for_end(signals, args.duration_s);

@@ -38,23 +38,27 @@ void read_links(Database& db, IdentificationRow& r) {
 
 }  // namespace
 
-std::int64_t RunStore::create_identification(const std::string& name, const std::string& plant, const nlohmann::json& spec,
+std::int64_t RunStore::create_identification(const std::string& name, const std::string& plant,
+                                             const nlohmann::json& spec,
                                              const std::vector<std::int64_t>& estimation_runs,
                                              const std::vector<std::int64_t>& validation_runs) {
     const std::string spec_text = spec.dump();
     std::lock_guard<std::mutex> lock(mutex_);
     Transaction tx(db_, "create identification");
     Statement st(db_,
-                 "INSERT INTO identifications(created, name, status, plant, spec) VALUES(" FULCRUM_NOW ", ?1, 'running', ?2, ?3)",
+                 "INSERT INTO identifications(created, name, status, plant, spec) VALUES(" FULCRUM_NOW
+                 ", ?1, 'running', ?2, ?3)",
                  "create identification");
     st.bind(1, name).bind(2, plant).bind(3, spec_text);
     st.run();
     const std::int64_t id = db_.last_insert_rowid();
     // A run named twice in one role is one link (INSERT OR IGNORE on the key).
-    for (const auto& [runs, role] : {std::pair{&estimation_runs, "estimation"}, std::pair{&validation_runs, "validation"}})
+    for (const auto& [runs, role] :
+         {std::pair{&estimation_runs, "estimation"}, std::pair{&validation_runs, "validation"}})
         for (std::int64_t run : *runs) {
-            Statement link(db_, "INSERT OR IGNORE INTO identification_runs(identification_id, run_id, role) VALUES(?1, ?2, ?3)",
-                           "link identification runs");
+            Statement link(
+                db_, "INSERT OR IGNORE INTO identification_runs(identification_id, run_id, role) VALUES(?1, ?2, ?3)",
+                "link identification runs");
             link.bind(1, id).bind(2, run).bind(3, std::string(role));
             link.run();
         }
@@ -78,7 +82,8 @@ bool RunStore::finish_identification(std::int64_t id, const std::string& status,
 
 std::optional<IdentificationRow> RunStore::get_identification(std::int64_t id) {
     std::lock_guard<std::mutex> lock(mutex_);
-    Statement st(db_, "SELECT " FULCRUM_IDENTIFICATION_COLUMNS " FROM identifications WHERE id=?1", "read identification");
+    Statement st(db_, "SELECT " FULCRUM_IDENTIFICATION_COLUMNS " FROM identifications WHERE id=?1",
+                 "read identification");
     st.bind(1, id);
     if (!st.step()) return std::nullopt;
     IdentificationRow r = read_identification(st);
@@ -88,7 +93,8 @@ std::optional<IdentificationRow> RunStore::get_identification(std::int64_t id) {
 
 std::vector<IdentificationRow> RunStore::list_identifications(std::int64_t limit, std::int64_t offset) {
     std::lock_guard<std::mutex> lock(mutex_);
-    Statement st(db_, "SELECT " FULCRUM_IDENTIFICATION_COLUMNS " FROM identifications ORDER BY id DESC LIMIT ?1 OFFSET ?2",
+    Statement st(db_,
+                 "SELECT " FULCRUM_IDENTIFICATION_COLUMNS " FROM identifications ORDER BY id DESC LIMIT ?1 OFFSET ?2",
                  "list identifications");
     st.bind(1, limit > 0 ? limit : std::int64_t{-1}).bind(2, std::max<std::int64_t>(0, offset));
     std::vector<IdentificationRow> out;

@@ -320,8 +320,9 @@ void RunStore::check_reserve(std::uint64_t bytes_about_to_write, const std::stri
     restore_ballast();
     std::lock_guard<std::mutex> lock(space_mutex_);
     if (read_only_)
-        throw Error::disk_full(operation, "the store is read-only: " + read_only_reason_ +
-                                              "; free space on that disk (delete other files) and it recovers by itself");
+        throw Error::disk_full(operation,
+                               "the store is read-only: " + read_only_reason_ +
+                                   "; free space on that disk (delete other files) and it recovers by itself");
     const std::uint64_t free_bytes = disk_available_bytes();
     if (free_bytes == UINT64_MAX) return;
     // The ballast is part of the reserve: it is there for the same ends and deletes.
@@ -335,9 +336,9 @@ void RunStore::check_reserve(std::uint64_t bytes_about_to_write, const std::stri
                                               " more would leave less than the reserve of " + mib_text(reserve_bytes_) +
                                               " (disk_reserve_bytes); delete runs to free space");
     if (ballast_bytes_ && !ballast_held_)
-        throw Error::disk_full(operation, disk + ", not enough to make the store's ballast of " +
-                                              mib_text(ballast_bytes_) +
-                                              " again (the room a delete needs on a full disk); delete runs to free space");
+        throw Error::disk_full(operation,
+                               disk + ", not enough to make the store's ballast of " + mib_text(ballast_bytes_) +
+                                   " again (the room a delete needs on a full disk); delete runs to free space");
 }
 
 bool RunStore::read_only() const {

@@ -273,7 +273,8 @@ public:
                                        const std::vector<std::int64_t>& estimation_runs,
                                        const std::vector<std::int64_t>& validation_runs);
     // Its end: completed (with the result), cancelled (with the result so far, or null),
-    // interrupted (a server stop: the result so far), failed (with the error). std::invalid_argument on another status; false: no such id.
+    // interrupted (a server stop: the result so far), failed (with the error). std::invalid_argument on another status;
+    // false: no such id.
     bool finish_identification(std::int64_t id, const std::string& status, const nlohmann::json& result,
                                const std::string& error = "");
     std::optional<IdentificationRow> get_identification(std::int64_t id);

@@ -38,7 +38,8 @@ std::string join(const std::vector<std::string>& v) {
 
 // The unit a column is read in: the mapping's for it, else the SI unit of what it holds.
 std::string read_unit(const json& units, const std::string& column, const std::string& si) {
-    return units.is_object() && units.contains(column) && units[column].is_string() ? units[column].get<std::string>() : si;
+    return units.is_object() && units.contains(column) && units[column].is_string() ? units[column].get<std::string>()
+                                                                                    : si;
 }
 
 std::string format_cell(double v) {
@@ -52,7 +53,8 @@ std::string format_cell(double v) {
 double unit_factor(const json& units, const std::string& column, const std::string& si) {
     if (!units.is_object() || !units.contains(column)) return 1.0;
     const std::string field = "units." + column;
-    if (!units[column].is_string()) throw RequestError(field, field + " must be a unit name, got " + json_type(units[column]), "value");
+    if (!units[column].is_string())
+        throw RequestError(field, field + " must be a unit name, got " + json_type(units[column]), "value");
     const std::string unit = units[column].get<std::string>();
     for (const UnitTable& t : kUnits) {
         if (si != t.si) continue;
@@ -60,11 +62,15 @@ double unit_factor(const json& units, const std::string& column, const std::stri
         if (it != t.factors.end()) return it->second;
         std::vector<std::string> names;
         for (const auto& f : t.factors) names.push_back(f.first);
-        throw RequestError(field, "column \"" + column + "\" is read as " + si + ": its unit must be one of " + join(names) +
-                                      ", got \"" + unit + "\"", "value");
+        throw RequestError(field,
+                           "column \"" + column + "\" is read as " + si + ": its unit must be one of " + join(names) +
+                               ", got \"" + unit + "\"",
+                           "value");
     }
     if (unit == si) return 1.0;
-    throw RequestError(field, "column \"" + column + "\" is read as " + si + " and cannot be converted from \"" + unit + "\"", "value");
+    throw RequestError(field,
+                       "column \"" + column + "\" is read as " + si + " and cannot be converted from \"" + unit + "\"",
+                       "value");
 }
 
 namespace {
@@ -80,7 +86,8 @@ ResolvedColumn resolve(const json& units, const std::vector<std::string>& names,
     c.field = field;
     c.index = find_column(names, column, c.unit);
     if (c.index < 0 && required)
-        throw RequestError(field, name + " has no column \"" + column + "\"; its columns: " + names_list(names), "value");
+        throw RequestError(field, name + " has no column \"" + column + "\"; its columns: " + names_list(names),
+                           "value");
     c.factor = unit_factor(units, column, si);
     return c;
 }
@@ -105,8 +112,11 @@ ColumnMapping column_mapping_from_json(const json& request, const core::Plant& p
             const std::string field = "columns.outputs." + state;
             const auto it = std::find(names.begin(), names.end(), state);
             if (it == names.end())
-                throw RequestError(field, "\"" + state + "\" is not a state of " + plant.id() + "; its states: " + join(names), "value");
-            if (!col.is_string()) throw RequestError(field, field + " must be a column name, got " + json_type(col), "value");
+                throw RequestError(field,
+                                   "\"" + state + "\" is not a state of " + plant.id() + "; its states: " + join(names),
+                                   "value");
+            if (!col.is_string())
+                throw RequestError(field, field + " must be a column name, got " + json_type(col), "value");
             m.outputs.push_back({static_cast<Eigen::Index>(it - names.begin()), col.get<std::string>()});
         }
     }
@@ -114,20 +124,22 @@ ColumnMapping column_mapping_from_json(const json& request, const core::Plant& p
     return m;
 }
 
-ResolvedColumns resolve_columns(const core::Plant& plant, const std::vector<std::string>& names, const std::string& name,
-                                const ColumnMapping& m, bool need_input) {
+ResolvedColumns resolve_columns(const core::Plant& plant, const std::vector<std::string>& names,
+                                const std::string& name, const ColumnMapping& m, bool need_input) {
     const auto state_names = plant.state_names();
     const auto state_units = plant.state_units();
     ResolvedColumns r;
     r.t = resolve(m.units, names, m.t, "s", "columns.t", name, true);
     r.input = resolve(m.units, names, m.input, "V", "columns.input", name, need_input);
-    if (!m.excitation.empty()) r.excitation = resolve(m.units, names, m.excitation, "V", "columns.excitation", name, true);
+    if (!m.excitation.empty())
+        r.excitation = resolve(m.units, names, m.excitation, "V", "columns.excitation", name, true);
     for (const auto& [s, mapped] : m.outputs) {
         const std::string& sname = state_names[static_cast<std::size_t>(s)];
         const std::string& si = state_units[static_cast<std::size_t>(s)];
         std::string column = mapped;
         if (column.empty())
-            column = find_column(names, sname + "_meas", read_unit(m.units, sname + "_meas", si)) >= 0 ? sname + "_meas" : sname;
+            column = find_column(names, sname + "_meas", read_unit(m.units, sname + "_meas", si)) >= 0 ? sname + "_meas"
+                                                                                                       : sname;
         r.outputs.push_back(resolve(m.units, names, column, si, "columns.outputs." + sname, name, true));
         r.states.push_back(s);
     }
@@ -137,19 +149,20 @@ ResolvedColumns resolve_columns(const core::Plant& plant, const std::vector<std:
 double to_si(const ResolvedColumn& c, double value, std::int64_t row, std::size_t line, std::string_view text) {
     const double v = value * c.factor;
     if (std::isfinite(v) || !std::isfinite(value)) return v;
-    throw RequestError(c.field, "column " + quote_cell(c.column) + " row " + std::to_string(row) +
-                                    (line ? " (line " + std::to_string(line) + ")" : std::string()) + ": " +
-                                    (text.empty() ? format_cell(value) : std::string(text.substr(0, kCsvQuoteChars))) +
-                                    " " + c.unit + " is not finite in " + c.si,
+    throw RequestError(c.field,
+                       "column " + quote_cell(c.column) + " row " + std::to_string(row) +
+                           (line ? " (line " + std::to_string(line) + ")" : std::string()) + ": " +
+                           (text.empty() ? format_cell(value) : std::string(text.substr(0, kCsvQuoteChars))) + " " +
+                           c.unit + " is not finite in " + c.si,
                        "non_finite");
 }
 
 RequestError time_not_increasing(const std::string& name, const std::string& column, std::int64_t row, std::size_t line,
                                  std::string_view now, std::string_view before) {
-    return RequestError("columns.t", name + ": time column \"" + column + "\" is not increasing at data row " +
-                                         std::to_string(row) + " (line " + std::to_string(line) + ": " +
-                                         std::string(now.substr(0, kCsvQuoteChars)) + " after " +
-                                         std::string(before.substr(0, kCsvQuoteChars)) + ")",
+    return RequestError("columns.t",
+                        name + ": time column \"" + column + "\" is not increasing at data row " + std::to_string(row) +
+                            " (line " + std::to_string(line) + ": " + std::string(now.substr(0, kCsvQuoteChars)) +
+                            " after " + std::string(before.substr(0, kCsvQuoteChars)) + ")",
                         "value");
 }
 
@@ -175,7 +188,8 @@ MappedRun map_columns(const core::Plant& plant, const CsvTable& table, const std
     if (cols.input.index >= 0) r.u = scaled(cols.input);
     if (cols.excitation.index >= 0) r.excitation = scaled(cols.excitation);
     r.y.resize(N, static_cast<Eigen::Index>(cols.outputs.size()));
-    for (std::size_t j = 0; j < cols.outputs.size(); ++j) r.y.col(static_cast<Eigen::Index>(j)) = scaled(cols.outputs[j]);
+    for (std::size_t j = 0; j < cols.outputs.size(); ++j)
+        r.y.col(static_cast<Eigen::Index>(j)) = scaled(cols.outputs[j]);
     r.outputs = cols.states;
     return r;
 }

@@ -34,11 +34,11 @@ ColumnMapping column_mapping_from_json(const nlohmann::json& request, const core
 
 // Where each mapped column of a file is (by its header, `names`) and how it is scaled to SI.
 struct ResolvedColumn {
-    int index = -1;          // in the header; -1: an optional column the file does not have
-    std::string column;      // as mapped ("arm_deg")
-    std::string unit, si;    // read in (the mapping's "units", else si) and converted to
-    double factor = 1.0;     // unit -> si
-    std::string field;       // for errors: "columns.t", "columns.input", "columns.outputs.arm"
+    int index = -1;        // in the header; -1: an optional column the file does not have
+    std::string column;    // as mapped ("arm_deg")
+    std::string unit, si;  // read in (the mapping's "units", else si) and converted to
+    double factor = 1.0;   // unit -> si
+    std::string field;     // for errors: "columns.t", "columns.input", "columns.outputs.arm"
 };
 struct ResolvedColumns {
     ResolvedColumn t, input, excitation;  // input.index -1: none (when not needed); excitation: only when mapped
@@ -47,8 +47,8 @@ struct ResolvedColumns {
 };
 // RequestError naming the field when a mapped column is missing (the input only when
 // need_input) or a unit does not fit; `name` is the file's.
-ResolvedColumns resolve_columns(const core::Plant& plant, const std::vector<std::string>& names, const std::string& name,
-                                const ColumnMapping& mapping, bool need_input);
+ResolvedColumns resolve_columns(const core::Plant& plant, const std::vector<std::string>& names,
+                                const std::string& name, const ColumnMapping& mapping, bool need_input);
 
 // A cell's value in SI: value * c.factor, or (not finite after the scaling, e.g. 1e308 rev in
 // rad) RequestError(c.field, "column 'arm_rev' row 12 (line 13): 1e308 rev is not finite in
@@ -67,8 +67,8 @@ struct MappedRun {
     std::vector<Eigen::Index> outputs;  // state index of each column of y
     Eigen::MatrixXd y;
 };
-MappedRun map_columns(const core::Plant& plant, const CsvTable& table, const std::string& name, const ColumnMapping& mapping,
-                      bool need_input);
+MappedRun map_columns(const core::Plant& plant, const CsvTable& table, const std::string& name,
+                      const ColumnMapping& mapping, bool need_input);
 
 // The factor from the unit `units` gives `column` in to `si` (1 when none is given).
 double unit_factor(const nlohmann::json& units, const std::string& column, const std::string& si);

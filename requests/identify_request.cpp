@@ -18,7 +18,9 @@ using nlohmann::json;
 core::Experiment experiment_from(const core::Plant& plant, const DataTable& data, const std::string& field,
                                  const ColumnMapping& top, const core::LoopModel& loop) {
     const Eigen::Index N = static_cast<Eigen::Index>(data.table.rows());
-    if (N < 2) throw RequestError(field, data.name + " has " + std::to_string(N) + " data rows; a fit needs at least 2", "value");
+    if (N < 2)
+        throw RequestError(field, data.name + " has " + std::to_string(N) + " data rows; a fit needs at least 2",
+                           "value");
     // A stored run has the store's own names in SI units (t, <state>_meas, u): the spec's
     // mapping is for files.
     ColumnMapping mapping = data.stored ? column_mapping_from_json(json::object(), plant, false) : top;
@@ -73,8 +75,11 @@ DataTable csv_source(const json& entry, const std::string& field, const std::str
     require_object(entry, field, " ({\"csv\": \"run.csv\"})");
     reject_unknown_keys(entry, {"csv", "name"}, field);
     if (!entry.contains("csv") || !entry["csv"].is_string())
-        throw RequestError(field + ".csv", field + " needs \"csv\": the path of a CSV file (a stored run's \"run_id\" is read "
-                                                   "through the server)", "value");
+        throw RequestError(field + ".csv",
+                           field +
+                               " needs \"csv\": the path of a CSV file (a stored run's \"run_id\" is read "
+                               "through the server)",
+                           "value");
     const std::string given = entry["csv"].get<std::string>();
     DataTable d;
     d.name = string_in(entry, "name", given, field + ".name");
@@ -100,8 +105,9 @@ PreparedIdentification prepare_identification(const json& request, const DataSou
                                               std::int64_t max_substeps_per_sample) {
     return as_request_error([&] {
         require_object(request, "spec");
-        reject_unknown_keys(request, {"plant", "parameter_set", "params", "data", "validation", "columns", "units", "loop",
-                                      "controller", "x0", "estimate", "options", "name", "description"},
+        reject_unknown_keys(request,
+                            {"plant", "parameter_set", "params", "data", "validation", "columns", "units", "loop",
+                             "controller", "x0", "estimate", "options", "name", "description"},
                             "");
         PreparedIdentification p;
         p.plant = plant_from_json(request);
@@ -112,38 +118,50 @@ PreparedIdentification prepare_identification(const json& request, const DataSou
         // ---- the loop
         const std::string loop = string_in(request, "loop", "open", "loop");
         if (loop != "open" && loop != "closed")
-            throw RequestError("loop", "loop must be \"open\" (the recorded input drives the model) or \"closed\" (the model "
-                                       "runs its own loop with the controller's K), got \"" + loop + "\"", "value");
+            throw RequestError("loop",
+                               "loop must be \"open\" (the recorded input drives the model) or \"closed\" (the model "
+                               "runs its own loop with the controller's K), got \"" +
+                                   loop + "\"",
+                               "value");
         p.loop.closed = loop == "closed";
         const json controller = object_in(request, "controller", "controller");
         reject_unknown_keys(controller, {"K", "u_limit_v"}, "controller");
         if (!p.loop.closed && controller.contains("K"))
-            throw RequestError("controller.K", "controller.K is for \"loop\": \"closed\"; an open-loop fit uses the recorded input", "value");
+            throw RequestError("controller.K",
+                               "controller.K is for \"loop\": \"closed\"; an open-loop fit uses the recorded input",
+                               "value");
         NumberRange positive;
         positive.min = 0;
         positive.min_open = true;
         positive.unit = " V";
-        p.loop.u_limit_v = number_in(controller, "u_limit_v", plant.default_saturation_v(), "controller.u_limit_v", positive);
+        p.loop.u_limit_v =
+            number_in(controller, "u_limit_v", plant.default_saturation_v(), "controller.u_limit_v", positive);
 
         // ---- columns and units (of CSV files; a stored run's are its own)
         const ColumnMapping cols = column_mapping_from_json(request, plant, true);
         if (!cols.excitation.empty() && !p.loop.closed)
-            throw RequestError("columns.excitation", "an excitation column is added to the model's own loop: it needs \"loop\": \"closed\"",
+            throw RequestError("columns.excitation",
+                               "an excitation column is added to the model's own loop: it needs \"loop\": \"closed\"",
                                "value");
 
         // ---- the data
         std::vector<std::pair<const core::Experiment*, std::string>> checked;  // each experiment, its field
-        json recorded_K;  // the first stored estimation run's gain
+        json recorded_K;                                                       // the first stored estimation run's gain
         const auto read_list = [&](const std::string& key, bool required) {
             std::vector<core::Experiment> out;
             if (!request.contains(key)) {
-                if (required) throw RequestError(key, "no " + key + ": give a list of runs ([{\"csv\": \"run.csv\"}])", "value");
+                if (required)
+                    throw RequestError(key, "no " + key + ": give a list of runs ([{\"csv\": \"run.csv\"}])", "value");
                 return out;
             }
             const json& list = request[key];
             if (!list.is_array() || (required && list.empty()))
-                throw RequestError(key, key + " must be a non-empty list of runs ([{\"csv\": \"run.csv\"}]), got " + json_type(list), "value");
-            if (list.size() > 16) throw RequestError(key, key + " lists " + std::to_string(list.size()) + " runs; at most 16", "too_large");
+                throw RequestError(
+                    key, key + " must be a non-empty list of runs ([{\"csv\": \"run.csv\"}]), got " + json_type(list),
+                    "value");
+            if (list.size() > 16)
+                throw RequestError(key, key + " lists " + std::to_string(list.size()) + " runs; at most 16",
+                                   "too_large");
             for (std::size_t i = 0; i < list.size(); ++i) {
                 const std::string field = index_field(key, i);
                 DataTable data = source(list[i], field);
@@ -156,7 +174,8 @@ PreparedIdentification prepare_identification(const json& request, const DataSou
         p.data = read_list("data", true);
         p.validation = read_list("validation", false);
         for (std::size_t i = 0; i < p.data.size(); ++i) checked.push_back({&p.data[i], index_field("data", i)});
-        for (std::size_t i = 0; i < p.validation.size(); ++i) checked.push_back({&p.validation[i], index_field("validation", i)});
+        for (std::size_t i = 0; i < p.validation.size(); ++i)
+            checked.push_back({&p.validation[i], index_field("validation", i)});
 
         // ---- the gain of a closed loop: the spec's, else the stored run's own
         if (p.loop.closed) {
@@ -168,14 +187,18 @@ PreparedIdentification prepare_identification(const json& request, const DataSou
                 K = recorded_K;
                 kfield = "data[0]";
             } else {
-                throw RequestError("controller.K", "a closed-loop fit needs the gain the data were recorded with: controller.K "
-                                                   "(1 x " + std::to_string(n) + ", u = -K x), or a stored run's (\"run_id\")",
+                throw RequestError("controller.K",
+                                   "a closed-loop fit needs the gain the data were recorded with: controller.K "
+                                   "(1 x " +
+                                       std::to_string(n) + ", u = -K x), or a stored run's (\"run_id\")",
                                    "value");
             }
             p.loop.K = matrix_from_json(K, kfield, false, 64);
             if (p.loop.K.rows() != 1 || p.loop.K.cols() != n)
-                throw RequestError(kfield, kfield + (kfield == "controller.K" ? "" : "'s gain") + " must be 1 x " + std::to_string(n) +
-                                               ", got " + std::to_string(p.loop.K.rows()) + " x " + std::to_string(p.loop.K.cols()),
+                throw RequestError(kfield,
+                                   kfield + (kfield == "controller.K" ? "" : "'s gain") + " must be 1 x " +
+                                       std::to_string(n) + ", got " + std::to_string(p.loop.K.rows()) + " x " +
+                                       std::to_string(p.loop.K.cols()),
                                    "dimension");
             if (!p.loop.K.allFinite()) throw RequestError(kfield, kfield + " must be finite", "non_finite");
         }
@@ -188,14 +211,17 @@ PreparedIdentification prepare_identification(const json& request, const DataSou
             reject_unknown_keys(g, {"initial", "min", "max", "tied"}, field);
             core::ParameterGuess guess;
             guess.name = name;
-            if (!g.contains("initial")) throw RequestError(field + ".initial", field + " needs an initial guess", "value");
+            if (!g.contains("initial"))
+                throw RequestError(field + ".initial", field + " needs an initial guess", "value");
             guess.initial = number_in(g, "initial", 0.0, field + ".initial");
             guess.min = number_in(g, "min", guess.min, field + ".min");
             guess.max = number_in(g, "max", guess.max, field + ".max");
             if (g.contains("tied")) {
-                if (!g["tied"].is_array()) throw RequestError(field + ".tied", field + ".tied must be a list of parameter names", "value");
+                if (!g["tied"].is_array())
+                    throw RequestError(field + ".tied", field + ".tied must be a list of parameter names", "value");
                 for (const auto& t : g["tied"]) {
-                    if (!t.is_string()) throw RequestError(field + ".tied", field + ".tied must be a list of parameter names", "value");
+                    if (!t.is_string())
+                        throw RequestError(field + ".tied", field + ".tied must be a list of parameter names", "value");
                     guess.tied.push_back(t.get<std::string>());
                 }
             }
@@ -204,8 +230,10 @@ PreparedIdentification prepare_identification(const json& request, const DataSou
 
         // Names, bounds and the model's support now, not when the fit starts.
         if (!p.estimate.empty() && !plant.sensitivity_unsupported().empty())
-            throw RequestError("plant", "cannot estimate " + plant.id() + " parameters: " + plant.sensitivity_unsupported() +
-                                            "; a validation (\"estimate\": {}) works", "value");
+            throw RequestError("plant",
+                               "cannot estimate " + plant.id() + " parameters: " + plant.sensitivity_unsupported() +
+                                   "; a validation (\"estimate\": {}) works",
+                               "value");
         core::check_guesses(plant, p.estimate);
 
         // ---- start states
@@ -217,15 +245,18 @@ PreparedIdentification prepare_identification(const json& request, const DataSou
         if (x0.is_string()) {
             const std::string how = x0.get<std::string>();
             if (how != "estimate" && how != "first_sample")
-                throw RequestError("x0", "x0 must be \"estimate\", \"first_sample\" or a state vector, got \"" + how + "\"", "value");
+                throw RequestError(
+                    "x0", "x0 must be \"estimate\", \"first_sample\" or a state vector, got \"" + how + "\"", "value");
             p.estimate_x0 = how == "estimate";
             for (auto* list : {&p.data, &p.validation})
                 for (core::Experiment& e : *list) e.x0 = core::start_state_from_data(plant, e, 0);
         } else {
             const Eigen::VectorXd given = vector_from_json(x0, "x0", 64);
             if (given.size() != n)
-                throw RequestError("x0", "x0 has " + std::to_string(given.size()) + " entries, " + plant.id() + " has " +
-                                             std::to_string(n) + " states (" + join(names) + ")", "dimension");
+                throw RequestError("x0",
+                                   "x0 has " + std::to_string(given.size()) + " entries, " + plant.id() + " has " +
+                                       std::to_string(n) + " states (" + join(names) + ")",
+                                   "dimension");
             for (auto* list : {&p.data, &p.validation})
                 for (core::Experiment& e : *list) e.x0 = given;
             x0_given = true;
@@ -234,13 +265,17 @@ PreparedIdentification prepare_identification(const json& request, const DataSou
 
         // ---- options
         const json options = object_in(request, "options", "options");
-        reject_unknown_keys(options, {"segment_s", "max_step_s", "max_iterations", "output_weights", "validation_x0"}, "options");
+        reject_unknown_keys(options, {"segment_s", "max_step_s", "max_iterations", "output_weights", "validation_x0"},
+                            "options");
         // The validation runs' start: fitted to their own outputs with the estimated model
         // (default), their first sample, or the given x0.
-        const std::string vx0 = string_in(options, "validation_x0", x0_given ? "given" : "estimate", "options.validation_x0");
+        const std::string vx0 =
+            string_in(options, "validation_x0", x0_given ? "given" : "estimate", "options.validation_x0");
         if (vx0 != "estimate" && vx0 != "first_sample" && !(vx0 == "given" && x0_given))
-            throw RequestError("options.validation_x0", "options.validation_x0 must be \"estimate\" or \"first_sample\", got \"" +
-                                                           vx0.substr(0, 40) + "\"", "value");
+            throw RequestError(
+                "options.validation_x0",
+                "options.validation_x0 must be \"estimate\" or \"first_sample\", got \"" + vx0.substr(0, 40) + "\"",
+                "value");
         p.estimate_validation_x0 = vx0 == "estimate";
         if (vx0 == "first_sample")
             for (core::Experiment& e : p.validation) e.x0 = core::start_state_from_data(plant, e, 0);
@@ -258,7 +293,8 @@ PreparedIdentification prepare_identification(const json& request, const DataSou
         iters.min = 1;
         iters.max = 1000;
         iters.whole = true;
-        p.options.max_iterations = static_cast<int>(number_in(options, "max_iterations", 100, "options.max_iterations", iters));
+        p.options.max_iterations =
+            static_cast<int>(number_in(options, "max_iterations", 100, "options.max_iterations", iters));
         const json weights = object_in(options, "output_weights", "options.output_weights");
         if (!weights.empty()) {
             p.options.state_weights = Eigen::VectorXd::Ones(n);
@@ -268,7 +304,8 @@ PreparedIdentification prepare_identification(const json& request, const DataSou
             for (const auto& [state, v] : weights.items()) {
                 const std::string field = "options.output_weights." + state;
                 const auto it = std::find(names.begin(), names.end(), state);
-                if (it == names.end()) throw RequestError(field, "\"" + state + "\" is not a state of " + plant.id(), "value");
+                if (it == names.end())
+                    throw RequestError(field, "\"" + state + "\" is not a state of " + plant.id(), "value");
                 p.options.state_weights(it - names.begin()) = number_in(weights, state, 1.0, field, w);
             }
         }
@@ -295,7 +332,8 @@ namespace {
 void add_fits(const PreparedIdentification& p, const core::Plant& model, const std::vector<Eigen::VectorXd>& starts,
               json& out);
 
-json identify_report(PreparedIdentification& p, const std::function<bool(const core::GreyBoxIteration&)>& on_iteration) {
+json identify_report(PreparedIdentification& p,
+                     const std::function<bool(const core::GreyBoxIteration&)>& on_iteration) {
     bool cancelled = false;
     json out = {{"plant", p.plant->id()}, {"loop", p.loop.closed ? "closed" : "open"}};
     std::unique_ptr<core::Plant> model = p.plant->clone();
@@ -312,10 +350,14 @@ json identify_report(PreparedIdentification& p, const std::function<bool(const c
                                "not_identifiable");
         json names = json::array();
         for (const auto& e : r.parameters) {
-            json j = {{"value", e.value}, {"initial", e.initial}, {"unit", e.unit}, {"log", e.log},
+            json j = {{"value", e.value},
+                      {"initial", e.initial},
+                      {"unit", e.unit},
+                      {"log", e.log},
                       {"at_bound", e.at_bound.empty() ? json(nullptr) : json(e.at_bound)}};
             j["std_error"] = e.std_error ? json(*e.std_error) : json(nullptr);
-            j["relative_std_error"] = e.std_error && e.value != 0 ? json(*e.std_error / std::abs(e.value)) : json(nullptr);
+            j["relative_std_error"] =
+                e.std_error && e.value != 0 ? json(*e.std_error / std::abs(e.value)) : json(nullptr);
             if (std::isfinite(e.min)) j["min"] = e.min;
             if (std::isfinite(e.max)) j["max"] = e.max;
             if (!e.tied.empty()) j["tied"] = e.tied;

@@ -32,10 +32,10 @@ namespace fulcrum::requests {
 // A data entry's samples and where they came from.
 struct DataTable {
     CsvTable table;
-    std::string name;              // for messages and the report
-    bool stored = false;           // a stored run: the store's names (t, <state>_meas, u), SI units
-    std::int64_t run_id = -1;      // a stored run's id
-    nlohmann::json K;              // a stored run's gain (null: none), the closed loop's default
+    std::string name;          // for messages and the report
+    bool stored = false;       // a stored run: the store's names (t, <state>_meas, u), SI units
+    std::int64_t run_id = -1;  // a stored run's id
+    nlohmann::json K;          // a stored run's gain (null: none), the closed loop's default
 };
 // Where a data entry's samples come from: {"csv": path} here; the server adds {"run_id": N}.
 // RequestError naming `field` for what it cannot read.
@@ -53,8 +53,8 @@ struct PreparedIdentification {
     core::LoopModel loop;
     std::vector<core::ParameterGuess> estimate;
     core::GreyBoxOptions options;
-    bool estimate_x0 = false;             // the estimation runs' starts: fitted
-    bool estimate_validation_x0 = true;   // the validation runs' starts: fitted with the estimated model
+    bool estimate_x0 = false;            // the estimation runs' starts: fitted
+    bool estimate_validation_x0 = true;  // the validation runs' starts: fitted with the estimated model
     std::vector<std::int64_t> estimation_runs, validation_runs;  // the stored runs read
 };
 

@@ -162,9 +162,10 @@ private:
     void run_heavy(Request req, bool head) {
         if (ctx_->heavy_pending->fetch_add(1) >= ctx_->max_queued_heavy) {
             --*ctx_->heavy_pending;
-            return write(error_response(503, "the server is busy: " + std::to_string(ctx_->max_queued_heavy) +
-                                                 " requests are waiting for design or run preparation "
-                                                 "(limit max_queued_heavy); try again shortly",
+            return write(error_response(503,
+                                        "the server is busy: " + std::to_string(ctx_->max_queued_heavy) +
+                                            " requests are waiting for design or run preparation "
+                                            "(limit max_queued_heavy); try again shortly",
                                         "", "busy"),
                          head);
         }
@@ -247,9 +248,8 @@ private:
             res_.body() = r.body;
             res_.prepare_payload();
         }
-        http::async_write(stream_, res_, [self = shared_from_this()](beast::error_code ec, std::size_t) {
-            self->on_write(ec);
-        });
+        http::async_write(stream_, res_,
+                          [self = shared_from_this()](beast::error_code ec, std::size_t) { self->on_write(ec); });
     }
 
     // A Response with `stream` (router.hpp has the contract): the header through a serializer
@@ -266,15 +266,17 @@ private:
             try {
                 more_ = next_piece();
             } catch (const std::exception& e) {
-                log::error("http", current_.method + " " + current_.path +
-                                       ": streamed body failed before its header, answered 500: " + e.what(),
+                log::error("http",
+                           current_.method + " " + current_.path +
+                               ": streamed body failed before its header, answered 500: " + e.what(),
                            {current_.id});
                 stream_fn_ = nullptr;
                 keep_alive_ = false;
                 return write(error_response(500, std::string("internal error: ") + e.what(), "", "internal"), false);
             } catch (...) {
-                log::error("http", current_.method + " " + current_.path +
-                                       ": streamed body threw a non-exception before its header, answered 500",
+                log::error("http",
+                           current_.method + " " + current_.path +
+                               ": streamed body threw a non-exception before its header, answered 500",
                            {current_.id});
                 stream_fn_ = nullptr;
                 keep_alive_ = false;
@@ -292,9 +294,9 @@ private:
         // A deadline per write, not one for the whole body: a big download to a slow but
         // reading client goes on, a client that stops reading is dropped.
         stream_.expires_after(std::chrono::seconds(ctx_->read_timeout_s));
-        http::async_write_header(stream_, *stream_sr_, [self = shared_from_this(), head](beast::error_code ec, std::size_t) {
-            self->on_stream_header(ec, head);
-        });
+        http::async_write_header(
+            stream_, *stream_sr_,
+            [self = shared_from_this(), head](beast::error_code ec, std::size_t) { self->on_stream_header(ec, head); });
     }
 
     // Asks the source for the next non-empty piece (an empty chunk would end the body);
@@ -323,10 +325,8 @@ private:
         if (piece_.empty()) return write_last_chunk();  // the source ended with an empty piece
         stream_.expires_after(std::chrono::seconds(ctx_->read_timeout_s));
         auto done = [self = shared_from_this()](beast::error_code ec, std::size_t) { self->on_piece(ec); };
-        if (chunked_)
-            net::async_write(stream_, http::make_chunk(net::buffer(piece_)), std::move(done));
-        else
-            net::async_write(stream_, net::buffer(piece_), std::move(done));
+        if (chunked_) net::async_write(stream_, http::make_chunk(net::buffer(piece_)), std::move(done));
+        else net::async_write(stream_, net::buffer(piece_), std::move(done));
     }
 
     void on_piece(beast::error_code ec) {
@@ -382,15 +382,16 @@ private:
     }
 
     void read_drain() {
-        stream_.async_read_some(net::buffer(scratch_), [self = shared_from_this()](beast::error_code ec, std::size_t n) {
-            self->drained_ += n;
-            if (ec || self->drained_ > 64u * ctx_limit(self->ctx_->body_limit)) {
-                beast::error_code ignored;
-                self->stream_.socket().close(ignored);
-                return;
-            }
-            self->read_drain();
-        });
+        stream_.async_read_some(net::buffer(scratch_),
+                                [self = shared_from_this()](beast::error_code ec, std::size_t n) {
+                                    self->drained_ += n;
+                                    if (ec || self->drained_ > 64u * ctx_limit(self->ctx_->body_limit)) {
+                                        beast::error_code ignored;
+                                        self->stream_.socket().close(ignored);
+                                        return;
+                                    }
+                                    self->read_drain();
+                                });
     }
 
     static std::size_t ctx_limit(std::size_t limit) { return limit ? limit : 1; }

@@ -66,8 +66,8 @@ private:
 struct ServerContext {
     std::shared_ptr<const Router> router;
     std::shared_ptr<SharedState> state;
-    std::size_t body_limit = 1u << 20;     // bytes of request body (and WebSocket message)
-    std::size_t ws_queue_bytes = 1u << 20; // see Config::ws_queue_bytes
+    std::size_t body_limit = 1u << 20;          // bytes of request body (and WebSocket message)
+    std::size_t ws_queue_bytes = 1u << 20;      // see Config::ws_queue_bytes
     std::size_t ws_max_queue_bytes = 4u << 20;  // see Config::ws_max_queue_bytes
     std::size_t header_timeout_s = 5;           // see Config::header_timeout_s
     std::size_t read_timeout_s = 30;            // a request's body, each write of an answer

@@ -55,34 +55,44 @@ requests::DataSource stored_runs(db::RunStore& store, std::shared_ptr<std::int64
             throw requests::RequestError(field, field + " must be {\"run_id\": N}, a stored run", "value");
         for (const auto& [key, value] : entry.items())
             if (key != "run_id" && key != "name")
-                throw requests::RequestError(field + "." + key, "unknown field \"" + key + "\" in " + field + " (run_id, name)" +
-                                                                    (key == "csv" ? "; the server reads no files: import it "
-                                                                                    "first with POST /api/runs/import" : ""),
+                throw requests::RequestError(field + "." + key,
+                                             "unknown field \"" + key + "\" in " + field + " (run_id, name)" +
+                                                 (key == "csv" ? "; the server reads no files: import it "
+                                                                 "first with POST /api/runs/import"
+                                                               : ""),
                                              "value");
         if (!entry.contains("run_id"))
-            throw requests::RequestError(field + ".run_id", field + " needs \"run_id\": a stored run (import a CSV file first: "
-                                                                 "POST /api/runs/import)", "value");
+            throw requests::RequestError(field + ".run_id",
+                                         field +
+                                             " needs \"run_id\": a stored run (import a CSV file first: "
+                                             "POST /api/runs/import)",
+                                         "value");
         const nlohmann::json& id = entry["run_id"];
         if (!id.is_number_integer() || id.get<std::int64_t>() < 1)
-            throw requests::RequestError(field + ".run_id", field + ".run_id must be a run's id (a whole number >= 1)", "value");
+            throw requests::RequestError(field + ".run_id", field + ".run_id must be a run's id (a whole number >= 1)",
+                                         "value");
         const std::int64_t run = id.get<std::int64_t>();
         const auto row = store.get(run);
         if (!row) throw requests::RequestError(field + ".run_id", "no run " + std::to_string(run), "not_found");
         if (row->status == "running" || row->status == "queued")
-            throw requests::RequestError(field + ".run_id", "run " + std::to_string(run) + " is still " + row->status +
-                                                                "; identify from it when it has ended", "value");
+            throw requests::RequestError(
+                field + ".run_id",
+                "run " + std::to_string(run) + " is still " + row->status + "; identify from it when it has ended",
+                "value");
         if (row->sample_count > *budget)
-            throw requests::RequestError(field + ".run_id", "run " + std::to_string(run) + " has " + std::to_string(row->sample_count) +
-                                                                " samples; one identification reads at most " + std::to_string(limit) +
-                                                                " from all its runs (limit max_identify_samples): choose shorter runs",
+            throw requests::RequestError(field + ".run_id",
+                                         "run " + std::to_string(run) + " has " + std::to_string(row->sample_count) +
+                                             " samples; one identification reads at most " + std::to_string(limit) +
+                                             " from all its runs (limit max_identify_samples): choose shorter runs",
                                          "too_large");
         *budget -= row->sample_count;
         requests::DataTable d;
         d.stored = true;
         d.run_id = run;
         d.K = row->K;
-        d.name = entry.contains("name") && entry["name"].is_string() ? entry["name"].get<std::string>()
-                                                                      : "run " + std::to_string(run) + (row->name.empty() ? "" : " (" + row->name + ")");
+        d.name = entry.contains("name") && entry["name"].is_string()
+                     ? entry["name"].get<std::string>()
+                     : "run " + std::to_string(run) + (row->name.empty() ? "" : " (" + row->name + ")");
         d.table.names = row->columns;
         d.table.columns.assign(row->columns.size(), {});
         for (auto& c : d.table.columns) c.reserve(static_cast<std::size_t>(row->sample_count));
@@ -217,12 +227,10 @@ nlohmann::json IdentifyJobs::row_json(const db::IdentificationRow& stored, bool 
             unstored = !job->stored;
         }
     }
-    nlohmann::json j = {{"id", r.id},
-                        {"created", r.created},
-                        {"name", r.name},
-                        {"status", r.status},
-                        {"plant", r.plant},
-                        {"runs", {{"estimation", r.estimation_runs}, {"validation", r.validation_runs}}}};
+    nlohmann::json j = {
+        {"id", r.id},       {"created", r.created},
+        {"name", r.name},   {"status", r.status},
+        {"plant", r.plant}, {"runs", {{"estimation", r.estimation_runs}, {"validation", r.validation_runs}}}};
     if (r.finished) j["finished"] = *r.finished;
     if (!r.error.empty()) j["error"] = r.error;
     if (unstored) j["stored"] = false;
@@ -247,7 +255,9 @@ void IdentifyJobs::run(std::shared_ptr<Job> job, std::shared_ptr<PreparedJob> p)
     p->prepared.options.simulation.cancel = &job->cancel;
     try {
         result = requests::identify(p->prepared, [this, job](const core::GreyBoxIteration& it) {
-            const nlohmann::json m = {{"type", "iteration"}, {"iteration", it.iteration}, {"cost", it.cost},
+            const nlohmann::json m = {{"type", "iteration"},
+                                      {"iteration", it.iteration},
+                                      {"cost", it.cost},
                                       {"gradient_norm", it.gradient_norm}};
             std::int64_t index;
             {
@@ -289,8 +299,10 @@ void IdentifyJobs::run(std::shared_ptr<Job> job, std::shared_ptr<PreparedJob> p)
                       " but its result could not be stored (" + why +
                       "): this answer is its only copy, kept until the server stops";
     }
-    log::info("identify", "identification " + status + " in " + std::to_string(seconds) + " s" + (error.empty() ? "" : ": " + error),
-              {0, job->id});
+    log::info(
+        "identify",
+        "identification " + status + " in " + std::to_string(seconds) + " s" + (error.empty() ? "" : ": " + error),
+        {0, job->id});
     {
         std::lock_guard<std::mutex> lock(job->mutex);
         job->status = shown_status;

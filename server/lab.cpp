@@ -4,19 +4,19 @@
 #include <charconv>
 #include <chrono>
 #include <cmath>
-#include <thread>
 #include <sstream>
+#include <thread>
 
 #include "core/log/logger.hpp"
 #include "core/runtime/csv_writer.hpp"
 #include "db/sqlite/error.hpp"
-#include "server/shared_state.hpp"
 #include "requests/design.hpp"
 #include "requests/json_io.hpp"
 #include "requests/limits.hpp"
 #include "server/identify_jobs.hpp"
 #include "server/route_params.hpp"
 #include "server/run_import.hpp"
+#include "server/shared_state.hpp"
 #include "server/store_janitor.hpp"
 
 namespace fulcrum::server {
@@ -51,7 +51,6 @@ Frame done_frame(const std::string& status, const nlohmann::json& metrics, const
     return f;
 }
 
-
 // Where a run's samples came from, by its spec: an imported file ("source"), a rig (its
 // driver), else the simulator.
 std::string source_of(const nlohmann::json& spec) {
@@ -83,16 +82,21 @@ void admit_storage(db::RunStore& store, const Config& c, std::size_t bytes) {
     }
     const std::uint64_t free_disk = store.disk_available_bytes();
     if (free_disk != UINT64_MAX && static_cast<double>(free_disk) < stored + static_cast<double>(c.disk_reserve_bytes))
-        throw HttpError{507, "the disk holding the database has " + mib(static_cast<double>(free_disk)) +
-                                 " free; this run's samples need about " + mib(stored) + " and " +
-                                 mib(static_cast<double>(c.disk_reserve_bytes)) + " are kept free (limit disk_reserve_bytes)",
+        throw HttpError{507,
+                        "the disk holding the database has " + mib(static_cast<double>(free_disk)) +
+                            " free; this run's samples need about " + mib(stored) + " and " +
+                            mib(static_cast<double>(c.disk_reserve_bytes)) +
+                            " are kept free (limit disk_reserve_bytes)",
                         "", "storage"};
     if (c.max_db_bytes) {
         const std::uint64_t used = store.used_bytes();
         if (static_cast<double>(used) + stored > static_cast<double>(c.max_db_bytes))
-            throw HttpError{507, "the database holds " + mib(static_cast<double>(used)) + " of its " +
-                                     mib(static_cast<double>(c.max_db_bytes)) + " (limit max_db_bytes); this run's samples "
-                                     "need about " + mib(stored) + ": delete old runs first",
+            throw HttpError{507,
+                            "the database holds " + mib(static_cast<double>(used)) + " of its " +
+                                mib(static_cast<double>(c.max_db_bytes)) +
+                                " (limit max_db_bytes); this run's samples "
+                                "need about " +
+                                mib(stored) + ": delete old runs first",
                             "", "storage"};
     }
 }
@@ -103,34 +107,42 @@ void Lab::admit(const requests::PreparedRun& run) {
     const Config& c = server_.config();
     const std::int64_t samples = run.samples();
     if (samples > c.max_samples_per_run)
-        throw HttpError{400, "duration_s / dt_s would record " + std::to_string(samples) + " samples; at most " +
-                                 std::to_string(c.max_samples_per_run) +
-                                 " are kept per run (limit max_samples_per_run): shorten the run or lengthen dt_s",
+        throw HttpError{400,
+                        "duration_s / dt_s would record " + std::to_string(samples) + " samples; at most " +
+                            std::to_string(c.max_samples_per_run) +
+                            " are kept per run (limit max_samples_per_run): shorten the run or lengthen dt_s",
                         "duration_s", "too_large"};
     if (run.options.realtime && run.dt_s < c.min_realtime_dt_s)
-        throw HttpError{400, "dt_s = " + std::to_string(run.dt_s) + " s is too short for a real-time run: at least " +
-                                 std::to_string(c.min_realtime_dt_s) + " s (limit min_realtime_dt_s); a fast "
-                                 "(\"realtime\": false) run may use any dt_s",
+        throw HttpError{400,
+                        "dt_s = " + std::to_string(run.dt_s) + " s is too short for a real-time run: at least " +
+                            std::to_string(c.min_realtime_dt_s) +
+                            " s (limit min_realtime_dt_s); a fast "
+                            "(\"realtime\": false) run may use any dt_s",
                         "dt_s", "value"};
     const RunManager::Load load = manager_->load();
     if (load.runs >= c.max_runs)
-        throw HttpError{429, std::to_string(load.runs) + " runs are in progress, the most at once (limit max_runs); "
-                                 "wait for one to end or stop one", "", "busy"};
+        throw HttpError{429,
+                        std::to_string(load.runs) +
+                            " runs are in progress, the most at once (limit max_runs); "
+                            "wait for one to end or stop one",
+                        "", "busy"};
     if (run.options.realtime) {
         const std::size_t cores = std::max(1u, std::thread::hardware_concurrency());
         const std::size_t rt_cap = c.max_realtime_runs ? c.max_realtime_runs : std::max<std::size_t>(1, cores - 1);
         if (load.realtime_runs >= rt_cap)
-            throw HttpError{429, std::to_string(load.realtime_runs) + " real-time runs are in progress, the most this " +
-                                     std::to_string(cores) + "-core machine holds (limit max_realtime_runs = " +
-                                     std::to_string(rt_cap) + "); a fast run (\"realtime\": false) may start",
+            throw HttpError{429,
+                            std::to_string(load.realtime_runs) + " real-time runs are in progress, the most this " +
+                                std::to_string(cores) + "-core machine holds (limit max_realtime_runs = " +
+                                std::to_string(rt_cap) + "); a fast run (\"realtime\": false) may start",
                             "realtime", "busy"};
     }
     const std::size_t bytes = RunManager::recording_bytes(run);
     if (load.recording_bytes + bytes > c.max_recording_bytes)
-        throw HttpError{503, "this run's recording needs " + mib(static_cast<double>(bytes)) + " and the runs in progress hold " +
-                                 mib(static_cast<double>(load.recording_bytes)) + " of the " +
-                                 mib(static_cast<double>(c.max_recording_bytes)) +
-                                 " allowed (limit max_recording_bytes); wait for a run to end or shorten this one",
+        throw HttpError{503,
+                        "this run's recording needs " + mib(static_cast<double>(bytes)) +
+                            " and the runs in progress hold " + mib(static_cast<double>(load.recording_bytes)) +
+                            " of the " + mib(static_cast<double>(c.max_recording_bytes)) +
+                            " allowed (limit max_recording_bytes); wait for a run to end or shorten this one",
                         "", "memory"};
     admit_storage(*store_, c, bytes);
 }
@@ -205,9 +217,9 @@ void Lab::on_samples(std::int64_t id, std::int64_t first, const double* rows, st
         f.kind = Frame::Kind::samples;
         f.first_index = first + k;
         f.end_index = first + k + piece;
-        f.text = std::make_shared<const std::string>(samples_message(
-            live->layout, live->columns, first + k, rows + k * static_cast<std::int64_t>(cols),
-            static_cast<std::size_t>(piece), cols));
+        f.text = std::make_shared<const std::string>(samples_message(live->layout, live->columns, first + k,
+                                                                     rows + k * static_cast<std::int64_t>(cols),
+                                                                     static_cast<std::size_t>(piece), cols));
         server_.state().send(topic(id), std::move(f));
     }
 }
@@ -232,7 +244,8 @@ void Lab::on_finished(std::int64_t id, const std::string& status, const nlohmann
             first = metrics_failed_.insert(id).second;
         }
         if (first) log::error("lab", std::string("the run's metrics could not be stored: ") + e.what(), {0, id});
-        stored_error += (stored_error.empty() ? "" : "; ") + std::string("its metrics could not be stored: ") + e.what();
+        stored_error +=
+            (stored_error.empty() ? "" : "; ") + std::string("its metrics could not be stored: ") + e.what();
     }
     try {
         store_->set_status(id, status, stored_error);
@@ -335,11 +348,19 @@ nlohmann::json Lab::store_json() {
 nlohmann::json Lab::row_json(const db::RunRow& stored) const {
     db::RunRow r = stored;
     apply_lost_end(r);
-    nlohmann::json j = {{"id", r.id},           {"created", r.created}, {"name", r.name},
-                        {"status", r.status},   {"plant", r.plant},     {"samples", r.sample_count},
-                        {"columns", r.columns}, {"K", r.K},             {"timing", r.timing},
-                        {"metrics", r.metrics}, {"spec", r.spec},
-                        {"layout", r.layout.is_null() ? requests::layout_json(core::SampleLayout::from_names(r.columns)) : r.layout}};
+    nlohmann::json j = {
+        {"id", r.id},
+        {"created", r.created},
+        {"name", r.name},
+        {"status", r.status},
+        {"plant", r.plant},
+        {"samples", r.sample_count},
+        {"columns", r.columns},
+        {"K", r.K},
+        {"timing", r.timing},
+        {"metrics", r.metrics},
+        {"spec", r.spec},
+        {"layout", r.layout.is_null() ? requests::layout_json(core::SampleLayout::from_names(r.columns)) : r.layout}};
     j["source"] = source_of(r.spec);
     if (!r.error.empty()) j["error"] = r.error;
     if (r.started) j["started"] = *r.started;
@@ -353,65 +374,66 @@ void Lab::add_routes() {
                      {[this] { return manager_->load().recording_bytes; },
                       [this](std::size_t bytes) { admit_storage(*store_, server_.config(), bytes); }});
     identify_->add_routes();
-    router.add("POST", "/api/runs", store_guarded([this](const Request& req, const Params&) {
-        nlohmann::json body = parse_json_body(req.body, server_.config().max_json_depth);
-        if (!body.is_object()) throw HttpError{400, "the run spec must be a JSON object", "body", "value"};
-        if (body.contains("realtime") && !body["realtime"].is_boolean())
-            throw HttpError{400, "realtime must be true or false", "realtime", "value"};
-        const bool realtime = body.value("realtime", true);
-        std::string name;
-        if (body.contains("name")) {
-            if (!body["name"].is_string()) throw HttpError{400, "name must be a string", "name", "value"};
-            name = body["name"].get<std::string>();
-            check_name(name, server_.config().max_name_bytes);  // before the spec is walked
-        }
-        nlohmann::json spec = body;
-        spec["realtime"] = realtime;  // the API's default is a real-time run; the request layer's is not
-        requests::Limits limits;
-        limits.max_states = server_.config().max_states;
-        requests::PreparedRun run = requests::prepare_run(spec, limits);  // every bad field fails here, as a 400
-        const nlohmann::json layout = requests::layout_json(run.layout);
-        // Checked and started as one step: two POSTs at once cannot both take the last slot.
-        std::lock_guard<std::mutex> admission(admit_mutex_);
-        // The rig first: "in use by run 12" says more than the real-time cap it also hits.
-        const std::string rig_port = run.hardware ? run.rig_info.value("port", std::string()) : std::string();
-        if (run.hardware) rigs_.check(rig_port);  // 400 undeclared, 409 in use or in fault
-        admit(run);
-        const std::int64_t id = store_->create_run(name, run.plant->id(), spec, layout);
-        if (run.hardware) rigs_.acquire(rig_port, id, run.rig_info, run.link_stats);
-        store_->set_result(id, requests::to_json(run.K), nullptr, nullptr);
-        {
-            auto live = std::make_shared<LiveRun>();
-            live->layout = layout;
-            live->columns = run.layout.names();
-            std::lock_guard<std::mutex> lock(live_mutex_);
-            live_[id] = std::move(live);
-        }
-        const std::string what = std::string(realtime ? "real-time" : "fast") + " run of the " + run.plant->id() +
-                                 " (" + std::to_string(run.samples()) + " samples)";
-        try {
-            manager_->start(id, std::move(run));
-        } catch (const std::exception& e) {
-            // Out of memory or threads: the run never started; say so in the store too.
-            {
-                std::lock_guard<std::mutex> lock(live_mutex_);
-                live_.erase(id);
+    router.add(
+        "POST", "/api/runs", store_guarded([this](const Request& req, const Params&) {
+            nlohmann::json body = parse_json_body(req.body, server_.config().max_json_depth);
+            if (!body.is_object()) throw HttpError{400, "the run spec must be a JSON object", "body", "value"};
+            if (body.contains("realtime") && !body["realtime"].is_boolean())
+                throw HttpError{400, "realtime must be true or false", "realtime", "value"};
+            const bool realtime = body.value("realtime", true);
+            std::string name;
+            if (body.contains("name")) {
+                if (!body["name"].is_string()) throw HttpError{400, "name must be a string", "name", "value"};
+                name = body["name"].get<std::string>();
+                check_name(name, server_.config().max_name_bytes);  // before the spec is walked
             }
-            rigs_.release(id, "not started", "");
-            store_->set_status(id, "failed", std::string("the run could not be started: ") + e.what());
-            log::error("lab", what + " could not be started: " + e.what(), {0, id});
-            throw HttpError{503, std::string("the run could not be started (") + e.what() + "); try a shorter run",
-                            "", "memory"};
-        }
-        log::info("lab", what + " started", {0, id});
-        return json_response(201, {{"id", id}, {"status", "running"}, {"realtime", realtime}});
-    }), true);
+            nlohmann::json spec = body;
+            spec["realtime"] = realtime;  // the API's default is a real-time run; the request layer's is not
+            requests::Limits limits;
+            limits.max_states = server_.config().max_states;
+            requests::PreparedRun run = requests::prepare_run(spec, limits);  // every bad field fails here, as a 400
+            const nlohmann::json layout = requests::layout_json(run.layout);
+            // Checked and started as one step: two POSTs at once cannot both take the last slot.
+            std::lock_guard<std::mutex> admission(admit_mutex_);
+            // The rig first: "in use by run 12" says more than the real-time cap it also hits.
+            const std::string rig_port = run.hardware ? run.rig_info.value("port", std::string()) : std::string();
+            if (run.hardware) rigs_.check(rig_port);  // 400 undeclared, 409 in use or in fault
+            admit(run);
+            const std::int64_t id = store_->create_run(name, run.plant->id(), spec, layout);
+            if (run.hardware) rigs_.acquire(rig_port, id, run.rig_info, run.link_stats);
+            store_->set_result(id, requests::to_json(run.K), nullptr, nullptr);
+            {
+                auto live = std::make_shared<LiveRun>();
+                live->layout = layout;
+                live->columns = run.layout.names();
+                std::lock_guard<std::mutex> lock(live_mutex_);
+                live_[id] = std::move(live);
+            }
+            const std::string what = std::string(realtime ? "real-time" : "fast") + " run of the " + run.plant->id() +
+                                     " (" + std::to_string(run.samples()) + " samples)";
+            try {
+                manager_->start(id, std::move(run));
+            } catch (const std::exception& e) {
+                // Out of memory or threads: the run never started; say so in the store too.
+                {
+                    std::lock_guard<std::mutex> lock(live_mutex_);
+                    live_.erase(id);
+                }
+                rigs_.release(id, "not started", "");
+                store_->set_status(id, "failed", std::string("the run could not be started: ") + e.what());
+                log::error("lab", what + " could not be started: " + e.what(), {0, id});
+                throw HttpError{503, std::string("the run could not be started (") + e.what() + "); try a shorter run",
+                                "", "memory"};
+            }
+            log::info("lab", what + " started", {0, id});
+            return json_response(201, {{"id", id}, {"status", "running"}, {"realtime", realtime}});
+        }),
+        true);
     router.add("GET", "/api/rigs", [this](const Request&, const Params&) {
         return json_response(200, {{"rigs", rigs_.list()}});
     });
-    router.add("GET", "/api/rigs/{id}", [this](const Request&, const Params& p) {
-        return json_response(200, rigs_.get(p.at("id")));
-    });
+    router.add("GET", "/api/rigs/{id}",
+               [this](const Request&, const Params& p) { return json_response(200, rigs_.get(p.at("id"))); });
     router.add("POST", "/api/rigs/{id}/reset", [this](const Request&, const Params& p) {
         nlohmann::json j = rigs_.reset(p.at("id"));
         log::info("lab", "rig " + p.at("id") + " reset by the user: its fault is cleared");
@@ -424,143 +446,161 @@ void Lab::add_routes() {
         if (store_->read_only()) j["store_reason"] = store_->read_only_reason();
         return j;
     });
-    router.add("GET", "/api/store", store_guarded([this](const Request&, const Params&) {
-        return json_response(200, store_json());
-    }));
-    router.add("GET", "/api/runs", store_guarded([this](const Request& req, const Params&) {
-        const auto q = query_of(req.target);
-        const auto limit = int_param(q, "limit", 50, 1, 1000), offset = int_param(q, "offset", 0, 0, 1LL << 40);
-        const std::string plant = q.count("plant") ? q.at("plant") : "", status = q.count("status") ? q.at("status") : "";
-        if (!status.empty() && !db::is_valid_status(status))
-            throw HttpError{400, "unknown status \"" + status + "\"", "status", "value"};
-        const std::string verdict = q.count("verdict") ? q.at("verdict") : "";
-        if (!verdict.empty() && verdict != "pass" && verdict != "fail" && verdict != "none")
-            throw HttpError{400, "unknown verdict \"" + verdict + "\": pass, fail or none", "verdict", "value"};
-        nlohmann::json runs = nlohmann::json::array();
-        for (const auto& r : store_->list(limit, offset, plant, status, verdict)) {
-            nlohmann::json j = row_json(r);
-            j.erase("spec");  // the list stays light; GET /api/runs/{id} has it
-            runs.push_back(std::move(j));
-        }
-        return json_response(200, {{"runs", runs}, {"total", store_->count(plant, status, verdict)}, {"limit", limit},
-                                   {"offset", offset}});
-    }));
+    router.add("GET", "/api/store",
+               store_guarded([this](const Request&, const Params&) { return json_response(200, store_json()); }));
+    router.add(
+        "GET", "/api/runs", store_guarded([this](const Request& req, const Params&) {
+            const auto q = query_of(req.target);
+            const auto limit = int_param(q, "limit", 50, 1, 1000), offset = int_param(q, "offset", 0, 0, 1LL << 40);
+            const std::string plant = q.count("plant") ? q.at("plant") : "",
+                              status = q.count("status") ? q.at("status") : "";
+            if (!status.empty() && !db::is_valid_status(status))
+                throw HttpError{400, "unknown status \"" + status + "\"", "status", "value"};
+            const std::string verdict = q.count("verdict") ? q.at("verdict") : "";
+            if (!verdict.empty() && verdict != "pass" && verdict != "fail" && verdict != "none")
+                throw HttpError{400, "unknown verdict \"" + verdict + "\": pass, fail or none", "verdict", "value"};
+            nlohmann::json runs = nlohmann::json::array();
+            for (const auto& r : store_->list(limit, offset, plant, status, verdict)) {
+                nlohmann::json j = row_json(r);
+                j.erase("spec");  // the list stays light; GET /api/runs/{id} has it
+                runs.push_back(std::move(j));
+            }
+            return json_response(200, {{"runs", runs},
+                                       {"total", store_->count(plant, status, verdict)},
+                                       {"limit", limit},
+                                       {"offset", offset}});
+        }));
     router.add("GET", "/api/runs/{id}", store_guarded([this](const Request&, const Params& p) {
-        const auto row = store_->get(run_id(p));
-        if (!row) throw HttpError{404, "no run " + p.at("id"), "id", "not_found"};
-        nlohmann::json j = row_json(*row);
-        // Since this server started: who watches the run, and what slow clients lost.
-        j["stream"] = {{"clients", server_.state().count(topic(row->id))},
-                       {"frames_dropped", server_.state().dropped(topic(row->id))}};
-        return json_response(200, j);
-    }));
+                   const auto row = store_->get(run_id(p));
+                   if (!row) throw HttpError{404, "no run " + p.at("id"), "id", "not_found"};
+                   nlohmann::json j = row_json(*row);
+                   // Since this server started: who watches the run, and what slow clients lost.
+                   j["stream"] = {{"clients", server_.state().count(topic(row->id))},
+                                  {"frames_dropped", server_.state().dropped(topic(row->id))}};
+                   return json_response(200, j);
+               }));
     router.add("PATCH", "/api/runs/{id}", store_guarded([this](const Request& req, const Params& p) {
-        const std::int64_t id = run_id(p);
-        const nlohmann::json body = parse_json_body(req.body, server_.config().max_json_depth);
-        if (!body.is_object()) throw HttpError{400, "expected a JSON object like {\"name\": \"...\"}", "body", "value"};
-        for (const auto& [key, value] : body.items())
-            if (key != "name") throw HttpError{400, "unknown field \"" + key + "\" (only name can change)", key, "unknown"};
-        if (!body.contains("name") || !body["name"].is_string())
-            throw HttpError{400, "name must be a string", "name", "value"};
-        const std::string name = body["name"].get<std::string>();
-        check_name(name, server_.config().max_name_bytes);
-        if (!store_->rename(id, name)) throw HttpError{404, "no run " + p.at("id"), "id", "not_found"};
-        return json_response(200, row_json(*store_->get(id)));
-    }));
+                   const std::int64_t id = run_id(p);
+                   const nlohmann::json body = parse_json_body(req.body, server_.config().max_json_depth);
+                   if (!body.is_object())
+                       throw HttpError{400, "expected a JSON object like {\"name\": \"...\"}", "body", "value"};
+                   for (const auto& [key, value] : body.items())
+                       if (key != "name")
+                           throw HttpError{400, "unknown field \"" + key + "\" (only name can change)", key, "unknown"};
+                   if (!body.contains("name") || !body["name"].is_string())
+                       throw HttpError{400, "name must be a string", "name", "value"};
+                   const std::string name = body["name"].get<std::string>();
+                   check_name(name, server_.config().max_name_bytes);
+                   if (!store_->rename(id, name)) throw HttpError{404, "no run " + p.at("id"), "id", "not_found"};
+                   return json_response(200, row_json(*store_->get(id)));
+               }));
     router.add("POST", "/api/runs/{id}/stop", store_guarded([this](const Request&, const Params& p) {
-        const std::int64_t id = run_id(p);
-        const auto row = get_run(id);
-        if (!row) throw HttpError{404, "no run " + p.at("id"), "id", "not_found"};
-        if (!manager_->stop(id)) {
-            if (manager_->running(id))
-                throw HttpError{409, "run " + p.at("id") + " has ended; its end waits to be stored (the database is "
-                                     "busy or full) and is stored as soon as it can be", "id", "conflict"};
-            throw HttpError{409, "run " + p.at("id") + " is not running (status " + row->status + ")", "id", "conflict"};
-        }
-        return json_response(202, {{"id", id}, {"status", "stopping"}});
-    }));
+                   const std::int64_t id = run_id(p);
+                   const auto row = get_run(id);
+                   if (!row) throw HttpError{404, "no run " + p.at("id"), "id", "not_found"};
+                   if (!manager_->stop(id)) {
+                       if (manager_->running(id))
+                           throw HttpError{409,
+                                           "run " + p.at("id") +
+                                               " has ended; its end waits to be stored (the database is "
+                                               "busy or full) and is stored as soon as it can be",
+                                           "id", "conflict"};
+                       throw HttpError{409, "run " + p.at("id") + " is not running (status " + row->status + ")", "id",
+                                       "conflict"};
+                   }
+                   return json_response(202, {{"id", id}, {"status", "stopping"}});
+               }));
     router.add("DELETE", "/api/runs/{id}", store_guarded([this](const Request&, const Params& p) {
-        const std::int64_t id = run_id(p);
-        // Hidden at once; stopped (input to zero) when running; its samples go in the
-        // background, in bounded steps, and the disk is given back (StoreJanitor).
-        if (!store_->mark_deleting(id)) throw HttpError{404, "no run " + p.at("id"), "id", "not_found"};
-        const bool was_running = manager_->stop(id);
-        janitor_->purge(id);
-        log::info("lab", std::string("run deleted") + (was_running ? " (it was running: stopped)" : "") +
-                             "; its samples are purged in the background", {0, id});
-        return json_response(200, {{"id", id}, {"deleted", true}});
-    }));
-    router.add("GET", "/api/runs/{id}/samples.csv", store_guarded([this](const Request&, const Params& p) {
-        const std::int64_t id = run_id(p);
-        // Checked here, before the streaming answer exists, so an unknown run is a plain JSON 404.
-        const auto row = store_->get(id);
-        if (!row) throw HttpError{404, "no run " + p.at("id"), "id", "not_found"};
-        // Streamed from the database piece by piece (a 20 s run is ~3 MB of CSV): the header,
-        // then rows from read_rows, formatted by the one CSV writer (core/runtime/csv_writer). The cursor is
-        // shared by the copies of the stream function; the store outlives the server's sessions.
-        struct Cursor {
-            core::SampleLayout layout;
-            std::int64_t next = 0;
-            bool header_sent = false;
-            std::vector<double> chunk;  // the stored chunk holding `next`, decoded once
-            std::int64_t chunk_first = 0, chunk_rows = 0;
-        };
-        auto cursor = std::make_shared<Cursor>();
-        try {
-            // A run stored with its layout (v2 on) has its units: the header says them.
-            std::vector<std::string> units;
-            if (row->layout.is_array())
-                for (const auto& c : row->layout) units.push_back(c.is_object() ? c.value("unit", std::string()) : std::string());
-            cursor->layout = units.empty() ? core::SampleLayout::from_names(row->columns)
-                                           : core::SampleLayout::from_names(row->columns, units);
-        } catch (const std::invalid_argument& e) {
-            throw HttpError{500, "run " + p.at("id") + " has stored columns this build cannot read: " + e.what(), "id",
-                            "internal"};
-        }
-        // At most 64 KiB a piece (Response::stream's contract): a cell is at most 24 characters
-        // and its comma; 13 columns give 201 rows a piece.
-        const std::int64_t cols = std::max<std::int64_t>(1, static_cast<std::int64_t>(row->columns.size()));
-        const std::int64_t rows_per_piece = std::clamp<std::int64_t>((64 * 1024) / (25 * cols), 16, 2000);
-        db::RunStore* store = store_.get();
-        Response r;
-        r.content_type = "text/csv";
-        r.headers.push_back({"Content-Disposition", "attachment; filename=\"run-" + std::to_string(id) + ".csv\""});
-        r.stream = [store, id, cursor, rows_per_piece](std::string& out) {
-            if (!cursor->header_sent) {
-                core::append_csv_header(out, cursor->layout);
-                cursor->header_sent = true;
+                   const std::int64_t id = run_id(p);
+                   // Hidden at once; stopped (input to zero) when running; its samples go in the
+                   // background, in bounded steps, and the disk is given back (StoreJanitor).
+                   if (!store_->mark_deleting(id)) throw HttpError{404, "no run " + p.at("id"), "id", "not_found"};
+                   const bool was_running = manager_->stop(id);
+                   janitor_->purge(id);
+                   log::info("lab",
+                             std::string("run deleted") + (was_running ? " (it was running: stopped)" : "") +
+                                 "; its samples are purged in the background",
+                             {0, id});
+                   return json_response(200, {{"id", id}, {"deleted", true}});
+               }));
+    router.add(
+        "GET", "/api/runs/{id}/samples.csv", store_guarded([this](const Request&, const Params& p) {
+            const std::int64_t id = run_id(p);
+            // Checked here, before the streaming answer exists, so an unknown run is a plain JSON 404.
+            const auto row = store_->get(id);
+            if (!row) throw HttpError{404, "no run " + p.at("id"), "id", "not_found"};
+            // Streamed from the database piece by piece (a 20 s run is ~3 MB of CSV): the header,
+            // then rows from read_rows, formatted by the one CSV writer (core/runtime/csv_writer). The cursor is
+            // shared by the copies of the stream function; the store outlives the server's sessions.
+            struct Cursor {
+                core::SampleLayout layout;
+                std::int64_t next = 0;
+                bool header_sent = false;
+                std::vector<double> chunk;  // the stored chunk holding `next`, decoded once
+                std::int64_t chunk_first = 0, chunk_rows = 0;
+            };
+            auto cursor = std::make_shared<Cursor>();
+            try {
+                // A run stored with its layout (v2 on) has its units: the header says them.
+                std::vector<std::string> units;
+                if (row->layout.is_array())
+                    for (const auto& c : row->layout)
+                        units.push_back(c.is_object() ? c.value("unit", std::string()) : std::string());
+                cursor->layout = units.empty() ? core::SampleLayout::from_names(row->columns)
+                                               : core::SampleLayout::from_names(row->columns, units);
+            } catch (const std::invalid_argument& e) {
+                throw HttpError{500, "run " + p.at("id") + " has stored columns this build cannot read: " + e.what(),
+                                "id", "internal"};
             }
-            Cursor& c = *cursor;
-            const std::size_t w = c.layout.width();
-            if (c.next >= c.chunk_first + c.chunk_rows) {
-                c.chunk_rows = 0;
-                const std::int64_t end = store->read_rows(id, c.next, 1, [&](std::int64_t first, const double* d, std::int64_t rows, int cols) {
-                    if (c.chunk_rows) return;
-                    if (static_cast<std::size_t>(cols) != w)
-                        throw std::runtime_error("run " + std::to_string(id) + " has a chunk of " + std::to_string(cols) +
-                                                 " columns, its layout " + std::to_string(w));
-                    c.chunk.assign(d, d + rows * cols);
-                    c.chunk_first = first;
-                    c.chunk_rows = rows;
-                });
-                if (end < 0) throw std::runtime_error("run " + std::to_string(id) + " was deleted during the export");
-            }
-            const std::int64_t avail = c.chunk_first + c.chunk_rows - c.next;
-            if (avail <= 0) return false;
-            const std::int64_t n = std::min(avail, rows_per_piece);
-            core::append_csv_rows(out, c.layout, c.chunk.data() + static_cast<std::size_t>(c.next - c.chunk_first) * w, n);
-            c.next += n;
-            return true;
-        };
-        return r;
-    }));
+            // At most 64 KiB a piece (Response::stream's contract): a cell is at most 24 characters
+            // and its comma; 13 columns give 201 rows a piece.
+            const std::int64_t cols = std::max<std::int64_t>(1, static_cast<std::int64_t>(row->columns.size()));
+            const std::int64_t rows_per_piece = std::clamp<std::int64_t>((64 * 1024) / (25 * cols), 16, 2000);
+            db::RunStore* store = store_.get();
+            Response r;
+            r.content_type = "text/csv";
+            r.headers.push_back({"Content-Disposition", "attachment; filename=\"run-" + std::to_string(id) + ".csv\""});
+            r.stream = [store, id, cursor, rows_per_piece](std::string& out) {
+                if (!cursor->header_sent) {
+                    core::append_csv_header(out, cursor->layout);
+                    cursor->header_sent = true;
+                }
+                Cursor& c = *cursor;
+                const std::size_t w = c.layout.width();
+                if (c.next >= c.chunk_first + c.chunk_rows) {
+                    c.chunk_rows = 0;
+                    const std::int64_t end = store->read_rows(
+                        id, c.next, 1, [&](std::int64_t first, const double* d, std::int64_t rows, int cols) {
+                            if (c.chunk_rows) return;
+                            if (static_cast<std::size_t>(cols) != w)
+                                throw std::runtime_error("run " + std::to_string(id) + " has a chunk of " +
+                                                         std::to_string(cols) + " columns, its layout " +
+                                                         std::to_string(w));
+                            c.chunk.assign(d, d + rows * cols);
+                            c.chunk_first = first;
+                            c.chunk_rows = rows;
+                        });
+                    if (end < 0)
+                        throw std::runtime_error("run " + std::to_string(id) + " was deleted during the export");
+                }
+                const std::int64_t avail = c.chunk_first + c.chunk_rows - c.next;
+                if (avail <= 0) return false;
+                const std::int64_t n = std::min(avail, rows_per_piece);
+                core::append_csv_rows(out, c.layout,
+                                      c.chunk.data() + static_cast<std::size_t>(c.next - c.chunk_first) * w, n);
+                c.next += n;
+                return true;
+            };
+            return r;
+        }));
     router.add_websocket("/ws/runs/{id}", [this](const Request& req, const Params& p) {
         const std::int64_t id = run_id(p);
         const auto row = get_run(id);
         if (!row) throw HttpError{404, "no run " + p.at("id"), "id", "not_found"};
         const auto q = query_of(req.target);
         const std::string from = q.count("from") ? q.at("from") : "start";
-        if (from != "start" && from != "now") throw HttpError{400, "from must be \"start\" or \"now\"", "from", "value"};
+        if (from != "start" && from != "now")
+            throw HttpError{400, "from must be \"start\" or \"now\"", "from", "value"};
         WebSocketRoute route;
         route.topic = topic(id);
         if (from == "start")
@@ -591,9 +631,10 @@ void Lab::add_routes() {
                     f.kind = Frame::Kind::samples;
                     f.first_index = first;
                     f.end_index = first + rows;
-                    f.text = std::make_shared<const std::string>(
-                        samples_message(r->layout.is_null() ? requests::layout_json(core::SampleLayout::from_names(r->columns)) : r->layout, r->columns,
-                                        first, buf.data(), static_cast<std::size_t>(rows), cols));
+                    f.text = std::make_shared<const std::string>(samples_message(
+                        r->layout.is_null() ? requests::layout_json(core::SampleLayout::from_names(r->columns))
+                                            : r->layout,
+                        r->columns, first, buf.data(), static_cast<std::size_t>(rows), cols));
                     piece.frames.push_back(std::move(f));
                 }
                 if (next >= 0) piece.next = next;
@@ -607,7 +648,8 @@ void Lab::add_routes() {
                 ReplayPiece piece;
                 piece.caught_up = true;
                 const auto r = get_run(id);
-                if (r && db::is_final_status(r->status)) piece.frames.push_back(done_frame(r->status, r->metrics, r->error));
+                if (r && db::is_final_status(r->status))
+                    piece.frames.push_back(done_frame(r->status, r->metrics, r->error));
                 return piece;
             };
         return route;

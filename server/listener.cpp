@@ -1,8 +1,8 @@
 #include "server/listener.hpp"
 
+#include <algorithm>
 #include <boost/asio/post.hpp>
 #include <boost/asio/strand.hpp>
-#include <algorithm>
 #include <string>
 
 #include "core/log/logger.hpp"
@@ -33,10 +33,10 @@ void Listener::stop() {
 }
 
 void Listener::do_accept() {
-    acceptor_.async_accept(net::make_strand(ioc_), [self = shared_from_this()](boost::system::error_code ec,
-                                                                               net::ip::tcp::socket socket) {
-        self->on_accept(ec, std::move(socket));
-    });
+    acceptor_.async_accept(net::make_strand(ioc_),
+                           [self = shared_from_this()](boost::system::error_code ec, net::ip::tcp::socket socket) {
+                               self->on_accept(ec, std::move(socket));
+                           });
 }
 
 void Listener::on_accept(boost::system::error_code ec, net::ip::tcp::socket socket) {
@@ -46,8 +46,9 @@ void Listener::on_accept(boost::system::error_code ec, net::ip::tcp::socket sock
         // connection stays in the backlog, so accepting again at once fails again at once.
         // Wait, doubling the pause, and say so once until an accept succeeds.
         if (ec != last_error_)
-            log::warn("http", "accept failed: " + ec.message() + "; retrying after a pause (up to 1 s), the same error "
-                              "is not logged again until an accept succeeds");
+            log::warn("http", "accept failed: " + ec.message() +
+                                  "; retrying after a pause (up to 1 s), the same error "
+                                  "is not logged again until an accept succeeds");
         last_error_ = ec;
         pause_ = std::min<std::chrono::milliseconds>(std::chrono::milliseconds(1000),
                                                      pause_.count() ? pause_ * 2 : std::chrono::milliseconds(10));

@@ -3,8 +3,8 @@
 // HttpSession for it. Past ServerContext::max_connections open connections, or past
 // max_connections_per_client from the new one's address, a new one gets a short 503 and is
 // closed. An accept that fails (out of file descriptors, ...) is retried
-// after a pause that doubles from 10 ms to 1 s, so the loop never spins on EMFILE. Binding happens in the constructor (so port 0's ephemeral port is
-// known before run()); a bind failure throws boost::system::system_error.
+// after a pause that doubles from 10 ms to 1 s, so the loop never spins on EMFILE. Binding happens in the constructor
+// (so port 0's ephemeral port is known before run()); a bind failure throws boost::system::system_error.
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/ip/tcp.hpp>
 #include <boost/asio/steady_timer.hpp>
@@ -41,7 +41,7 @@ private:
     unsigned short port_ = 0;
     boost::asio::steady_timer backoff_;
     std::chrono::milliseconds pause_{0};
-    std::size_t refused_ = 0;  // connections refused over the cap since the last line about it
+    std::size_t refused_ = 0;               // connections refused over the cap since the last line about it
     std::size_t refused_client_ = 0;        // the same for a client's cap (max_connections_per_client)
     boost::system::error_code last_error_;  // of the last accept, on the acceptor's strand
 };

@@ -11,7 +11,8 @@ std::int64_t id_param(const Params& p, const std::string& what) {
     const std::string& s = p.at("id");
     std::int64_t v = 0;
     for (char c : s) {
-        if (c < '0' || c > '9' || s.size() > 15) throw HttpError{404, "no " + what + " \"" + s + "\"", "id", "not_found"};
+        if (c < '0' || c > '9' || s.size() > 15)
+            throw HttpError{404, "no " + what + " \"" + s + "\"", "id", "not_found"};
         v = v * 10 + (c - '0');
     }
     return v;
@@ -47,8 +48,9 @@ std::int64_t int_param(const std::map<std::string, std::string>& q, const std::s
 
 void check_name(const std::string& name, std::size_t max_bytes) {
     if (name.size() > max_bytes)
-        throw HttpError{400, "name is " + std::to_string(name.size()) + " bytes; at most " + std::to_string(max_bytes) +
-                                 " (limit max_name_bytes)",
+        throw HttpError{400,
+                        "name is " + std::to_string(name.size()) + " bytes; at most " + std::to_string(max_bytes) +
+                            " (limit max_name_bytes)",
                         "name", "too_large"};
 }
 
@@ -59,7 +61,8 @@ Handler store_guarded(Handler h) {
         } catch (const db::Error& e) {
             if (e.transient())
                 throw HttpError{
-                    503, std::string("the run store is busy (another process holds the database); try again: ") + e.what(),
+                    503,
+                    std::string("the run store is busy (another process holds the database); try again: ") + e.what(),
                     "", "busy"};
             if (e.full())
                 throw HttpError{507, std::string("the run store is full (disk or max_db_bytes): ") + e.what(), "",

@@ -129,7 +129,8 @@ Request as_origin_form(const Request& request, const RequestTarget& t) {
 // Length-independent comparison, so the token cannot be guessed byte by byte from timings.
 bool same_secret(const std::string& a, const std::string& b) {
     unsigned char diff = a.size() == b.size() ? 0 : 1;
-    for (std::size_t i = 0; i < a.size(); ++i) diff |= static_cast<unsigned char>(a[i] ^ b[i % (b.empty() ? 1 : b.size())]);
+    for (std::size_t i = 0; i < a.size(); ++i)
+        diff |= static_cast<unsigned char>(a[i] ^ b[i % (b.empty() ? 1 : b.size())]);
     return diff == 0 && !b.empty();
 }
 
@@ -150,8 +151,9 @@ std::string query_param(const std::string& target, const std::string& name) {
 
 // A handler's own 5xx (503 store unavailable, ...): an answer, but a fault worth a line.
 void log_http_error(const Request& request, const HttpError& e) {
-    log::warn("router", request.method + " " + request.path() + ": answered " + std::to_string(e.status) + ": " +
-                            e.message, {request.id});
+    log::warn("router",
+              request.method + " " + request.path() + ": answered " + std::to_string(e.status) + ": " + e.message,
+              {request.id});
 }
 
 }  // namespace
@@ -242,24 +244,30 @@ Router::Router(Options options) : options_(std::move(options)) {
         return json_response(200, requests::plant_detail_json(*core::make_plant(id)));
     });
     // The same model summary for edited parameters: {"params": {...}, "parameter_set": "..."}.
-    add("POST", "/api/plants/{id}/model", [this](const Request& r, const Params& p) {
-        const std::string& id = p.at("id");
-        const auto ids = core::plant_ids();
-        if (std::find(ids.begin(), ids.end(), id) == ids.end())
-            throw HttpError{404, "unknown plant \"" + id + "\"", "id", "not_found"};
-        json body = r.body.empty() ? json::object() : parse_json_body(r.body, options_.max_json_depth);
-        if (!body.is_object()) throw HttpError{400, "expected a JSON object with params", "body", "value"};
-        for (const auto& [key, value] : body.items())
-            if (key != "params" && key != "parameter_set")
-                throw HttpError{400, "unknown field \"" + key + "\" (params, parameter_set)", key, "unknown"};
-        body["plant"] = id;
-        return json_response(200, requests::plant_detail_json(*requests::plant_from_json(body)));
-    }, true);
-    add("POST", "/api/design", [this](const Request& r, const Params&) {
-        requests::Limits limits;
-        limits.max_states = options_.max_states;
-        return json_response(200, requests::design(parse_json_body(r.body, options_.max_json_depth), limits));
-    }, true);
+    add(
+        "POST", "/api/plants/{id}/model",
+        [this](const Request& r, const Params& p) {
+            const std::string& id = p.at("id");
+            const auto ids = core::plant_ids();
+            if (std::find(ids.begin(), ids.end(), id) == ids.end())
+                throw HttpError{404, "unknown plant \"" + id + "\"", "id", "not_found"};
+            json body = r.body.empty() ? json::object() : parse_json_body(r.body, options_.max_json_depth);
+            if (!body.is_object()) throw HttpError{400, "expected a JSON object with params", "body", "value"};
+            for (const auto& [key, value] : body.items())
+                if (key != "params" && key != "parameter_set")
+                    throw HttpError{400, "unknown field \"" + key + "\" (params, parameter_set)", key, "unknown"};
+            body["plant"] = id;
+            return json_response(200, requests::plant_detail_json(*requests::plant_from_json(body)));
+        },
+        true);
+    add(
+        "POST", "/api/design",
+        [this](const Request& r, const Params&) {
+            requests::Limits limits;
+            limits.max_states = options_.max_states;
+            return json_response(200, requests::design(parse_json_body(r.body, options_.max_json_depth), limits));
+        },
+        true);
 }
 
 void Router::add(const std::string& method, const std::string& pattern, Handler handler, bool heavy) {
@@ -307,8 +315,10 @@ std::optional<Response> Router::refuse_host(const Request& request) const {
     std::string accepted;
     for (const auto& h : options_.allowed_hosts) accepted += (accepted.empty() ? "" : ", ") + h;
     return error_response(403,
-                          "Host \"" + host + "\" is not this server; without a token only its loopback names are "
-                          "answered (" + accepted + "), so a page that rebinds its name to 127.0.0.1 cannot reach it",
+                          "Host \"" + host +
+                              "\" is not this server; without a token only its loopback names are "
+                              "answered (" +
+                              accepted + "), so a page that rebinds its name to 127.0.0.1 cannot reach it",
                           "Host", "host");
 }
 
@@ -329,8 +339,9 @@ std::optional<Response> Router::refuse_cross_site(const Request& request) const 
     // command-line clients send none.
     const std::string origin = request.header("origin");
     if (!origin.empty() && !origin_allowed(request, origin))
-        return error_response(403, "cross-site request refused: Origin \"" + origin +
-                                       "\" is not this server's; only its own pages may start, stop or delete runs",
+        return error_response(403,
+                              "cross-site request refused: Origin \"" + origin +
+                                  "\" is not this server's; only its own pages may start, stop or delete runs",
                               "Origin", "cross_site");
     if (lower(request.header("sec-fetch-site")) == "cross-site")
         return error_response(403, "cross-site request refused (Sec-Fetch-Site: cross-site)", "Sec-Fetch-Site",
@@ -340,8 +351,9 @@ std::optional<Response> Router::refuse_cross_site(const Request& request) const 
         type = type.substr(0, type.find(';'));
         while (!type.empty() && type.back() == ' ') type.pop_back();
         if (type != "application/json")
-            return error_response(415, "a request body must be sent as Content-Type: application/json" +
-                                           (type.empty() ? std::string(" (none given)") : " (got " + type + ")"),
+            return error_response(415,
+                                  "a request body must be sent as Content-Type: application/json" +
+                                      (type.empty() ? std::string(" (none given)") : " (got " + type + ")"),
                                   "Content-Type", "content_type");
     }
     return std::nullopt;
@@ -401,7 +413,8 @@ Response Router::dispatch(const Request& request, const RequestTarget& t) const 
     const std::string& path = t.path;
     const bool api = is_api(t);
     if (api && !authorized(request))
-        return error_response(401, "missing or wrong bearer token (Authorization: Bearer ...)", "Authorization", "auth");
+        return error_response(401, "missing or wrong bearer token (Authorization: Bearer ...)", "Authorization",
+                              "auth");
     if (api)
         if (auto refused = refuse_cross_site(request)) return *refused;
 
@@ -431,7 +444,8 @@ Response Router::dispatch(const Request& request, const RequestTarget& t) const 
         return error_response(404, "no route " + path, "target", "not_found");
     }
     if (method != "GET") {
-        Response r = error_response(405, "method " + request.method + " not allowed on static files", "method", "method");
+        Response r =
+            error_response(405, "method " + request.method + " not allowed on static files", "method", "method");
         r.headers.emplace_back("Allow", "GET, HEAD");
         return r;
     }
@@ -507,8 +521,8 @@ WebSocketDecision Router::websocket(const Request& request, const RequestTarget&
             return d;
         }
         // Browsers cannot set Authorization on a WebSocket: ?token= is accepted here too.
-        if (!authorized(request) && !(!options_.token.empty() &&
-                                      same_secret(query_param(request.target, "token"), options_.token))) {
+        if (!authorized(request) &&
+            !(!options_.token.empty() && same_secret(query_param(request.target, "token"), options_.token))) {
             d.reject = error_response(401, "missing or wrong bearer token", "Authorization", "auth");
             return d;
         }

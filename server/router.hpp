@@ -26,8 +26,8 @@
 // Routes are added before the server starts; the table is read-only while it runs.
 #include <cstdint>
 #include <functional>
-#include <memory>
 #include <map>
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
@@ -41,7 +41,7 @@ struct Request {
     std::string target;                          // "/api/plants/seesaw?x=1"
     std::map<std::string, std::string> headers;  // names in lower case
     std::string body;
-    std::uint64_t id = 0;                        // the request id of its log lines; 0: none (a test's)
+    std::uint64_t id = 0;  // the request id of its log lines; 0: none (a test's)
 
     // Header value by (any case) name, "" when absent.
     std::string header(const std::string& name) const;
@@ -133,8 +133,7 @@ struct WebSocketDecision {
 // JSON body helpers shared by the handlers.
 std::string json_body(const nlohmann::json& j);  // invalid UTF-8 replaced, never throws
 Response json_response(int status, const nlohmann::json& j);
-Response error_response(int status, const std::string& message, const std::string& field,
-                        const std::string& kind);
+Response error_response(int status, const std::string& message, const std::string& field, const std::string& kind);
 // Parses a request body: RequestError 400 (field "body") when it is not JSON or is nested
 // deeper than max_depth (checked before anything walks it).
 nlohmann::json parse_json_body(const std::string& body, std::size_t max_depth = 64);
@@ -148,13 +147,13 @@ struct RequestTarget;  // router.cpp's one parse of a request-target
 class Router {
 public:
     struct Options {
-        std::string token;                         // "" = no authentication
-        std::string web_root;                      // "" = no static files
+        std::string token;     // "" = no authentication
+        std::string web_root;  // "" = no static files
         // Origins whose pages may upgrade to a WebSocket or change state ("http://127.0.0.1:8080").
         // With a token, an Origin equal to the request's own Host is accepted too (a lab PC
         // reached by its name); without one, Host must be in allowed_hosts.
         std::vector<std::string> allowed_origins;
-        std::vector<std::string> allowed_hosts;    // lower-case Host values; empty: any
+        std::vector<std::string> allowed_hosts;  // lower-case Host values; empty: any
         std::string version = "0.1.0";
         std::size_t max_json_depth = 64;  // request bodies nested deeper are a 400
         std::size_t max_states = 50;      // states of a model given as matrices to /api/design

@@ -53,9 +53,8 @@ public:
     net::any_io_executor executor() { return ws_.get_executor(); }
 
     void send(Frame frame) override {
-        net::post(ws_.get_executor(), [self = shared_from_this(), frame = std::move(frame)]() mutable {
-            self->on_live(std::move(frame));
-        });
+        net::post(ws_.get_executor(),
+                  [self = shared_from_this(), frame = std::move(frame)]() mutable { self->on_live(std::move(frame)); });
     }
 
     void close() override {
@@ -115,18 +114,19 @@ private:
     }
 
     void fail_replay(const std::string& why) {
-        log::warn("ws", route_.topic + ": replay failed at row " + std::to_string(next_row_) +
-                            ", stream ended with an error frame: " + why,
+        log::warn("ws",
+                  route_.topic + ": replay failed at row " + std::to_string(next_row_) +
+                      ", stream ended with an error frame: " + why,
                   {request_id_});
         replaying_ = false;
         failed_ = true;
         closing_ = true;
         Frame f;
-        f.text = std::make_shared<const std::string>(
-            nlohmann::json{{"type", "error"}, {"row", next_row_},
-                           {"error", "the stored samples could not be read from row " + std::to_string(next_row_) +
-                                         ": " + why}}
-                .dump(-1, ' ', false, nlohmann::json::error_handler_t::replace));
+        f.text = std::make_shared<const std::string>(nlohmann::json{
+            {"type", "error"},
+            {"row", next_row_},
+            {"error", "the stored samples could not be read from row " + std::to_string(next_row_) + ": " +
+                          why}}.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace));
         enqueue(std::move(f));
         if (queue_.empty()) do_close();
     }
@@ -135,39 +135,38 @@ private:
     void on_live(Frame f) {
         if (close_sent_ || failed_) return;
         switch (f.kind) {
-        case Frame::Kind::done:
-            if (done_sent_) return;
-            if (replaying_) {
-                held_done_ = std::move(f);
+            case Frame::Kind::done:
+                if (done_sent_) return;
+                if (replaying_) {
+                    held_done_ = std::move(f);
+                    return;
+                }
+                done_sent_ = true;
+                enqueue(std::move(f));
+                closing_ = true;  // a run's stream ends with done
                 return;
-            }
-            done_sent_ = true;
-            enqueue(std::move(f));
-            closing_ = true;  // a run's stream ends with done
-            return;
-        case Frame::Kind::samples:
-            // While replaying, the store holds this frame and the replay will bring it; after,
-            // only rows past what this client has.
-            if (replaying_ || done_sent_ || (next_row_ >= 0 && f.end_index <= next_row_)) return;
-            // Past the drop limit, or where the frame would take the queue past the close
-            // limit: a samples frame is dropped, never the reason a client is closed.
-            if (queued_bytes_ > queue_limit_ || queued_bytes_ + f.text->size() > close_limit_) {
-                if (dropped_total_ == 0)
-                    log::info("ws", route_.topic + ": slow client, samples frames dropped from row " +
-                                        std::to_string(f.first_index) + " (totals when it closes)",
-                              {request_id_});
-                ++dropped_frames_;
-                dropped_rows_ += f.end_index - f.first_index;
-                ++dropped_total_;
-                state_->note_dropped(route_.topic, 1);
+            case Frame::Kind::samples:
+                // While replaying, the store holds this frame and the replay will bring it; after,
+                // only rows past what this client has.
+                if (replaying_ || done_sent_ || (next_row_ >= 0 && f.end_index <= next_row_)) return;
+                // Past the drop limit, or where the frame would take the queue past the close
+                // limit: a samples frame is dropped, never the reason a client is closed.
+                if (queued_bytes_ > queue_limit_ || queued_bytes_ + f.text->size() > close_limit_) {
+                    if (dropped_total_ == 0)
+                        log::info("ws",
+                                  route_.topic + ": slow client, samples frames dropped from row " +
+                                      std::to_string(f.first_index) + " (totals when it closes)",
+                                  {request_id_});
+                    ++dropped_frames_;
+                    dropped_rows_ += f.end_index - f.first_index;
+                    ++dropped_total_;
+                    state_->note_dropped(route_.topic, 1);
+                    return;
+                }
+                if (next_row_ >= 0) next_row_ = f.end_index;
+                enqueue(std::move(f));
                 return;
-            }
-            if (next_row_ >= 0) next_row_ = f.end_index;
-            enqueue(std::move(f));
-            return;
-        case Frame::Kind::message:
-            enqueue(std::move(f));
-            return;
+            case Frame::Kind::message: enqueue(std::move(f)); return;
         }
     }
 
@@ -270,11 +269,13 @@ private:
     void do_close() {
         if (close_sent_ || !ws_.is_open()) return;
         close_sent_ = true;
-        set_end(failed_ ? "closed after a replay error" : done_sent_ ? "closed after the run's done" : "closed by the server",
+        set_end(failed_      ? "closed after a replay error"
+                : done_sent_ ? "closed after the run's done"
+                             : "closed by the server",
                 failed_);
         // Normal after a run's done; internal error after a failed replay; going away when the
         // server shuts down.
-        const auto code = failed_ ? websocket::close_code::internal_error
+        const auto code = failed_      ? websocket::close_code::internal_error
                           : done_sent_ ? websocket::close_code::normal
                                        : websocket::close_code::going_away;
         ws_.async_close(code, [self = shared_from_this()](beast::error_code) {});

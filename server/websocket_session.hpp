@@ -6,8 +6,8 @@
 //
 // A slow client loses frames, not the run and not the others: once more than
 // WebSocketLimits::queue_bytes are waiting for it (the kernel's send buffer for the socket is
-// held at 256 KiB, so the queue, not the kernel, decides), new `samples` frames are dropped (counted per session and, through
-// SharedState::note_dropped, per topic). Before the next frame it does get, it receives
+// held at 256 KiB, so the queue, not the kernel, decides), new `samples` frames are dropped (counted per session and,
+// through SharedState::note_dropped, per topic). Before the next frame it does get, it receives
 //   {"type": "dropped", "frames": k, "rows": r, "resume_index": i, "total_frames": K}
 // so it knows rows are missing up to i. `message` and `done` frames are never dropped; a
 // client that lets WebSocketLimits::max_queue_bytes (or kMaxQueue frames) of them pile up is

@@ -43,11 +43,21 @@ struct Estimated {
 class SegmentResiduals final : public ceres::CostFunction {
 public:
     SegmentResiduals(const Plant& plant, const Experiment& e, const LoopModel& loop, const SimulationOptions& sim,
-                     const std::vector<double>& base, const std::vector<Estimated>& est, Eigen::Index k0, Eigen::Index k1,
-                     bool free_x0, const Eigen::VectorXd& fixed_x0, const std::vector<double>& weights,
+                     const std::vector<double>& base, const std::vector<Estimated>& est, Eigen::Index k0,
+                     Eigen::Index k1, bool free_x0, const Eigen::VectorXd& fixed_x0, const std::vector<double>& weights,
                      const std::vector<bool>& wrapped)
-        : plant_(plant), e_(e), loop_(loop), sim_(sim), base_(base), est_(est), k0_(k0), k1_(k1), free_x0_(free_x0),
-          fixed_x0_(fixed_x0), weights_(weights), wrapped_(wrapped) {
+        : plant_(plant),
+          e_(e),
+          loop_(loop),
+          sim_(sim),
+          base_(base),
+          est_(est),
+          k0_(k0),
+          k1_(k1),
+          free_x0_(free_x0),
+          fixed_x0_(fixed_x0),
+          weights_(weights),
+          wrapped_(wrapped) {
         set_num_residuals(static_cast<int>((k1 - k0 + 1) * static_cast<Eigen::Index>(e.outputs.size())));
         mutable_parameter_block_sizes()->push_back(static_cast<int>(est.size()));
         if (free_x0) mutable_parameter_block_sizes()->push_back(static_cast<int>(plant.n()));
@@ -89,10 +99,12 @@ public:
                     const auto& d = xs[s].derivatives();
                     const bool has = d.size() == D;
                     if (J0)
-                        for (int c = 0; c < p; ++c) J0[row * static_cast<std::size_t>(p) + static_cast<std::size_t>(c)] = has ? w * d(c) : 0.0;
+                        for (int c = 0; c < p; ++c)
+                            J0[row * static_cast<std::size_t>(p) + static_cast<std::size_t>(c)] = has ? w * d(c) : 0.0;
                     if (J1)
                         for (int c = 0; c < n; ++c)
-                            J1[row * static_cast<std::size_t>(n) + static_cast<std::size_t>(c)] = has ? w * d(p + c) : 0.0;
+                            J1[row * static_cast<std::size_t>(n) + static_cast<std::size_t>(c)] =
+                                has ? w * d(p + c) : 0.0;
                 }
             });
         return ok;
@@ -143,24 +155,28 @@ std::string names_of(const std::vector<std::string>& names) {
 
 // The guesses resolved against the plant's parameters: indices, log form, ties, and the
 // report's entries; throws ValueError / NonFiniteError naming "estimate.<name>[.initial|.tied]".
-void resolve_guesses(const Plant& plant, const std::vector<ParameterGuess>& guesses, const std::vector<PlantParameter>& params,
-                     const std::vector<std::string>& known, std::vector<Estimated>& est, GreyBoxResult& result) {
+void resolve_guesses(const Plant& plant, const std::vector<ParameterGuess>& guesses,
+                     const std::vector<PlantParameter>& params, const std::vector<std::string>& known,
+                     std::vector<Estimated>& est, GreyBoxResult& result) {
     std::unique_ptr<Plant> probe = plant.clone();
     for (const ParameterGuess& g : guesses) {
         const std::string field = "estimate." + g.name;
         const auto it = std::find(known.begin(), known.end(), g.name);
         if (it == known.end())
-            throw ValueError(field, "unknown " + plant.id() + " parameter \"" + g.name + "\"; known: " + names_of(known));
+            throw ValueError(field,
+                             "unknown " + plant.id() + " parameter \"" + g.name + "\"; known: " + names_of(known));
         const std::size_t idx = static_cast<std::size_t>(it - known.begin());
         for (const Estimated& e : est) {
             if (e.index == idx) throw ValueError(field, g.name + " is named twice");
             if (std::find(e.tied.begin(), e.tied.end(), idx) != e.tied.end())
-                throw ValueError(field, g.name + " is tied to " + known[e.index] + " and cannot be estimated on its own too");
+                throw ValueError(field,
+                                 g.name + " is tied to " + known[e.index] + " and cannot be estimated on its own too");
         }
-        if (!std::isfinite(g.initial)) throw NonFiniteError(field + ".initial", "the initial guess of " + g.name + " is not a finite number");
+        if (!std::isfinite(g.initial))
+            throw NonFiniteError(field + ".initial", "the initial guess of " + g.name + " is not a finite number");
         if (std::isnan(g.min) || std::isnan(g.max) || !(g.min < g.max))
-            throw ValueError(field, "the bounds of " + g.name + " are [" + format_number(g.min) + ", " + format_number(g.max) +
-                                        "]: min must be below max");
+            throw ValueError(field, "the bounds of " + g.name + " are [" + format_number(g.min) + ", " +
+                                        format_number(g.max) + "]: min must be below max");
         if (g.initial < g.min || g.initial > g.max)
             throw ValueError(field + ".initial", "the initial guess " + format_number(g.initial) + " of " + g.name +
                                                      " is outside its bounds [" + format_number(g.min) + ", " +
@@ -176,8 +192,8 @@ void resolve_guesses(const Plant& plant, const std::vector<ParameterGuess>& gues
         for (const std::string& t : g.tied) {
             const auto ti = std::find(known.begin(), known.end(), t);
             if (ti == known.end())
-                throw ValueError(field + ".tied", "unknown " + plant.id() + " parameter \"" + t + "\" tied to " + g.name +
-                                                      "; known: " + names_of(known));
+                throw ValueError(field + ".tied", "unknown " + plant.id() + " parameter \"" + t + "\" tied to " +
+                                                      g.name + "; known: " + names_of(known));
             const std::size_t tidx = static_cast<std::size_t>(ti - known.begin());
             if (tidx == idx) throw ValueError(field + ".tied", g.name + " is tied to itself");
             try {
@@ -203,7 +219,7 @@ void resolve_guesses(const Plant& plant, const std::vector<ParameterGuess>& gues
             for (const Estimated& b : est)
                 if (b.index == t)
                     throw ValueError("estimate." + known[t], known[t] + " is estimated and tied to " + known[a.index] +
-                                                                  " at once: name it in one place");
+                                                                 " at once: name it in one place");
 }
 
 // The result of a search cancelled (GreyBoxOptions::simulation.cancel) before it ended: the
@@ -266,7 +282,8 @@ GreyBoxResult estimate_grey_box(const Plant& plant, const std::vector<Experiment
     const int D = p + (options.estimate_x0 || options.segment_s > 0 ? static_cast<int>(n) : 0);
     if (D > kMaxSensitivities)
         throw ValueError("estimate", std::to_string(p) + " parameters and " + std::to_string(D - p) +
-                                         " start states are more directions than the " + std::to_string(kMaxSensitivities) +
+                                         " start states are more directions than the " +
+                                         std::to_string(kMaxSensitivities) +
                                          " a fit follows; estimate fewer parameters");
 
     std::vector<double> weights(static_cast<std::size_t>(n), 1.0);
@@ -280,7 +297,9 @@ GreyBoxResult estimate_grey_box(const Plant& plant, const std::vector<Experiment
 
     // ---- the problem: z, then the segments with their start states
     std::vector<double> z(static_cast<std::size_t>(p));
-    for (int j = 0; j < p; ++j) z[static_cast<std::size_t>(j)] = est[static_cast<std::size_t>(j)].log ? std::log(guesses[j].initial) : guesses[j].initial;
+    for (int j = 0; j < p; ++j)
+        z[static_cast<std::size_t>(j)] =
+            est[static_cast<std::size_t>(j)].log ? std::log(guesses[j].initial) : guesses[j].initial;
     ceres::Problem::Options popt;
     popt.cost_function_ownership = ceres::TAKE_OWNERSHIP;
     ceres::Problem problem(popt);
@@ -299,8 +318,9 @@ GreyBoxResult estimate_grey_box(const Plant& plant, const std::vector<Experiment
             const double dt = (e.t(N - 1) - e.t(0)) / static_cast<double>(N - 1);
             L = static_cast<Eigen::Index>(std::llround(options.segment_s / dt));
             if (L < 2)
-                throw ValueError("segment_s", "segments of " + format_number(options.segment_s) + " s are shorter than 2 samples of " +
-                                                  e.name + " (" + format_number(dt) + " s each)");
+                throw ValueError("segment_s", "segments of " + format_number(options.segment_s) +
+                                                  " s are shorter than 2 samples of " + e.name + " (" +
+                                                  format_number(dt) + " s each)");
         }
         for (Eigen::Index k0 = 0; k0 < N; k0 += L) {
             const Eigen::Index k1 = std::min(N - 1, k0 + L - 1);
@@ -308,7 +328,8 @@ GreyBoxResult estimate_grey_box(const Plant& plant, const std::vector<Experiment
             const bool free = k0 > 0 || options.estimate_x0;
             // Later segments start from the data at k0 (start_state_from_data).
             const Eigen::VectorXd guess = k0 > 0 ? start_state_from_data(plant, e, k0) : e.x0;
-            auto* cost = new SegmentResiduals(plant, e, loop, options.simulation, base, est, k0, k1, free, guess, weights, wrapped);
+            auto* cost = new SegmentResiduals(plant, e, loop, options.simulation, base, est, k0, k1, free, guess,
+                                              weights, wrapped);
             double* x0 = nullptr;
             if (free) {
                 starts.push_back(std::make_unique<std::vector<double>>(guess.data(), guess.data() + n));
@@ -323,7 +344,8 @@ GreyBoxResult estimate_grey_box(const Plant& plant, const std::vector<Experiment
     for (int j = 0; j < p; ++j) {
         const ParameterGuess& g = guesses[static_cast<std::size_t>(j)];
         const bool log = est[static_cast<std::size_t>(j)].log;
-        if (std::isfinite(g.min) && (!log || g.min > 0.0)) problem.SetParameterLowerBound(z.data(), j, log ? std::log(g.min) : g.min);
+        if (std::isfinite(g.min) && (!log || g.min > 0.0))
+            problem.SetParameterLowerBound(z.data(), j, log ? std::log(g.min) : g.min);
         if (std::isfinite(g.max)) problem.SetParameterUpperBound(z.data(), j, log ? std::log(g.max) : g.max);
     }
 
@@ -334,12 +356,13 @@ GreyBoxResult estimate_grey_box(const Plant& plant, const std::vector<Experiment
         if (!b.cost->Evaluate(ps, r.data(), nullptr)) {
             if (cancelled(options.simulation)) return cancelled_at(std::move(result), z);
             const Experiment& e = experiments[b.experiment];
-            throw ValueError("estimate", "the model diverges on " + e.name + " from t = " + format_number(e.t(b.cost->k0())) +
-                                             " s with the initial guesses" +
-                                             (loop.closed ? std::string(": check the guesses and the gain")
-                                                          : std::string(": an open-loop unstable plant needs \"loop\": \"closed\" "
-                                                                        "(the recorded gain in the model) or shorter segments "
-                                                                        "(\"segment_s\", multiple shooting)")));
+            throw ValueError("estimate",
+                             "the model diverges on " + e.name + " from t = " + format_number(e.t(b.cost->k0())) +
+                                 " s with the initial guesses" +
+                                 (loop.closed ? std::string(": check the guesses and the gain")
+                                              : std::string(": an open-loop unstable plant needs \"loop\": \"closed\" "
+                                                            "(the recorded gain in the model) or shorter segments "
+                                                            "(\"segment_s\", multiple shooting)")));
         }
     }
 
@@ -395,7 +418,8 @@ GreyBoxResult estimate_grey_box(const Plant& plant, const std::vector<Experiment
     }
     result.ssr = 2.0 * summary.final_cost;
     const Eigen::Index dof = result.residuals - result.unknowns;
-    result.sigma = dof > 0 ? std::sqrt(result.ssr / static_cast<double>(dof)) : std::numeric_limits<double>::quiet_NaN();
+    result.sigma =
+        dof > 0 ? std::sqrt(result.ssr / static_cast<double>(dof)) : std::numeric_limits<double>::quiet_NaN();
     for (std::size_t ei = 0; ei < experiments.size(); ++ei) {
         for (const Block& b : blocks)
             if (b.experiment == ei && b.cost->k0() == 0)
@@ -435,7 +459,8 @@ GreyBoxResult estimate_grey_box(const Plant& plant, const std::vector<Experiment
         const double diag_max = M.diagonal().maxCoeff();
         Eigen::VectorXd scale(p);
         for (int j = 0; j < p; ++j) {
-            if (!(M(j, j) > 1e-20 * std::max(diag_max, 1e-300))) d.dead.push_back(result.parameters[static_cast<std::size_t>(j)].name);
+            if (!(M(j, j) > 1e-20 * std::max(diag_max, 1e-300)))
+                d.dead.push_back(result.parameters[static_cast<std::size_t>(j)].name);
             scale(j) = M(j, j) > 0 ? 1.0 / std::sqrt(M(j, j)) : 0.0;
         }
         if (!d.dead.empty()) return d;
@@ -463,12 +488,13 @@ GreyBoxResult estimate_grey_box(const Plant& plant, const std::vector<Experiment
         }
         const Diagnosis at_guess = at_estimate.trade.empty() ? diagnose(information(z_initial)) : at_estimate;
         if (!at_guess.trade.empty())
-            result.not_identifiable = names_of(at_guess.trade) + " trade off: the data fix only a combination of them "
+            result.not_identifiable = names_of(at_guess.trade) +
+                                      " trade off: the data fix only a combination of them "
                                       "(the scaled information's reciprocal condition number is " +
-                                      format_number(at_guess.rcond) + "); estimate fewer of them, tie them, or excite the "
+                                      format_number(at_guess.rcond) +
+                                      "); estimate fewer of them, tie them, or excite the "
                                       "plant differently";
-        else
-            result.not_identifiable = "the outputs do not depend on " + names_of(at_estimate.dead) + " in these data";
+        else result.not_identifiable = "the outputs do not depend on " + names_of(at_estimate.dead) + " in these data";
     }
 
     result.correlation = Eigen::MatrixXd::Constant(p, p, std::numeric_limits<double>::quiet_NaN());
@@ -493,15 +519,16 @@ GreyBoxResult estimate_grey_box(const Plant& plant, const std::vector<Experiment
                 for (int k = j + 1; k < p; ++k)
                     if (std::abs(result.correlation(j, k)) > 0.95)
                         result.warnings.push_back(result.parameters[static_cast<std::size_t>(j)].name + " and " +
-                                                  result.parameters[static_cast<std::size_t>(k)].name + " are correlated " +
+                                                  result.parameters[static_cast<std::size_t>(k)].name +
+                                                  " are correlated " +
                                                   format_number(std::round(result.correlation(j, k) * 1000) / 1000) +
                                                   ": the data barely tell them apart");
         }
     }
     for (const EstimatedParameter& ep : result.parameters)
         if (!ep.at_bound.empty())
-            result.warnings.push_back(ep.name + " ended at its " + (ep.at_bound == "min" ? "lower" : "upper") + " bound " +
-                                      format_number(ep.at_bound == "min" ? ep.min : ep.max) +
+            result.warnings.push_back(ep.name + " ended at its " + (ep.at_bound == "min" ? "lower" : "upper") +
+                                      " bound " + format_number(ep.at_bound == "min" ? ep.min : ep.max) +
                                       ": no standard error is given; widen the bound or fix the parameter");
     if (!result.converged && !result.cancelled)
         result.warnings.push_back("the search stopped before converging: " + summary.message);

@@ -31,7 +31,7 @@
 namespace fulcrum::core {
 
 struct ParameterGuess {
-    std::string name;   // a name of plant.parameters()
+    std::string name;  // a name of plant.parameters()
     double initial = 0.0;
     double min = -std::numeric_limits<double>::infinity();  // bounds, in the parameter's unit
     double max = std::numeric_limits<double>::infinity();
@@ -42,18 +42,18 @@ struct ParameterGuess {
 
 struct GreyBoxIteration {
     int iteration = 0;
-    double cost = 0.0;            // 1/2 SSR (weighted)
-    double gradient_norm = 0.0;   // max norm
+    double cost = 0.0;           // 1/2 SSR (weighted)
+    double gradient_norm = 0.0;  // max norm
     double step_norm = 0.0;
 };
 
 struct GreyBoxOptions {
     SimulationOptions simulation;
-    double segment_s = 0.0;                 // multiple shooting segment length [s]; 0: one per experiment
-    bool estimate_x0 = true;                // estimate each experiment's start state (else Experiment::x0 is fixed)
-    Eigen::VectorXd state_weights;          // w for each state's output (n entries; empty: all 1)
+    double segment_s = 0.0;         // multiple shooting segment length [s]; 0: one per experiment
+    bool estimate_x0 = true;        // estimate each experiment's start state (else Experiment::x0 is fixed)
+    Eigen::VectorXd state_weights;  // w for each state's output (n entries; empty: all 1)
     int max_iterations = 100;
-    double function_tolerance = 1e-10;      // relative cost change that ends the search
+    double function_tolerance = 1e-10;  // relative cost change that ends the search
     double parameter_tolerance = 1e-10;
     // Called after every iteration; returning false cancels the search (the result so far,
     // with cancelled = true). simulation.cancel stops it sooner, inside a model evaluation:
@@ -63,20 +63,20 @@ struct GreyBoxOptions {
 
 struct EstimatedParameter {
     std::string name, unit;
-    std::vector<std::string> tied;      // set to the same value
+    std::vector<std::string> tied;  // set to the same value
     double initial = 0.0, value = 0.0, min = 0.0, max = 0.0;
-    bool log = false;                   // estimated as ln(theta)
-    std::string at_bound;               // "", "min" or "max" (its standard error means nothing)
-    std::optional<double> std_error;    // in the parameter's unit; unset at a bound or when not identifiable
+    bool log = false;                 // estimated as ln(theta)
+    std::string at_bound;             // "", "min" or "max" (its standard error means nothing)
+    std::optional<double> std_error;  // in the parameter's unit; unset at a bound or when not identifiable
 };
 
 struct GreyBoxResult {
     std::vector<EstimatedParameter> parameters;
-    Eigen::MatrixXd correlation;        // p x p, NaN where undefined
-    std::vector<double> cost;           // 1/2 SSR before the first and after every iteration
+    Eigen::MatrixXd correlation;  // p x p, NaN where undefined
+    std::vector<double> cost;     // 1/2 SSR before the first and after every iteration
     int iterations = 0;
     bool converged = false, cancelled = false;
-    std::string termination;            // Ceres' reason, one line
+    std::string termination;  // Ceres' reason, one line
     bool identifiable = true;
     std::string not_identifiable;       // why, naming the parameters, when !identifiable
     std::vector<std::string> warnings;  // strong correlations, parameters at bounds, ...

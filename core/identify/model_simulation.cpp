@@ -63,7 +63,8 @@ SimulatedOutputs simulate_outputs(const Plant& plant, const Experiment& e, const
     check_substeps(e, options);
     const Eigen::Index N = e.t.size();
     SimulatedOutputs out;
-    out.y = Eigen::MatrixXd::Constant(N, static_cast<Eigen::Index>(e.outputs.size()), std::numeric_limits<double>::quiet_NaN());
+    out.y = Eigen::MatrixXd::Constant(N, static_cast<Eigen::Index>(e.outputs.size()),
+                                      std::numeric_limits<double>::quiet_NaN());
     std::vector<double> x(e.x0.data(), e.x0.data() + e.x0.size());
     identify_detail::DoubleRhs rhs(plant);
     const bool ok = identify_detail::simulate<double>(
@@ -76,7 +77,8 @@ SimulatedOutputs simulate_outputs(const Plant& plant, const Experiment& e, const
     // The plant wraps its angles after each step; the comparison is on continuous series.
     for (Eigen::Index w : plant.facts().wrapped_states)
         for (std::size_t j = 0; j < e.outputs.size(); ++j)
-            if (e.outputs[j] == w && out.finite > 1) unwrap_in_place(out.y.col(static_cast<Eigen::Index>(j)).head(out.finite));
+            if (e.outputs[j] == w && out.finite > 1)
+                unwrap_in_place(out.y.col(static_cast<Eigen::Index>(j)).head(out.finite));
     return out;
 }
 

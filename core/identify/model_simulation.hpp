@@ -53,8 +53,8 @@ int substeps(double dt_s, const SimulationOptions& options);
 void check_substeps(const Experiment& e, const SimulationOptions& options);
 
 struct SimulatedOutputs {
-    Eigen::MatrixXd y;          // N x outputs: the model's outputs, wrapped states unwrapped
-    Eigen::Index finite = 0;    // rows before the first non-finite state (= N when all are)
+    Eigen::MatrixXd y;        // N x outputs: the model's outputs, wrapped states unwrapped
+    Eigen::Index finite = 0;  // rows before the first non-finite state (= N when all are)
 };
 
 // Double path (validation). The rows from `finite` on are NaN: the model diverged there.

@@ -61,8 +61,8 @@ struct SensitivityRhs {
 // visit(k, x) at each sample before stepping on. Returns false at the first non-finite state,
 // and within one substep of opt.cancel being set (the caller tells the two apart by the flag).
 template <class S, class Rhs, class Visit>
-bool simulate(const Rhs& rhs, const Plant& plant, const Experiment& e, const LoopModel& loop, const SimulationOptions& opt,
-              Eigen::Index k0, Eigen::Index k1, std::vector<S>& x, Visit&& visit) {
+bool simulate(const Rhs& rhs, const Plant& plant, const Experiment& e, const LoopModel& loop,
+              const SimulationOptions& opt, Eigen::Index k0, Eigen::Index k1, std::vector<S>& x, Visit&& visit) {
     const std::size_t n = x.size();
     std::vector<S> k1v(n), k2v(n), k3v(n), k4v(n), tmp(n);
     std::vector<bool> wrapped(n, false);
@@ -98,7 +98,8 @@ bool simulate(const Rhs& rhs, const Plant& plant, const Experiment& e, const Loo
             rhs(tmp.data(), u, k3v.data());
             for (std::size_t i = 0; i < n; ++i) tmp[i] = x[i] + h * k3v[i];
             rhs(tmp.data(), u, k4v.data());
-            for (std::size_t i = 0; i < n; ++i) x[i] = x[i] + (h / 6.0) * (k1v[i] + 2.0 * k2v[i] + 2.0 * k3v[i] + k4v[i]);
+            for (std::size_t i = 0; i < n; ++i)
+                x[i] = x[i] + (h / 6.0) * (k1v[i] + 2.0 * k2v[i] + 2.0 * k3v[i] + k4v[i]);
             rhs.after_step(x.data());
         }
     }

@@ -74,8 +74,7 @@ Database::Cached& Database::acquire(const char* sql, const char* operation) {
         if (!st) throw Error(operation, std::string("no statement in \"") + sql + "\"");
         it = cache_.emplace(sql, Cached{std::unique_ptr<sqlite3_stmt, Finalize>(st), false}).first;
     }
-    if (it->second.in_use)
-        throw std::logic_error(std::string(operation) + ": statement already in use: " + sql);
+    if (it->second.in_use) throw std::logic_error(std::string(operation) + ": statement already in use: " + sql);
     it->second.in_use = true;
     return it->second;
 }

@@ -29,12 +29,12 @@
 
 #include "support/child_process.hpp"
 
-using nlohmann::json;
 using Catch::Matchers::Contains;
+using nlohmann::json;
 using clock_type = std::chrono::steady_clock;
 using fulcrum::test::Child;
-using fulcrum::test::TempDir;
 using fulcrum::test::slurp;
+using fulcrum::test::TempDir;
 
 namespace {
 
@@ -220,8 +220,8 @@ TEST_CASE("fulcrum serve stops cleanly on SIGTERM, a running realtime run is sto
     CHECK_FALSE(run.contains("error"));
     REQUIRE(run["samples"].is_number_integer());
     const auto samples = run["samples"].get<std::int64_t>();
-    CHECK(samples > 500);     // ran for about a second at 1 kHz
-    CHECK(samples < 20001);   // and not to the end
+    CHECK(samples > 500);    // ran for about a second at 1 kHz
+    CHECK(samples < 20001);  // and not to the end
     CHECK(run.contains("started"));
     CHECK(run.contains("finished"));
     CHECK(run["K"].is_array());
@@ -247,7 +247,7 @@ TEST_CASE("fulcrum serve stops cleanly on SIGTERM, a running realtime run is sto
     CHECK(csv.complete);
     CHECK_THAT(csv.headers, Contains("text/csv"));
     CHECK(count_lines(csv.body) == static_cast<std::size_t>(samples) + 1);  // header + one line a sample
-    CHECK(csv.body.compare(0, 4, "t_s,") == 0);  // the time column with its unit
+    CHECK(csv.body.compare(0, 4, "t_s,") == 0);                             // the time column with its unit
 
     srv.send_signal(SIGINT);
     int status = 0;
@@ -268,8 +268,8 @@ TEST_CASE("fulcrum serve refuses a non-loopback host without --token", "[cli][se
         Child srv({"serve", "--host", "0.0.0.0", "--port", "0", "--db", db}, dir.path, "open");
         int status = 0;
         const bool exited = srv.wait_exit(std::chrono::seconds(5), status);
-        INFO((exited ? describe_exit(status) : "still running") << "\nstdout: " << srv.out()
-                                                                << "\nstderr: " << srv.err());
+        INFO((exited ? describe_exit(status) : "still running")
+             << "\nstdout: " << srv.out() << "\nstderr: " << srv.err());
         REQUIRE(exited);
         REQUIRE(WIFEXITED(status));
         CHECK(WEXITSTATUS(status) == 2);
@@ -381,8 +381,8 @@ TEST_CASE("a second fulcrum serve on another name of the same database file is r
         std::filesystem::current_path(here);
         int status = 0;
         const bool exited = second.wait_exit(std::chrono::seconds(10), status);
-        INFO((exited ? describe_exit(status) : "still running") << "\nstdout: " << second.out()
-                                                                  << "\nthe first server's log: " << first.err());
+        INFO((exited ? describe_exit(status) : "still running")
+             << "\nstdout: " << second.out() << "\nthe first server's log: " << first.err());
         REQUIRE(exited);
         REQUIRE(WIFEXITED(status));
         CHECK(WEXITSTATUS(status) == 2);

@@ -14,10 +14,10 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <filesystem>
 #include <mutex>
 #include <sstream>
 #include <thread>
-#include <filesystem>
 
 #include "core/runtime/csv_writer.hpp"
 #include "core/runtime/sample_layout.hpp"
@@ -44,7 +44,7 @@ json layout_of(const std::vector<std::string>& names) {
 }
 
 std::vector<std::string> columns_13() {
-    return {"t",         "x_c",       "theta",  "x_c_dot",  "theta_dot", "u",   "x_c_hat",
+    return {"t",         "x_c",         "theta",         "x_c_dot",  "theta_dot",  "u",   "x_c_hat",
             "theta_hat", "x_c_dot_hat", "theta_dot_hat", "x_c_meas", "theta_meas", "mode"};
 }
 
@@ -358,8 +358,7 @@ TEST_CASE("run store: status, timestamps, results and renaming", "[db]") {
     CHECK(r->started == started);
     CHECK(r->finished);
 
-    CHECK(store.set_result(id, json::array({json::array({-1.0, 2.0})}), json{{"overruns", 0}},
-                           json{{"t_b", 4.5}}));
+    CHECK(store.set_result(id, json::array({json::array({-1.0, 2.0})}), json{{"overruns", 0}}, json{{"t_b", 4.5}}));
     CHECK(store.set_result(id, nullptr, nullptr, json{{"t_b", 5.0}}));  // null: unchanged
     r = store.get(id);
     CHECK(r->K == json::array({json::array({-1.0, 2.0})}));
@@ -456,9 +455,16 @@ TEST_CASE("run store: stored values come back bit for bit: -0.0, NaN payloads, i
     std::memcpy(&nan_payload, &bits, sizeof bits);
     const double a[] = {0.0,   0.1,    -1.5e-7,        1.0 / 3.0, 0,  //
                         0.001, -0.374, 0.212232037043, 6.0,       1};
-    const double b[] = {0.0025, 1e21, -0.0, nan_payload, 2,  //
-                        0.0035, -std::numeric_limits<double>::infinity(), std::numeric_limits<double>::denorm_min(),
-                        std::numeric_limits<double>::quiet_NaN(), 0};
+    const double b[] = {0.0025,
+                        1e21,
+                        -0.0,
+                        nan_payload,
+                        2,  //
+                        0.0035,
+                        -std::numeric_limits<double>::infinity(),
+                        std::numeric_limits<double>::denorm_min(),
+                        std::numeric_limits<double>::quiet_NaN(),
+                        0};
     REQUIRE(store.append_samples(id, 0, a, 2, 5));
     REQUIRE(store.append_samples(id, 2, b, 2, 5));
     const auto back = stored(store, id);
@@ -766,8 +772,7 @@ TEST_CASE("run store: several threads write and read at once", "[db]") {
                     next = first + n;
                     rows += n;
                 });
-                if (store.read_rows(id, rows / 2, 0, [](std::int64_t, const double*, std::int64_t, int) {}) <
-                    rows / 2)
+                if (store.read_rows(id, rows / 2, 0, [](std::int64_t, const double*, std::int64_t, int) {}) < rows / 2)
                     failed = true;
             }
         } catch (const std::exception& e) {
@@ -956,8 +961,7 @@ TEST_CASE("run store: a run whose process is SIGKILLed mid-run keeps every commi
     CHECK(check_samples(store, done) == 1234);
 }
 
-TEST_CASE("run store: a run left queued by a dead process is interrupted on open, saying it never started",
-          "[db]") {
+TEST_CASE("run store: a run left queued by a dead process is interrupted on open, saying it never started", "[db]") {
     TempDir dir;
     const auto path = dir.file();
     std::int64_t queued = 0, done = 0;
@@ -1023,8 +1027,7 @@ TEST_CASE("run store: a deleted run is hidden at once, purged in bounded steps, 
     CHECK(stored(store, keep) == std::vector<double>(rows.begin(), rows.begin() + 6));  // the other run is whole
 }
 
-TEST_CASE("run store: a capped file refuses growth with SQLITE_FULL, a busy one says so transiently",
-          "[db][faults]") {
+TEST_CASE("run store: a capped file refuses growth with SQLITE_FULL, a busy one says so transiently", "[db][faults]") {
     TempDir dir;
     const auto path = (dir.path / "fulcrum.db").string();
     RunStore store(path);
@@ -1081,8 +1084,9 @@ TEST_CASE("run store: an interrupted run's end is its last sample, and unscored 
     CHECK(store.set_finished_after_start(id, 12.345));
     const auto r = store.get(id);
     Raw raw(path);
-    const double span = std::stod(raw.text(("SELECT (julianday(finished) - julianday(started)) * 86400 FROM runs WHERE id = " +
-                                            std::to_string(id)).c_str()));
+    const double span = std::stod(raw.text(
+        ("SELECT (julianday(finished) - julianday(started)) * 86400 FROM runs WHERE id = " + std::to_string(id))
+            .c_str()));
     CHECK(span == Approx(12.345).margin(0.002));
     store.set_result(id, nullptr, nullptr, json{{"t_b", 1}});
     CHECK(store.unscored_interrupted().empty());

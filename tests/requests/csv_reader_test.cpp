@@ -9,10 +9,10 @@
 #include "requests/csv_reader.hpp"
 #include "requests/plant_request.hpp"
 
+using Catch::Matchers::Contains;
 using fulcrum::requests::CsvTable;
 using fulcrum::requests::read_csv;
 using fulcrum::requests::RequestError;
-using Catch::Matchers::Contains;
 
 namespace {
 
@@ -46,7 +46,8 @@ TEST_CASE("csv: comma separated with a header", "[csv]") {
     CHECK(t.names_list() == "t, theta, u");
 }
 
-TEST_CASE("csv: a column with its unit after the name (Fulcrum's own header) is found by the bare name in its unit", "[csv]") {
+TEST_CASE("csv: a column with its unit after the name (Fulcrum's own header) is found by the bare name in its unit",
+          "[csv]") {
     const CsvTable t = parse("t_s,x_c_m,theta_rad,x_c_dot_m_per_s,theta_hat_rad,u_V,mode,arm_deg\n0,1,2,3,4,5,1,9\n");
     CHECK(t.find("t", "s") == 0);
     CHECK(t.find("x_c", "m") == 1);
@@ -146,7 +147,8 @@ TEST_CASE("csv: a value its unit makes infinite is an error naming the column an
     } catch (const RequestError& e) {
         CHECK(e.field() == "columns.outputs.arm");
         CHECK(e.kind() == "non_finite");
-        CHECK_THAT(std::string(e.what()), Contains("column 'arm_rev' row 12") && Contains("1e+308 rev is not finite in rad"));
+        CHECK_THAT(std::string(e.what()),
+                   Contains("column 'arm_rev' row 12") && Contains("1e+308 rev is not finite in rad"));
     }
     // The rows before it, scaled and finite.
     text = "t,arm_rev,pend_rad,u\n1,0.25,0.1,0\n2,0.5,0.1,0\n";

@@ -40,7 +40,8 @@ std::string write_csv(const fulcrum::core::Experiment& e, const std::string& tag
 json base_spec(const std::string& csv) {
     return {{"plant", "qube"},
             {"data", {{{"csv", csv}, {"name", "sweep"}}}},
-            {"columns", {{"t", "time_ms"}, {"outputs", {{"arm", "arm_deg"}, {"pendulum", "pend_rad"}}}, {"input", "volts"}}},
+            {"columns",
+             {{"t", "time_ms"}, {"outputs", {{"arm", "arm_deg"}, {"pendulum", "pend_rad"}}}, {"input", "volts"}}},
             {"units", {{"time_ms", "ms"}, {"arm_deg", "deg"}}},
             {"loop", "open"}};
 }
@@ -66,9 +67,10 @@ struct Files {
 
 }  // namespace
 
-TEST_CASE("identify request: b_r, b_p, k_m (k_t tied) from CSV in ms and degrees, within 2 % of the truth, "
-          "a validation run and the report's fields",
-          "[identify]") {
+TEST_CASE(
+    "identify request: b_r, b_p, k_m (k_t tied) from CSV in ms and degrees, within 2 % of the truth, "
+    "a validation run and the report's fields",
+    "[identify]") {
     const fulcrum::core::Qube truth;
     Files files;
     fulcrum::test::SyntheticQube o;
@@ -241,7 +243,8 @@ TEST_CASE("identify request: bad inputs name the field", "[identify][errors]") {
         expect_field(s, "units.arm_deg", "must be one of deg, rad, rev");
         s = base_spec(good);
         s["columns"]["outputs"] = {{"elbow", "arm_deg"}};
-        expect_field(s, "columns.outputs.elbow", "not a state of qube; its states: arm, pendulum, arm_dot, pendulum_dot");
+        expect_field(s, "columns.outputs.elbow",
+                     "not a state of qube; its states: arm, pendulum, arm_dot, pendulum_dot");
         s = base_spec(good);
         s["x0"] = {0, 0};
         expect_field(s, "x0", "x0 has 2 entries, qube has 4 states");

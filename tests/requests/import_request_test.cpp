@@ -74,8 +74,8 @@ TEST_CASE("import body: what the scan does not take apart is parsed whole, bad J
     CHECK(prepare_import(body, ImportLimits{10, {}}).row_count == 2);
     // A raw control character in the string, a lone surrogate, nesting past the depth.
     for (const std::string& bad : {std::string("{\"plant\": \"qube\", \"csv\": \"t\x01\"}"),
-                                  std::string("{\"plant\": \"qube\", \"csv\": \"t\\ud800\"}"),
-                                  std::string("{\"plant\": \"qube\", \"csv\": \"t\", \"x\": [[[[1]]]]}")}) {
+                                   std::string("{\"plant\": \"qube\", \"csv\": \"t\\ud800\"}"),
+                                   std::string("{\"plant\": \"qube\", \"csv\": \"t\", \"x\": [[[[1]]]]}")}) {
         try {
             parse_import_body(bad, 3);
             FAIL("no error for " << bad);

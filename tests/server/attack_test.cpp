@@ -67,12 +67,14 @@ TEST_CASE("cross-site requests cannot start, stop or delete runs (CSRF)", "[serv
     CHECK(get(s.port, "/api/runs").json_body().at("total") == 0);
 
     // The dashboard's own origin, and a command-line client (no Origin), may.
-    const Reply own = call(s.port, http::verb::post, "/api/runs", seesaw_run(30, true).dump(),
-                           {{"Origin", "http://127.0.0.1:" + std::to_string(s.port)}, {"Sec-Fetch-Site", "same-origin"}});
+    const Reply own =
+        call(s.port, http::verb::post, "/api/runs", seesaw_run(30, true).dump(),
+             {{"Origin", "http://127.0.0.1:" + std::to_string(s.port)}, {"Sec-Fetch-Site", "same-origin"}});
     REQUIRE(own.status == 201);
     const std::string id = std::to_string(own.json_body().at("id").get<int>());
     // Stopping and deleting from another site (no body: only Origin can tell).
-    const Reply stop = call(s.port, http::verb::post, "/api/runs/" + id + "/stop", "", {{"Origin", "http://evil.example"}});
+    const Reply stop =
+        call(s.port, http::verb::post, "/api/runs/" + id + "/stop", "", {{"Origin", "http://evil.example"}});
     CHECK(stop.status == 403);
     const Reply del = call(s.port, http::verb::delete_, "/api/runs/" + id, "", {{"Origin", "null"}});
     CHECK(del.status == 403);
@@ -88,8 +90,8 @@ TEST_CASE("DNS rebinding: without a token only this server's loopback names are 
     const Reply created = s.post("/api/runs", seesaw_run(1, false));
     REQUIRE(created.status == 201);
     const std::string port = std::to_string(s.port);
-    for (const std::string& host : std::vector<std::string>{"attacker.example:" + port, "attacker.example", "127.0.0.1:1",
-                                                            "localhost"}) {
+    for (const std::string& host :
+         std::vector<std::string>{"attacker.example:" + port, "attacker.example", "127.0.0.1:1", "localhost"}) {
         INFO("Host: " << host);
         const Reply list = get(s.port, "/api/runs", {{"Host", host}});
         CHECK(list.status == 403);
@@ -110,13 +112,15 @@ TEST_CASE("the token may come from a file or the environment, never the process 
     write_token_file(d.path, secret);
     for (int how = 0; how < 2; ++how) {
         INFO((how == 0 ? "--token-file" : "FULCRUM_TOKEN"));
-        ServeFixture s(how == 0 ? std::vector<std::string>{"--token-file", d.path + "/token"} : std::vector<std::string>{},
-                       how == 1 ? std::vector<std::string>{"FULCRUM_TOKEN=" + secret} : std::vector<std::string>{});
+        ServeFixture s(
+            how == 0 ? std::vector<std::string>{"--token-file", d.path + "/token"} : std::vector<std::string>{},
+            how == 1 ? std::vector<std::string>{"FULCRUM_TOKEN=" + secret} : std::vector<std::string>{});
         CHECK(get(s.port, "/api/runs").status == 401);
         CHECK(get(s.port, "/api/runs", {{"Authorization", "Bearer " + secret}}).status == 200);
         // A lab PC reached by its name: the token decides, not the Host.
-        CHECK(get(s.port, "/api/runs", {{"Authorization", "Bearer " + secret}, {"Host", "labpc.example:8080"}}).status ==
-              200);
+        CHECK(
+            get(s.port, "/api/runs", {{"Authorization", "Bearer " + secret}, {"Host", "labpc.example:8080"}}).status ==
+            200);
         const std::string cmdline = slurp("/proc/" + std::to_string(s.child->pid()) + "/cmdline");
         CHECK(cmdline.find(secret) == std::string::npos);
     }
@@ -298,8 +302,7 @@ TEST_CASE("out of file descriptors the server backs off instead of spinning, and
     CHECK_THAT(s.log(), Contains("accept failed"));
 }
 
-TEST_CASE("past max_connections a new connection gets a 503 and is closed, the others are served",
-          "[server][attack]") {
+TEST_CASE("past max_connections a new connection gets a 503 and is closed, the others are served", "[server][attack]") {
     ServeFixture s({"--limit", "max_connections=20"});
     std::vector<int> held;
     for (int i = 0; i < 20; ++i) {

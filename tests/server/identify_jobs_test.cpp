@@ -68,7 +68,8 @@ constexpr double kImportDeg = 3.14159265358979323846 / 180.0;
 std::string csv_text(const fulcrum::core::Experiment& e) {
     std::ostringstream out;
     out << std::setprecision(17) << "time_ms,arm_deg,pend_rad,volts\n";
-    for (Eigen::Index k = 0; k < e.t.size(); ++k) out << e.t(k) * 1e3 << "," << e.y(k, 0) / kImportDeg << "," << e.y(k, 1) << "," << e.u(k) << "\n";
+    for (Eigen::Index k = 0; k < e.t.size(); ++k)
+        out << e.t(k) * 1e3 << "," << e.y(k, 0) / kImportDeg << "," << e.y(k, 1) << "," << e.u(k) << "\n";
     return out.str();
 }
 
@@ -77,7 +78,8 @@ nlohmann::json import_body(const std::string& csv) {
             {"name", "sweep"},
             {"file", "sweep.csv"},
             {"csv", csv},
-            {"columns", {{"t", "time_ms"}, {"outputs", {{"arm", "arm_deg"}, {"pendulum", "pend_rad"}}}, {"input", "volts"}}},
+            {"columns",
+             {{"t", "time_ms"}, {"outputs", {{"arm", "arm_deg"}, {"pendulum", "pend_rad"}}}, {"input", "volts"}}},
             {"units", {{"time_ms", "ms"}, {"arm_deg", "deg"}}}};
 }
 
@@ -89,8 +91,9 @@ nlohmann::json three_parameters(const fulcrum::core::QubeParams& p) {
 
 }  // namespace
 
-TEST_CASE("import: a CSV in ms and degrees becomes a stored run (source imported) that lists, exports and replays in SI",
-          "[server][identify]") {
+TEST_CASE(
+    "import: a CSV in ms and degrees becomes a stored run (source imported) that lists, exports and replays in SI",
+    "[server][identify]") {
     IdentifyLab f;
     const fulcrum::core::Qube truth;
     fulcrum::test::SyntheticQube o;
@@ -144,7 +147,8 @@ TEST_CASE("import: a CSV in ms and degrees becomes a stored run (source imported
     CHECK(list.at("runs").at(0).at("source") == "imported");
 }
 
-TEST_CASE("import errors: 400 naming the field, the line and the column, nothing stored", "[server][identify][errors]") {
+TEST_CASE("import errors: 400 naming the field, the line and the column, nothing stored",
+          "[server][identify][errors]") {
     IdentifyLab f;
     nlohmann::json body = import_body("time_ms,arm_deg,pend_rad,volts\n0,1,3.1,0\n2,zwei,3.1,0\n");
     auto r = f.post("/api/runs/import", body);
@@ -169,8 +173,9 @@ TEST_CASE("import errors: 400 naming the field, the line and the column, nothing
     CHECK(f.get_json("/api/runs").at("total") == 0);
 }
 
-TEST_CASE("identify over the API: from a stored run, the cost streamed over the WebSocket, the result stored with the run",
-          "[server][identify]") {
+TEST_CASE(
+    "identify over the API: from a stored run, the cost streamed over the WebSocket, the result stored with the run",
+    "[server][identify]") {
     IdentifyLab f;
     const fulcrum::core::Qube truth;
     fulcrum::test::SyntheticQube o;
@@ -179,7 +184,9 @@ TEST_CASE("identify over the API: from a stored run, the cost streamed over the 
     REQUIRE(imported.status == 201);
     const std::int64_t run = imported.json_body().at("id");
 
-    const nlohmann::json spec = {{"plant", "qube"}, {"name", "dampings"}, {"data", {{{"run_id", run}}}},
+    const nlohmann::json spec = {{"plant", "qube"},
+                                 {"name", "dampings"},
+                                 {"data", {{{"run_id", run}}}},
                                  {"estimate", three_parameters(truth.params())}};
     const auto started = f.post("/api/identify", spec);
     INFO(started.body);
@@ -256,14 +263,18 @@ TEST_CASE("identify over the API: cancelled mid-search, one job at a time (429),
         r = f.post("/api/identify", {{"plant", "qube"}, {"data", {{{"run_id", 999}}}}});
         CHECK(r.status == 400);
         CHECK(r.json_body().at("field") == "data[0].run_id");
-        r = f.post("/api/identify", {{"plant", "qube"}, {"data", {{{"run_id", run}}}}, {"estimate", {{"b_r", {{"initial", 5}, {"max", 1}}}}}});
+        r = f.post(
+            "/api/identify",
+            {{"plant", "qube"}, {"data", {{{"run_id", run}}}}, {"estimate", {{"b_r", {{"initial", 5}, {"max", 1}}}}}});
         CHECK(r.status == 400);
         CHECK(r.json_body().at("field") == "estimate.b_r.initial");
         CHECK(f.get_json("/api/identify").at("total") == 0);  // nothing refused is stored
     }
     SECTION("a set the data cannot identify: the job fails naming estimate and the trade-off") {
-        const auto r = f.post("/api/identify", {{"plant", "qube"}, {"data", {{{"run_id", run}}}},
-                                                {"estimate", {{"b_r", {{"initial", 0.005}}}, {"k_m", {{"initial", 0.08}}}}}});
+        const auto r =
+            f.post("/api/identify", {{"plant", "qube"},
+                                     {"data", {{{"run_id", run}}}},
+                                     {"estimate", {{"b_r", {{"initial", 0.005}}}, {"k_m", {{"initial", 0.08}}}}}});
         REQUIRE(r.status == 202);
         const nlohmann::json j = f.wait_identification(r.json_body().at("id"));
         CHECK(j.at("status") == "failed");
@@ -274,7 +285,9 @@ TEST_CASE("identify over the API: cancelled mid-search, one job at a time (429),
     SECTION("cancel after the first iteration; a second job meanwhile is a 429") {
         nlohmann::json estimate = three_parameters(truth.params());
         estimate["J_r"] = {{"initial", 0.5 * truth.params().J_r}};
-        const nlohmann::json spec = {{"plant", "qube"}, {"data", {{{"run_id", run}}}}, {"estimate", estimate},
+        const nlohmann::json spec = {{"plant", "qube"},
+                                     {"data", {{{"run_id", run}}}},
+                                     {"estimate", estimate},
                                      {"options", {{"max_iterations", 1000}}}};
         const auto started = f.post("/api/identify", spec);
         REQUIRE(started.status == 202);
@@ -300,7 +313,8 @@ TEST_CASE("identify over the API: cancelled mid-search, one job at a time (429),
     }
 }
 
-TEST_CASE("identify over the API: runs longer than max_identify_samples together are a 400 naming the run", "[server][identify][errors]") {
+TEST_CASE("identify over the API: runs longer than max_identify_samples together are a 400 naming the run",
+          "[server][identify][errors]") {
     IdentifyLab f(3000);
     const fulcrum::core::Qube truth;
     fulcrum::test::SyntheticQube o;
@@ -308,7 +322,8 @@ TEST_CASE("identify over the API: runs longer than max_identify_samples together
     const std::string csv = csv_text(fulcrum::test::synthetic_qube(truth, o));
     const std::int64_t a = f.post("/api/runs/import", import_body(csv)).json_body().at("id");
     const std::int64_t b = f.post("/api/runs/import", import_body(csv)).json_body().at("id");
-    const nlohmann::json one = {{"plant", "qube"}, {"data", {{{"run_id", a}}}}, {"estimate", three_parameters(truth.params())}};
+    const nlohmann::json one = {
+        {"plant", "qube"}, {"data", {{{"run_id", a}}}}, {"estimate", three_parameters(truth.params())}};
     CHECK(f.post("/api/identify", one).status == 202);
     f.wait_identification(1);
     nlohmann::json two = one;
@@ -320,16 +335,24 @@ TEST_CASE("identify over the API: runs longer than max_identify_samples together
     CHECK_THAT(r.json_body().at("error").get<std::string>(), Catch::Contains("max_identify_samples"));
 }
 
-TEST_CASE("identify over the API, closed loop: a balancing QUBE run with a PRBS excitation, its stored gain and excitation "
-          "in the model's loop, b_r and k_m within 2 %",
-          "[server][identify][excitation]") {
+TEST_CASE(
+    "identify over the API, closed loop: a balancing QUBE run with a PRBS excitation, its stored gain and excitation "
+    "in the model's loop, b_r and k_m within 2 %",
+    "[server][identify][excitation]") {
     IdentifyLab f;
     // Upright, LQR, a 0.5 V PRBS (0.2-8 Hz) on the command; the sensors ideal so that the
     // recorded loop is the model's (u = -K x + e); fast, not real time.
-    const nlohmann::json run = {{"plant", "qube"}, {"duration_s", 8}, {"dt_s", 0.002}, {"x0", {0, 0.05, 0, 0}},
-                                {"realtime", false}, {"sensors", {{"ideal", true}}},
-                                {"controller", {{"method", "lqr"}, {"Q_diag", {5, 1, 0, 0}}, {"R", 1},
-                                                {"excitation", {{"shape", "prbs"}, {"amplitude", 0.5}, {"band_hz", {0.2, 8}}}}}}};
+    const nlohmann::json run = {{"plant", "qube"},
+                                {"duration_s", 8},
+                                {"dt_s", 0.002},
+                                {"x0", {0, 0.05, 0, 0}},
+                                {"realtime", false},
+                                {"sensors", {{"ideal", true}}},
+                                {"controller",
+                                 {{"method", "lqr"},
+                                  {"Q_diag", {5, 1, 0, 0}},
+                                  {"R", 1},
+                                  {"excitation", {{"shape", "prbs"}, {"amplitude", 0.5}, {"band_hz", {0.2, 8}}}}}}};
     const auto started = f.post("/api/runs", run);
     INFO(started.body);
     REQUIRE(started.status == 201);
@@ -343,7 +366,8 @@ TEST_CASE("identify over the API, closed loop: a balancing QUBE run with a PRBS 
     const fulcrum::core::Qube truth;
     nlohmann::json estimate = three_parameters(truth.params());
     estimate.erase("b_p");
-    const nlohmann::json spec = {{"plant", "qube"}, {"data", {{{"run_id", id}}}}, {"loop", "closed"}, {"estimate", estimate}};
+    const nlohmann::json spec = {
+        {"plant", "qube"}, {"data", {{{"run_id", id}}}}, {"loop", "closed"}, {"estimate", estimate}};
     const auto job = f.post("/api/identify", spec);
     INFO(job.body);
     REQUIRE(job.status == 202);
@@ -357,7 +381,8 @@ TEST_CASE("identify over the API, closed loop: a balancing QUBE run with a PRBS 
     // Once the initial tilt has settled, the run moves only because of the PRBS: a model loop
     // without the stored run's excitation would sit still and fit well under 99 %.
     for (const char* out : {"arm", "pendulum"})
-        CHECK(j.at("result").at("fit").at("estimation").at(0).at("outputs").at(out).at("fit_percent").get<double>() > 99.0);
+        CHECK(j.at("result").at("fit").at("estimation").at(0).at("outputs").at(out).at("fit_percent").get<double>() >
+              99.0);
 }
 
 // ---- issue 19: bounded jobs against the real `fulcrum serve` process -----------------------
@@ -525,8 +550,9 @@ TEST_CASE("identify while another process holds the write lock answers 503 busy,
     CHECK(r.status == 202);
 }
 
-TEST_CASE("identify: an end the store cannot take is retried, and one it never takes ends the job, the WebSocket gets done",
-          "[server][identify][store][issue19]") {
+TEST_CASE(
+    "identify: an end the store cannot take is retried, and one it never takes ends the job, the WebSocket gets done",
+    "[server][identify][store][issue19]") {
     ServeFixture s;
     const std::int64_t run = import_run(s, resting_csv(300, 100));
     SECTION("the store busy for 1 s: the end is stored when it is released") {

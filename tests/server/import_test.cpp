@@ -17,8 +17,8 @@
 
 #include "server/lab.hpp"
 #include "server/server.hpp"
-#include "support/raw_sqlite.hpp"
 #include "support/import_bodies.hpp"
+#include "support/raw_sqlite.hpp"
 #include "support/serve_fixture.hpp"
 
 namespace {

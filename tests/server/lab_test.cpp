@@ -16,8 +16,8 @@
 #include "requests/run_request.hpp"
 #include "server/lab.hpp"
 #include "server/server.hpp"
-#include "support/log_capture.hpp"
 #include "support/http_client.hpp"
+#include "support/log_capture.hpp"
 #include "support/seed_values.hpp"
 #include "support/test_plant.hpp"
 
@@ -61,7 +61,8 @@ struct LabFixture {
         for (;;) {
             json r = run_json(id);
             const std::string s = r.at("status");
-            if ((s != "running" && s != "queued" && !r["metrics"].is_null()) || std::chrono::steady_clock::now() > until)
+            if ((s != "running" && s != "queued" && !r["metrics"].is_null()) ||
+                std::chrono::steady_clock::now() > until)
                 return r;
             std::this_thread::sleep_for(std::chrono::milliseconds(20));
         }
@@ -75,9 +76,14 @@ struct LabFixture {
 
 json lqr1_run(bool realtime, double duration = 20) {
     const auto& s = fulcrum::test::seed_values()["seesaw"];
-    return {{"plant", "seesaw"}, {"duration_s", duration}, {"dt_s", 0.001}, {"x0", s["initial_state"]},
+    return {{"plant", "seesaw"},
+            {"duration_s", duration},
+            {"dt_s", 0.001},
+            {"x0", s["initial_state"]},
             {"controller", {{"method", "lqr"}, {"Q_diag", {2000, 6000, 0, 0}}, {"R", 10}}},
-            {"actuator", {{"saturation_v", 6}}}, {"realtime", realtime}, {"name", "LQR1 via the API"}};
+            {"actuator", {{"saturation_v", 6}}},
+            {"realtime", realtime},
+            {"name", "LQR1 via the API"}};
 }
 }  // namespace
 
@@ -116,7 +122,8 @@ TEST_CASE("a seesaw LQR1 run through the API scores as fulcrum simulate, its CSV
     CHECK(get(f.port, "/api/runs/" + std::to_string(id)).status == 404);
 }
 
-TEST_CASE("the run list filters by the server's verdict: a balanced run passes, a seesaw that swings over fails", "[server][lab]") {
+TEST_CASE("the run list filters by the server's verdict: a balanced run passes, a seesaw that swings over fails",
+          "[server][lab]") {
     LabFixture f;
     json good = lqr1_run(false, 12);
     json over = lqr1_run(false, 6);
@@ -381,11 +388,10 @@ TEST_CASE("a 20 s realtime run: every sample reaches a fast client in order, lat
     CHECK(run.at("timing").at("samples") == 20001);
     CHECK(run.at("stream").at("frames_dropped") == 0);
     CHECK(a.done.at("metrics") == run.at("metrics"));
-    WARN("20 s realtime run: lateness p50 " << run["timing"]["lateness_p50_us"] << " us, p99 "
-                                            << run["timing"]["lateness_p99_us"] << " us, max "
-                                            << run["timing"]["lateness_max_us"] << " us, overruns "
-                                            << run["timing"]["overruns"] << ", frames to the first client "
-                                            << a.frames);
+    WARN("20 s realtime run: lateness p50 "
+         << run["timing"]["lateness_p50_us"] << " us, p99 " << run["timing"]["lateness_p99_us"] << " us, max "
+         << run["timing"]["lateness_max_us"] << " us, overruns " << run["timing"]["overruns"]
+         << ", frames to the first client " << a.frames);
     // A finished run replays in full and ends with done; from=now gets done alone.
     WsClient again, now;
     again.connect(f.port, path);
@@ -522,7 +528,7 @@ TEST_CASE("kill -9 during a realtime run: on restart the run is interrupted, its
         const json killed = runs.at(0);
         CHECK(killed.at("status") == "interrupted");
         const int kept = killed.at("samples");
-        CHECK(kept > 1900);   // about 2.5 s at 1 kHz were written
+        CHECK(kept > 1900);  // about 2.5 s at 1 kHz were written
         CHECK(kept < 20001);
         // Scored from the kept samples: balanced by then, too short for the 10 s I_p window.
         CHECK(killed.at("metrics").at("balance_time_s").get<double>() == Approx(1.849).margin(0.01));
@@ -600,7 +606,8 @@ TEST_CASE("crash recovery reads stored rows by the layout, and refuses columns t
     const auto sim = fulcrum::requests::simulate(spec);
     const auto& layout = sim.run.layout;
     const std::int64_t kept = 2500;  // past t_b = 1.85 s
-    std::vector<double> rows(sim.recording->row(0), sim.recording->row(0) + kept * static_cast<std::int64_t>(layout.width()));
+    std::vector<double> rows(sim.recording->row(0),
+                             sim.recording->row(0) + kept * static_cast<std::int64_t>(layout.width()));
     json shuffled = fulcrum::requests::layout_json(layout);
     std::swap(shuffled[1], shuffled[2]);  // x_c and theta trade places: not this spec's layout
     std::int64_t good = 0, bad = 0;

@@ -32,7 +32,8 @@ public:
         r.rows.insert(r.rows.end(), rows, rows + n * static_cast<std::int64_t>(cols));
         r.cols = cols;
     }
-    void on_finished(std::int64_t id, const std::string& status, const json& result, const std::string& error) override {
+    void on_finished(std::int64_t id, const std::string& status, const json& result,
+                     const std::string& error) override {
         std::lock_guard<std::mutex> lock(m_);
         auto& r = runs_[id];
         r.status = status;
@@ -65,8 +66,12 @@ private:
 
 json lqr1(double duration, bool realtime = false) {
     const auto& s = seed_values()["seesaw"];
-    return {{"plant", "seesaw"}, {"duration_s", duration}, {"x0", s["initial_state"]},
-            {"controller", {{"K", s["lqr"][0]["K"]}}}, {"actuator", {{"saturation_v", 6}}}, {"realtime", realtime}};
+    return {{"plant", "seesaw"},
+            {"duration_s", duration},
+            {"x0", s["initial_state"]},
+            {"controller", {{"K", s["lqr"][0]["K"]}}},
+            {"actuator", {{"saturation_v", 6}}},
+            {"realtime", realtime}};
 }
 
 // A prepared run whose rig keeps every command it gets (tests/support/recording_rig.hpp).
@@ -129,10 +134,9 @@ TEST_CASE("a real-time run keeps wall-clock pace and reports its lateness, stop 
     CHECK(r.result["timing"]["realtime"] == true);
     CHECK(r.result["timing"]["samples"] == 301);
     CHECK(r.result["timing"]["lateness_max_us"].get<double>() >= r.result["timing"]["lateness_p50_us"].get<double>());
-    WARN("0.3 s real-time run: lateness p50 " << r.result["timing"]["lateness_p50_us"] << " us, p99 "
-                                             << r.result["timing"]["lateness_p99_us"] << " us, max "
-                                             << r.result["timing"]["lateness_max_us"] << " us, overruns "
-                                             << r.result["timing"]["overruns"]);
+    WARN("0.3 s real-time run: lateness p50 "
+         << r.result["timing"]["lateness_p50_us"] << " us, p99 " << r.result["timing"]["lateness_p99_us"] << " us, max "
+         << r.result["timing"]["lateness_max_us"] << " us, overruns " << r.result["timing"]["overruns"]);
 
     rm.start(3, fulcrum::requests::prepare_run(lqr1(20, true)));
     std::this_thread::sleep_for(std::chrono::milliseconds(200));
@@ -179,7 +183,8 @@ TEST_CASE("two hundred very short runs started back to back all reach the sink",
     }
 }
 
-TEST_CASE("server safe stop: the last command is zero at the end of a run, on stop, on shutdown", "[run_manager][safe_stop]") {
+TEST_CASE("server safe stop: the last command is zero at the end of a run, on stop, on shutdown",
+          "[run_manager][safe_stop]") {
     MemorySink sink;
     std::shared_ptr<RigJournal> ended, stopped, shutdown, destroyed;
     {
@@ -231,7 +236,8 @@ namespace {
 class RefusingSink : public MemorySink {
 public:
     explicit RefusingSink(bool busy_rows) : busy_rows_(busy_rows) {}
-    void on_samples(std::int64_t id, std::int64_t first, const double* rows, std::int64_t n, std::size_t cols) override {
+    void on_samples(std::int64_t id, std::int64_t first, const double* rows, std::int64_t n,
+                    std::size_t cols) override {
         if (busy_rows_) throw fulcrum::server::SinkBusy("database is locked");
         MemorySink::on_samples(id, first, rows, n, cols);
     }
@@ -260,8 +266,7 @@ TEST_CASE("a run whose end the sink cannot take is given up after kEndRetryS, no
     CHECK(r.rows.size() / 13 == 1001);  // every row was taken; only the end was lost
 }
 
-TEST_CASE("stop_all gives up on a sink that stays busy after its bound, saying which rows were lost",
-          "[run_manager]") {
+TEST_CASE("stop_all gives up on a sink that stays busy after its bound, saying which rows were lost", "[run_manager]") {
     RefusingSink sink(true);
     RunManager rm(sink);
     rm.start(1, fulcrum::requests::prepare_run(lqr1(20, true)));

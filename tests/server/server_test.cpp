@@ -130,8 +130,10 @@ TEST_CASE("GET /api/plants lists the three rigs, one plant adds its linearizatio
     CHECK(seesaw.at("states") == fulcrum::test::seed_values().at("seesaw").at("states"));
     const json& up = seesaw.at("linearization").at("upright");
     const auto& seed = fulcrum::test::seed_values().at("seesaw");
-    CHECK(fulcrum::test::rel_error(fulcrum::test::to_matrix(up.at("A")), fulcrum::test::to_matrix(seed.at("A"))) < 1e-9);
-    CHECK(fulcrum::test::rel_error(fulcrum::test::to_matrix(up.at("B")), fulcrum::test::to_matrix(seed.at("B"))) < 1e-9);
+    CHECK(fulcrum::test::rel_error(fulcrum::test::to_matrix(up.at("A")), fulcrum::test::to_matrix(seed.at("A"))) <
+          1e-9);
+    CHECK(fulcrum::test::rel_error(fulcrum::test::to_matrix(up.at("B")), fulcrum::test::to_matrix(seed.at("B"))) <
+          1e-9);
     CHECK(fulcrum::test::pole_set_rel_error(fulcrum::test::to_poles(up.at("open_loop_poles")),
                                             fulcrum::test::to_poles(seed.at("open_loop_poles"))) < 1e-8);
     CHECK(up.at("controllable") == true);
@@ -145,8 +147,7 @@ TEST_CASE("GET /api/plants lists the three rigs, one plant adds its linearizatio
     CHECK(missing.json_body().at("field") == "id");
 }
 
-TEST_CASE("POST /api/plants/{id}/model linearizes with edited parameters, a bad one is a 400 naming it",
-          "[server]") {
+TEST_CASE("POST /api/plants/{id}/model linearizes with edited parameters, a bad one is a 400 naming it", "[server]") {
     Fixture f;
     const json defaults = get(f.port, "/api/plants/seesaw").json_body();
     const Reply same = call(f.port, http::verb::post, "/api/plants/seesaw/model", "{}");
@@ -158,7 +159,8 @@ TEST_CASE("POST /api/plants/{id}/model linearizes with edited parameters, a bad 
     REQUIRE(heavier.status == 200);
     const json lin = heavier.json_body().at("linearization").at("upright");
     CHECK(lin.at("A") != defaults.at("linearization").at("upright").at("A"));
-    const json d = fulcrum::requests::design({{"plant", "seesaw"}, {"params", {{"m_c", 0.8}}}, {"Q_diag", {1, 1, 0, 0}}, {"R", 1}});
+    const json d = fulcrum::requests::design(
+        {{"plant", "seesaw"}, {"params", {{"m_c", 0.8}}}, {"Q_diag", {1, 1, 0, 0}}, {"R", 1}});
     CHECK(lin.at("A") == d.at("linearization").at("A"));
     CHECK(lin.at("B") == d.at("linearization").at("B"));
     const Reply bad = call(f.port, http::verb::post, "/api/plants/seesaw/model", R"({"params": {"m_x": 1}})");
@@ -175,7 +177,8 @@ TEST_CASE("POST /api/design answers exactly requests::design, a bad Q is a 400 n
     REQUIRE(r.status == 200);
     CHECK(r.json_body() == fulcrum::requests::design(request));
     const auto& seed = fulcrum::test::seed_values().at("seesaw").at("lqr").at(0);
-    CHECK(fulcrum::test::rel_error(fulcrum::test::to_matrix(r.json_body().at("K")), fulcrum::test::to_matrix(seed.at("K"))) < 1e-6);
+    CHECK(fulcrum::test::rel_error(fulcrum::test::to_matrix(r.json_body().at("K")),
+                                   fulcrum::test::to_matrix(seed.at("K"))) < 1e-6);
 
     json bad = request;
     bad["Q_diag"] = {2000, -6000, 0, 0};
@@ -186,7 +189,8 @@ TEST_CASE("POST /api/design answers exactly requests::design, a bad Q is a 400 n
     CHECK(err.contains("error"));
     CHECK(err.contains("kind"));
 
-    const Reply short_q = call(f.port, http::verb::post, "/api/design", json({{"model", request["model"]}, {"Q_diag", {1, 2}}, {"R", 1}}).dump());
+    const Reply short_q = call(f.port, http::verb::post, "/api/design",
+                               json({{"model", request["model"]}, {"Q_diag", {1, 2}}, {"R", 1}}).dump());
     CHECK(short_q.status == 400);
     CHECK(short_q.json_body().at("field") == "Q_diag");
 }
@@ -241,8 +245,10 @@ TEST_CASE("the router alone: pattern routes, 405, errors as JSON, handler except
     router.add("GET", "/api/runs/{id}", [](const fulcrum::server::Request&, const fulcrum::server::Params& p) {
         return fulcrum::server::json_response(200, {{"id", p.at("id")}});
     });
-    router.add("GET", "/api/boom", [](const fulcrum::server::Request&, const fulcrum::server::Params&)
-                                       -> fulcrum::server::Response { throw std::logic_error("boom"); });
+    router.add("GET", "/api/boom",
+               [](const fulcrum::server::Request&, const fulcrum::server::Params&) -> fulcrum::server::Response {
+                   throw std::logic_error("boom");
+               });
     fulcrum::server::Request req{"GET", "/api/runs/r%2012?x=1", {}, ""};
     const auto r = router.handle(req);
     CHECK(r.status == 200);
@@ -317,9 +323,9 @@ TEST_CASE("static files are served from the web root and never from outside it",
     CHECK(js.status == 200);
     CHECK(js.header("Content-Type") == "text/javascript; charset=utf-8");
     CHECK(js.body == "console.log('fulcrum');");
-    for (const char* target : {"/../secret.txt", "/js/../../secret.txt", "/%2e%2e/secret.txt", "/%2E%2E%2fsecret.txt",
-                               "/js/%2e%2e/%2e%2e/secret.txt", "//etc/passwd", "/link.txt", "/missing.html",
-                               "/%zz", "/js/app.js%00.html"}) {
+    for (const char* target :
+         {"/../secret.txt", "/js/../../secret.txt", "/%2e%2e/secret.txt", "/%2E%2E%2fsecret.txt",
+          "/js/%2e%2e/%2e%2e/secret.txt", "//etc/passwd", "/link.txt", "/missing.html", "/%zz", "/js/app.js%00.html"}) {
         INFO(target);
         const Reply r = get(f.port, target);
         CHECK(r.status == 404);

@@ -6,9 +6,9 @@
 #include <sys/wait.h>
 
 #include <catch2/catch.hpp>
-#include <memory>
 #include <chrono>
 #include <iomanip>
+#include <memory>
 #include <sstream>
 #include <string>
 #include <thread>

@@ -45,9 +45,10 @@ struct Bad {
 
 Bad malformed(std::mt19937& rng, unsigned short port) {
     const json base = seesaw_run(1, false);
-    std::vector<std::string> paths = {"/realtime", "/model", "/sensors", "/controller/method", "/estimator",
-                                      "/metrics", "/duration_s", "/dt_s", "/x0", "/actuator/saturation_v",
-                                      "/controller/Q_diag", "/controller", "/plant", "/seed", "/rtol"};
+    std::vector<std::string> paths = {
+        "/realtime",   "/model", "/sensors", "/controller/method",     "/estimator",         "/metrics",
+        "/duration_s", "/dt_s",  "/x0",      "/actuator/saturation_v", "/controller/Q_diag", "/controller",
+        "/plant",      "/seed",  "/rtol"};
     const std::vector<json> values = {nullptr, true, 5, -1e308, "x", json::array(), {1}, json::object(), {{"a", 1}}};
     switch (rng() % 10) {
         case 0: {  // type confusion
@@ -57,8 +58,10 @@ Bad malformed(std::mt19937& rng, unsigned short port) {
         }
         case 1: {  // deep nesting
             const std::size_t depth = 65 + rng() % 50000;
-            return {http::verb::post, rng() % 2 ? "/api/runs" : "/api/design",
-                    "{\"description\": " + std::string(depth, '[') + std::string(depth, ']') + "}", {}};
+            return {http::verb::post,
+                    rng() % 2 ? "/api/runs" : "/api/design",
+                    "{\"description\": " + std::string(depth, '[') + std::string(depth, ']') + "}",
+                    {}};
         }
         case 2:  // not JSON
             return {http::verb::post, "/api/runs", "{\"plant\": \"seesaw\", ", {}};
@@ -253,8 +256,9 @@ TEST_CASE("soak: mixed load for a minute, one 1 kHz run watched throughout", "[s
     // documented 503 / 507 / 429, never another 5xx.
     Tmpfs disk(40);
     std::unique_ptr<ServeFixture> full;
-    if (disk.ok()) full = std::make_unique<ServeFixture>(std::vector<std::string>{"--limit", "disk_reserve_bytes=0"},
-                                                         std::vector<std::string>{}, 0, disk.db());
+    if (disk.ok())
+        full = std::make_unique<ServeFixture>(std::vector<std::string>{"--limit", "disk_reserve_bytes=0"},
+                                              std::vector<std::string>{}, 0, disk.db());
     else WARN("no full-disk imports in this soak: " << disk.why);
     if (full)
         load.emplace_back([&] {
@@ -282,7 +286,8 @@ TEST_CASE("soak: mixed load for a minute, one 1 kHz run watched throughout", "[s
                     note("import -> " + std::to_string(r.status) + " " + r.body.substr(0, 200));
                 } else if (r.status != 503 && r.status != 507 && r.status != 429) {
                     ++unexpected;
-                    note("import " + std::to_string(k) + " -> " + std::to_string(r.status) + " " + r.body.substr(0, 200));
+                    note("import " + std::to_string(k) + " -> " + std::to_string(r.status) + " " +
+                         r.body.substr(0, 200));
                 }
             }
         });
@@ -323,19 +328,21 @@ TEST_CASE("soak: mixed load for a minute, one 1 kHz run watched throughout", "[s
     std::printf(
         "soak %.0f s: peak RSS %.0f MiB; %d malformed requests (%d 5xx, %d unexpected), %d fast runs "
         "(%d refused at the limits), %d large runs deleted, %d slow clients, %d WebSocket floods, %zu slow-header "
-        "connections closed, %d imports onto a 40 MB disk (%d refused full, %d deleted at 100 %%); real-time run %s, %lld/%lld "
+        "connections closed, %d imports onto a 40 MB disk (%d refused full, %d deleted at 100 %%); real-time run %s, "
+        "%lld/%lld "
         "samples watched, overruns %s, lateness p99 %s us, max %s us\n",
         duration, peak_rss_kib / 1024.0, bad_requests.load(), five_hundreds.load(), unexpected.load(), fast_runs.load(),
         refused_runs.load(), deletes.load(), slow_clients.load(), floods.load(), slow_headers_closed.load(),
-        imports.load(), imports_full.load(), full_deletes.load(),
-        rt_run.value("status", "?").c_str(), static_cast<long long>(watched_rows), static_cast<long long>(rt_rows),
+        imports.load(), imports_full.load(), full_deletes.load(), rt_run.value("status", "?").c_str(),
+        static_cast<long long>(watched_rows), static_cast<long long>(rt_rows),
         timing.value("overruns", json()).dump().c_str(), timing.value("lateness_p99_us", json()).dump().c_str(),
         timing.value("lateness_max_us", json()).dump().c_str());
-    std::printf("bare 1 kHz loop beside it (this process, same load): %s samples, overruns %s, lateness p99 %s us, "
-                "max %s us\n",
-                bare_timing.value("samples", json()).dump().c_str(), bare_timing.value("overruns", json()).dump().c_str(),
-                bare_timing.value("lateness_p99_us", json()).dump().c_str(),
-                bare_timing.value("lateness_max_us", json()).dump().c_str());
+    std::printf(
+        "bare 1 kHz loop beside it (this process, same load): %s samples, overruns %s, lateness p99 %s us, "
+        "max %s us\n",
+        bare_timing.value("samples", json()).dump().c_str(), bare_timing.value("overruns", json()).dump().c_str(),
+        bare_timing.value("lateness_p99_us", json()).dump().c_str(),
+        bare_timing.value("lateness_max_us", json()).dump().c_str());
     std::string all_notes;
     for (const auto& n : notes) all_notes += n + "\n";
     INFO(all_notes);
@@ -352,7 +359,7 @@ TEST_CASE("soak: mixed load for a minute, one 1 kHz run watched throughout", "[s
     if (full) {
         INFO(full->log().substr(full->log().size() > 4000 ? full->log().size() - 4000 : 0));
         CHECK(full->alive());
-        CHECK(imports_full > 0);             // the disk was full at least once ...
+        CHECK(imports_full > 0);              // the disk was full at least once ...
         CHECK(full_deletes == imports_full);  // ... and each delete on it worked
         CHECK(full->stop());
     }

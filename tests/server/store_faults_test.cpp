@@ -199,7 +199,8 @@ TEST_CASE("after kill -9 the server listens before recovering, and an interrupte
         fulcrum::db::RunStore store(db);
         const nlohmann::json spec = seesaw_run(1000, false);
         const auto prepared = fulcrum::requests::prepare_run(spec);
-        const std::int64_t id = store.create_run("big", "seesaw", spec, fulcrum::requests::layout_json(prepared.layout));
+        const std::int64_t id =
+            store.create_run("big", "seesaw", spec, fulcrum::requests::layout_json(prepared.layout));
         store.set_status(id, "running");
         const std::size_t w = prepared.layout.width();
         std::vector<double> rows(10000 * w, 0.0);

@@ -76,7 +76,8 @@ inline Reply call(unsigned short port, http::verb method, const std::string& tar
     return call_from("", port, method, target, body, headers);
 }
 
-inline Reply get(unsigned short port, const std::string& target, const std::map<std::string, std::string>& headers = {}) {
+inline Reply get(unsigned short port, const std::string& target,
+                 const std::map<std::string, std::string>& headers = {}) {
     return call(port, http::verb::get, target, "", headers);
 }
 
@@ -113,6 +114,5 @@ struct WsClient {
         ws.write(net::buffer(text));
     }
 };
-
 
 }  // namespace fulcrum::test

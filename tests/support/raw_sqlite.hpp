@@ -29,7 +29,9 @@ struct RawSqlite {
         REQUIRE(rc == SQLITE_OK);
     }
     // The same, true when it worked (for a statement that may fail, a ROLLBACK after an error).
-    bool try_exec(const std::string& sql) { return sqlite3_exec(db, sql.c_str(), nullptr, nullptr, nullptr) == SQLITE_OK; }
+    bool try_exec(const std::string& sql) {
+        return sqlite3_exec(db, sql.c_str(), nullptr, nullptr, nullptr) == SQLITE_OK;
+    }
     // Copies the WAL into the file and truncates it to 0 bytes (checked on the file).
     void checkpoint(const std::string& path) {
         // A connection learns that the file is in WAL mode when it first reads it; before

@@ -49,7 +49,8 @@ struct ServeFixture {
     }
     std::string log() const { return child->out() + child->err(); }
 
-    Reply post(const std::string& target, const nlohmann::json& body, const std::map<std::string, std::string>& h = {}) {
+    Reply post(const std::string& target, const nlohmann::json& body,
+               const std::map<std::string, std::string>& h = {}) {
         return call(port, http::verb::post, target, body.dump(), h);
     }
     nlohmann::json run(std::int64_t id, const std::map<std::string, std::string>& h = {}) {
@@ -63,7 +64,8 @@ struct ServeFixture {
         for (;;) {
             nlohmann::json r = run(id, h);
             const std::string s = r.value("status", "");
-            if ((s != "running" && s != "queued" && !r["metrics"].is_null()) || std::chrono::steady_clock::now() > until)
+            if ((s != "running" && s != "queued" && !r["metrics"].is_null()) ||
+                std::chrono::steady_clock::now() > until)
                 return r;
             std::this_thread::sleep_for(std::chrono::milliseconds(20));
         }

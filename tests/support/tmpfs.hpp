@@ -83,4 +83,3 @@ struct Tmpfs {
         WARN("skipped: this test needs a tmpfs of its own: " << (fs).why); \
         return;                                                            \
     }
-

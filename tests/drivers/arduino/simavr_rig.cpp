@@ -90,12 +90,12 @@ using json = nlohmann::json;
 using steady = std::chrono::steady_clock;
 
 constexpr std::uint32_t kFcpu = 16000000;
-constexpr avr_cycle_count_t kSliceCycles = 800;   // 50 us: plant, pty and pacing
-constexpr avr_cycle_count_t kSettleCycles = 32;   // 2 us: the PWM pins hold still
+constexpr avr_cycle_count_t kSliceCycles = 800;  // 50 us: plant, pty and pacing
+constexpr avr_cycle_count_t kSettleCycles = 32;  // 2 us: the PWM pins hold still
 constexpr double kStateEvery_s = 0.010;
-constexpr double kRunAhead_s = 250e-6;           // then sleep: fewer, longer sleeps (each is a context switch)
-constexpr double kSlip_s = 0.001;                 // a lag beyond this is dropped, not caught up
-constexpr double kBehindReport_s = 0.002;         // a lag worth a line on stderr (at most one a second)
+constexpr double kRunAhead_s = 250e-6;     // then sleep: fewer, longer sleeps (each is a context switch)
+constexpr double kSlip_s = 0.001;          // a lag beyond this is dropped, not caught up
+constexpr double kBehindReport_s = 0.002;  // a lag worth a line on stderr (at most one a second)
 
 const char* const kUsage =
     "usage: fulcrum_simavr_rig --firmware ELF [--x0 arm,pendulum,arm_dot,pendulum_dot] [--unplug-at SECONDS]\n"
@@ -167,8 +167,8 @@ Options parse_options(int argc, char** argv) {
     if (o.firmware.empty()) option_error("--firmware ELF is required");
     struct stat st {};
     if (::stat(o.firmware.c_str(), &st) != 0 || !S_ISREG(st.st_mode))
-        option_error("--firmware: cannot read '" + o.firmware + "': " +
-                     (errno ? std::strerror(errno) : "not a regular file"));
+        option_error("--firmware: cannot read '" + o.firmware +
+                     "': " + (errno ? std::strerror(errno) : "not a regular file"));
     return o;
 }
 
@@ -208,10 +208,10 @@ struct Encoder {
     Rig* rig = nullptr;
     int index = 0;  // 0 arm, 1 pendulum
     bool selected = false;
-    int bytes = 0;          // clocked in this frame
-    std::uint16_t mosi = 0; // the command being clocked in
-    std::uint16_t miso = 0; // this frame's answer, fixed at the chip-select edge
-    Next next = Next::zero; // what the command of the last frame asked for
+    int bytes = 0;           // clocked in this frame
+    std::uint16_t mosi = 0;  // the command being clocked in
+    std::uint16_t miso = 0;  // this frame's answer, fixed at the chip-select edge
+    Next next = Next::zero;  // what the command of the last frame asked for
     std::uint64_t frames = 0;
 };
 
@@ -306,10 +306,10 @@ private:
     avr_cycle_count_t host_frame_start_ = 0;
     Stats round_trip_us_, host_turnaround_us_, host_gap_us_;
     avr_cycle_count_t last_host_frame_ = 0;
-    std::deque<avr_cycle_count_t> recent_host_frames_;  // when the host's last frames reached the MCU
+    std::deque<avr_cycle_count_t> recent_host_frames_;    // when the host's last frames reached the MCU
     double host_gap_max_us_ = 0, host_gap_max_at_s_ = 0;  // the longest gap, and when it ended
 
-    steady::time_point wall0_;     // the wall time of emulated 0, moved on by the slips
+    steady::time_point wall0_;  // the wall time of emulated 0, moved on by the slips
     steady::time_point wall_start_;
     double slept_s_ = 0, max_lag_s_ = 0, slipped_s_ = 0, last_behind_report_ = -1;
     std::uint64_t behind_reports_ = 0, slips_ = 0;
@@ -355,7 +355,8 @@ void Rig::on_chip_select(avr_irq_t*, std::uint32_t value, void* param) {
         int ones = 0;
         for (int i = 0; i < 16; ++i) ones += (cmd >> i) & 1;
         if (ones & 1) e->next = Encoder::Next::error;  // the AS5047 flags a command with bad parity
-        else if ((cmd & 0x4000) && ((cmd & 0x3FFF) == 0x3FFF || (cmd & 0x3FFF) == 0x3FFE)) e->next = Encoder::Next::angle;
+        else if ((cmd & 0x4000) && ((cmd & 0x3FFF) == 0x3FFF || (cmd & 0x3FFF) == 0x3FFE))
+            e->next = Encoder::Next::angle;
         else e->next = Encoder::Next::zero;
     }
 }
@@ -579,7 +580,8 @@ avr_cycle_count_t Rig::on_rx_pump(avr_t* avr, avr_cycle_count_t when, void* para
         const SampleWire& s = r->samples_[c.for_seq & 0xFF];
         if (s.valid && s.seq == c.for_seq && r->round_trip_us_.v.size() < 1000000) {
             r->round_trip_us_.v.push_back(static_cast<double>(received - s.first) * 1e6 / kFcpu);
-            r->host_turnaround_us_.v.push_back((static_cast<double>(r->host_frame_start_) - static_cast<double>(s.done)) * 1e6 / kFcpu);
+            r->host_turnaround_us_.v.push_back(
+                (static_cast<double>(r->host_frame_start_) - static_cast<double>(s.done)) * 1e6 / kFcpu);
         }
     }
     return when + r->uart_->cycles_per_byte;
@@ -639,8 +641,8 @@ void Rig::pace() {
     if (lag > kBehindReport_s && (last_behind_report_ < 0 || now_s() - last_behind_report_ >= 1.0)) {
         last_behind_report_ = now_s();
         ++behind_reports_;
-        std::fprintf(stderr, "fulcrum_simavr_rig: behind the wall clock by %.1f ms at t = %.3f s (slipped)\n", lag * 1e3,
-                     now_s());
+        std::fprintf(stderr, "fulcrum_simavr_rig: behind the wall clock by %.1f ms at t = %.3f s (slipped)\n",
+                     lag * 1e3, now_s());
     }
     event({{"event", "behind"}, {"t_s", now_s()}, {"lag_ms", lag * 1e3}});
 }
@@ -721,9 +723,12 @@ bool Rig::attach() {
     avr_irq_register_notify(spi_->io.irq + SPI_IRQ_OUTPUT, on_spi_byte, this);
     avr_irq_register_notify(avr_iomem_getirq(avr_, spi_->r_spdr, nullptr, AVR_IOMEM_IRQ_ALL), on_spdr_write, this);
     // H-bridge: every register that shapes OC4A and the direction pin.
-    const avr_io_addr_t pwm_registers[] = {
-        static_cast<avr_io_addr_t>(timer4_->wgm[0].reg), static_cast<avr_io_addr_t>(timer4_->wgm[2].reg),
-        timer4_->comp[AVR_TIMER_COMPA].r_ocr, timer4_->r_icr, port_h_->r_port, port_h_->r_ddr};
+    const avr_io_addr_t pwm_registers[] = {static_cast<avr_io_addr_t>(timer4_->wgm[0].reg),
+                                           static_cast<avr_io_addr_t>(timer4_->wgm[2].reg),
+                                           timer4_->comp[AVR_TIMER_COMPA].r_ocr,
+                                           timer4_->r_icr,
+                                           port_h_->r_port,
+                                           port_h_->r_ddr};
     for (avr_io_addr_t a : pwm_registers)
         avr_irq_register_notify(avr_iomem_getirq(avr_, a, nullptr, AVR_IOMEM_IRQ_ALL), on_pwm_register, this);
     // UART0.
@@ -753,7 +758,8 @@ json Rig::summary() const {
             {"wall_s", wall},
             {"speed", emulated / std::max(wall, 1e-9)},
             {"cpu_s", cpu},
-            {"mcu_busy", 1.0 - static_cast<double>(sleep_cycles_) / static_cast<double>(std::max<avr_cycle_count_t>(avr_->cycle, 1))},
+            {"mcu_busy", 1.0 - static_cast<double>(sleep_cycles_) /
+                                   static_cast<double>(std::max<avr_cycle_count_t>(avr_->cycle, 1))},
             {"slept_s", slept_s_},
             {"capacity", emulated / std::max(cpu, 1e-9)},  // emulated s per CPU s: the speed unpaced
             {"bytes_to_host", bytes_to_host_},

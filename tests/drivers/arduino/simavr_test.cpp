@@ -8,10 +8,10 @@
 // rig's events file.
 #include <fcntl.h>
 #include <poll.h>
-#include <sys/prctl.h>
-#include <sys/resource.h>
 #include <signal.h>
 #include <spawn.h>
+#include <sys/prctl.h>
+#include <sys/resource.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -51,8 +51,8 @@ using fulcrum::drivers::SerialPort;
 using fulcrum::drivers::SerialStatus;
 using json = nlohmann::json;
 using steady = std::chrono::steady_clock;
-using fulcrum::test::RigProcess;
 using fulcrum::test::read_file;
+using fulcrum::test::RigProcess;
 
 constexpr double kRad = 2 * kPi / 16384;  // one count
 // A sample's time is micros() at the tick interrupt's entry, which may wait for a UART
@@ -195,7 +195,7 @@ std::pair<fs_sample, std::uint16_t> expect_sample(Host& h, RigProcess& rig) {
     if (!f || !fs_sample_read(&*f, &s)) {
         const int code = rig.stop();
         FAIL("no SAMPLE within 1 s (line " << fulcrum::drivers::to_string(h.status()) << "); the rig exited with "
-                                             << code << ": " << rig.stderr_text());
+                                           << code << ": " << rig.stderr_text());
     }
     return {s, f->seq};
 }
@@ -218,7 +218,8 @@ fs_error expect_error(Host& h) {
 
 }  // namespace
 
-TEST_CASE("simavr: HELLO gets CAPS, CONFIGURE an ACK of its seq, bad frames an ERROR naming the field", "[firmware][simavr]") {
+TEST_CASE("simavr: HELLO gets CAPS, CONFIGURE an ACK of its seq, bad frames an ERROR naming the field",
+          "[firmware][simavr]") {
     RigProcess rig({"--x0", x0_arg(0, kPi)});
     Host h(rig.pty());
     h.send(FS_HELLO, 7);
@@ -278,7 +279,8 @@ TEST_CASE("simavr: HELLO gets CAPS, CONFIGURE an ACK of its seq, bad frames an E
     CHECK(h.decoder().crc_errors == 0);
 }
 
-TEST_CASE("simavr: SAMPLEs every period on the MCU clock with consecutive seqs and the plant's counts", "[firmware][simavr]") {
+TEST_CASE("simavr: SAMPLEs every period on the MCU clock with consecutive seqs and the plant's counts",
+          "[firmware][simavr]") {
     // The arm at -1 rad, the pendulum hanging: at rest, so every count is known.
     const double arm = -1.0, pendulum = kPi;
     RigProcess rig({"--x0", x0_arg(arm, pendulum)});
@@ -457,13 +459,16 @@ TEST_CASE("simavr: a COMMAND for sample k is the PWM of sample k + 1 and of the 
             if (g.s.pwm != last) changes.emplace_back(last = g.s.pwm, g.s.t_us);
         const auto pins = rig.events("pwm");
         std::size_t first_diff = 0;
-        while (first_diff < std::min(pins.size(), changes.size()) && pins[first_diff]["pwm"] == changes[first_diff].first)
+        while (first_diff < std::min(pins.size(), changes.size()) &&
+               pins[first_diff]["pwm"] == changes[first_diff].first)
             ++first_diff;
-        INFO("pin changes " << pins.size() << ", sample changes " << changes.size() << ", first different at " << first_diff
+        INFO("pin changes " << pins.size() << ", sample changes " << changes.size() << ", first different at "
+                            << first_diff
                             << (first_diff < pins.size() ? ": pin " + pins[first_diff].dump() : std::string())
-                            << (first_diff < changes.size() ? ", sample pwm " + std::to_string(changes[first_diff].first) +
-                                                                  " t_us " + std::to_string(changes[first_diff].second)
-                                                            : std::string()));
+                            << (first_diff < changes.size()
+                                    ? ", sample pwm " + std::to_string(changes[first_diff].first) + " t_us " +
+                                          std::to_string(changes[first_diff].second)
+                                    : std::string()));
         REQUIRE(pins.size() == changes.size());
         double lo = 1e9, hi = -1e9;
         int positive = 0, negative = 0;
@@ -484,11 +489,12 @@ TEST_CASE("simavr: a COMMAND for sample k is the PWM of sample k + 1 and of the 
         CHECK(summary["round_trip_us"]["n"].get<int>() >= on_time);
         CHECK(summary["pwm_fractions"] == 0);  // every duty exactly |pwm| / 255
         CHECK(summary["spi_errors"] == 0);
-        std::printf("host mode: %d of %d commands on time, %d re-arms; pin change %.1f .. %.1f us after the tick's MCU time; "
-                    "round trip (sample's first byte out -> command's last byte in) %s; host turnaround %s; "
-                    "MCU busy %.2f\n",
-                    on_time, commanded, rearms, lo * 1e6, hi * 1e6, summary["round_trip_us"].dump().c_str(),
-                    summary["host_turnaround_us"].dump().c_str(), summary["mcu_busy"].get<double>());
+        std::printf(
+            "host mode: %d of %d commands on time, %d re-arms; pin change %.1f .. %.1f us after the tick's MCU time; "
+            "round trip (sample's first byte out -> command's last byte in) %s; host turnaround %s; "
+            "MCU busy %.2f\n",
+            on_time, commanded, rearms, lo * 1e6, hi * 1e6, summary["round_trip_us"].dump().c_str(),
+            summary["host_turnaround_us"].dump().c_str(), summary["mcu_busy"].get<double>());
         return;
     }
 }
@@ -527,7 +533,8 @@ Balance balance(Host& h, std::uint32_t until_us) {
         b.got.push_back({s, f->seq, latched && !now_latched});
         latched = now_latched;
         // Again after 20 periods still latched: that CONFIGURE may have been lost in a burst.
-        if (now_latched && latched_for++ % 20 == 0) h.configure(onboard_config(), static_cast<std::uint16_t>(2 + b.rearms++));
+        if (now_latched && latched_for++ % 20 == 0)
+            h.configure(onboard_config(), static_cast<std::uint16_t>(2 + b.rearms++));
         if (!now_latched) latched_for = 0;
         if (s.t_us - b.got.front().s.t_us >= until_us) break;
     }
@@ -569,7 +576,9 @@ TEST_CASE("simavr: onboard mode with seed 001's final K balances from 2 deg for 
             if (k == 0 || got[k].seq != static_cast<std::uint16_t>(got[k - 1].seq + 1)) continue;
             const fs_sample& p = got[k - 1].s;
             const float rad = 6.28318530718f / 16384.0f, dt = 1.0f * 1000.0f * 1e-6f;
-            auto wrapped = [](std::uint16_t v) { return v >= 8192 ? static_cast<int>(v) - 16384 : static_cast<int>(v); };
+            auto wrapped = [](std::uint16_t v) {
+                return v >= 8192 ? static_cast<int>(v) - 16384 : static_cast<int>(v);
+            };
             const int a = wrapped(s.arm), bb = wrapped(s.pendulum), a0 = wrapped(p.arm), b0 = wrapped(p.pendulum);
             const bool fresh = got[k].rearmed;
             const float x[4] = {static_cast<float>(a) * rad, static_cast<float>(bb) * rad,
@@ -598,34 +607,38 @@ TEST_CASE("simavr: onboard mode with seed 001's final K balances from 2 deg for 
         const double gap = summary["host_frame_gap_us"].value("max", 0.0);
         // A host late long enough for the pendulum to go (re-armed too late) is run again.
         if ((fell || off) && b.rearms && gap > kOnboardHostLate_us && attempt < kAttempts) {
-            WARN("onboard balance: attempt " << attempt << ": fell after " << b.rearms << " re-arms, the host "
-                                             << gap << " us without a frame (a loaded machine), again");
+            WARN("onboard balance: attempt " << attempt << ": fell after " << b.rearms << " re-arms, the host " << gap
+                                             << " us without a frame (a loaded machine), again");
             continue;
         }
         INFO("max |pendulum| after 1 s " << max_pendulum << " rad (counts), " << true_max << " rad (plant), max |arm| "
-                                         << max_arm << " rad; " << b.rearms << " re-arms, " << latched << " latched samples");
+                                         << max_arm << " rad; " << b.rearms << " re-arms, " << latched
+                                         << " latched samples");
         // No tick overran: the chip kept up with the control law and the host. (A loaded machine's
         // pty hands over the frames it held back in bursts, and a burst of a few hundred frames at
         // line rate is more than the chip can take in beside the control law: checked only when
         // the host kept up.)
         if (!b.rearms) CHECK(bad_dt == 0);
         CHECK(flagged == 0);
-        if (b.rearms) CHECK(gap > kOnboardHostLate_us);  // the watchdog trips only for a host late (see kOnboardHostLate_us)
+        if (b.rearms)
+            CHECK(gap > kOnboardHostLate_us);  // the watchdog trips only for a host late (see kOnboardHostLate_us)
         CHECK(fell == 0);
         CHECK(checked >= 0.75 * static_cast<double>(got.size()));  // all but the latched and a few after
         CHECK(exact + off_by_one == checked);
         CHECK(exact >= 0.99 * checked);
         CHECK(states >= 390);
         CHECK(off == 0);
-        std::printf("onboard balance: max |pendulum| after 1 s %.4f rad (counts), %.4f rad (plant), max |arm| %.4f rad; "
-                    "%d of %d PWMs exactly -K x; %d re-arms; MCU busy %.2f; emulation %.2f emulated s per CPU s\n",
-                    max_pendulum, true_max, max_arm, exact, checked, b.rearms, summary["mcu_busy"].get<double>(),
-                    summary["capacity"].get<double>());
+        std::printf(
+            "onboard balance: max |pendulum| after 1 s %.4f rad (counts), %.4f rad (plant), max |arm| %.4f rad; "
+            "%d of %d PWMs exactly -K x; %d re-arms; MCU busy %.2f; emulation %.2f emulated s per CPU s\n",
+            max_pendulum, true_max, max_arm, exact, checked, b.rearms, summary["mcu_busy"].get<double>(),
+            summary["capacity"].get<double>());
         return;
     }
 }
 
-TEST_CASE("simavr: unplugged while balancing, the chip's PWM is 0 within 3 periods of its last HEARTBEAT", "[firmware][simavr]") {
+TEST_CASE("simavr: unplugged while balancing, the chip's PWM is 0 within 3 periods of its last HEARTBEAT",
+          "[firmware][simavr]") {
     const double unplug_at = 1.5;
     for (int attempt = 1; attempt <= kAttempts; ++attempt) {
         RigProcess rig({"--x0", x0_arg(0, 2 * kPi / 180), "--unplug-at", std::to_string(unplug_at)});
@@ -714,8 +727,10 @@ TEST_CASE("simavr: unplugged while balancing, the chip's PWM is 0 within 3 perio
         CHECK(after == 0);
         CHECK(summary["pwm_zero_after_unplug_ms"].get<double>() == Approx(ms));
         CHECK(summary["emulated_s"].get<double>() > unplug_at + 0.1);
-        std::printf("unplug: PWM 0 %.3f ms after the line went, %.3f ms after the last heartbeat, after a %.3f ms "
-                    "silence of the host\n", ms, after_beat_ms, silence_ms);
+        std::printf(
+            "unplug: PWM 0 %.3f ms after the line went, %.3f ms after the last heartbeat, after a %.3f ms "
+            "silence of the host\n",
+            ms, after_beat_ms, silence_ms);
         return;
     }
 }
