@@ -26,9 +26,12 @@ RigSession::RigSession(Rig& rig) : rig_(rig) {
     }
     s = rig_.activate();
     if (s != RigStatus::ok) {
-        // It may have half-started (an amplifier on): take it down before reporting.
+        // It may have half-started (an amplifier on): take it down before reporting. The safe
+        // stop's own write and deactivate set last_error() too ("write before activate()"): the
+        // cause is what activate() said, taken first.
+        const std::string why = rig_.last_error();
         safe_stop(0.0, 0.0);
-        throw RigError(s, "the rig could not be activated (" + std::string(to_string(s)) + "): " + rig_.last_error());
+        throw RigError(s, "the rig could not be activated (" + std::string(to_string(s)) + "): " + why);
     }
 }
 

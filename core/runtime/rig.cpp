@@ -12,4 +12,13 @@ const char* to_string(RigStatus status) {
     return "unknown";
 }
 
+const char* to_string(FaultOrigin origin) {
+    switch (origin) {
+        case FaultOrigin::none: return "none";
+        case FaultOrigin::device: return "device";
+        case FaultOrigin::host: return "host";
+    }
+    return "unknown";
+}
+
 }  // namespace fulcrum::core

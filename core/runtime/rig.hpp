@@ -23,6 +23,12 @@
 
 namespace fulcrum::core {
 
+// Who found the fault behind the last non-ok status: the device itself (its watchdog, its own
+// limit latch: it reported the fault) or this machine's driver (a lost link, a stalled device
+// clock, a sequence fault, a CRC burst, malformed frames: the host saw it on the line).
+enum class FaultOrigin { none, device, host };
+const char* to_string(FaultOrigin origin);
+
 enum class RigStatus {
     ok,
     error,        // the device failed (last_error() says how); the loop stops the run
@@ -63,6 +69,12 @@ public:
     virtual double sample_age_s() const { return 0.0; }
     // What the last non-ok status was about; empty when none.
     virtual const std::string& last_error() const = 0;
+    // Who found it (a driver that knows tells; anything else counts as the host's finding).
+    virtual FaultOrigin fault_origin() const { return FaultOrigin::host; }
+    // True when the last read() had no new sample for its loop sample (one lost on the line):
+    // measurements() then repeat the sample before, and the row is stored marked held (not
+    // measured). A simulator never holds.
+    virtual bool held() const { return false; }
 };
 
 }  // namespace fulcrum::core

@@ -11,7 +11,8 @@ const char* to_string(SafetyTrip trip) {
     switch (trip) {
         case SafetyTrip::none: return "none";
         case SafetyTrip::envelope: return "envelope";
-        case SafetyTrip::hardware: return "hardware";
+        case SafetyTrip::device: return "device";
+        case SafetyTrip::link: return "link";
     }
     return "unknown";
 }
@@ -45,7 +46,10 @@ SafeRig::SafeRig(std::unique_ptr<Rig> hardware, SafetyLimits limits) : hw_(std::
 
 RigStatus SafeRig::from_hardware(RigStatus s) {
     if (s != RigStatus::ok) {
-        if (trip() == SafetyTrip::none) trip_->store(SafetyTrip::hardware, std::memory_order_relaxed);
+        // Who found it: the device latched it itself, or the driver saw it on the line.
+        if (trip() == SafetyTrip::none)
+            trip_->store(hw_->fault_origin() == FaultOrigin::device ? SafetyTrip::device : SafetyTrip::link,
+                         std::memory_order_relaxed);
         error_ = hw_->last_error();
     }
     return s;

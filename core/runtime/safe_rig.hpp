@@ -36,7 +36,10 @@ struct SafetyLimits {
     std::vector<EnvelopeLimit> envelope;   // the run stops when a channel leaves its range
 };
 
-enum class SafetyTrip { none, envelope, hardware };
+// What stopped the run: this layer's envelope; the device's own latch (its watchdog, its
+// limit: the device reported it); the link as the host's driver saw it (lost, stalled,
+// sequence fault, CRC burst, malformed frames).
+enum class SafetyTrip { none, envelope, device, link };
 const char* to_string(SafetyTrip trip);
 
 class SafeRig final : public Rig {
@@ -57,6 +60,10 @@ public:
     bool paces_itself() const override { return hw_->paces_itself(); }
     double sample_age_s() const override { return hw_->sample_age_s(); }
     const std::string& last_error() const override { return error_; }
+    FaultOrigin fault_origin() const override {
+        return trip() == SafetyTrip::envelope ? FaultOrigin::host : hw_->fault_origin();
+    }
+    bool held() const override { return hw_->held(); }
 
     // What stopped the run, if this layer or the hardware did. The shared one may be read
     // from any thread and outlive this rig (the run's live link statistics carry it).

@@ -231,13 +231,36 @@ typedef struct {
     uint8_t length;
 } fs_frame;
 
+/* The payload length a frame of this type must have (0 for the empty HELLO, STOP,
+ * HEARTBEAT), or -1 for a type this version does not define. A frame whose CRC holds but
+ * whose length is not this is malformed: counted apart from the good frames by both ends. */
+static inline int fs_payload_size(uint8_t type) {
+    switch (type) {
+        case FS_HELLO: return 0;
+        case FS_CAPS: return FS_CAPS_SIZE;
+        case FS_CONFIGURE: return FS_CONFIGURE_SIZE;
+        case FS_ACK: return FS_ACK_SIZE;
+        case FS_SAMPLE: return FS_SAMPLE_SIZE;
+        case FS_COMMAND: return FS_COMMAND_SIZE;
+        case FS_STOP: return 0;
+        case FS_ERROR: return FS_ERROR_SIZE;
+        case FS_HEARTBEAT: return 0;
+        default: return -1;
+    }
+}
+static inline int fs_frame_well_formed(const fs_frame* f) {
+    return fs_payload_size(f->type) >= 0 && (size_t)fs_payload_size(f->type) == f->length;
+}
+
 /* The receiving side: feed it bytes as they come. */
 typedef struct {
     uint8_t buf[FS_MAX_ENCODED];
     size_t n;
     uint8_t overflow; /* the current frame outgrew buf: dropped at its 0x00 */
     /* What was lost, for the link statistics: */
-    uint32_t frames_ok, crc_errors, cobs_errors, version_errors, overflows;
+    /* frames_ok: well-formed frames (a defined type, its payload length); malformed: the CRC
+     * held but the type or the length did not. */
+    uint32_t frames_ok, crc_errors, cobs_errors, version_errors, overflows, malformed;
 } fs_decoder;
 
 static inline void fs_decoder_init(fs_decoder* d) {
@@ -246,10 +269,12 @@ static inline void fs_decoder_init(fs_decoder* d) {
     for (i = 0; i < sizeof *d; ++i) p[i] = 0;
 }
 
-enum fs_push_result { FS_MORE = 0, FS_FRAME = 1, FS_BAD = -1 };
+enum fs_push_result { FS_MORE = 0, FS_FRAME = 1, FS_MALFORMED = 2, FS_BAD = -1 };
 
-/* One byte in; FS_FRAME with *frame filled when it ended a valid frame, FS_BAD when it ended
- * a damaged one (counted), FS_MORE otherwise. */
+/* One byte in; FS_FRAME with *frame filled when it ended a valid frame; FS_MALFORMED with
+ * *frame filled when it ended a frame whose CRC held but whose type is undefined or whose
+ * length is not its type's (counted in malformed, so the receiver can name the type);
+ * FS_BAD when it ended a damaged one (counted); FS_MORE otherwise. */
 static inline int fs_decoder_push(fs_decoder* d, uint8_t byte, fs_frame* frame) {
     if (byte != 0) {
         if (d->n < sizeof d->buf) d->buf[d->n++] = byte;
@@ -284,11 +309,16 @@ static inline int fs_decoder_push(fs_decoder* d, uint8_t byte, fs_frame* frame) 
     frame->seq = fs_get_u16(raw + 1);
     frame->length = (uint8_t)(body - 3);
     for (size_t i = 0; i < frame->length; ++i) frame->payload[i] = raw[3 + i];
+    if (!fs_frame_well_formed(frame)) {
+        ++d->malformed;
+        return FS_MALFORMED;
+    }
     ++d->frames_ok;
     return FS_FRAME;
 }
 
 /* ---- message payloads ------------------------------------------------------------------- */
+
 
 static inline void fs_sample_write(const fs_sample* s, uint8_t* p) {
     fs_put_u32(p, s->t_us);
