@@ -38,20 +38,34 @@ void fw_init(fw_state* s, const fw_hooks* hooks) {
     apply_pwm(s, 0);
 }
 
-/* A configure is refused with the number of the field at fault (docs/protocol.md order). */
+/* A configure is refused with the number of the first field at fault (docs/protocol.md's
+ * CONFIGURE table: 1 period, 2 mode, 3 window, 4 PWM limit, 5 / 6 the limits, 7 / 8 the zero
+ * counts, 9-12 K); the period is judged against its mode's shortest once the mode is valid.
+ * The host refuses all of these before sending (drivers/serial/serial_rig.cpp, requests/). */
 static uint8_t config_fault(const fs_configure* c) {
     if (c->period_us < FW_MIN_PERIOD_US) return 1;
+    if (c->period_us > FW_FINE_PERIOD_US && c->period_us % 4u) return 1; /* the chip's timer could not hold it */
     if (c->mode != FS_MODE_HOST && c->mode != FS_MODE_ONBOARD) return 2;
     if (c->mode == FS_MODE_ONBOARD && c->period_us < FW_MIN_ONBOARD_PERIOD_US) return 1;
-    if (c->mode == FS_MODE_ONBOARD && (c->velocity_window < 1 || c->velocity_window > FW_MAX_WINDOW)) return 3;
+    if (c->velocity_window < 1 || c->velocity_window > FW_MAX_WINDOW) return 3; /* both modes */
     if (c->pwm_limit > FW_PWM_MAX) return 4;
-    if (c->arm_limit < 0) return 5;
-    if (c->pendulum_limit < 0) return 6;
+    if (c->arm_limit < 0 || c->arm_limit > (int16_t)FW_MAX_LIMIT) return 5;
+    if (c->pendulum_limit < 0 || c->pendulum_limit > (int16_t)FW_MAX_LIMIT) return 6;
     if (c->arm_zero >= (1u << FW_ENCODER_BITS)) return 7;
     if (c->pendulum_zero >= (1u << FW_ENCODER_BITS)) return 8;
-    for (uint8_t i = 0; i < 4; ++i)
-        if (!(c->K[i] == c->K[i]) || c->K[i] > 1e6f || c->K[i] < -1e6f) return (uint8_t)(9 + i); /* NaN, huge */
+    for (uint8_t i = 0; i < 4; ++i) /* NaN fails every comparison; +-inf is past the bound */
+        if (!(c->K[i] <= FW_MAX_GAIN && c->K[i] >= -FW_MAX_GAIN)) return (uint8_t)(9 + i);
     return 0;
+}
+
+/* A COMMAND or HEARTBEAT the device cannot use now (idle, or the other mode): ignored, and the
+ * first of each idle period or configuration answered, so that a host that keeps sending
+ * after a STOP hears it once, not at 1 kHz. */
+static void unusable(fw_state* s, uint8_t type) {
+    ++s->stale_commands;
+    if (s->told) return;
+    s->told = 1;
+    send_error(s, FS_ERR_NOT_CONFIGURED, type);
 }
 
 static void handle(fw_state* s, const fs_frame* f) {
@@ -65,10 +79,7 @@ static void handle(fw_state* s, const fs_frame* f) {
         }
         case FS_CONFIGURE: {
             fs_configure c;
-            if (!fs_configure_read(f, &c)) {
-                send_error(s, FS_ERR_BAD_FRAME, FS_CONFIGURE);
-                break;
-            }
+            if (!fs_configure_read(f, &c)) break; /* never: fw_receive passes only well-formed frames */
             const uint8_t fault = config_fault(&c);
             if (fault) {
                 send_error(s, FS_ERR_BAD_CONFIG, fault);
@@ -77,6 +88,8 @@ static void handle(fw_state* s, const fs_frame* f) {
             /* A new configuration is a fresh start: output 0, latches cleared. */
             s->cfg = c;
             s->running = 1;
+            s->fresh = 1;
+            s->told = 0;
             s->latched = 0;
             s->silent = 0;
             s->have_next = 0;
@@ -88,11 +101,13 @@ static void handle(fw_state* s, const fs_frame* f) {
         }
         case FS_COMMAND: {
             fs_command c;
-            if (!fs_command_read(f, &c) || !s->running || s->cfg.mode != FS_MODE_HOST) {
-                ++s->stale_commands;
+            if (!fs_command_read(f, &c)) break; /* never, as above */
+            if (!s->running || s->cfg.mode != FS_MODE_HOST) {
+                unusable(s, FS_COMMAND);
                 break;
             }
-            if (c.for_seq != s->sample_seq) { /* answers an older sample: too late to use */
+            /* It answers an older sample, or one from before this configuration: too late to use. */
+            if (s->fresh || c.for_seq != s->sample_seq) {
                 ++s->late_commands;
                 break;
             }
@@ -101,15 +116,22 @@ static void handle(fw_state* s, const fs_frame* f) {
             break;
         }
         case FS_HEARTBEAT:
-            if (s->running && s->cfg.mode == FS_MODE_ONBOARD) s->silent = 0;
+            if (!s->running || s->cfg.mode != FS_MODE_ONBOARD) {
+                unusable(s, FS_HEARTBEAT);
+                break;
+            }
+            s->silent = 0;
             break;
         case FS_STOP:
+            /* Idle; the latches stay (idle samples carry them) until the next CONFIGURE. */
             s->running = 0;
+            s->fresh = 0;
+            s->told = 0;
             s->have_next = 0;
             apply_pwm(s, 0);
             send_ack(s, FS_STOP, f->seq);
             break;
-        default:
+        default: /* CAPS, ACK, SAMPLE, ERROR: the device's own types, meaningless to it */
             send_error(s, FS_ERR_BAD_FRAME, f->type);
             break;
     }
@@ -117,21 +139,27 @@ static void handle(fw_state* s, const fs_frame* f) {
 
 void fw_receive(fw_state* s, uint8_t byte) {
     fs_frame f;
-    if (fs_decoder_push(&s->rx, byte, &f) == FS_FRAME) handle(s, &f);
+    const int r = fs_decoder_push(&s->rx, byte, &f);
+    if (r == FS_FRAME) handle(s, &f);
+    /* The CRC held, so the type is what the host sent: an undefined one, or the wrong length
+     * for it. (A damaged frame gets no answer: nothing in it can be trusted.) */
+    else if (r == FS_MALFORMED) send_error(s, FS_ERR_BAD_FRAME, f.type);
 }
 
-/* counts - zero, wrapped to -8192 .. 8191 */
-static int32_t wrapped(uint16_t count, uint16_t zero) {
-    int32_t d = (int32_t)count - (int32_t)zero;
+/* a count difference wrapped to -8192 .. 8191 */
+static int32_t wrap_counts(int32_t d) {
     const int32_t full = 1L << FW_ENCODER_BITS;
     while (d >= full / 2) d -= full;
     while (d < -full / 2) d += full;
     return d;
 }
 
+/* counts - zero, wrapped */
+static int32_t wrapped(uint16_t count, uint16_t zero) { return wrap_counts((int32_t)count - (int32_t)zero); }
+
 static int16_t clip(float u, uint16_t limit) {
     if (u > (float)limit) return (int16_t)limit;
-    if (u < -(float)limit) return (int16_t)-(int16_t)limit;
+    if (u < -(float)limit) return (int16_t) - (int16_t)limit;
     return (int16_t)(u >= 0 ? u + 0.5f : u - 0.5f);
 }
 
@@ -154,10 +182,14 @@ void fw_tick(fw_state* s) {
             if (s->have_next) {
                 pwm = s->next_pwm;
                 s->silent = 0;
+            } else if (s->fresh) {
+                pwm = 0; /* no sample of this configuration existed to be answered: not late */
+                ++s->silent;
             } else {
                 pwm = s->pwm; /* held */
                 flags |= FS_FLAG_LATE_CMD;
                 ++s->silent;
+                ++s->missed_commands;
             }
             s->have_next = 0;
         } else {
@@ -174,8 +206,11 @@ void fw_tick(fw_state* s) {
             float x[4];
             x[0] = (float)arm * rad;
             x[1] = (float)pend * rad;
-            x[2] = w ? (float)(arm - s->history[w][0]) * rad / ((float)w * (float)s->cfg.period_us * 1e-6f) : 0.0f;
-            x[3] = w ? (float)(pend - s->history[w][1]) * rad / ((float)w * (float)s->cfg.period_us * 1e-6f) : 0.0f;
+            /* The difference wrapped too: an angle crossing half a turn from its zero moved a few
+             * counts, not a turn. */
+            const float span_s = (float)w * (float)s->cfg.period_us * 1e-6f;
+            x[2] = w ? (float)wrap_counts(arm - s->history[w][0]) * rad / span_s : 0.0f;
+            x[3] = w ? (float)wrap_counts(pend - s->history[w][1]) * rad / span_s : 0.0f;
             const float u = -(s->cfg.K[0] * x[0] + s->cfg.K[1] * x[1] + s->cfg.K[2] * x[2] + s->cfg.K[3] * x[3]);
             pwm = clip(u, s->cfg.pwm_limit);
             flags |= FS_FLAG_ONBOARD;
@@ -184,9 +219,12 @@ void fw_tick(fw_state* s) {
         /* The third silent period already runs at 0. */
         if (s->silent >= FW_WATCHDOG_PERIODS) s->latched |= FS_FLAG_WATCHDOG;
         if (pwm > (int16_t)s->cfg.pwm_limit) pwm = (int16_t)s->cfg.pwm_limit;
-        if (pwm < -(int16_t)s->cfg.pwm_limit) pwm = (int16_t)-(int16_t)s->cfg.pwm_limit;
+        if (pwm < -(int16_t)s->cfg.pwm_limit) pwm = (int16_t) - (int16_t)s->cfg.pwm_limit;
         if (s->latched) pwm = 0;
         flags |= (uint16_t)(FS_FLAG_RUNNING | s->latched);
+        s->fresh = 0;
+    } else {
+        flags |= s->latched; /* a latch set before the STOP: the host can still see why */
     }
     apply_pwm(s, pwm);
 

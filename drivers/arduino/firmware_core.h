@@ -9,19 +9,30 @@
  *      and sets FS_FLAG_PARITY);
  *   2. decide the PWM of this period:
  *      host mode    - the COMMAND that answered the previous sample (one sample of delay,
- *                     always the same); none: the last one held, FS_FLAG_LATE_CMD;
+ *                     always the same); none: the last one held, FS_FLAG_LATE_CMD. The first
+ *                     running tick after a CONFIGURE has no sample of its own to be answered:
+ *                     it applies 0, unflagged, and counts as one silent period;
  *      onboard mode - u = -K (x - x_op), x = (arm, pendulum) angles from the zero counts and
- *                     their velocities by finite differences over `velocity_window` samples;
+ *                     their velocities by finite differences over `velocity_window` samples:
+ *                       x_dot[k] = wrap(x[k] - x[k-w]) / (w period),  w = min(window, n - 1),
+ *                     n the running samples since the CONFIGURE (this one included): 0 on the
+ *                     first, the difference wrapped to half a turn;
  *      then: |PWM| <= pwm_limit; an angle past its limit latches PWM 0 (FS_FLAG_LIMIT); no
  *      valid COMMAND (host) or HEARTBEAT (onboard) for FW_WATCHDOG_PERIODS periods latches
- *      PWM 0 (FS_FLAG_WATCHDOG), both until the next CONFIGURE;
+ *      PWM 0 (FS_FLAG_WATCHDOG), both until the next CONFIGURE (idle samples after a STOP
+ *      still carry them);
  *   3. send the SAMPLE: the MCU time of the reads, the counts, the PWM applied, the flags.
  * Bytes from the host go to fw_receive (from the UART interrupt or the main loop): HELLO ->
- * CAPS, CONFIGURE -> ACK or ERROR, STOP -> PWM 0, idle, ACK.
+ * CAPS, CONFIGURE -> ACK or ERROR BAD_CONFIG (detail: the 1-based field), STOP -> PWM 0, idle,
+ * ACK; a frame whose CRC holds but whose type or length does not -> ERROR BAD_FRAME (detail:
+ * its type); a COMMAND or HEARTBEAT the device cannot use (idle, or the other mode) is ignored
+ * and the first of each idle period or configuration -> ERROR NOT_CONFIGURED (detail: its
+ * type). docs/protocol.md is the contract for all of it.
  *
  * Angles: counts of a 2^14 encoder, 2 pi / 16384 rad each; a difference from the zero count
- * is wrapped to +-8192 counts. Velocities in rad/s. K in PWM counts per rad and per rad/s, in
- * the order (arm, pendulum, arm velocity, pendulum velocity). */
+ * is wrapped to -8192 .. 8191 counts (so a limit is 0 .. 8191 counts). Velocities in rad/s. K
+ * in PWM counts per rad and per rad/s, in the order (arm, pendulum, arm velocity, pendulum
+ * velocity): K_counts = K_volts 255 / v_supply. */
 #include <stddef.h>
 #include <stdint.h>
 
@@ -31,11 +42,14 @@
 extern "C" {
 #endif
 
-#define FW_VERSION 0x0100u         /* 1.0 */
+#define FW_VERSION 0x0101u /* 1.1: docs/protocol.md's refusals and answers (issue 20) */
 #define FW_WATCHDOG_PERIODS 3u
-#define FW_MAX_WINDOW 16u
+#define FW_MAX_WINDOW 16u              /* velocity_window: 1 .. 16 samples, in both modes */
 #define FW_MIN_PERIOD_US 500u          /* host mode: what CAPS reports */
 #define FW_MIN_ONBOARD_PERIOD_US 1000u /* onboard u = -K x: 500 us does not fit the chip (simavr) */
+#define FW_FINE_PERIOD_US 32767u       /* above it the ATmega2560's tick counts 4 us: multiples of 4 only */
+#define FW_MAX_LIMIT 8191u             /* arm / pendulum limit [counts]: a wrapped angle never exceeds it */
+#define FW_MAX_GAIN 1e6f               /* |K[i]| [PWM counts per rad, per rad/s] */
 #define FW_PWM_MAX 255u
 #define FW_ENCODER_BITS 14u
 
@@ -53,18 +67,23 @@ typedef struct {
     fw_hooks hooks;
     fs_decoder rx;
     fs_configure cfg;
-    uint8_t running;          /* configured and not stopped */
-    uint8_t latched;          /* FS_FLAG_WATCHDOG / FS_FLAG_LIMIT bits holding PWM at 0 */
-    uint16_t sample_seq;      /* of the last SAMPLE sent */
-    uint16_t reply_seq;       /* of the last ACK / CAPS / ERROR sent */
-    int16_t pwm;              /* applied now */
-    int16_t next_pwm;         /* host mode: the command for the next tick */
-    uint8_t have_next;        /* a command answered the last sample */
-    uint8_t silent;           /* periods without a valid command / heartbeat */
-    uint16_t arm, pendulum;   /* last good counts */
+    uint8_t running;                       /* configured and not stopped */
+    uint8_t latched;                       /* FS_FLAG_WATCHDOG / FS_FLAG_LIMIT bits holding PWM at 0 */
+    uint16_t sample_seq;                   /* of the last SAMPLE sent */
+    uint16_t reply_seq;                    /* of the last ACK / CAPS / ERROR sent */
+    int16_t pwm;                           /* applied now */
+    int16_t next_pwm;                      /* host mode: the command for the next tick */
+    uint8_t have_next;                     /* a command answered the last sample */
+    uint8_t silent;                        /* periods without a valid command / heartbeat */
+    uint16_t arm, pendulum;                /* last good counts */
     int32_t history[FW_MAX_WINDOW + 1][2]; /* onboard: past angles in counts, newest at [0] */
-    uint8_t filled;           /* valid history entries */
-    uint32_t late_commands, stale_commands, parity_errors;
+    uint8_t filled;                        /* valid history entries */
+    uint8_t fresh; /* configured, no running tick yet: no sample of this configuration to answer */
+    uint8_t told;  /* an ERROR NOT_CONFIGURED went out since power-up, the last CONFIGURE or STOP */
+    /* late: COMMANDs for an older sample (or before the first running one), thrown away;
+     * missed: host-mode ticks flagged FS_FLAG_LATE_CMD; stale: COMMANDs / HEARTBEATs the device
+     * could not use (idle, or the other mode). */
+    uint32_t late_commands, missed_commands, stale_commands, parity_errors;
 } fw_state;
 
 void fw_init(fw_state* s, const fw_hooks* hooks);

@@ -271,8 +271,6 @@ void VirtualDevice::drain_input(bool feed) {
 }
 
 void VirtualDevice::do_tick() {
-    // The firmware flags FS_FLAG_LATE_CMD exactly when a running host-mode tick has no command.
-    if (fw_.running && fw_.cfg.mode == FS_MODE_HOST && !fw_.have_next) ++live_.missed_commands;
     fw_tick(&fw_);
     sample_sent_ns_ = monotonic_ns();  // fw_tick wrote its SAMPLE (hook_send) before returning
     ++live_.ticks;
@@ -293,6 +291,7 @@ void VirtualDevice::publish() {
     live_.pwm = plant_.pwm();
     live_.latched = fw_.latched;
     live_.late_commands = fw_.late_commands;
+    live_.missed_commands = fw_.missed_commands;  // the ticks it flagged FS_FLAG_LATE_CMD
     live_.stale_commands = fw_.stale_commands;
     live_.parity_errors = fw_.parity_errors;
     const Eigen::VectorXd& x = plant_.state();

@@ -101,9 +101,9 @@ struct VirtualDeviceStats {
     bool running = false;                 // configured and not stopped
     int pwm = 0;                          // applied now
     std::uint16_t latched = 0;            // FS_FLAG_WATCHDOG | FS_FLAG_LIMIT holding the PWM at 0
-    std::uint32_t late_commands = 0;      // commands that answered an older sample (thrown away)
+    std::uint32_t late_commands = 0;      // commands for an older sample, or before the run's first (thrown away)
     std::uint64_t missed_commands = 0;    // host-mode ticks without a command (FS_FLAG_LATE_CMD)
-    std::uint32_t stale_commands = 0;     // commands while not in host mode
+    std::uint32_t stale_commands = 0;     // COMMANDs / HEARTBEATs it could not use (idle, or the other mode)
     std::uint32_t parity_errors = 0;
     // The line and this machine:
     std::uint64_t bytes_unsent = 0;       // the host's input buffer was full (no one reading)

@@ -85,6 +85,7 @@ TEST_CASE("fulcrum virtual-device: the pty path first, a firmware behind it, the
     fs_configure c{};
     c.period_us = 1000;
     c.mode = FS_MODE_HOST;
+    c.velocity_window = 1;  // 1 .. 16 in both modes (docs/protocol.md)
     c.pwm_limit = 255;
     std::uint8_t p[FS_CONFIGURE_SIZE];
     fs_configure_write(&c, p);

@@ -146,7 +146,7 @@ TEST_CASE("virtual device: HELLO gets CAPS, CONFIGURE an ACK, samples come 1000 
     CHECK(caps.encoder_bits == 14);
     CHECK(caps.pwm_bits == 8);
     CHECK(caps.pwm_max == 255);
-    CHECK(caps.firmware_version == 0x0100);
+    CHECK(caps.firmware_version == 0x0101);  // 1.1 (docs/protocol.md)
     CHECK(caps.min_period_us == 500);
 
     REQUIRE(host.configure(host_mode()));
