@@ -25,20 +25,19 @@ struct Board {
 
     Board() {
         fs_decoder_init(&rx);
-        const fw_hooks hooks = {
-            [](void* c) { return static_cast<Board*>(c)->t_us; },
-            [](void* c, std::uint16_t* a, std::uint16_t* p) {
-                *a = static_cast<Board*>(c)->arm_word;
-                *p = static_cast<Board*>(c)->pendulum_word;
-            },
-            [](void* c, std::int16_t pwm) { static_cast<Board*>(c)->pwm = pwm; },
-            [](void* c, const std::uint8_t* b, std::size_t n) {
-                auto* self = static_cast<Board*>(c);
-                fs_frame f{};
-                for (std::size_t i = 0; i < n; ++i)
-                    if (fs_decoder_push(&self->rx, b[i], &f) == FS_FRAME) self->sent.push_back(f);
-            },
-            this};
+        const fw_hooks hooks = {[](void* c) { return static_cast<Board*>(c)->t_us; },
+                                [](void* c, std::uint16_t* a, std::uint16_t* p) {
+                                    *a = static_cast<Board*>(c)->arm_word;
+                                    *p = static_cast<Board*>(c)->pendulum_word;
+                                },
+                                [](void* c, std::int16_t pwm) { static_cast<Board*>(c)->pwm = pwm; },
+                                [](void* c, const std::uint8_t* b, std::size_t n) {
+                                    auto* self = static_cast<Board*>(c);
+                                    fs_frame f{};
+                                    for (std::size_t i = 0; i < n; ++i)
+                                        if (fs_decoder_push(&self->rx, b[i], &f) == FS_FRAME) self->sent.push_back(f);
+                                },
+                                this};
         fw_init(&fw, &hooks);
     }
     void to_device(std::uint8_t type, std::uint16_t seq, const std::uint8_t* payload, std::size_t n) {
@@ -203,7 +202,8 @@ TEST_CASE("firmware onboard mode: u = -K x from the zero counts, velocities by f
     b.to_device(FS_HEARTBEAT, 51, nullptr, 0);
     // The window now spans pendulum counts 110 -> 140 (the last sample held it at 140).
     const double arm = -20 * rad, arm_rate = -20 * rad / 4e-3, pend_rate = 30 * rad / 4e-3;
-    CHECK(s.pwm == static_cast<std::int16_t>(std::lround(-(-10.0 * arm + 200.0 * x1 - 1.0 * arm_rate + 20.0 * pend_rate))));
+    CHECK(s.pwm ==
+          static_cast<std::int16_t>(std::lround(-(-10.0 * arm + 200.0 * x1 - 1.0 * arm_rate + 20.0 * pend_rate))));
     // Past the pendulum limit: 0, latched.
     b.pendulum_word = as5047(8192 + 1200);
     s = b.tick();
@@ -231,4 +231,317 @@ TEST_CASE("firmware: an encoder word with bad parity keeps the last good count a
     CHECK(s.arm == 1234);
     CHECK((s.flags & FS_FLAG_PARITY));
     CHECK(b.fw.parity_errors == 1);
+}
+
+// ---- docs/protocol.md's answers and refusals (issue 20) ------------------------------------
+
+namespace {
+
+// The frames of one type the board sent from index `from` on.
+std::vector<fs_frame> of_type(const Board& b, std::uint8_t type, std::size_t from = 0) {
+    std::vector<fs_frame> out;
+    for (std::size_t i = from; i < b.sent.size(); ++i)
+        if (b.sent[i].type == type) out.push_back(b.sent[i]);
+    return out;
+}
+
+fs_error error_of(const fs_frame& f) {
+    fs_error e{};
+    REQUIRE(fs_error_read(&f, &e));
+    return e;
+}
+
+// The field a CONFIGURE is refused with; 0 when it is acknowledged.
+int refused_field(Board& b, const fs_configure& c) {
+    const std::size_t before = b.sent.size();
+    b.configure(c, 77);
+    REQUIRE(b.sent.size() == before + 1);
+    if (b.last().type == FS_ACK) return 0;
+    const fs_error e = error_of(b.last());
+    REQUIRE(e.code == FS_ERR_BAD_CONFIG);
+    return e.detail;
+}
+
+}  // namespace
+
+TEST_CASE("firmware: SAMPLEs count from 1 on their own counter, CAPS ACK ERROR share one from 1, both wrap mod 2^16",
+          "[drivers][firmware]") {
+    Board b;
+    b.tick();
+    b.tick();
+    CHECK(of_type(b, FS_SAMPLE).back().seq == 2);  // the first frame after power-up is seq 1
+    b.to_device(FS_HELLO, 500, nullptr, 0);
+    CHECK(b.last().type == FS_CAPS);
+    CHECK(b.last().seq == 1);
+    b.configure(host_config(), 900);
+    CHECK(b.last().type == FS_ACK);
+    CHECK(b.last().seq == 2);
+    fs_configure bad = host_config();
+    bad.pwm_limit = 256;
+    b.configure(bad, 901);
+    CHECK(b.last().type == FS_ERROR);
+    CHECK(b.last().seq == 3);
+    // A CONFIGURE resets neither: the first running sample is the next of the SAMPLE counter,
+    // with the micros() of its own tick.
+    const fs_sample first = b.tick();
+    CHECK(b.last().seq == 3);
+    CHECK((first.flags & FS_FLAG_RUNNING));
+    CHECK(first.t_us == b.t_us);
+    // Both wrap: 65535, then 0.
+    b.fw.sample_seq = 65534;
+    b.fw.reply_seq = 65535;
+    b.tick();
+    CHECK(b.last().seq == 65535);
+    b.to_device(FS_HELLO, 1, nullptr, 0);
+    CHECK(b.last().seq == 0);
+    b.command(0, 65535);
+    CHECK(b.tick().pwm == 0);
+    CHECK(b.last().seq == 0);
+}
+
+TEST_CASE("firmware: CONFIGURE refuses every field the host refuses, with its 1-based number, in both modes",
+          "[drivers][firmware]") {
+    Board b;
+    auto host = host_config();
+    auto onboard = host_config();
+    onboard.mode = FS_MODE_ONBOARD;
+    CHECK(refused_field(b, host) == 0);
+    CHECK(refused_field(b, onboard) == 0);
+    for (const fs_configure& base : {host, onboard}) {
+        INFO("mode " << int(base.mode));
+        fs_configure c = base;
+        c.period_us = 499;
+        CHECK(refused_field(b, c) == 1);
+        c.period_us = 40001;  // above 32767 us the chip's timer counts 4 us
+        CHECK(refused_field(b, c) == 1);
+        c.period_us = 40000;
+        CHECK(refused_field(b, c) == 0);
+        c.period_us = 65535;
+        CHECK(refused_field(b, c) == 1);
+        c = base;
+        c.mode = 2;
+        CHECK(refused_field(b, c) == 2);
+        c = base;
+        c.velocity_window = 0;
+        CHECK(refused_field(b, c) == 3);
+        c.velocity_window = 17;
+        CHECK(refused_field(b, c) == 3);
+        c.velocity_window = 16;
+        CHECK(refused_field(b, c) == 0);
+        c = base;
+        c.pwm_limit = 256;
+        CHECK(refused_field(b, c) == 4);
+        c.pwm_limit = 0;  // the motor never driven: allowed
+        CHECK(refused_field(b, c) == 0);
+        c = base;
+        c.arm_limit = 8192;  // a wrapped angle is -8192 .. 8191 counts from its zero
+        CHECK(refused_field(b, c) == 5);
+        c.arm_limit = -1;
+        CHECK(refused_field(b, c) == 5);
+        c.arm_limit = 8191;
+        CHECK(refused_field(b, c) == 0);
+        c = base;
+        c.pendulum_limit = 8192;
+        CHECK(refused_field(b, c) == 6);
+        c.pendulum_limit = -1;
+        CHECK(refused_field(b, c) == 6);
+        c = base;
+        c.arm_zero = 16384;
+        CHECK(refused_field(b, c) == 7);
+        c = base;
+        c.pendulum_zero = 16384;
+        CHECK(refused_field(b, c) == 8);
+        for (int i = 0; i < 4; ++i) {
+            for (float k : {std::nanf(""), INFINITY, -INFINITY, 1.5e6f, -1.5e6f}) {
+                c = base;
+                c.K[i] = k;
+                CHECK(refused_field(b, c) == 9 + i);
+            }
+            c = base;
+            c.K[i] = -1e6f;
+            CHECK(refused_field(b, c) == 0);
+        }
+    }
+    // The first field at fault is named.
+    fs_configure c = host;
+    c.velocity_window = 0;
+    c.pendulum_zero = 20000;
+    CHECK(refused_field(b, c) == 3);
+}
+
+TEST_CASE(
+    "firmware: a frame whose CRC holds but whose type or length does not is answered with ERROR BAD_FRAME, "
+    "detail its type",
+    "[drivers][firmware]") {
+    Board b;
+    b.configure(host_config());
+    b.tick();
+    struct Case {
+        std::uint8_t type;
+        std::size_t n;
+    };
+    const std::uint8_t junk[FS_MAX_PAYLOAD] = {1, 2, 3, 4, 5, 6, 7, 8, 9, 10};
+    for (const Case& k :
+         {Case{FS_COMMAND, 3}, Case{FS_COMMAND, 5}, Case{FS_CONFIGURE, 10}, Case{FS_HELLO, 1}, Case{FS_STOP, 2},
+          Case{FS_HEARTBEAT, 4}, Case{12, 0}, Case{0, 4}, Case{15, 2}, Case{FS_SAMPLE, FS_SAMPLE_SIZE}}) {
+        INFO("type " << int(k.type) << ", " << k.n << " bytes");
+        const std::size_t before = b.sent.size();
+        b.to_device(k.type, 3, junk, k.n);
+        REQUIRE(b.sent.size() == before + 1);
+        const fs_error e = error_of(b.last());
+        CHECK(e.code == FS_ERR_BAD_FRAME);
+        CHECK(e.detail == k.type);
+    }
+    // None of them moved anything: the short COMMAND was not taken, and the run goes on (the
+    // next tick is late, as without a command).
+    const fs_sample s = b.tick();
+    CHECK((s.flags & FS_FLAG_RUNNING));
+    CHECK(s.pwm == 0);
+    CHECK((s.flags & FS_FLAG_LATE_CMD));
+    CHECK(b.fw.rx.malformed == 9);  // all but the SAMPLE, which is well-formed but not the device's to take
+}
+
+TEST_CASE(
+    "firmware: a COMMAND or HEARTBEAT it cannot use is ignored, the first of each idle period or configuration "
+    "answered with ERROR NOT_CONFIGURED",
+    "[drivers][firmware]") {
+    Board b;
+    b.tick();
+    // Before any CONFIGURE: once, detail the type, then silence however many follow.
+    b.command(100, b.last().seq);
+    REQUIRE(b.last().type == FS_ERROR);
+    fs_error e = error_of(b.last());
+    CHECK(e.code == FS_ERR_NOT_CONFIGURED);
+    CHECK(e.detail == FS_COMMAND);
+    std::size_t before = b.sent.size();
+    for (int i = 0; i < 50; ++i) {
+        b.command(100, b.last().seq);
+        b.to_device(FS_HEARTBEAT, 3, nullptr, 0);
+    }
+    CHECK(b.sent.size() == before);
+    CHECK(b.pwm == 0);
+    CHECK_FALSE((b.tick().flags & FS_FLAG_RUNNING));
+    CHECK(b.fw.stale_commands == 101);
+    // Host mode: a HEARTBEAT feeds no watchdog, and the first of this configuration is answered.
+    b.configure(host_config(), 2);
+    b.tick();
+    before = b.sent.size();
+    b.to_device(FS_HEARTBEAT, 4, nullptr, 0);
+    REQUIRE(b.sent.size() == before + 1);
+    e = error_of(b.last());
+    CHECK(e.code == FS_ERR_NOT_CONFIGURED);
+    CHECK(e.detail == FS_HEARTBEAT);
+    b.to_device(FS_HEARTBEAT, 5, nullptr, 0);
+    CHECK(b.sent.size() == before + 1);
+    fs_sample s = b.tick();
+    s = b.tick();
+    CHECK((s.flags & FS_FLAG_WATCHDOG));  // the heartbeats kept nothing alive
+    // After a STOP: once again.
+    b.to_device(FS_STOP, 6, nullptr, 0);
+    REQUIRE(b.last().type == FS_ACK);
+    b.command(50, b.last().seq);
+    e = error_of(b.last());
+    CHECK(e.code == FS_ERR_NOT_CONFIGURED);
+    CHECK(e.detail == FS_COMMAND);
+    before = b.sent.size();
+    b.command(50, b.last().seq);
+    CHECK(b.sent.size() == before);
+    // Onboard: a COMMAND moves nothing and is answered once.
+    fs_configure c = host_config();
+    c.mode = FS_MODE_ONBOARD;
+    b.configure(c, 7);
+    b.tick();
+    b.command(200, b.last().seq);
+    e = error_of(b.last());
+    CHECK(e.code == FS_ERR_NOT_CONFIGURED);
+    CHECK(e.detail == FS_COMMAND);
+    b.to_device(FS_HEARTBEAT, 8, nullptr, 0);
+    CHECK(b.tick().pwm == 0);  // K = 0 at the operating point; the COMMAND's 200 nowhere
+}
+
+TEST_CASE(
+    "firmware host mode: the first running tick after CONFIGURE applies 0 unflagged and counts toward the "
+    "watchdog; a command for an idle sample is late",
+    "[drivers][firmware]") {
+    Board b;
+    b.tick();
+    const std::uint16_t idle = b.last().seq;
+    b.configure(host_config());
+    b.command(120, idle);  // answers the idle sample, before the first running tick
+    CHECK(b.fw.late_commands == 1);
+    fs_sample s = b.tick();
+    CHECK((s.flags & FS_FLAG_RUNNING));
+    CHECK_FALSE((s.flags & FS_FLAG_LATE_CMD));
+    CHECK(s.pwm == 0);
+    CHECK(b.pwm == 0);
+    // Silent from here: late at the second, the watchdog at the third (the first counted).
+    s = b.tick();
+    CHECK((s.flags & FS_FLAG_LATE_CMD));
+    CHECK_FALSE((s.flags & FS_FLAG_WATCHDOG));
+    s = b.tick();
+    CHECK((s.flags & FS_FLAG_WATCHDOG));
+    CHECK(b.fw.missed_commands == 2);
+    // Answered in time after a re-CONFIGURE: the command for the first running sample is the
+    // PWM of the second.
+    b.configure(host_config(), 2);
+    s = b.tick();
+    CHECK_FALSE((s.flags & (FS_FLAG_LATE_CMD | FS_FLAG_WATCHDOG)));
+    b.command(-60, b.last().seq);
+    s = b.tick();
+    CHECK(s.pwm == -60);
+    CHECK_FALSE((s.flags & FS_FLAG_LATE_CMD));
+}
+
+TEST_CASE("firmware: after a STOP the idle samples carry the latch set before it until the next CONFIGURE",
+          "[drivers][firmware]") {
+    Board b;
+    CHECK(b.tick().flags == 0);  // idle after power-up: no flag at all
+    b.configure(host_config());
+    for (int i = 0; i < 3; ++i) b.tick();
+    REQUIRE((b.fw.latched & FS_FLAG_WATCHDOG));
+    b.to_device(FS_STOP, 2, nullptr, 0);
+    for (int i = 0; i < 3; ++i) {
+        const fs_sample s = b.tick();
+        CHECK(s.flags == FS_FLAG_WATCHDOG);  // not running, no LATE_CMD, the latch
+        CHECK(s.pwm == 0);
+    }
+    // The limit latch too, with the parity flag of an idle tick beside it.
+    fs_configure c = host_config();
+    c.arm_limit = 100;
+    b.configure(c, 3);
+    b.arm_word = as5047(200);
+    CHECK((b.tick().flags & FS_FLAG_LIMIT));
+    CHECK_FALSE((b.tick().flags & FS_FLAG_WATCHDOG));
+    b.to_device(FS_STOP, 4, nullptr, 0);
+    b.arm_word = static_cast<std::uint16_t>(as5047(0) ^ 1);
+    CHECK(b.tick().flags == (FS_FLAG_LIMIT | FS_FLAG_PARITY));
+    b.arm_word = as5047(0);
+    b.configure(host_config(), 5);
+    CHECK(b.tick().flags == FS_FLAG_RUNNING);
+    b.to_device(FS_STOP, 6, nullptr, 0);
+    CHECK(b.tick().flags == 0);
+}
+
+TEST_CASE("firmware onboard: a velocity across half a turn from the zero count is the few counts moved, not a turn",
+          "[drivers][firmware]") {
+    Board b;
+    fs_configure c = host_config();
+    c.mode = FS_MODE_ONBOARD;
+    c.velocity_window = 2;
+    c.pwm_limit = 255;
+    c.arm_zero = 0;
+    c.K[2] = -1.0f;  // u = arm velocity [rad/s] in PWM counts
+    b.configure(c);
+    const double rad = 2 * M_PI / 16384;
+    // The arm 20 counts a period through 8191 | -8192 (half a turn from its zero).
+    int count = 8192 - 50;
+    fs_sample s{};
+    for (int k = 0; k < 6; ++k) {
+        b.arm_word = as5047(static_cast<std::uint16_t>(count % 16384));
+        s = b.tick();
+        b.to_device(FS_HEARTBEAT, static_cast<std::uint16_t>(k), nullptr, 0);
+        if (k >= 2) CHECK(s.pwm == static_cast<std::int16_t>(std::lround(20 * rad / 1e-3)));  // 8 counts
+        count += 20;
+    }
+    CHECK(count % 16384 > 8192);  // it crossed
 }

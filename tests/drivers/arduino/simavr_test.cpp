@@ -388,7 +388,10 @@ TEST_CASE("simavr: a COMMAND for sample k is the PWM of sample k + 1 and of the 
             const auto [s, seq] = expect_sample(h, rig);
             got.push_back({s, seq});
             if (commanded) continue;
-            if (!(s.flags & (FS_FLAG_LATE_CMD | FS_FLAG_WATCHDOG))) ++fresh;
+            // The first tick of a configuration answers nothing (PWM 0, never late): not fresh.
+            const bool first =
+                got.size() == 1 || ((got[got.size() - 2].s.flags & FS_FLAG_WATCHDOG) && !(s.flags & FS_FLAG_WATCHDOG));
+            if (!first && !(s.flags & (FS_FLAG_LATE_CMD | FS_FLAG_WATCHDOG))) ++fresh;
             if (s.flags & FS_FLAG_WATCHDOG) {
                 // Re-armed, and again every 20 periods still latched (a CONFIGURE lost in a burst).
                 if (latched_for++ % 20 == 0) h.configure(c, static_cast<std::uint16_t>(2 + rearms++));
@@ -406,14 +409,23 @@ TEST_CASE("simavr: a COMMAND for sample k is the PWM of sample k + 1 and of the 
         // The firmware's rule, whatever the host's timing: an on-time sample carries the command
         // for the one before it, clipped; a late one the previous PWM held; the third late one
         // in a row latches the watchdog, PWM 0 until a CONFIGURE (which clears the count).
-        int on_time = 0, late = 0, wrong = 0, bad_latch = 0, over_run = 0;
+        // The first tick after a CONFIGURE (got[0], and the first unlatched one after a re-arm)
+        // applies 0 unflagged: no sample of that configuration existed to be answered; it is
+        // the first of the watchdog's 3 silent periods all the same.
+        int on_time = 0, late = 0, wrong = 0, bad_latch = 0, over_run = 0, bad_first = 0;
         bool latched = got[0].s.flags & FS_FLAG_WATCHDOG;
-        int run = (got[0].s.flags & FS_FLAG_LATE_CMD) ? 1 : 0;  // the first tick after the CONFIGURE
+        if ((got[0].s.flags & FS_FLAG_LATE_CMD) || got[0].s.pwm != 0) ++bad_first;
+        int run = 1;  // silent periods in a row
         for (int k = 0; k < commanded; ++k) {
             const Got &a = got[k], &b = got[k + 1];
             REQUIRE(b.seq == static_cast<std::uint16_t>(a.seq + 1));
             const bool b_latched = b.s.flags & FS_FLAG_WATCHDOG, is_late = b.s.flags & FS_FLAG_LATE_CMD;
-            if (latched && !b_latched) run = 0;  // re-armed in between
+            if (latched && !b_latched) {  // re-armed in between: b is the first tick of the new configuration
+                run = 1;
+                latched = false;
+                if (is_late || b.s.pwm != 0) ++bad_first;
+                continue;
+            }
             run = is_late ? run + 1 : 0;
             if (!latched && b_latched && run != 3) ++bad_latch;
             latched = b_latched;
@@ -435,6 +447,7 @@ TEST_CASE("simavr: a COMMAND for sample k is the PWM of sample k + 1 and of the 
         }
         INFO("on time " << on_time << ", late " << late << ", re-armed " << rearms << " times");
         CHECK(wrong == 0);
+        CHECK(bad_first == 0);
         CHECK(bad_latch == 0);
         CHECK(over_run == 0);
         CHECK(on_time >= wanted_on_time);
@@ -626,6 +639,7 @@ TEST_CASE("simavr: onboard mode with seed 001's final K balances from 2 deg for 
         CHECK(checked >= 0.75 * static_cast<double>(got.size()));  // all but the latched and a few after
         CHECK(exact + off_by_one == checked);
         CHECK(exact >= 0.99 * checked);
+        CHECK(checked >= 500);
         CHECK(states >= 390);
         CHECK(off == 0);
         std::printf(
@@ -768,4 +782,277 @@ TEST_CASE("simavr: the rig refuses bad options with exit code 2 and names the op
     const json s = timed.summary();
     CHECK(s["stop"] == "duration");
     CHECK(s["emulated_s"].get<double>() == Approx(0.2).margin(1e-3));
+}
+
+// ---- docs/protocol.md's answers and refusals on the chip (issue 20) -------------------------
+
+namespace {
+
+// The next frame that is not a SAMPLE (the device's replies come in order among the samples).
+fs_frame next_reply(Host& h) {
+    const auto t0 = steady::now();
+    for (;;) {
+        const auto left = 2000000 - static_cast<std::int64_t>(seconds_since(t0) * 1e6);
+        auto f = h.next(left);
+        REQUIRE(f);  // no reply within 2 s
+        if (f->type != FS_SAMPLE) return *f;
+    }
+}
+
+// The next reply, REQUIREd to be an ERROR: (code, detail).
+std::pair<int, int> error_reply(Host& h) {
+    const fs_frame f = next_reply(h);
+    INFO("reply type " << int(f.type));
+    fs_error e{};
+    REQUIRE(fs_error_read(&f, &e));
+    return {e.code, e.detail};
+}
+
+// A HELLO, whose CAPS must be the next reply: nothing else was answered since the last one.
+std::uint16_t expect_caps_next(Host& h, std::uint16_t seq) {
+    h.send(FS_HELLO, seq);
+    const fs_frame f = next_reply(h);
+    CHECK(f.type == FS_CAPS);
+    return f.seq;
+}
+
+}  // namespace
+
+TEST_CASE(
+    "simavr: ERROR names the field of a refused CONFIGURE, the type of a malformed frame, and a COMMAND before "
+    "CONFIGURE once",
+    "[firmware][simavr]") {
+    RigProcess rig({"--x0", x0_arg(0, kPi)});
+    Host h(rig.pty());
+    // Idle: the first COMMAND is answered (the device's first reply since power-up: seq 1), the
+    // ones after it, and a HEARTBEAT, not.
+    h.command(100, 1);
+    fs_frame f = next_reply(h);
+    fs_error e{};
+    REQUIRE(fs_error_read(&f, &e));
+    CHECK(e.code == FS_ERR_NOT_CONFIGURED);
+    CHECK(e.detail == FS_COMMAND);
+    CHECK(f.seq == 1);
+    for (int i = 0; i < 5; ++i) h.command(100, 1);
+    h.send(FS_HEARTBEAT, 3);
+    CHECK(expect_caps_next(h, 4) == 2);  // CAPS, ACK and ERROR share one counter
+    // What the host refuses, the chip refuses, in host mode too: docs/protocol.md's field numbers.
+    struct Case {
+        const char* what;
+        fs_configure c;
+        int field;
+    };
+    std::vector<Case> cases;
+    fs_configure c = host_config();
+    c.velocity_window = 0;
+    cases.push_back({"window 0", c, 3});
+    c.velocity_window = 17;
+    cases.push_back({"window 17", c, 3});
+    c = host_config();
+    c.arm_limit = 8192;
+    cases.push_back({"arm limit 8192", c, 5});
+    c = host_config();
+    c.pendulum_limit = 8192;
+    cases.push_back({"pendulum limit 8192", c, 6});
+    c = host_config();
+    c.period_us = 40001;
+    cases.push_back({"period 40001 us", c, 1});
+    std::uint16_t seq = 10;
+    for (const auto& k : cases) {
+        INFO(k.what);
+        h.configure(k.c, ++seq);
+        CHECK(error_reply(h) == std::make_pair(int(FS_ERR_BAD_CONFIG), k.field));
+    }
+    // Malformed (the CRC holds): a short COMMAND, a long STOP, an undefined type.
+    const std::uint8_t junk[4] = {1, 2, 3, 4};
+    h.send(FS_COMMAND, ++seq, junk, 3);
+    CHECK(error_reply(h) == std::make_pair(int(FS_ERR_BAD_FRAME), int(FS_COMMAND)));
+    h.send(FS_STOP, ++seq, junk, 1);
+    CHECK(error_reply(h) == std::make_pair(int(FS_ERR_BAD_FRAME), int(FS_STOP)));
+    h.send(12, ++seq, junk, 4);
+    CHECK(error_reply(h) == std::make_pair(int(FS_ERR_BAD_FRAME), 12));
+    // Still idle, and answering: none of it configured anything.
+    const auto [s, sseq] = expect_sample(h, rig);
+    CHECK_FALSE((s.flags & FS_FLAG_RUNNING));
+    CHECK(expect_caps_next(h, ++seq) == 2 + cases.size() + 3 + 1);
+    CHECK(rig.stop() == 0);
+}
+
+TEST_CASE(
+    "simavr host mode: the first running sample applies 0 unflagged, the third silent one latches, idle samples "
+    "after STOP keep the latch until CONFIGURE",
+    "[firmware][simavr]") {
+    RigProcess rig({"--x0", x0_arg(0, kPi)});
+    Host h(rig.pty());
+    const auto [idle, idle_seq] = expect_sample(h, rig);
+    CHECK(idle.flags == 0);  // idle since power-up: no flag
+    // A CONFIGURE and at once a COMMAND for an idle sample: late (it answers no sample of this
+    // configuration), whether it reaches the chip before the first running tick or after.
+    h.configure(host_config(), 1);
+    h.command(120, idle_seq);
+    std::uint16_t before_ack = idle_seq;
+    for (;;) {
+        const auto f = h.next(2000000);
+        REQUIRE(f);
+        if (f->type == FS_SAMPLE) before_ack = f->seq;
+        if (f->type == FS_ACK) break;
+    }
+    std::vector<std::pair<fs_sample, std::uint16_t>> got;
+    for (int i = 0; i < 3; ++i) got.push_back(expect_sample(h, rig));
+    // The first running sample: the next of the SAMPLE counter, RUNNING, PWM 0, not late.
+    CHECK(got[0].second == static_cast<std::uint16_t>(before_ack + 1));
+    CHECK(got[0].first.flags == FS_FLAG_RUNNING);
+    CHECK(got[0].first.pwm == 0);
+    CHECK(std::abs(static_cast<double>(got[1].first.t_us - got[0].first.t_us) - 1000.0) <= kJitter_us);
+    // No command answered it: late at the second, the watchdog at the third silent period.
+    CHECK(got[1].first.flags == (FS_FLAG_RUNNING | FS_FLAG_LATE_CMD));
+    CHECK(got[2].first.flags == (FS_FLAG_RUNNING | FS_FLAG_LATE_CMD | FS_FLAG_WATCHDOG));
+    for (int i = 1; i < 3; ++i) CHECK(got[i].second == static_cast<std::uint16_t>(got[0].second + i));
+    // A HEARTBEAT in host mode: ignored, answered once.
+    h.send(FS_HEARTBEAT, 2);
+    CHECK(error_reply(h) == std::make_pair(int(FS_ERR_NOT_CONFIGURED), int(FS_HEARTBEAT)));
+    h.send(FS_HEARTBEAT, 3);
+    expect_caps_next(h, 4);
+    // STOP: idle, and the samples still say why the PWM was held at 0.
+    h.send(FS_STOP, 5);
+    const fs_ack a = expect_ack(h);
+    CHECK(a.type == FS_STOP);
+    for (int i = 0; i < 5; ++i) {
+        const auto [s, seq] = expect_sample(h, rig);
+        CHECK(s.flags == FS_FLAG_WATCHDOG);
+        CHECK(s.pwm == 0);
+    }
+    // A new idle period: its first COMMAND answered again.
+    h.command(50, 1);
+    CHECK(error_reply(h) == std::make_pair(int(FS_ERR_NOT_CONFIGURED), int(FS_COMMAND)));
+    // CONFIGURE clears the latch: with a STOP right behind it (at most a silent period or two
+    // in between), the idle samples after it are clean.
+    h.configure(host_config(), 6);
+    h.send(FS_STOP, 7);
+    REQUIRE(expect_ack(h).seq == 6);
+    REQUIRE(expect_ack(h).seq == 7);
+    CHECK(expect_sample(h, rig).first.flags == 0);
+    CHECK(rig.stop() == 0);
+}
+
+TEST_CASE("simavr onboard: velocities by finite differences over the window, across half a turn from the zero count",
+          "[firmware][simavr]") {
+    // The arm spinning, the pendulum hanging; u = +20 arm_dot [PWM counts per rad/s] (K[2] = -20,
+    // only it) keeps it spinning, clipped to 60 counts: the arm crosses +-pi (counts 8191 |
+    // 8192 from its zero 0) about twice a second.
+    fs_configure c{};
+    c.period_us = 1000;
+    c.mode = FS_MODE_ONBOARD;
+    c.velocity_window = 2;
+    c.pwm_limit = 60;
+    c.K[2] = -20.0f;
+    for (int attempt = 1; attempt <= kAttempts; ++attempt) {
+        RigProcess rig({"--x0", "0,3.14159265358979,12,0"});
+        Host h(rig.pty());
+        h.configure(c, 1);
+        h.start_heartbeats(1000);
+        REQUIRE(expect_ack(h).seq == 1);
+        // A watchdog latch (a host late 3 periods: a loaded machine) is re-armed with a new
+        // CONFIGURE, again every 20 periods still latched; its first sample has a fresh history.
+        std::vector<std::pair<fs_sample, std::uint16_t>> got;
+        std::vector<int> n_since;  // running samples since the (re)configure, this one included
+        int rearms = 0, latched_for = 0;
+        while (got.size() < 1000) {
+            got.push_back(expect_sample(h, rig));
+            const bool now = got.back().first.flags & FS_FLAG_WATCHDOG;
+            const bool was = got.size() > 1 && (got[got.size() - 2].first.flags & FS_FLAG_WATCHDOG);
+            n_since.push_back(got.size() == 1 || (was && !now) ? 1 : n_since.back() + 1);
+            if (now && latched_for++ % 20 == 0) h.configure(c, static_cast<std::uint16_t>(2 + rearms++));
+            if (!now) latched_for = 0;
+        }
+        h.stop_heartbeats();
+        CHECK(rig.stop() == 0);
+        const json summary = rig.summary();
+        // The chip's arithmetic: x_dot = wrap(x[k] - x[k-w]) rad / (w period), w = min(2, n - 1).
+        auto wrap = [](int d) {  // to -8192 .. 8191
+            while (d >= 8192) d -= 16384;
+            while (d < -8192) d += 16384;
+            return d;
+        };
+        const float rad = 6.28318530718f / 16384.0f;
+        int checked = 0, exact = 0, off_by_one = 0, crossings_checked = 0, latched = 0;
+        std::string first_wrong;
+        for (std::size_t k = 0; k < got.size(); ++k) {
+            const fs_sample& s = got[k].first;
+            if (s.flags & FS_FLAG_WATCHDOG) {
+                ++latched;
+                continue;
+            }
+            const int w = std::min(2, n_since[k] - 1);
+            if (w && got[k].second != static_cast<std::uint16_t>(got[k - w].second + w)) continue;  // one lost
+            // The angle from the zero count, wrapped: it jumps 8191 -> -8192 at half a turn.
+            const int a = wrap(s.arm), d = w ? wrap(a - wrap(got[k - w].first.arm)) : 0;
+            const bool crossing = k > 0 && std::abs(a - wrap(got[k - 1].first.arm)) > 8192;
+            const float span_s = static_cast<float>(w) * 1000.0f * 1e-6f;
+            const float x2 = w ? static_cast<float>(d) * rad / span_s : 0.0f;
+            const float u = -(c.K[2] * x2);
+            const int expected = u > 60.0f ? 60 : u < -60.0f ? -60 : static_cast<int>(u >= 0 ? u + 0.5f : u - 0.5f);
+            ++checked;
+            if (crossing) ++crossings_checked;
+            if (s.pwm == expected) ++exact;
+            else if (std::abs(s.pwm - expected) == 1) ++off_by_one;  // a rounding tie, the AVR's floats against x86's
+            else if (first_wrong.empty())
+                first_wrong = "sample " + std::to_string(k) + ": arm " + std::to_string(s.arm) + ", pwm " +
+                              std::to_string(s.pwm) + ", expected " + std::to_string(expected);
+        }
+        if (crossings_checked == 0 && attempt < kAttempts) {
+            WARN("onboard wrap: attempt " << attempt << ": no crossing checked, " << latched
+                                          << " latched samples (a late host), again");
+            continue;
+        }
+        INFO(summary.dump());
+        INFO("checked " << checked << ", exact " << exact << ", off by one " << off_by_one << ", crossings checked "
+                        << crossings_checked << ", latched " << latched << ", re-armed " << rearms << "; "
+                        << first_wrong);
+        CHECK(got[0].first.pwm == 0);  // the first running sample: no velocity yet
+        CHECK(crossings_checked >= 1);
+        CHECK(exact + off_by_one == checked);
+        CHECK(exact >= 0.99 * checked);
+        CHECK(checked >= 500);
+        std::printf("onboard wrap: %d crossings of half a turn checked, %d of %d PWMs exact, %d re-arms\n",
+                    crossings_checked, exact, checked, rearms);
+        return;
+    }
+}
+
+TEST_CASE("simavr host mode: positive PWM turns the arm the way its counts increase", "[firmware][simavr]") {
+    // docs/protocol.md's convention (docs/models.md: positive volts turn the arm positive): from
+    // rest, the pendulum hanging, PWM +80 for 50 periods; the arm's count, followed across its
+    // wrap sample to sample, rises and never falls. (A command that comes late is held: still
+    // +80; a watchdog latch is re-armed.)
+    RigProcess rig({"--x0", x0_arg(0, kPi)});
+    Host h(rig.pty());
+    h.configure(host_config(), 1);
+    REQUIRE(expect_ack(h).seq == 1);
+    auto wrap = [](int d) {
+        while (d >= 8192) d -= 16384;
+        while (d < -8192) d += 16384;
+        return d;
+    };
+    int moved = 0, backwards = 0, driven = 0, rearms = 0;
+    auto [s, seq] = expect_sample(h, rig);
+    const std::uint16_t start = s.arm;
+    while (driven < 50) {
+        h.command(80, seq);
+        const auto [next, next_seq] = expect_sample(h, rig);
+        const int d = wrap(static_cast<int>(next.arm) - static_cast<int>(s.arm));
+        moved += d;
+        if (d < 0) ++backwards;
+        if (next.pwm == 80) ++driven;
+        if ((next.flags & FS_FLAG_WATCHDOG) && rearms < 20)
+            h.configure(host_config(), static_cast<std::uint16_t>(2 + rearms++));
+        s = next;
+        seq = next_seq;
+    }
+    h.send(FS_STOP, 100);
+    CHECK(rig.stop() == 0);
+    INFO("the arm moved " << moved << " counts from " << start << " in " << driven << " driven periods; " << rearms
+                          << " re-arms");
+    CHECK(backwards == 0);
+    CHECK(moved > 100);
 }
