@@ -11,10 +11,12 @@
  *     the header and payload; its check value, of "123456789", is 0x29B1;
  *   - COBS (Cheshire & Baker 1999) leaves no 0x00 inside a frame, so a receiver that lost
  *     bytes or took a corrupted one resynchronises at the next 0x00.
- * seq counts each sender's frames of one type modulo 2^16: the receiver counts the gaps as
- * lost frames. The 1 kHz sample and command streams are never retransmitted (a stale sample
- * is worthless); configure is acknowledged (FS_ACK with the configure's seq) and retried by
- * the host.
+ * seq counts a sender's frames on one counter modulo 2^16, from 1 (docs/protocol.md: the
+ * device's SAMPLEs have their own, its CAPS / ACK / ERROR share one; the host's HELLO /
+ * CONFIGURE / STOP share one, its COMMAND / HEARTBEAT another): the receiver counts the gaps
+ * in the SAMPLEs as lost frames. The 1 kHz sample and command streams are never
+ * retransmitted (a stale sample is worthless); configure is acknowledged (FS_ACK with the
+ * configure's seq) and retried by the host.
  *
  * Only <stdint.h> and <stddef.h>: no allocation, no libc beyond them. */
 #include <stddef.h>
@@ -55,9 +57,9 @@ enum fs_flag {
 enum fs_mode { FS_MODE_HOST = 0, FS_MODE_ONBOARD = 1 };
 
 enum fs_error_code {
-    FS_ERR_BAD_FRAME = 1,   /* a frame that decoded but made no sense (length, type) */
-    FS_ERR_BAD_CONFIG = 2,  /* detail: which field */
-    FS_ERR_NOT_CONFIGURED = 3
+    FS_ERR_BAD_FRAME = 1,     /* a frame that decoded but made no sense (length, type); detail: its type */
+    FS_ERR_BAD_CONFIG = 2,    /* detail: the 1-based field of fs_configure (docs/protocol.md) */
+    FS_ERR_NOT_CONFIGURED = 3 /* a COMMAND / HEARTBEAT idle or in the other mode; detail: its type */
 };
 
 /* ---- messages --------------------------------------------------------------------------- */

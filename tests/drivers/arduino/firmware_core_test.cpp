@@ -461,7 +461,7 @@ TEST_CASE(
 
 TEST_CASE(
     "firmware host mode: the first running tick after CONFIGURE applies 0 unflagged and counts toward the "
-    "watchdog; a command for an idle sample is late",
+    "watchdog, and a command for an idle sample is late",
     "[drivers][firmware]") {
     Board b;
     b.tick();
