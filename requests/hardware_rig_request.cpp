@@ -160,6 +160,7 @@ HardwareRigPlan hardware_rig_from_json(const nlohmann::json& req, const core::Pl
                               {"crc_errors", g(stats->crc_errors)},
                               {"framing_errors", g(stats->cobs_errors)},
                               {"version_errors", g(stats->version_errors)},
+                              {"malformed_frames", g(stats->malformed_frames)},
                               {"lost_samples", g(stats->lost_samples)},
                               {"late_commands", g(stats->late_commands)},
                               {"parity_errors", g(stats->parity_errors)},

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <stdexcept>
 
 #include "drivers/arduino/firmware_core.h"
@@ -28,6 +29,29 @@ std::int64_t wrap_counts(std::int64_t d) {
 std::uint16_t count_offset(std::uint16_t zero, double rad) {
     const std::int64_t c = static_cast<std::int64_t>(zero) + std::llround(rad / kRadPerCount);
     return static_cast<std::uint16_t>(((c % 16384) + 16384) % 16384);
+}
+
+// A duration in ms with the digits that mean something: "498 ms", "32.0 ms", "1.50 ms".
+std::string ms_text(double us) {
+    const double ms = us / 1000.0;
+    char buf[48];
+    std::snprintf(buf, sizeof buf, std::abs(ms) >= 100 ? "%.0f ms" : std::abs(ms) >= 10 ? "%.1f ms" : "%.2f ms", ms);
+    return buf;
+}
+
+const char* type_name(std::uint8_t type) {
+    switch (type) {
+        case FS_HELLO: return "HELLO";
+        case FS_CAPS: return "CAPS";
+        case FS_CONFIGURE: return "CONFIGURE";
+        case FS_ACK: return "ACK";
+        case FS_SAMPLE: return "SAMPLE";
+        case FS_COMMAND: return "COMMAND";
+        case FS_STOP: return "STOP";
+        case FS_ERROR: return "ERROR";
+        case FS_HEARTBEAT: return "HEARTBEAT";
+        default: return "an undefined type";
+    }
 }
 
 std::int16_t limit_counts(double rad) {
@@ -66,7 +90,14 @@ SerialRig::~SerialRig() {
 
 core::RigStatus SerialRig::fail(core::RigStatus s, std::string what) {
     error_ = std::move(what);
+    origin_ = core::FaultOrigin::host;
     return s;
+}
+
+core::RigStatus SerialRig::device_fault(std::string what) {
+    error_ = std::move(what);
+    origin_ = core::FaultOrigin::device;
+    return core::RigStatus::error;
 }
 
 int SerialRig::pwm_of(double volts) const {
@@ -95,6 +126,7 @@ void SerialRig::on_frame(const fs_frame& f, Clock::time_point at) {
             if (!fs_sample_read(&f, &r.sample)) return;
             r.seq = f.seq;
             r.at = at;
+            r.checked = false;
             if (ring_size_ == kRing) {  // the loop fell 64 samples behind: the oldest is lost
                 ring_head_ = (ring_head_ + 1) % kRing;
                 --ring_size_;
@@ -104,21 +136,24 @@ void SerialRig::on_frame(const fs_frame& f, Clock::time_point at) {
             newest_seq_ = r.seq;
             break;
         }
-        case FS_CAPS:
-            got_caps_ = fs_caps_read(&f, &caps_) != 0;
-            break;
+        case FS_CAPS: got_caps_ = fs_caps_read(&f, &caps_) != 0; break;
         case FS_ACK:
             got_ack_ = fs_ack_read(&f, &ack_) != 0;
             // The device streams samples while idle too (flags without RUNNING); the run's
             // samples are those after the ACK of its CONFIGURE.
             if (got_ack_ && ack_.type == FS_CONFIGURE) ring_size_ = 0;
             break;
-        case FS_ERROR:
-            got_error_ = fs_error_read(&f, &device_error_) != 0;
-            break;
-        default:
-            break;  // a frame type meant for the device: ignored
+        case FS_ERROR: got_error_ = fs_error_read(&f, &device_error_) != 0; break;
+        default: break;  // a frame type meant for the device: ignored
     }
+}
+
+void SerialRig::on_malformed(const fs_frame& f) {
+    // Counted by the decoder (the burst rule takes them from there); an answer that came
+    // malformed is remembered so that request() can name it rather than time out.
+    got_malformed_ = true;
+    malformed_type_ = f.type;
+    malformed_length_ = f.length;
 }
 
 SerialStatus SerialRig::pump(std::int64_t timeout_us) {
@@ -127,20 +162,24 @@ SerialStatus SerialRig::pump(std::int64_t timeout_us) {
     const SerialStatus s = port_.read_some(buf, sizeof buf, timeout_us, got);
     if (s != SerialStatus::ok) {
         if (s != SerialStatus::timeout)
-            error_ = s == SerialStatus::disconnected
-                         ? "the serial line " + c_.port + " went away (unplugged?)"
-                         : "the serial line " + c_.port + " failed: " + port_.error();
+            fail(core::RigStatus::error, s == SerialStatus::disconnected
+                                             ? "the serial line " + c_.port + " went away (unplugged?)"
+                                             : "the serial line " + c_.port + " failed: " + port_.error());
         return s;
     }
     const auto at = Clock::now();
     stats_->bytes_in.fetch_add(got, std::memory_order_relaxed);
     fs_frame f{};
-    for (std::size_t i = 0; i < got; ++i)
-        if (fs_decoder_push(&rx_, buf[i], &f) == FS_FRAME) on_frame(f, at);
+    for (std::size_t i = 0; i < got; ++i) {
+        const int r = fs_decoder_push(&rx_, buf[i], &f);
+        if (r == FS_FRAME) on_frame(f, at);
+        else if (r == FS_MALFORMED) on_malformed(f);
+    }
     stats_->frames_ok.store(rx_.frames_ok, std::memory_order_relaxed);
     stats_->crc_errors.store(rx_.crc_errors, std::memory_order_relaxed);
     stats_->cobs_errors.store(rx_.cobs_errors + rx_.overflows, std::memory_order_relaxed);
     stats_->version_errors.store(rx_.version_errors, std::memory_order_relaxed);
+    stats_->malformed_frames.store(rx_.malformed, std::memory_order_relaxed);
     return SerialStatus::ok;
 }
 
@@ -148,10 +187,11 @@ core::RigStatus SerialRig::request(std::uint8_t type, const std::uint8_t* payloa
                                    const char* what) {
     for (int attempt = 0; attempt < std::max(1, c_.retries); ++attempt) {
         const std::uint16_t seq = ++tx_seq_;
-        got_caps_ = got_ack_ = got_error_ = false;
+        got_caps_ = got_ack_ = got_error_ = got_malformed_ = false;
         const SerialStatus s = send(type, seq, payload, n);
         if (s == SerialStatus::disconnected || s == SerialStatus::error)
-            return fail(core::RigStatus::error, std::string("sending ") + what + " to " + c_.port + ": " + port_.error());
+            return fail(core::RigStatus::error,
+                        std::string("sending ") + what + " to " + c_.port + ": " + port_.error());
         const auto deadline = Clock::now() + std::chrono::microseconds(us(c_.reply_timeout_s));
         while (Clock::now() < deadline) {
             const auto left = std::chrono::duration_cast<std::chrono::microseconds>(deadline - Clock::now()).count();
@@ -159,6 +199,15 @@ core::RigStatus SerialRig::request(std::uint8_t type, const std::uint8_t* payloa
             if (r == SerialStatus::disconnected || r == SerialStatus::error) return core::RigStatus::error;
             if (answer == FS_CAPS && got_caps_) return core::RigStatus::ok;
             if (answer == FS_ACK && got_ack_ && ack_.type == type && ack_.seq == seq) return core::RigStatus::ok;
+            // The answer came with a valid CRC but the wrong length: a device speaking another
+            // version of the protocol. Waiting for a well-formed one would only time out.
+            if (got_malformed_ && (malformed_type_ == answer || malformed_type_ == FS_ERROR))
+                return fail(core::RigStatus::error,
+                            std::string("the device answered ") + what + " with a malformed " +
+                                type_name(malformed_type_) + " (" + std::to_string(malformed_length_) + " bytes, " +
+                                std::to_string(fs_payload_size(malformed_type_)) +
+                                " expected): it does not speak this protocol version (docs/protocol.md); flash "
+                                "drivers/arduino/");
             if (got_error_) {
                 if (device_error_.code == FS_ERR_BAD_CONFIG)
                     return fail(core::RigStatus::error, std::string("the device refused the configuration (field ") +
@@ -178,6 +227,7 @@ core::RigStatus SerialRig::request(std::uint8_t type, const std::uint8_t* payloa
 
 core::RigStatus SerialRig::configure() {
     error_.clear();
+    origin_ = core::FaultOrigin::none;
     port_.close();
     if (port_.open(c_.port, c_.baud) != SerialStatus::ok)
         return fail(core::RigStatus::error, "could not open the rig's port: " + port_.error());
@@ -188,16 +238,25 @@ core::RigStatus SerialRig::configure() {
     stats_->firmware_version.store(caps_.firmware_version, std::memory_order_relaxed);
     const unsigned period_us = static_cast<unsigned>(std::lround(c_.period_s * 1e6));
     if ((caps_.firmware_version >> 8) != kFirmwareMajor)
-        return fail(core::RigStatus::error, "the device on " + c_.port + " runs firmware " +
-                                                std::to_string(caps_.firmware_version >> 8) + "." +
-                                                std::to_string(caps_.firmware_version & 0xFF) + "; this console speaks " +
-                                                std::to_string(kFirmwareMajor) + ".x: flash drivers/arduino/");
+        return fail(core::RigStatus::error,
+                    "the device on " + c_.port + " runs firmware " + std::to_string(caps_.firmware_version >> 8) + "." +
+                        std::to_string(caps_.firmware_version & 0xFF) + "; this console speaks " +
+                        std::to_string(kFirmwareMajor) + ".x: flash drivers/arduino/");
     if (caps_.encoder_bits != 14 || caps_.pwm_max != 255)
         return fail(core::RigStatus::error, "the device on " + c_.port + " has " + std::to_string(caps_.encoder_bits) +
                                                 "-bit encoders and PWM max " + std::to_string(caps_.pwm_max) +
                                                 "; the furuta rig has 14 and 255");
+    // The firmware reports the fastest tick it holds (drivers/arduino/: 500 us); 0 is no
+    // period at all, so whatever answered is not that firmware.
+    if (caps_.min_period_us == 0)
+        return fail(core::RigStatus::error,
+                    "the device on " + c_.port +
+                        " reports a shortest period of 0 us: not a Fulcrum firmware (drivers/arduino/ "
+                        "reports " +
+                        std::to_string(FW_MIN_PERIOD_US) + " us); flash drivers/arduino/");
     if (period_us < caps_.min_period_us)
-        return fail(core::RigStatus::error, "dt_s = " + std::to_string(c_.period_s) + " s is faster than the device's " +
+        return fail(core::RigStatus::error, "dt_s = " + std::to_string(c_.period_s) +
+                                                " s is faster than the device's " +
                                                 std::to_string(caps_.min_period_us) + " us");
     return core::RigStatus::ok;
 }
@@ -214,7 +273,8 @@ core::RigStatus SerialRig::activate() {
     cfg.arm_zero = count_offset(c_.arm_zero, c_.mode == SerialMode::onboard ? c_.x_op(0) : 0.0);
     cfg.pendulum_zero = count_offset(c_.pendulum_zero, c_.mode == SerialMode::onboard ? c_.x_op(1) : 0.0);
     // K in PWM counts per rad and per rad/s (the firmware's u is in counts).
-    for (int i = 0; i < 4; ++i) cfg.K[i] = c_.mode == SerialMode::onboard ? static_cast<float>(c_.K(i) * 255.0 / v_supply_) : 0.0f;
+    for (int i = 0; i < 4; ++i)
+        cfg.K[i] = c_.mode == SerialMode::onboard ? static_cast<float>(c_.K(i) * 255.0 / v_supply_) : 0.0f;
     std::uint8_t p[FS_CONFIGURE_SIZE];
     fs_configure_write(&cfg, p);
     ring_size_ = 0;
@@ -223,10 +283,92 @@ core::RigStatus SerialRig::activate() {
     active_ = true;
     started_ = false;
     used_ = 0;
-    bad_at_.fill(0);
+    reads_ = 0;
+    held_ = unanswered_ = false;
+    failed_ = core::RigStatus::ok;
+    bad_base_ = bad_count();  // what came before the run's ACK is not the run's
+    bad_marks_.fill(bad_base_);
     stats_->stop_confirmed.store(false, std::memory_order_relaxed);
     u_applied_.setZero();
     return core::RigStatus::ok;
+}
+
+core::RigStatus SerialRig::check_continuity(const Received& r) {
+    // d: how many samples the device numbered since the one used last; dt: how far its own
+    // clock moved [us], signed (a clock that went back is negative); m: dt in periods. The
+    // microcontroller's timer never skips ticks, so a genuine loss on the line shows on both:
+    // d - 1 samples missing and m = d. A seq that the clock does not follow is the firmware's
+    // counter at fault, and filling the gap with held rows would make up samples that never
+    // came.
+    const auto d = static_cast<std::uint16_t>(r.seq - last_real_seq_);
+    const auto dt = static_cast<std::int32_t>(r.sample.t_us - last_t_us_);
+    const double period_us = c_.period_s * 1e6;
+    const long long m = std::llround(static_cast<double>(dt) / period_us);
+    const std::string between = " between two samples " + std::to_string(d) + " period(s) apart";
+    if (d == 0 || d >= 0x8000)
+        return fail(core::RigStatus::error,
+                    "the device's sample numbers went back from " + std::to_string(last_real_seq_) + " to " +
+                        std::to_string(r.seq) + (d == 0 ? " (the same sample twice)" : " (an older sample)") +
+                        " while its samples keep coming: its firmware resent or reordered them, or restarted without "
+                        "a CONFIGURE (check the board's power; flash drivers/arduino/)");
+    if (dt < 0)
+        return fail(core::RigStatus::error, "the device's clock went back " + ms_text(-static_cast<double>(dt)) +
+                                                between +
+                                                ": its timer restarted (a reset, or a second device on the line?)");
+    if (static_cast<double>(dt) > (static_cast<double>(d) + c_.stall_periods) * period_us)
+        return fail(core::RigStatus::error, "the device stalled: its clock jumped " + ms_text(dt) + between +
+                                                " (more than " + std::to_string(c_.stall_periods) +
+                                                " periods without a tick)");
+    if (d > 1 && m < d)
+        return fail(core::RigStatus::error,
+                    "the device's sample numbers jumped by " + std::to_string(d) + " while its clock moved " +
+                        std::to_string(dt) + " us (" + std::to_string(m) + " period(s) of " +
+                        std::to_string(std::llround(period_us)) +
+                        " us): its sample counter is at fault, not the line (samples lost on the line leave their "
+                        "periods on the clock); the run is stopped rather than filled with " +
+                        std::to_string(d - 1) + " samples that never came");
+    if (d > 1 && static_cast<double>(d - 1) * period_us > c_.link_timeout_s * 1e6)
+        return fail(core::RigStatus::error,
+                    "the device's sample numbers jumped by " + std::to_string(d) + " while its clock moved " +
+                        std::to_string(dt) + " us: " + std::to_string(d - 1) + " samples (" +
+                        ms_text(static_cast<double>(d - 1) * period_us) + ") missing, more than the link timeout (" +
+                        ms_text(c_.link_timeout_s * 1e6) + ") lets pass: the link was lost");
+    return core::RigStatus::ok;
+}
+
+SerialRig::BadCount SerialRig::bad_count() const {
+    return {static_cast<std::uint64_t>(rx_.crc_errors) + rx_.cobs_errors + rx_.version_errors + rx_.overflows,
+            rx_.malformed};
+}
+
+core::RigStatus SerialRig::check_burst() {
+    // Over the last 100 reads and the wait for this one: the bytes received count whether a
+    // good sample came or not, so a line of noise trips this before the link timeout.
+    const BadCount now = bad_count();
+    const BadCount& from = reads_ < bad_marks_.size() ? bad_base_ : bad_marks_[reads_ % bad_marks_.size()];
+    const std::uint64_t damaged = now.damaged - from.damaged, malformed = now.malformed - from.malformed;
+    if (damaged + malformed <= static_cast<std::uint64_t>(c_.crc_burst)) return core::RigStatus::ok;
+    if (malformed > damaged)
+        return fail(core::RigStatus::error,
+                    std::to_string(malformed) +
+                        " malformed frames (valid CRC, wrong length for their type) in the last 100 samples: the "
+                        "device's firmware does not speak this protocol version (docs/protocol.md; flash "
+                        "drivers/arduino/)");
+    return fail(core::RigStatus::error,
+                std::to_string(damaged + malformed) + " bad frames in the last 100 samples (more than " +
+                    std::to_string(c_.crc_burst) + "; " + std::to_string(damaged) + " with a bad CRC or framing, " +
+                    std::to_string(malformed) + " malformed): the line is unreliable (cable, baud, noise?)");
+}
+
+core::RigStatus SerialRig::finish_read(core::RigStatus s) {
+    if (s == core::RigStatus::ok) s = check_burst();
+    if (s != core::RigStatus::ok) {
+        held_ = false;
+        failed_ = s;  // the run is over: a read after this must not hold rows across the fault
+    }
+    bad_marks_[reads_ % bad_marks_.size()] = bad_count();
+    ++reads_;
+    return s;
 }
 
 core::RigStatus SerialRig::use(const Received& r) {
@@ -234,19 +376,6 @@ core::RigStatus SerialRig::use(const Received& r) {
     stats_->flags.store(s.flags, std::memory_order_relaxed);
     if (s.flags & FS_FLAG_LATE_CMD) stats_->late_commands.fetch_add(1, std::memory_order_relaxed);
     if (s.flags & FS_FLAG_PARITY) stats_->parity_errors.fetch_add(1, std::memory_order_relaxed);
-    // A stalled device: its own clock jumped by more than stall_periods between two samples
-    // (consecutive ones, or as many periods as samples were lost between them). The
-    // microcontroller's timer never skips ticks; a firmware that hung did.
-    if (used_ > 0) {
-        const auto periods = static_cast<std::uint16_t>(r.seq - last_real_seq_);
-        const std::uint32_t gap_us = s.t_us - last_t_us_;
-        const double expected_us = static_cast<double>(periods) * c_.period_s * 1e6;
-        if (static_cast<double>(gap_us) > expected_us + c_.stall_periods * c_.period_s * 1e6)
-            return fail(core::RigStatus::error,
-                        "the device stalled: its clock jumped " + std::to_string(gap_us / 1000.0).substr(0, 6) +
-                            " ms between two samples " + std::to_string(periods) + " period(s) apart (more than " +
-                            std::to_string(c_.stall_periods) + " periods without a tick)");
-    }
     last_real_seq_ = r.seq;
     last_t_us_ = s.t_us;
     last_seq_ = r.seq;
@@ -261,20 +390,10 @@ core::RigStatus SerialRig::use(const Received& r) {
     y_(0) = static_cast<double>(arm_turn_counts_) * kRadPerCount;
     y_(1) = static_cast<double>(wrap_counts(static_cast<std::int64_t>(s.pendulum) - c_.pendulum_zero)) * kRadPerCount;
     u_applied_(0) = volts_of(s.pwm);
-    // The burst check over the last 100 samples.
-    const std::uint64_t bad = rx_.crc_errors + rx_.cobs_errors + rx_.version_errors + rx_.overflows;
-    const std::uint64_t before = bad_at_[used_ % bad_at_.size()];
-    bad_at_[used_ % bad_at_.size()] = bad;
     ++used_;
-    const std::uint64_t bad_in_window = bad - (used_ > bad_at_.size() ? before : 0);
-    if (used_ > 1 && bad_in_window > static_cast<std::uint64_t>(c_.crc_burst))
-        return fail(core::RigStatus::error, std::to_string(bad_in_window) + " bad frames in the last 100 samples (more than " +
-                                                std::to_string(c_.crc_burst) + "): the line is unreliable (cable, baud?)");
     if (s.flags & FS_FLAG_WATCHDOG)
-        return fail(core::RigStatus::error, "the device's watchdog tripped (no command or heartbeat for 3 periods) and "
-                                            "holds PWM 0");
-    if (s.flags & FS_FLAG_LIMIT)
-        return fail(core::RigStatus::error, "the device's own angle limit tripped and holds PWM 0");
+        return device_fault("the device's watchdog tripped (no command or heartbeat for 3 periods) and holds PWM 0");
+    if (s.flags & FS_FLAG_LIMIT) return device_fault("the device's own angle limit tripped and holds PWM 0");
     if (!(s.flags & FS_FLAG_RUNNING))
         return fail(core::RigStatus::error, "the device stopped running (reset or reconfigured by someone else?)");
     stats_->samples.fetch_add(1, std::memory_order_relaxed);  // handed to the loop
@@ -282,47 +401,69 @@ core::RigStatus SerialRig::use(const Received& r) {
 }
 
 core::RigStatus SerialRig::read(double t, double period) {
+    held_ = false;
     if (!active_) return fail(core::RigStatus::not_active, "read before activate()");
+    if (failed_ != core::RigStatus::ok) return failed_;  // error_ still says why
     const std::int64_t k = std::llround(t / (period > 0 ? period : c_.period_s));
     const auto deadline =
         Clock::now() + std::chrono::microseconds(us(started_ ? c_.link_timeout_s : std::max(c_.link_timeout_s, 0.5)));
     for (;;) {
         while (ring_size_ > 0) {
-            const Received& r = ring_[ring_head_];
+            Received& r = ring_[ring_head_];
             if (!started_) {
                 started_ = true;
                 seq0_ = static_cast<std::uint16_t>(r.seq - k);
             }
+            if (!r.checked) {  // once per sample, before any row is held for the gap before it
+                r.checked = true;
+                if (used_ > 0) {
+                    const core::RigStatus c = check_continuity(r);
+                    if (c != core::RigStatus::ok) {
+                        // Received all the same: the stop's zero command may answer it.
+                        last_seq_ = r.seq;
+                        unanswered_ = true;
+                        return finish_read(c);
+                    }
+                }
+            }
             const std::uint16_t expected = static_cast<std::uint16_t>(seq0_ + k);
             const auto ahead = static_cast<std::int16_t>(r.seq - expected);
-            if (ahead < 0) {  // older than this loop sample (cannot be used any more)
+            if (ahead < 0) {  // the loop skipped past it (read() called for a later loop sample)
                 ring_head_ = (ring_head_ + 1) % kRing;
                 --ring_size_;
                 continue;
             }
-            if (ahead > 0) {  // sample k was lost on the line: hold the last one
+            if (ahead > 0) {  // sample k was lost on the line (the clock says so): hold the last one
                 stats_->lost_samples.fetch_add(1, std::memory_order_relaxed);
                 last_seq_ = expected;
                 age_s_ = 0.0;
-                return core::RigStatus::ok;
+                held_ = true;
+                return finish_read(core::RigStatus::ok);
             }
             const Received got = r;
             ring_head_ = (ring_head_ + 1) % kRing;
             --ring_size_;
-            return use(got);
+            unanswered_ = true;
+            return finish_read(use(got));
         }
+        if (const core::RigStatus b = check_burst(); b != core::RigStatus::ok) return finish_read(b);
         const auto left = std::chrono::duration_cast<std::chrono::microseconds>(deadline - Clock::now()).count();
         if (left <= 0)
-            return fail(core::RigStatus::timeout, "no sample from the device on " + c_.port + " for " +
-                                                      std::to_string(us(c_.link_timeout_s) / 1000) +
-                                                      " ms: the link is lost (stalled or disconnected device)");
+            return finish_read(
+                fail(core::RigStatus::timeout, "no sample from the device on " + c_.port + " for " +
+                                                   std::to_string(us(c_.link_timeout_s) / 1000) +
+                                                   " ms: the link is lost (stalled or disconnected device)"));
         const SerialStatus s = pump(left);
-        if (s == SerialStatus::disconnected || s == SerialStatus::error) return core::RigStatus::error;
+        if (s == SerialStatus::disconnected || s == SerialStatus::error) return finish_read(core::RigStatus::error);
     }
 }
 
 core::RigStatus SerialRig::write(double /*t*/, double /*period*/, const Eigen::VectorXd& u) {
     if (!active_) return fail(core::RigStatus::not_active, "write before activate()");
+    // One frame per sample received, never more: a held read brought no sample to answer (the
+    // device keeps its last PWM and flags LATE_CMD until the next received sample's command),
+    // and a sample already answered needs no second command (the stop after it is STOP).
+    if (!unanswered_) return core::RigStatus::ok;
     SerialStatus s;
     if (c_.mode == SerialMode::host) {
         std::uint8_t p[FS_COMMAND_SIZE];
@@ -342,6 +483,7 @@ core::RigStatus SerialRig::write(double /*t*/, double /*period*/, const Eigen::V
         return fail(s == SerialStatus::timeout ? core::RigStatus::timeout : core::RigStatus::error,
                     s == SerialStatus::disconnected ? "the serial line " + c_.port + " went away (unplugged?)"
                                                     : "writing to " + c_.port + ": " + port_.error());
+    unanswered_ = false;
     stats_->commands.fetch_add(1, std::memory_order_relaxed);
     const auto turn = std::chrono::duration_cast<std::chrono::microseconds>(Clock::now() - last_at_).count();
     const auto turn32 = static_cast<std::uint32_t>(std::clamp<std::int64_t>(turn, 0, 1000000000));

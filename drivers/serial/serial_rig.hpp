@@ -4,17 +4,23 @@
 // drivers/protocol/fulcrum_serial.h (docs/protocol.md).
 //
 //   configure()  open the line (raw 8N1 at `baud`), HELLO -> CAPS: the identity is checked
-//                (firmware major version 1, 14-bit encoders, PWM max 255, the period held)
+//                (a CAPS of 8 bytes, firmware major version 1, 14-bit encoders, PWM max 255, a
+//                shortest period > 0 us that the run's period is not under)
 //   activate()   CONFIGURE (period, mode, PWM limit, the device's own angle limits, zero
 //                counts, K in onboard mode) until its ACK, retried; the device starts ticking
 //   read(t)      blocks until the device's sample for loop sample k = t / period (the device
-//                is the time base: paces_itself()); a sample lost on the line is replaced by
-//                the one before (counted in lost_samples), so loop sample k stays device tick
-//                seq0 + k and the stored time is the device's
+//                is the time base: paces_itself()). Each sample's seq gap d (from the sample
+//                used before) is compared with its own clock's gap dt [us] in periods P,
+//                m = round(dt / P): d = 1 is the next sample; d > 1 with m >= d and
+//                (d - 1) P <= link_timeout_s is d - 1 samples lost on the line, each read as
+//                the sample before (held() true, counted in lost_samples), so loop sample k
+//                stays device tick seq0 + k and the stored time is the device's
 //   write(t, u)  host mode: COMMAND with the PWM of u through the plant's input path
 //                (Listing 3.6), answering the sample just read; the device applies it at its
 //                next tick: one sample of delay, always. Onboard mode: HEARTBEAT (the device
-//                computes u = -K (x - x_op) itself)
+//                computes u = -K (x - x_op) itself). At most one frame per sample received:
+//                nothing after a held read (the device holds its PWM, flags LATE_CMD), nothing
+//                a second time for a sample already answered
 //   deactivate() STOP until its ACK: the device confirms PWM 0; the line is closed
 // applied() is what the device reports it applied during the sample just read (its PWM in
 // volts, v_supply pwm / 255), in both modes.
@@ -22,9 +28,17 @@
 // Measurements: angle = wrap(count - zero) 2 pi / 16384 rad; the pendulum in (-pi, pi], the
 // arm unwrapped across turns. The real-time path (read, write) returns status codes:
 //   timeout  no sample for link_timeout_s (a stalled or silent device: the link is lost)
-//   error    the line went away (unplugged), a CRC-error burst (more than crc_burst bad
-//            frames in the last 100 samples), the device latched its watchdog or its limits,
-//            the device stalled (its clock jumped more than stall_periods between samples)
+//   error    found by this driver (fault_origin() host): the line went away (unplugged); a
+//            burst of bad frames (more than crc_burst damaged or malformed frames within the
+//            last 100 samples, the wait for the next one included, so noise without a single
+//            good sample trips it too), named malformed (valid CRC, wrong length for their
+//            type: another protocol version) when those are the most; the device's sample
+//            numbers going back (a repeated or older seq); its sample numbers jumping by d
+//            while its clock shows m < d periods, or more samples missing than link_timeout_s;
+//            its clock going back; its clock jumping more than stall_periods beyond the seqs
+//            (a stalled device). Reported by the device (fault_origin() device): its watchdog
+//            or its own limit latch. After a failed read every read fails the same way (no
+//            held rows across a fault).
 // last_error() says which, in words a student can act on.
 #include <Eigen/Dense>
 #include <array>
@@ -46,11 +60,11 @@ enum class SerialMode { host, onboard };
 const char* to_string(SerialMode mode);
 
 struct SerialRigConfig {
-    std::string port;                 // /dev/ttyACM0, or a pseudo-terminal
-    unsigned baud = 1000000;          // docs/protocol.md: 115200 cannot carry 1 kHz
+    std::string port;         // /dev/ttyACM0, or a pseudo-terminal
+    unsigned baud = 1000000;  // docs/protocol.md: 115200 cannot carry 1 kHz
     SerialMode mode = SerialMode::host;
-    double period_s = 0.001;          // the device's tick = the run's dt_s
-    double saturation_v = 12.0;       // the device's PWM limit is round(saturation_v 255 / v_supply)
+    double period_s = 0.001;                        // the device's tick = the run's dt_s
+    double saturation_v = 12.0;                     // the device's PWM limit is round(saturation_v 255 / v_supply)
     std::uint16_t arm_zero = 0, pendulum_zero = 0;  // encoder counts at angle 0 (calibration)
     double device_arm_limit_rad = 0, device_pendulum_limit_rad = 0;  // the firmware's own latch (0: none)
     // Onboard: u = -K (x - x_op) on the device [V per rad, rad/s], finite differences over
@@ -58,22 +72,24 @@ struct SerialRigConfig {
     Eigen::RowVector4d K = Eigen::RowVector4d::Zero();
     Eigen::Vector4d x_op = Eigen::Vector4d::Zero();
     int velocity_window = 1;
-    double link_timeout_s = 0.1;      // no sample for this long: the link is lost
-    double reply_timeout_s = 0.2;     // per try of HELLO, CONFIGURE, STOP
+    double link_timeout_s = 0.1;   // no sample for this long: the link is lost
+    double reply_timeout_s = 0.2;  // per try of HELLO, CONFIGURE, STOP
     int retries = 3;
-    int crc_burst = 20;               // bad frames in the last 100 samples that stop the run
-    int stall_periods = 10;           // the device's clock jumping this many periods more than the seqs say: stalled
+    int crc_burst = 20;      // bad (damaged or malformed) frames within the last 100 samples that stop the run
+    int stall_periods = 10;  // the device's clock jumping this many periods more than the seqs say: stalled
 };
 
 // What the line carried, for the dashboard's rig panel and the run's record. Written by the
 // run's thread, read by anyone (relaxed atomics: each figure is exact, a snapshot of several
 // is not atomic).
 struct LinkStats {
-    // samples: handed to the loop (a run stores samples + lost_samples rows).
-    std::atomic<std::uint64_t> samples{0}, commands{0}, frames_ok{0}, crc_errors{0}, cobs_errors{0},
-        version_errors{0}, lost_samples{0}, late_commands{0}, parity_errors{0}, bytes_in{0}, bytes_out{0};
+    // samples: handed to the loop (a run stores samples + lost_samples rows, lost_samples of
+    // them held). frames_ok: well-formed frames; malformed_frames: a valid CRC, but a type this
+    // version does not define or a length that is not its type's.
+    std::atomic<std::uint64_t> samples{0}, commands{0}, frames_ok{0}, crc_errors{0}, cobs_errors{0}, version_errors{0},
+        malformed_frames{0}, lost_samples{0}, late_commands{0}, parity_errors{0}, bytes_in{0}, bytes_out{0};
     std::atomic<std::uint32_t> turnaround_last_us{0}, turnaround_max_us{0};  // sample in -> command out
-    std::atomic<std::uint16_t> flags{0};           // of the last sample
+    std::atomic<std::uint16_t> flags{0};                                     // of the last sample
     std::atomic<std::uint16_t> firmware_version{0};
     std::atomic<bool> stop_confirmed{false};
 };
@@ -98,6 +114,8 @@ public:
     bool paces_itself() const override { return true; }
     double sample_age_s() const override { return age_s_; }
     const std::string& last_error() const override { return error_; }
+    core::FaultOrigin fault_origin() const override { return origin_; }
+    bool held() const override { return held_; }
 
     const SerialRigConfig& config() const { return c_; }
     std::shared_ptr<const LinkStats> stats() const { return stats_; }
@@ -112,17 +130,31 @@ private:
         fs_sample sample;
         std::uint16_t seq;
         Clock::time_point at;
+        bool checked;  // its seq and clock compared with the sample used before
     };
-    core::RigStatus fail(core::RigStatus s, std::string what);
+    // Damaged (CRC, COBS, version, overflow) and malformed frames so far, for the burst rule.
+    struct BadCount {
+        std::uint64_t damaged = 0, malformed = 0;
+    };
+    core::RigStatus fail(core::RigStatus s, std::string what);  // found here: fault_origin() host
+    core::RigStatus device_fault(std::string what);             // the device reported it: device
     // Reads what the line has within timeout_us and decodes it; a status other than ok or
     // timeout is a line failure (error_ set).
     SerialStatus pump(std::int64_t timeout_us);
     void on_frame(const fs_frame& f, Clock::time_point at);
+    void on_malformed(const fs_frame& f);
     SerialStatus send(std::uint8_t type, std::uint16_t seq, const std::uint8_t* payload, std::size_t n);
     // Sends until the answer (CAPS, or the ACK of this seq) comes, retrying.
     core::RigStatus request(std::uint8_t type, const std::uint8_t* payload, std::size_t n, std::uint8_t answer,
                             const char* what);
     core::RigStatus use(const Received& r);
+    // The sample after the one used last: its seq gap against its clock's gap.
+    core::RigStatus check_continuity(const Received& r);
+    BadCount bad_count() const;
+    // More than crc_burst bad frames since the mark 100 reads ago (or since activate()).
+    core::RigStatus check_burst();
+    // The end of a read: the burst rule, then this read's mark.
+    core::RigStatus finish_read(core::RigStatus s);
 
     std::unique_ptr<core::Plant> plant_;
     SerialRigConfig c_;
@@ -133,27 +165,33 @@ private:
     fs_decoder rx_{};
     std::shared_ptr<LinkStats> stats_;
     std::string error_;
+    core::FaultOrigin origin_ = core::FaultOrigin::none;
     Eigen::VectorXd y_, u_applied_, volts_;
 
     // Replies and samples as they arrive (a ring of the newest samples).
     static constexpr std::size_t kRing = 64;
     std::array<Received, kRing> ring_{};
     std::size_t ring_head_ = 0, ring_size_ = 0;
-    bool got_caps_ = false, got_ack_ = false, got_error_ = false;
+    bool got_caps_ = false, got_ack_ = false, got_error_ = false, got_malformed_ = false;
+    std::uint8_t malformed_type_ = 0, malformed_length_ = 0;  // of the last malformed frame
     fs_caps caps_{};
     fs_ack ack_{};
     fs_error device_error_{};
     std::uint16_t tx_seq_ = 0, command_seq_ = 0;
 
-    bool active_ = false, started_ = false;
+    bool active_ = false, started_ = false, held_ = false;
+    bool unanswered_ = false;                       // a sample received, no command / heartbeat for it yet
+    core::RigStatus failed_ = core::RigStatus::ok;  // the status of the read that ended the run
     std::uint16_t seq0_ = 0, last_seq_ = 0, last_real_seq_ = 0, newest_seq_ = 0;
     std::uint32_t last_t_us_ = 0;
     Clock::time_point last_at_{};
     double age_s_ = 0.0;
     std::int64_t last_arm_count_ = 0, arm_turn_counts_ = 0;
-    // Bad frames at each of the last 100 samples, for the burst check.
-    std::array<std::uint64_t, 100> bad_at_{};
-    std::uint64_t used_ = 0;
+    // Bad frames at the end of each of the last 100 reads (held or not), and at activate(),
+    // for the burst rule.
+    std::array<BadCount, 100> bad_marks_{};
+    BadCount bad_base_{};
+    std::uint64_t used_ = 0, reads_ = 0;
 };
 
 }  // namespace fulcrum::drivers
