@@ -101,22 +101,37 @@ TEST_CASE(
     b.start();
     b.steady(5);
     REQUIRE(b.dev.sample(static_cast<std::uint16_t>(kSeq0 + 4 + 30000), kT0 + 5 * kPus));
-    const RigStatus s = b.read(5);
+    // On as a loop would go: a write after every ok read, until a read fails (at most 300).
+    int failed_at = -1, held = 0;
+    RigStatus s = RigStatus::ok;
+    std::string error;
+    for (int k = 5; k < 300; ++k) {
+        s = b.read(k);
+        if (s != RigStatus::ok) {
+            failed_at = k;
+            error = b.rig->last_error();
+            break;
+        }
+        held += b.rig->held();
+        b.write(k);
+    }
+    CHECK(failed_at == 5);
     CHECK(s == RigStatus::error);
+    CHECK(held == 0);
     CHECK_FALSE(b.rig->held());
-    CHECK_THAT(b.rig->last_error(),
-               Contains("the device's sample numbers jumped by 30000 while its clock moved 1000 us"));
+    CHECK_THAT(error, Contains("the device's sample numbers jumped by 30000 while its clock moved 1000 us"));
     CHECK(b.rig->fault_origin() == FaultOrigin::host);
     CHECK(b.stat(b.rig->stats()->lost_samples) == 0);
     CHECK(b.stat(b.rig->stats()->samples) == 5);
-    // Whatever the loop does next, a held row cannot come of it.
-    CHECK(b.read(6) != RigStatus::ok);
+    // A read after the fault fails again: no held row can come of it.
+    CHECK(b.read(6) == RigStatus::error);
     CHECK_FALSE(b.rig->held());
     b.stop();
-    // 6 samples went out; the host answered the 5 it used and the faulty one with the stop's
-    // zero, each once.
+    // 6 samples went out; the host answered the 5 it used, and the faulty one at most with the
+    // stop's zero: never more commands than samples, none for the same sample twice.
     const auto commands = b.dev.commands();
     CHECK(commands.size() <= 6);
+    CHECK(commands.size() >= 5);
     std::set<std::uint16_t> answered;
     for (const auto& c : commands) answered.insert(c.for_seq);
     CHECK(answered.size() == commands.size());
