@@ -434,6 +434,8 @@ core::RigStatus SerialRig::read(double t, double period) {
                 continue;
             }
             if (ahead > 0) {  // sample k was lost on the line (the clock says so): hold the last one
+                // The burst rule first, so that lost_samples counts only rows the loop stores.
+                if (const core::RigStatus b = check_burst(); b != core::RigStatus::ok) return finish_read(b);
                 stats_->lost_samples.fetch_add(1, std::memory_order_relaxed);
                 last_seq_ = expected;
                 age_s_ = 0.0;

@@ -217,7 +217,7 @@ TEST_CASE(
     "[drivers][serial_rig]") {
     Bench b;
     b.start();
-    int sent_ok = 0, sent_malformed = 0, failed_at = -1;
+    int sent_ok = 0, sent_malformed = 0, failed_at = -1, held_reads = 0;
     REQUIRE(b.dev.sample(kSeq0, kT0));
     ++sent_ok;
     for (int k = 0; k < 200 && failed_at < 0; k += 2) {
@@ -234,6 +234,7 @@ TEST_CASE(
                 break;
             }
             CHECK(b.rig->held() == (j == k + 1));
+            held_reads += b.rig->held();
             b.write(j);
         }
     }
@@ -252,6 +253,7 @@ TEST_CASE(
     // frames_ok: the CAPS, the two ACKs (CONFIGURE, STOP) and the well-formed samples only.
     CHECK(st.frames_ok.load() == static_cast<std::uint64_t>(3 + sent_ok));
     CHECK(st.crc_errors.load() == 0);
+    CHECK(st.lost_samples.load() == static_cast<std::uint64_t>(held_reads));  // the rows held, none more
 }
 
 TEST_CASE(
