@@ -68,10 +68,25 @@ SerialRig::SerialRig(const core::Plant& plant, SerialRigConfig config)
     if (!(std::abs(period_us - std::round(period_us)) < 1e-6) || period_us < FW_MIN_PERIOD_US || period_us > 65535)
         throw std::invalid_argument("the device ticks on whole microseconds from " + std::to_string(FW_MIN_PERIOD_US) +
                                     " to 65535 us");
+    // Above 32767 us the ATmega2560's timer counts in 4 us steps (docs/protocol.md, CONFIGURE
+    // field 1): a period off that grid would run a different period, so the device refuses it.
+    if (period_us > 32767 && std::llround(period_us) % 4 != 0)
+        throw std::invalid_argument("above 32767 us the device ticks on multiples of 4 us: " +
+                                    std::to_string(std::llround(period_us)) + " us is not one");
     if (c_.velocity_window < 1 || c_.velocity_window > static_cast<int>(FW_MAX_WINDOW))
         throw std::invalid_argument("the firmware's velocity window is 1 to 16 samples");
     for (const auto& p : plant_->parameters())
         if (p.name == "v_supply") v_supply_ = p.value;
+    // Onboard K travels in PWM counts per rad (K_V 255 / v_supply, CONFIGURE fields 9-12): the
+    // device refuses a gain it cannot hold, so the host refuses it first, with its units.
+    if (c_.mode == SerialMode::onboard)
+        for (int i = 0; i < 4; ++i) {
+            const double counts = c_.K(i) * 255.0 / v_supply_;
+            if (!std::isfinite(counts) || std::abs(counts) > FW_MAX_GAIN)
+                throw std::invalid_argument("onboard K[" + std::to_string(i) + "] = " + std::to_string(c_.K(i)) +
+                                            " V per state unit is " + std::to_string(counts) +
+                                            " PWM counts, past the firmware's 1e6");
+        }
     pwm_limit_ = std::clamp(static_cast<int>(std::lround(c_.saturation_v * 255.0 / v_supply_)), 0, 255);
     const auto names = plant_->state_names();
     const auto units = plant_->state_units();

@@ -7,6 +7,7 @@
 
 #include <catch2/catch.hpp>
 #include <chrono>
+#include <cmath>
 #include <cstdint>
 #include <memory>
 #include <random>
@@ -405,4 +406,28 @@ TEST_CASE(
     CHECK(safe.trip() == trip);
     safe.write(3 * kP, kP, u);
     CHECK(safe.deactivate() == RigStatus::ok);
+}
+
+TEST_CASE("serial rig: the host refuses the CONFIGURE fields the firmware refuses, before sending (docs/protocol.md fields 1 and 9-12)",
+          "[drivers][serial_rig]") {
+    const fulcrum::core::Furuta plant;
+    SerialRigConfig c = config_for("/dev/null");
+    // Field 1: above 32767 us the chip's timer counts 4 us: 40001 us is off that grid, 40000 on it.
+    c.period_s = 0.040001;
+    CHECK_THROWS_WITH(SerialRig(plant, c), Contains("multiples of 4 us") && Contains("40001 us"));
+    c.period_s = 0.040000;
+    CHECK_NOTHROW(SerialRig(plant, c));
+    // Fields 9-12: onboard K in PWM counts (K 255 / v_supply, v_supply 12 V): 47,000 V/rad is
+    // 998,750 counts (held), 47,100 V/rad 1,000,875 (past 1e6), NaN never.
+    c.period_s = kP;
+    c.mode = fulcrum::drivers::SerialMode::onboard;
+    c.K << 0, 47000, 0, 0;
+    CHECK_NOTHROW(SerialRig(plant, c));
+    c.K << 0, 0, 47100, 0;
+    CHECK_THROWS_WITH(SerialRig(plant, c), Contains("onboard K[2]") && Contains("past the firmware's 1e6"));
+    c.K << std::nan(""), 0, 0, 0;
+    CHECK_THROWS_WITH(SerialRig(plant, c), Contains("onboard K[0]"));
+    // Host mode sends K = 0 whatever the spec's gain: nothing to refuse there.
+    c.mode = fulcrum::drivers::SerialMode::host;
+    CHECK_NOTHROW(SerialRig(plant, c));
 }
