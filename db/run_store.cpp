@@ -84,6 +84,23 @@ CREATE TABLE identification_runs(
   PRIMARY KEY(identification_id, role, run_id));
 CREATE INDEX identification_runs_by_run ON identification_runs(run_id);
 )sql",
+    // 4 -> 5: a physical rig's fault latch and counts (db/rig_latch_rows.cpp), so that a rig
+    // that tripped is still latched after a restart. Keyed by the server's rig id; driver and
+    // address are what the id was made of: a later id scheme re-keys these rows from them
+    // (one UPDATE in a new migration), it never drops them.
+    R"sql(
+CREATE TABLE rig_latches(
+  rig_id     TEXT PRIMARY KEY,
+  driver     TEXT NOT NULL,
+  address    TEXT NOT NULL,
+  state      TEXT NOT NULL CHECK(state IN ('idle','fault')),
+  fault      TEXT NOT NULL DEFAULT '',
+  fault_at   TEXT,
+  run_id     INTEGER,
+  faults     INTEGER NOT NULL DEFAULT 0,
+  runs       INTEGER NOT NULL DEFAULT 0,
+  updated_at TEXT NOT NULL);
+)sql",
 };
 constexpr int kMigrationCount = static_cast<int>(sizeof kMigrations / sizeof kMigrations[0]);
 static_assert(kMigrationCount == RunStore::kSchemaVersion, "one migration per schema version");
@@ -254,16 +271,6 @@ RunStore::RunStore(const std::string& path)
 }
 
 bool RunStore::on_disk() const { return !(path_.empty() || path_ == ":memory:" || path_.rfind("file:", 0) == 0); }
-
-template <class F>
-auto RunStore::freeing(const std::string& operation, F&& write) -> decltype(write()) {
-    try {
-        return write();
-    } catch (const Error& e) {
-        if (!e.full() || !release_ballast(operation + " (" + e.what() + ")")) throw;
-    }
-    return write();
-}
 
 bool RunStore::release_ballast(const std::string& why) {
     std::lock_guard<std::mutex> lock(space_mutex_);

@@ -13,8 +13,8 @@
 // timeout (kBusyTimeoutMs). Every statement is prepared once and bound; no SQL is built
 // from values.
 //
-// Schema (version 4 = version 1 + runs.layout (v2) + runs.deleting (v3) + the
-// identifications (v4), below); the file runs with
+// Schema (version 5 = version 1 + runs.layout (v2) + runs.deleting (v3) + the
+// identifications (v4) + the rigs' latches (v5), below); the file runs with
 // auto_vacuum=INCREMENTAL (an older file is vacuumed once, on open, to get it):
 //
 //   CREATE TABLE runs(
@@ -55,6 +55,16 @@
 //     identification_id INTEGER NOT NULL REFERENCES identifications(id) ON DELETE CASCADE,
 //     run_id INTEGER NOT NULL, role TEXT NOT NULL CHECK(role IN ('estimation','validation')),
 //     PRIMARY KEY(identification_id, role, run_id));
+//   CREATE TABLE rig_latches(                -- v5: a physical rig's fault latch and counts
+//     rig_id TEXT PRIMARY KEY,                 -- the server's id, "serial-ttyACM0"
+//     driver TEXT NOT NULL, address TEXT NOT NULL,  -- "serial", "/dev/ttyACM0": what the id
+//                                              --   was made of, for a change of the id scheme
+//     state TEXT NOT NULL CHECK(state IN ('idle','fault')),
+//     fault TEXT NOT NULL DEFAULT '',          -- the reason ('' when idle)
+//     fault_at TEXT,                           -- UTC ISO 8601, when it latched (NULL when idle)
+//     run_id INTEGER,                          -- the run that tripped it (NULL when idle)
+//     faults INTEGER NOT NULL DEFAULT 0, runs INTEGER NOT NULL DEFAULT 0,  -- counts, kept by a reset
+//     updated_at TEXT NOT NULL);               -- UTC, ms, the last write
 //
 // Samples are written as chunks, one transaction per append_samples() call (the server
 // batches ~100-1000 rows per call). Chunks are contiguous: a chunk must start at the run's
@@ -113,6 +123,22 @@ struct IdentificationRow {
     std::vector<std::int64_t> estimation_runs, validation_runs;  // stored runs it used
 };
 
+// A physical rig's latch as stored (db/rig_latch_rows.cpp, table rig_latches). Keyed by the
+// server's rig id; driver and address are what the id was made of, kept so that a later id
+// scheme can re-key the stored rows by a migration.
+struct RigLatchRow {
+    std::string rig_id;       // "serial-ttyACM0"
+    std::string driver;       // "serial"
+    std::string address;      // "/dev/ttyACM0": the port
+    std::string state;        // "idle" or "fault" (a running rig is never stored as such)
+    std::string fault;        // fault: the reason; idle: empty
+    std::string fault_at;     // fault: UTC ISO 8601, when it latched; idle: empty
+    std::int64_t run_id = 0;  // fault: the run that tripped it; idle: 0
+    std::int64_t faults = 0;  // faults latched on this rig since its row was made
+    std::int64_t runs = 0;    // runs taken on it since then
+    std::string updated_at;   // set by the store on each save (UTC, ms); ignored by save
+};
+
 struct RunRow {
     std::int64_t id = 0;
     std::string created;  // UTC ISO 8601 with milliseconds
@@ -133,7 +159,7 @@ struct RunRow {
 
 class RunStore {
 public:
-    static constexpr int kSchemaVersion = 4;
+    static constexpr int kSchemaVersion = 5;
     // How long a write waits for another connection's lock before failing with a transient
     // Error (SQLITE_BUSY): short, since the store's mutex is held meanwhile.
     static constexpr int kBusyTimeoutMs = 200;
@@ -282,12 +308,32 @@ public:
     std::vector<IdentificationRow> list_identifications(std::int64_t limit = 50, std::int64_t offset = 0);
     std::int64_t count_identifications();
 
+    // ---- the rigs' fault latches (db/rig_latch_rows.cpp) -------------------------------
+    // Every stored row, by rig_id: rigs the server does not declare now included (a rig
+    // unplugged for a day keeps its latch; the caller picks the ones it declares).
+    std::vector<RigLatchRow> rig_latches();
+    // Writes the row for row.rig_id (insert or replace), in one statement, stamping updated_at.
+    // A latch is a write that ends something: it is stored on a full disk too (the ballast is
+    // released for it, as for a run's end), and never waits for the disk reserve. A reset is
+    // this call with state "idle" (fault, fault_at, run_id cleared; the counts kept).
+    // std::invalid_argument naming the field: an empty rig_id, driver or address, a state other
+    // than idle/fault, a fault without its reason, time or run, negative counts. db::Error
+    // (transient(): busy, full(): the disk) when it cannot be stored; nothing is written then.
+    void save_rig_latch(const RigLatchRow& row);
+
 private:
     void mark_interrupted();
     // Runs `write` (which takes the lock itself); on SQLITE_FULL releases the ballast, when
     // held, and runs it once more.
     template <class F>
-    auto freeing(const std::string& operation, F&& write) -> decltype(write());
+    auto freeing(const std::string& operation, F&& write) -> decltype(write()) {
+        try {
+            return write();
+        } catch (const Error& e) {
+            if (!e.full() || !release_ballast(operation + " (" + e.what() + ")")) throw;
+        }
+        return write();
+    }
     // Deletes the ballast file, logging why (once per release); false when none was held.
     bool release_ballast(const std::string& why);
     bool on_disk() const;

@@ -152,3 +152,44 @@ TEST_CASE(
     CHECK(store.get(id)->status == "interrupted");
     CHECK(store.unscored_interrupted() == std::vector<std::int64_t>{id});
 }
+
+TEST_CASE("run store: a rig's latch is stored on a full disk, past the reserve, and read back after reopening",
+          "[db][full_disk][rig_latch]") {
+    SmallDisk disk;
+    if (!disk.mounted) {
+        WARN("skipped: " << disk.why);
+        return;
+    }
+    const std::string path = disk.path + "/fulcrum.db";
+    fulcrum::db::RigLatchRow latch;
+    latch.rig_id = "serial-ttyACM0";
+    latch.driver = "serial";
+    latch.address = "/dev/ttyACM0";
+    latch.state = "fault";
+    latch.fault = "the link is lost: no sample for 100 ms";
+    latch.fault_at = "2025-01-31T12:34:56Z";
+    latch.run_id = 3;
+    latch.faults = 1;
+    latch.runs = 3;
+    {
+        RunStore store(path);
+        store.set_space(4u << 20, 2u << 20);  // the reserve holds the ballast: appends stop before it
+        REQUIRE(store.ballast_held());
+        const auto id = store.create_run("big", "seesaw", json::object(), three_columns());
+        CHECK(fill_with_samples(store, id) > 20);
+        store.checkpoint();  // the WAL truncated: the latch needs new room on the disk
+        disk.fill();
+        REQUIRE(disk.free_bytes() == 0);
+        CHECK_THROWS_AS(store.check_reserve(1), Error);  // data would be refused now
+        REQUIRE(store.ballast_held());
+        store.save_rig_latch(latch);  // a latch is not: the ballast makes room
+        CHECK_FALSE(store.ballast_held());
+    }
+    disk.unfill();
+    RunStore store(path);
+    const auto rows = store.rig_latches();
+    REQUIRE(rows.size() == 1);
+    CHECK(rows[0].state == "fault");
+    CHECK(rows[0].fault == latch.fault);
+    CHECK(rows[0].run_id == 3);
+}

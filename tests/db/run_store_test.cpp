@@ -148,8 +148,8 @@ TEST_CASE("run store: a fresh file is migrated, in WAL mode, and keeps its data 
     std::int64_t id = 0;
     {
         RunStore store(path);
-        CHECK(RunStore::kSchemaVersion == 4);
-        CHECK(store.schema_version() == 4);
+        CHECK(RunStore::kSchemaVersion == 5);
+        CHECK(store.schema_version() == 5);
         CHECK(store.interrupted_on_open().empty());
         id = store.create_run("first", "seesaw", json{{"plant", "seesaw"}, {"dt_s", 0.001}}, layout);
         const double rows[] = {0, 1.5, 0, 0.001, 2.5, 1};
@@ -157,13 +157,13 @@ TEST_CASE("run store: a fresh file is migrated, in WAL mode, and keeps its data 
     }
     {
         Raw raw(path);
-        CHECK(raw.integer("PRAGMA user_version") == 4);
+        CHECK(raw.integer("PRAGMA user_version") == 5);
         CHECK(raw.text("PRAGMA journal_mode") == "wal");
         CHECK(raw.text("SELECT columns FROM runs") == R"(["t","x","mode"])");
         CHECK(json::parse(raw.text("SELECT layout FROM runs")) == layout);
     }
     RunStore again(path);
-    CHECK(again.schema_version() == 4);
+    CHECK(again.schema_version() == 5);
     const auto r = again.get(id);
     REQUIRE(r);
     CHECK(r->name == "first");
@@ -198,7 +198,8 @@ TEST_CASE("run store: an empty SQLite file is migrated, a newer schema is refuse
         RunStore store(path);
         FAIL("opened a file of schema version 99");
     } catch (const Error& e) {
-        CHECK(std::string(e.what()) == "migrate " + path + ": schema version 99 is newer than this build's 4");
+        CHECK(std::string(e.what()) == "migrate " + path + ": schema version 99 is newer than this build's " +
+                                           std::to_string(RunStore::kSchemaVersion));
     }
     // The refused open released its lock and left the file alone.
     Raw raw(path);
@@ -258,7 +259,7 @@ INSERT INTO samples VALUES(1, 0, 2, 3,
         CHECK(raw.integer("PRAGMA user_version") == 1);
     }
     RunStore store(path);
-    CHECK(store.schema_version() == 4);
+    CHECK(store.schema_version() == 5);
     CHECK(store.interrupted_on_open() == std::vector<std::int64_t>{2});  // v1's running run, as always
     const auto old = store.get(1);
     REQUIRE(old);
@@ -284,7 +285,7 @@ INSERT INTO samples VALUES(1, 0, 2, 3,
     CHECK(store.count() == 3);
 
     Raw raw(path);
-    CHECK(raw.integer("PRAGMA user_version") == 4);
+    CHECK(raw.integer("PRAGMA user_version") == 5);
     CHECK(raw.text("SELECT name FROM pragma_table_info('runs') WHERE cid=14") == "layout");
     CHECK(raw.text("SELECT typeof(layout) FROM runs WHERE id=1") == "null");
 }
@@ -878,7 +879,7 @@ TEST_CASE("run store: the lock goes with the store, reopening finds nothing new 
 TEST_CASE("run store: an in-memory store works without a lock or WAL", "[db]") {
     RunStore a(":memory:");
     RunStore b(":memory:");  // each its own database: no lock to conflict on
-    CHECK(a.schema_version() == 4);
+    CHECK(a.schema_version() == 5);
     const auto id = a.create_run("", "seesaw", json::object(), layout_of({"t", "x", "mode"}));
     append_all(a, id, 25, 10, 3);
     CHECK(check_samples(a, id) == 25);
