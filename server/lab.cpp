@@ -148,7 +148,9 @@ void Lab::admit(const requests::PreparedRun& run) {
 }
 
 Lab::Lab(Server& server, const std::string& db_path)
-    : server_(server), store_(std::make_unique<db::RunStore>(db_path)), rigs_(server.config().serial_ports) {
+    : server_(server),
+      store_(std::make_unique<db::RunStore>(db_path)),
+      rigs_(server.config().serial_ports, store_.get()) {
     if (server_.config().max_db_bytes) store_->set_max_bytes(server_.config().max_db_bytes);
     store_->set_space(server_.config().disk_reserve_bytes, server_.config().store_ballast_bytes);
     if (store_->read_only())
@@ -158,7 +160,10 @@ Lab::Lab(Server& server, const std::string& db_path)
     // Recovery and purges run in the background: the server listens at once.
     janitor_ = std::make_unique<StoreJanitor>(
         *store_, [this](std::int64_t id) { return manager_->running(id); }, server_.config().max_samples_per_run,
-        [this] { store_lost_ends(); });
+        [this] {
+            store_lost_ends();
+            rigs_.store_pending();  // rig states a run's end could not store (logged when lost)
+        });
     identify_ = std::make_unique<IdentifyJobs>(server_, *store_);
     add_routes();
 }
@@ -167,6 +172,11 @@ Lab::~Lab() {
     stop_all();
     identify_.reset();  // cancels and joins its jobs, which read the store
     janitor_.reset();
+    // The runs stopped above released their rigs; what the store could not take is lost now.
+    if (const std::size_t unstored = rigs_.store_pending())
+        log::error("lab", std::to_string(unstored) +
+                              " rig state(s) could not be stored before the server stopped (logged above): the next "
+                              "start shows those rigs as the store last had them; check them before running");
 }
 
 bool Lab::maintenance_idle(double timeout_s) { return janitor_->idle(timeout_s); }
@@ -434,11 +444,13 @@ void Lab::add_routes() {
     });
     router.add("GET", "/api/rigs/{id}",
                [this](const Request&, const Params& p) { return json_response(200, rigs_.get(p.at("id"))); });
-    router.add("POST", "/api/rigs/{id}/reset", [this](const Request&, const Params& p) {
-        nlohmann::json j = rigs_.reset(p.at("id"));
-        log::info("lab", "rig " + p.at("id") + " reset by the user: its fault is cleared");
-        return json_response(200, j);
-    });
+    // The reset is stored before it clears the latch: a store that cannot take it is a 503
+    // (busy) or 507 (full) and the rig stays latched.
+    router.add("POST", "/api/rigs/{id}/reset", store_guarded([this](const Request&, const Params& p) {
+                   nlohmann::json j = rigs_.reset(p.at("id"));
+                   log::info("lab", "rig " + p.at("id") + " reset by the user: its fault is cleared");
+                   return json_response(200, j);
+               }));
     // The health check says whether the store takes writes (a store opened read-only on a full
     // disk is still a live server: 200, "store": "read_only" with the reason).
     router.set_health_fields([this] {

@@ -9,9 +9,11 @@
 //                                        samples are purged in the background (StoreJanitor)
 //   GET    /api/runs/{id}/samples.csv   the CSV of fulcrum simulate --csv (attachment)
 //   GET    /api/rigs                    the physical rigs (fulcrum serve --rig): state idle,
-//                                        running or fault, the live link statistics
+//                                        running or fault (latched in the store: it survives
+//                                        a restart), the live link statistics
 //   GET    /api/rigs/{id}                one of them
-//   POST   /api/rigs/{id}/reset          clears a latched fault (409 while a run holds it)
+//   POST   /api/rigs/{id}/reset          clears a latched fault, in the store first (409 while
+//                                        a run holds it; 503/507 when the store cannot take it)
 //   POST   /api/runs/import             a measured run from CSV (server/run_import.hpp)
 //   ...    /api/identify, /ws/identify   identification jobs (server/identify_jobs.hpp)
 //   WS     /ws/runs/{id}[?from=start|now]

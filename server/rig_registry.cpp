@@ -4,6 +4,8 @@
 #include <chrono>
 #include <ctime>
 
+#include "core/log/logger.hpp"
+#include "db/run_store.hpp"
 #include "server/router.hpp"
 
 namespace fulcrum::server {
@@ -26,7 +28,7 @@ std::string RigRegistry::id_of_port(const std::string& port) {
     return "serial-" + rest;
 }
 
-RigRegistry::RigRegistry(const std::vector<std::string>& serial_ports) {
+RigRegistry::RigRegistry(const std::vector<std::string>& serial_ports, db::RunStore* store) : store_(store) {
     for (const auto& p : serial_ports) {
         Entry e;
         e.id = id_of_port(p);
@@ -34,6 +36,79 @@ RigRegistry::RigRegistry(const std::vector<std::string>& serial_ports) {
         e.info = {{"driver", "serial"}, {"port", p}};
         rigs_[e.id] = std::move(e);
     }
+    if (store_) load();
+}
+
+void RigRegistry::load() {
+    // Every stored row is read; only the declared rigs' are applied. The others stay in the
+    // file as they are: a rig left out of this start keeps its latch for the next.
+    for (const db::RigLatchRow& row : store_->rig_latches()) {
+        const auto it = rigs_.find(row.rig_id);
+        if (it == rigs_.end()) continue;
+        Entry& e = it->second;
+        if (row.address != e.port)
+            log::warn("rigs", "rig " + e.id + " is " + e.port + " now; its stored latch was written for " +
+                                  row.address + " (the same id): it applies");
+        e.runs = static_cast<std::uint64_t>(row.runs);
+        e.faults = static_cast<std::uint64_t>(row.faults);
+        if (row.state != "fault") continue;
+        e.state = "fault";
+        e.fault = row.fault;
+        e.fault_at = row.fault_at;
+        e.run_id = row.run_id;
+        e.restored = true;
+        log::warn("rigs", "rig " + e.id + " (" + e.port + ") is latched in fault since run " +
+                              std::to_string(e.run_id) + " (" + e.fault_at + ", before this start): " + e.fault +
+                              ". Check the rig, then reset it (POST /api/rigs/" + e.id + "/reset)");
+    }
+}
+
+db::RigLatchRow RigRegistry::row_of(const Entry& e, const std::string& state) const {
+    db::RigLatchRow r;
+    r.rig_id = e.id;
+    r.driver = "serial";
+    r.address = e.port;
+    r.state = state;
+    if (state == "fault") {
+        r.fault = e.fault;
+        r.fault_at = e.fault_at;
+        r.run_id = e.run_id;
+    }
+    r.faults = static_cast<std::int64_t>(e.faults);
+    r.runs = static_cast<std::int64_t>(e.runs);
+    return r;
+}
+
+bool RigRegistry::persist(Entry& e) {
+    if (!store_) return true;
+    const std::string what = e.state == "fault" ? "the fault latch of rig " + e.id + " (run " +
+                                                      std::to_string(e.run_id) + ": " + e.fault + ")"
+                                                : "the state of rig " + e.id + " (idle)";
+    try {
+        store_->save_rig_latch(row_of(e, e.state));
+    } catch (const std::exception& ex) {
+        // db::Error above all (busy, a full disk past the ballast); whatever it is, the state
+        // holds in memory and is tried again, and the log says so once.
+        e.stored = false;
+        if (!e.unstored_said)
+            log::error("rigs", what + " could not be stored (" + ex.what() +
+                                   "): it holds in this process and is stored once the store takes it; "
+                                   "a restart before then would not know it");
+        e.unstored_said = true;
+        return false;
+    }
+    if (!e.stored) log::info("rigs", what + " is stored now");
+    e.stored = true;
+    e.unstored_said = false;
+    return true;
+}
+
+std::size_t RigRegistry::store_pending() {
+    std::lock_guard<std::mutex> lock(mutex_);
+    std::size_t left = 0;
+    for (auto& [id, e] : rigs_)
+        if (!e.stored && e.state != "running" && !persist(e)) ++left;
+    return left;
 }
 
 const RigRegistry::Entry& RigRegistry::checked(const std::string& port) const {
@@ -49,12 +124,15 @@ const RigRegistry::Entry& RigRegistry::checked(const std::string& port) const {
     }
     const Entry& e = it->second;
     if (e.state == "running")
-        throw HttpError{409, "the rig " + e.id + " (" + e.port + ") is in use by run " + std::to_string(e.run_id) +
-                                 ": one run at a time per rig",
+        throw HttpError{409,
+                        "the rig " + e.id + " (" + e.port + ") is in use by run " + std::to_string(e.run_id) +
+                            ": one run at a time per rig",
                         "rig.port", "busy"};
     if (e.state == "fault")
-        throw HttpError{409, "the rig " + e.id + " is latched in fault since run " + std::to_string(e.run_id) + ": " +
-                                 e.fault + ". Check the rig, then reset it (POST /api/rigs/" + e.id + "/reset)",
+        throw HttpError{409,
+                        "the rig " + e.id + " is latched in fault since run " + std::to_string(e.run_id) + " (" +
+                            e.fault_at + (e.restored ? ", before this server started" : "") + "): " + e.fault +
+                            ". Check the rig, then reset it (POST /api/rigs/" + e.id + "/reset)",
                         "rig.port", "fault"};
     return e;
 }
@@ -92,6 +170,8 @@ bool RigRegistry::release(std::int64_t run_id, const std::string& status, const 
     } else {
         e.state = "idle";
     }
+    e.restored = false;
+    persist(e);  // kept in memory (and retried) when the store cannot take it
     return true;
 }
 
@@ -101,8 +181,15 @@ nlohmann::json RigRegistry::reset(const std::string& id) {
     if (it == rigs_.end()) throw HttpError{404, "no rig " + id.substr(0, 100), "id", "not_found"};
     Entry& e = it->second;
     if (e.state == "running")
-        throw HttpError{409, "the rig " + e.id + " is running run " + std::to_string(e.run_id) + ": stop it first", "id",
-                        "busy"};
+        throw HttpError{409, "the rig " + e.id + " is running run " + std::to_string(e.run_id) + ": stop it first",
+                        "id", "busy"};
+    // The store first: a reset it cannot take throws here, and the latch holds. An idle rig
+    // the store already has idle has nothing to clear.
+    if (store_ && (e.state != "idle" || !e.stored)) store_->save_rig_latch(row_of(e, "idle"));
+    if (!e.stored) log::info("rigs", "rig " + e.id + " is reset before its latch was stored; the store has it idle");
+    e.stored = true;
+    e.unstored_said = false;
+    e.restored = false;
     e.state = "idle";
     e.fault.clear();
     e.fault_at.clear();
@@ -110,10 +197,15 @@ nlohmann::json RigRegistry::reset(const std::string& id) {
 }
 
 nlohmann::json RigRegistry::to_json(const Entry& e) const {
-    nlohmann::json j = {{"id", e.id},     {"driver", "serial"}, {"port", e.port}, {"state", e.state},
+    nlohmann::json j = {{"id", e.id},     {"driver", "serial"}, {"port", e.port},    {"state", e.state},
                         {"info", e.info}, {"runs", e.runs},     {"faults", e.faults}};
     j["run_id"] = e.state == "idle" && e.run_id == 0 ? nlohmann::json() : nlohmann::json(e.run_id);
-    if (e.state == "fault") j["fault"] = {{"reason", e.fault}, {"at", e.fault_at}, {"run_id", e.run_id}};
+    if (e.state == "fault")
+        j["fault"] = {{"reason", e.fault},
+                      {"at", e.fault_at},
+                      {"run_id", e.run_id},
+                      {"stored", e.stored},       // false: not in the store yet (it is retried)
+                      {"restored", e.restored}};  // latched before this start, loaded from the store
     j["link"] = e.link ? e.link() : e.last_link;
     return j;
 }
