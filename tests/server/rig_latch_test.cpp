@@ -4,6 +4,7 @@
 // server is stopped and started again on the same database, and the rig must still be latched.
 #include <catch2/catch.hpp>
 #include <chrono>
+#include <memory>
 #include <thread>
 
 #include "drivers/virtual/virtual_device.hpp"
@@ -73,6 +74,23 @@ std::size_t occurrences(const std::string& text, const std::string& what) {
     std::size_t n = 0;
     for (auto at = text.find(what); at != std::string::npos; at = text.find(what, at + 1)) ++n;
     return n;
+}
+
+// A balancing run on the rig at `port`, then, half a second in, the disk taken to the last
+// byte (Tmpfs::take_everything: no WAL slack, no ballast; `held_open` keeps its connection):
+// the run's samples cannot be stored, so it is stopped and ends failed, and the rig's latch
+// cannot be stored either. The run's id, or 0 when it had ended before the disk was taken (the
+// firmware's watchdog, on a machine that held the host off: the caller tries again).
+std::int64_t run_then_take_the_disk(ServeFixture& s, const Tmpfs& fs, const std::string& port,
+                                    std::unique_ptr<RawSqlite>& held_open) {
+    const Reply started = s.post("/api/runs", balancing_run(port, 30));
+    REQUIRE(started.status == 201);
+    const std::int64_t run = started.json_body()["id"];
+    std::this_thread::sleep_for(std::chrono::milliseconds(500));
+    if (rig_state(s, fulcrum::server::RigRegistry::id_of_port(port))["state"] != "running") return 0;
+    held_open = fs.take_everything(s.db);
+    REQUIRE(fs.free_bytes() == 0);
+    return run;
 }
 
 void restart(ServeFixture& s, const std::vector<std::string>& args) {
@@ -176,9 +194,7 @@ TEST_CASE(
     "a latch the full disk cannot take is kept and shown unstored, a reset is a 507, and it is stored when space "
     "returns",
     "[server][rig][latch][full_disk]") {
-    // The database on a 40 MiB tmpfs of the test's own: a balancing run, then the disk taken to
-    // the last byte (Tmpfs::take_everything: no WAL slack, no ballast). The run's samples cannot
-    // be stored, so it is stopped and ends failed, and the rig's latch cannot be stored either.
+    // The database on a 40 MiB tmpfs of the test's own, taken to the last byte mid-run.
     Tmpfs fs(40);
     REQUIRE_TMPFS(fs);
     constexpr int kAttempts = 4;
@@ -189,17 +205,12 @@ TEST_CASE(
         const std::string db = fs.path + "/attempt-" + std::to_string(attempt) + ".db";
         const std::vector<std::string> args{"--rig", device.path(), "--limit", "disk_reserve_bytes=0"};
         ServeFixture s(args, {}, 0, db);
-        const Reply started = s.post("/api/runs", balancing_run(device.path(), 30));
-        REQUIRE(started.status == 201);
-        const std::int64_t run = started.json_body()["id"];
-        std::this_thread::sleep_for(std::chrono::milliseconds(500));
-        if (rig_state(s, id)["state"] != "running" && attempt < kAttempts) {
-            // The firmware's watchdog tripped it first (this machine held the host off).
+        std::unique_ptr<RawSqlite> held_open;
+        const std::int64_t run = run_then_take_the_disk(s, fs, device.path(), held_open);
+        if (run == 0 && attempt < kAttempts) {
             WARN("attempt " << attempt << ": the run ended before the disk was filled: again");
             continue;
         }
-        auto held_open = fs.take_everything(db);
-        REQUIRE(fs.free_bytes() == 0);
         const json held = wait_rig(s, id, "fault");
         REQUIRE(held["state"] == "fault");
         INFO(held.dump());
@@ -240,6 +251,32 @@ TEST_CASE(
         CHECK(after["fault"]["run_id"] == run);
         CHECK(after["fault"]["reason"] == reason);
         CHECK(after["faults"] == 1);
+        break;
+    }
+}
+
+TEST_CASE("a server stopped before the store took a rig's latch says so in its log",
+          "[server][rig][latch][full_disk]") {
+    Tmpfs fs(40);
+    REQUIRE_TMPFS(fs);
+    constexpr int kAttempts = 4;
+    for (int attempt = 1; attempt <= kAttempts; ++attempt) {
+        VirtualDevice device(tilted(2.0));
+        REQUIRE(device.start());
+        const std::string id = fulcrum::server::RigRegistry::id_of_port(device.path());
+        ServeFixture s({"--rig", device.path(), "--limit", "disk_reserve_bytes=0"}, {}, 0,
+                       fs.path + "/attempt-" + std::to_string(attempt) + ".db");
+        std::unique_ptr<RawSqlite> held_open;
+        const std::int64_t run = run_then_take_the_disk(s, fs, device.path(), held_open);
+        if (run == 0 && attempt < kAttempts) {
+            WARN("attempt " << attempt << ": the run ended before the disk was filled: again");
+            continue;
+        }
+        const json held = wait_rig(s, id, "fault");
+        REQUIRE(held["state"] == "fault");
+        REQUIRE(held["fault"]["stored"] == false);
+        CHECK(s.stop());  // SIGTERM on the full disk: the server still stops, within the fixture's 20 s
+        CHECK_THAT(s.log(), Catch::Contains("1 rig state(s) could not be stored before the server stopped"));
         break;
     }
 }
