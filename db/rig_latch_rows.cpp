@@ -19,8 +19,10 @@ void check_latch(const RigLatchRow& r) {
     if (r.rig_id.empty()) throw std::invalid_argument("save_rig_latch: rig_id is empty");
     if (r.driver.empty()) throw std::invalid_argument(at + "driver is empty");
     if (r.address.empty()) throw std::invalid_argument(at + "address is empty");
-    if (r.state != "idle" && r.state != "fault")
-        throw std::invalid_argument(at + "state \"" + r.state.substr(0, 40) + "\" is not idle or fault");
+    if (r.state != "idle" && r.state != "running" && r.state != "fault")
+        throw std::invalid_argument(at + "state \"" + r.state.substr(0, 40) + "\" is not idle, running or fault");
+    if (r.state == "running" && r.run_id <= 0)
+        throw std::invalid_argument(at + "a running rig needs the run on it (run_id > 0)");
     if (r.state == "fault" && (r.fault.empty() || r.fault_at.empty() || r.run_id <= 0))
         throw std::invalid_argument(at + "a fault needs its reason, its time and the run that tripped it (run_id > 0)");
     if (r.faults < 0 || r.runs < 0) throw std::invalid_argument(at + "faults and runs are counts (>= 0)");
@@ -55,6 +57,7 @@ std::vector<RigLatchRow> RunStore::rig_latches() {
 void RunStore::save_rig_latch(const RigLatchRow& row) {
     check_latch(row);
     const bool fault = row.state == "fault";
+    const bool with_run = fault || row.state == "running";
     // No check_reserve: a latch is safety, stored whatever the reserve says; on SQLITE_FULL
     // the ballast goes for it (freeing), as for a run's end.
     freeing("store the latch of rig " + row.rig_id, [&] {
@@ -69,11 +72,10 @@ void RunStore::save_rig_latch(const RigLatchRow& row) {
                      "store rig latch");
         st.bind(1, row.rig_id).bind(2, row.driver).bind(3, row.address).bind(4, row.state);
         st.bind(5, fault ? row.fault : std::string());
-        if (fault) {
-            st.bind(6, row.fault_at).bind(7, row.run_id);
-        } else {
-            st.bind_null(6).bind_null(7);
-        }
+        if (fault) st.bind(6, row.fault_at);
+        else st.bind_null(6);
+        if (with_run) st.bind(7, row.run_id);
+        else st.bind_null(7);
         st.bind(8, row.faults).bind(9, row.runs);
         st.run();
     });

@@ -93,7 +93,7 @@ CREATE TABLE rig_latches(
   rig_id     TEXT PRIMARY KEY,
   driver     TEXT NOT NULL,
   address    TEXT NOT NULL,
-  state      TEXT NOT NULL CHECK(state IN ('idle','fault')),
+  state      TEXT NOT NULL CHECK(state IN ('idle','running','fault')),
   fault      TEXT NOT NULL DEFAULT '',
   fault_at   TEXT,
   run_id     INTEGER,

@@ -51,6 +51,23 @@ void RigRegistry::load() {
                                   row.address + " (the same id): it applies");
         e.runs = static_cast<std::uint64_t>(row.runs);
         e.faults = static_cast<std::uint64_t>(row.faults);
+        if (row.state == "running") {
+            // The process ended (killed, crashed, the machine lost power) with a run on this rig:
+            // no stop was confirmed, and what the rig did after its last command is unknown.
+            // That is a fault to check, latched like any other.
+            e.state = "fault";
+            e.run_id = row.run_id;
+            e.fault = "run " + std::to_string(row.run_id) +
+                      " was running on this rig when the server ended without stopping it (killed or crashed): "
+                      "no stop was confirmed";
+            e.fault_at = row.updated_at;
+            e.restored = true;
+            ++e.faults;
+            persist(e);
+            log::warn("rigs", "rig " + e.id + " (" + e.port + ") is latched: " + e.fault +
+                                  ". Check the rig, then reset it (POST /api/rigs/" + e.id + "/reset)");
+            continue;
+        }
         if (row.state != "fault") continue;
         e.state = "fault";
         e.fault = row.fault;
@@ -72,8 +89,8 @@ db::RigLatchRow RigRegistry::row_of(const Entry& e, const std::string& state) co
     if (state == "fault") {
         r.fault = e.fault;
         r.fault_at = e.fault_at;
-        r.run_id = e.run_id;
     }
+    if (state == "fault" || state == "running") r.run_id = e.run_id;
     r.faults = static_cast<std::int64_t>(e.faults);
     r.runs = static_cast<std::int64_t>(e.runs);
     return r;
@@ -83,7 +100,7 @@ bool RigRegistry::persist(Entry& e) {
     if (!store_) return true;
     const std::string what = e.state == "fault" ? "the fault latch of rig " + e.id + " (run " +
                                                       std::to_string(e.run_id) + ": " + e.fault + ")"
-                                                : "the state of rig " + e.id + " (idle)";
+                                                : "the state of rig " + e.id + " (" + e.state + ")";
     try {
         store_->save_rig_latch(row_of(e, e.state));
     } catch (const std::exception& ex) {
@@ -152,6 +169,9 @@ void RigRegistry::acquire(const std::string& port, std::int64_t run_id, const nl
     e.link = std::move(link);
     ++e.runs;
     by_run_[run_id] = e.id;
+    // Stored as running, so a process that dies during the run comes back with the rig
+    // latched (load()); a store that cannot take it is logged, the run goes on.
+    persist(e);
 }
 
 bool RigRegistry::release(std::int64_t run_id, const std::string& status, const std::string& error) {

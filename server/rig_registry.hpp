@@ -10,13 +10,15 @@
 // cannot make the server open an arbitrary device file.
 //
 // Persistence (db::RunStore::save_rig_latch, table rig_latches, keyed by the id with the
-// driver and the port beside it): each release stores the rig's state (idle or fault, the
-// fault's reason, time and run) and its counts (runs, faults) before it returns; a reset
+// driver and the port beside it): an acquire stores the rig running with its run, each
+// release stores the rig's state (idle or fault, the fault's reason, time and run) and its
+// counts (runs, faults) before it returns; a reset
 // stores it idle (the counts kept) before it clears the latch in memory. On construction the
 // stored rows of the declared rigs are loaded: a rig latched before a restart comes back
 // `fault` with its reason, time, run and counts (`fault.restored`; its last link figures are
-// not kept: `link` is null until it runs again). Rows of rigs not declared now stay in the
-// store untouched and are not listed.
+// not kept: `link` is null until it runs again). A rig stored running comes back `fault` too:
+// the process ended during its run without a confirmed stop (killed, crashed, power lost).
+// Rows of rigs not declared now stay in the store untouched and are not listed.
 //   - A release the store cannot take (busy, full disk beyond the ballast) keeps the state in
 //     memory (`fault.stored` false), logs it once, and store_pending() tries again (the lab's
 //     janitor, every second); a server stopped before then logs what it could not keep.

@@ -121,7 +121,13 @@ TEST_CASE("rig latches: a malformed row is refused naming the field, and nothing
         {"no id", [](RigLatchRow& r) { r.rig_id.clear(); }, "rig_id is empty"},
         {"no driver", [](RigLatchRow& r) { r.driver.clear(); }, "driver is empty"},
         {"no address", [](RigLatchRow& r) { r.address.clear(); }, "address is empty"},
-        {"running", [](RigLatchRow& r) { r.state = "running"; }, "state \"running\" is not idle or fault"},
+        {"an unknown state", [](RigLatchRow& r) { r.state = "busy"; }, "state \"busy\" is not idle, running or fault"},
+        {"running without its run",
+         [](RigLatchRow& r) {
+             r.state = "running";
+             r.run_id = 0;
+         },
+         "a running rig needs the run on it"},
         {"a fault without its reason", [](RigLatchRow& r) { r.fault.clear(); }, "its reason"},
         {"a fault without its time", [](RigLatchRow& r) { r.fault_at.clear(); }, "its time"},
         {"a fault without its run", [](RigLatchRow& r) { r.run_id = 0; }, "run_id > 0"},

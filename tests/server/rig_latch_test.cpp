@@ -280,3 +280,49 @@ TEST_CASE("a server stopped before the store took a rig's latch says so in its l
         break;
     }
 }
+
+TEST_CASE("a server killed during a run on a rig comes back with the rig latched: no stop was confirmed",
+          "[server][rig][latch]") {
+    VirtualDevice device(tilted(2.0));
+    REQUIRE(device.start());
+    const std::string id = fulcrum::server::RigRegistry::id_of_port(device.path());
+    ServeFixture s({"--rig", device.path()});
+    std::int64_t run = 0;
+    for (int attempt = 1; attempt <= 5 && run == 0; ++attempt) {
+        const Reply started = s.post("/api/runs", balancing_run(device.path(), 30));
+        REQUIRE(started.status == 201);
+        const std::int64_t id_now = started.json_body()["id"];
+        std::this_thread::sleep_for(std::chrono::milliseconds(300));
+        if (rig_state(s, id)["state"] == "running") {
+            run = id_now;
+            break;
+        }
+        // The firmware's watchdog on a loaded machine ended it already: reset and try again.
+        WARN("attempt " << attempt << ": the run had ended: " << s.run(id_now).value("error", ""));
+        REQUIRE(call(s.port, http::verb::post, "/api/rigs/" + id + "/reset", "").status == 200);
+    }
+    REQUIRE(run > 0);
+    const json before = rig_state(s, id);
+    const std::int64_t faults = before["faults"];
+    s.child->send_signal(SIGKILL);
+    int status = 0;
+    REQUIRE(s.child->wait_exit(std::chrono::seconds(10), status));
+
+    s.start({"--rig", device.path()});
+    const json after = rig_state(s, id);
+    CHECK(after["state"] == "fault");
+    CHECK(after["fault"]["run_id"] == run);
+    CHECK(after["fault"]["restored"] == true);
+    CHECK(after["faults"] == faults + 1);
+    CHECK_THAT(after["fault"]["reason"].get<std::string>(),
+               Catch::Matchers::Contains("run " + std::to_string(run) + " was running on this rig") &&
+                   Catch::Matchers::Contains("no stop was confirmed"));
+    // The run itself is marked interrupted by the store's own recovery.
+    CHECK(s.wait_final(run, 20)["status"] == "interrupted");
+    const Reply refused = s.post("/api/runs", balancing_run(device.path(), 1));
+    CHECK(refused.status == 409);
+    CHECK_THAT(refused.body, Catch::Matchers::Contains("no stop was confirmed"));
+    // The latch is stored: another (clean) restart keeps it.
+    restart(s, {"--rig", device.path()});
+    CHECK(rig_state(s, id)["state"] == "fault");
+}
