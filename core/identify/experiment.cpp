@@ -13,24 +13,52 @@ namespace fulcrum::core {
 namespace {
 std::string num(double v) { return format_number(v); }
 
-// The rate of output column `col` at sample k: the linear term of a least-squares quadratic
-// y = a + b (t - t_k) + c (t - t_k)^2 over samples k .. k + w. A straight line's slope would be
-// biased by the acceleration (half the velocity gained over the window, when a run starts
-// from rest with its input on); the quadratic's b is not, to first order.
-double rate_at(const Experiment& e, Eigen::Index col, Eigen::Index k, Eigen::Index w, bool wrapped) {
-    const Eigen::Index last = std::min<Eigen::Index>(e.t.size() - 1, k + w);
-    const Eigen::Index m = last - k + 1;
-    if (m < 2) return 0.0;
-    Eigen::VectorXd y = e.y.col(col).segment(k, m);
+// Output column `col` near sample k from the measured samples among k .. k + w: a least-squares
+// quadratic y = a + b (t - t_k) + c (t - t_k)^2 (a line through 2 samples). A straight line's
+// slope would be biased by the acceleration (half the velocity gained over the window, when a
+// run starts from rest with its input on); the quadratic's b is not, to first order. Held rows
+// are not samples of y: they are left out of the fit. value: a (fewer than 2 measured: the
+// nearest measured sample's value); rate: b (0 then).
+struct Local {
+    double value = 0.0, rate = 0.0;
+};
+Local local_fit(const Experiment& e, Eigen::Index col, Eigen::Index k, Eigen::Index w, bool wrapped) {
+    const Eigen::Index N = e.t.size();
+    const Eigen::Index last = std::min<Eigen::Index>(N - 1, k + w);
+    std::vector<Eigen::Index> rows;
+    for (Eigen::Index i = k; i <= last; ++i)
+        if (e.measured(i)) rows.push_back(i);
+    const Eigen::Index m = static_cast<Eigen::Index>(rows.size());
+    Local out;
+    if (m < 2) {
+        // The nearest measured sample (check_experiment asks for 2 in the whole run).
+        for (Eigen::Index d = 0; d < N; ++d) {
+            if (k + d < N && e.measured(k + d)) return {e.y(k + d, col), 0.0};
+            if (k - d >= 0 && e.measured(k - d)) return {e.y(k - d, col), 0.0};
+        }
+        return {e.y(k, col), 0.0};
+    }
+    Eigen::VectorXd y(m), tau(m);
+    for (Eigen::Index i = 0; i < m; ++i) {
+        y(i) = e.y(rows[static_cast<std::size_t>(i)], col);
+        tau(i) = e.t(rows[static_cast<std::size_t>(i)]) - e.t(k);
+    }
     if (wrapped) unwrap_in_place(y);
-    const Eigen::VectorXd tau = e.t.segment(k, m).array() - e.t(k);
     Eigen::MatrixXd V(m, m >= 3 ? 3 : 2);
     V.col(0).setOnes();
     V.col(1) = tau;
     if (m >= 3) V.col(2) = tau.array().square();
-    return V.colPivHouseholderQr().solve(y)(1);
+    const Eigen::VectorXd c = V.colPivHouseholderQr().solve(y);
+    out.value = c(0);
+    out.rate = c(1);
+    return out;
 }
 }  // namespace
+
+Eigen::Index Experiment::measured_rows() const {
+    if (held.empty()) return t.size();
+    return static_cast<Eigen::Index>(std::count(held.begin(), held.end(), false));
+}
 
 Eigen::VectorXd start_state_from_data(const Plant& plant, const Experiment& e, Eigen::Index k) {
     const Eigen::Index n = plant.n();
@@ -39,11 +67,12 @@ Eigen::VectorXd start_state_from_data(const Plant& plant, const Experiment& e, E
     Eigen::VectorXd x = Eigen::VectorXd::Zero(n);
     for (std::size_t j = 0; j < e.outputs.size(); ++j) {
         const Eigen::Index s = e.outputs[j];
-        x(s) = e.y(k, static_cast<Eigen::Index>(j));
+        const Eigen::Index col = static_cast<Eigen::Index>(j);
         const bool wrapped = std::find(facts.wrapped_states.begin(), facts.wrapped_states.end(), s) != facts.wrapped_states.end();
+        const Local fit = local_fit(e, col, k, 20, wrapped);
+        x(s) = e.measured(k) ? e.y(k, col) : fit.value;
         for (Eigen::Index v = 0; v < n; ++v)
-            if (names[static_cast<std::size_t>(v)] == names[static_cast<std::size_t>(s)] + "_dot")
-                x(v) = rate_at(e, static_cast<Eigen::Index>(j), k, 20, wrapped);
+            if (names[static_cast<std::size_t>(v)] == names[static_cast<std::size_t>(s)] + "_dot") x(v) = fit.rate;
     }
     return x;
 }
@@ -84,6 +113,13 @@ void check_experiment(const Experiment& e, Eigen::Index n, const LoopModel& loop
             if (!std::isfinite(e.y(k, j)))
                 throw NonFiniteError(at + ".y", at + ": output " + std::to_string(j) + " at sample " + std::to_string(k) +
                                                     " (t = " + num(e.t(k)) + " s) is not a finite number");
+    if (!e.held.empty() && static_cast<Eigen::Index>(e.held.size()) != N)
+        throw DimensionError(at + ".held", at + ": " + std::to_string(e.held.size()) + " held marks for " +
+                                               std::to_string(N) + " samples");
+    if (e.measured_rows() < 2)
+        throw ValueError(at + ".held", at + ": " + std::to_string(e.measured_rows()) + " of its " + std::to_string(N) +
+                                           " samples were measured (the others are held: lost on the rig's line); a "
+                                           "fit needs at least 2");
     if (e.x0.size() != n)
         throw DimensionError(at + ".x0", at + ": the start state has " + std::to_string(e.x0.size()) + " entries, the plant " +
                                              std::to_string(n) + " states");

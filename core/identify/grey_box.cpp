@@ -58,7 +58,12 @@ public:
           fixed_x0_(fixed_x0),
           weights_(weights),
           wrapped_(wrapped) {
-        set_num_residuals(static_cast<int>((k1 - k0 + 1) * static_cast<Eigen::Index>(e.outputs.size())));
+        // A held row (not measured) has no residuals: slot_ -1; the measured rows, in order.
+        slot_.assign(static_cast<std::size_t>(k1 - k0 + 1), -1);
+        Eigen::Index measured = 0;
+        for (Eigen::Index k = k0; k <= k1; ++k)
+            if (e.measured(k)) slot_[static_cast<std::size_t>(k - k0)] = measured++;
+        set_num_residuals(static_cast<int>(measured * static_cast<Eigen::Index>(e.outputs.size())));
         mutable_parameter_block_sizes()->push_back(static_cast<int>(est.size()));
         if (free_x0) mutable_parameter_block_sizes()->push_back(static_cast<int>(plant.n()));
     }
@@ -89,9 +94,11 @@ public:
         const SensitivityRhs rhs{plant_, theta.data()};
         const bool ok = identify_detail::simulate<Sensitivity>(
             rhs, plant_, e_, loop_, sim_, k0_, k1_, x, [&](Eigen::Index k, const std::vector<Sensitivity>& xs) {
+                const Eigen::Index slot = slot_[static_cast<std::size_t>(k - k0_)];
+                if (slot < 0) return;  // held: the model runs on, nothing is compared
                 for (std::size_t j = 0; j < m; ++j) {
                     const std::size_t s = static_cast<std::size_t>(e_.outputs[j]);
-                    const std::size_t row = static_cast<std::size_t>(k - k0_) * m + j;
+                    const std::size_t row = static_cast<std::size_t>(slot) * m + j;
                     double r = xs[s].value() - e_.y(k, static_cast<Eigen::Index>(j));
                     if (wrapped_[s]) r = wrap_pi(r);
                     const double w = weights_[s];
@@ -126,6 +133,7 @@ private:
     Eigen::VectorXd fixed_x0_;
     const std::vector<double>& weights_;
     const std::vector<bool>& wrapped_;
+    std::vector<Eigen::Index> slot_;  // per sample k0 .. k1: its row of residuals, -1 when held
 };
 
 class Progress final : public ceres::IterationCallback {
@@ -325,6 +333,9 @@ GreyBoxResult estimate_grey_box(const Plant& plant, const std::vector<Experiment
         for (Eigen::Index k0 = 0; k0 < N; k0 += L) {
             const Eigen::Index k1 = std::min(N - 1, k0 + L - 1);
             if (k1 - k0 < 1 && k0 > 0) break;  // a last single sample joins nothing: left out
+            Eigen::Index measured = 0;
+            for (Eigen::Index k = k0; k <= k1; ++k) measured += e.measured(k) ? 1 : 0;
+            if (measured == 0) continue;  // every row held: nothing to fit its start to
             const bool free = k0 > 0 || options.estimate_x0;
             // Later segments start from the data at k0 (start_state_from_data).
             const Eigen::VectorXd guess = k0 > 0 ? start_state_from_data(plant, e, k0) : e.x0;
@@ -421,9 +432,14 @@ GreyBoxResult estimate_grey_box(const Plant& plant, const std::vector<Experiment
     result.sigma =
         dof > 0 ? std::sqrt(result.ssr / static_cast<double>(dof)) : std::numeric_limits<double>::quiet_NaN();
     for (std::size_t ei = 0; ei < experiments.size(); ++ei) {
+        bool found = false;
         for (const Block& b : blocks)
-            if (b.experiment == ei && b.cost->k0() == 0)
+            if (b.experiment == ei && b.cost->k0() == 0) {
                 result.x0.push_back(b.x0 ? Eigen::Map<const Eigen::VectorXd>(b.x0, n).eval() : experiments[ei].x0);
+                found = true;
+            }
+        // A first segment whose rows are all held has no block: its start stays the guess.
+        if (!found) result.x0.push_back(experiments[ei].x0);
     }
 
     // The parameters' information with the start states eliminated, block by block, at z.

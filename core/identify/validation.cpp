@@ -8,10 +8,45 @@
 
 namespace fulcrum::core {
 
+namespace {
+
+// The measured rows of e among its first `count` (every row when none is held).
+std::vector<Eigen::Index> measured_rows_of(const Experiment& e, Eigen::Index count) {
+    std::vector<Eigen::Index> rows;
+    rows.reserve(static_cast<std::size_t>(count));
+    for (Eigen::Index k = 0; k < count; ++k)
+        if (e.measured(k)) rows.push_back(k);
+    return rows;
+}
+
+Eigen::VectorXd pick(const Eigen::VectorXd& v, const std::vector<Eigen::Index>& rows) {
+    Eigen::VectorXd out(static_cast<Eigen::Index>(rows.size()));
+    for (std::size_t i = 0; i < rows.size(); ++i) out(static_cast<Eigen::Index>(i)) = v(rows[i]);
+    return out;
+}
+
+// e.y with each held row given the measured row before it (what a rig repeats for a lost
+// sample; the first measured one for held rows at the start), so a held row's value, whatever
+// it is, neither enters a comparison nor moves the unwrapping of an angle onto another branch.
+Eigen::MatrixXd measurements_of(const Experiment& e) {
+    Eigen::MatrixXd y = e.y;
+    if (e.held.empty()) return y;
+    const Eigen::Index N = y.rows();
+    Eigen::Index first = 0;
+    while (first < N && !e.measured(first)) ++first;
+    if (first == N) return y;  // nothing measured (check_experiment refuses it)
+    for (Eigen::Index k = 0; k < first; ++k) y.row(k) = e.y.row(first);
+    for (Eigen::Index k = first + 1; k < N; ++k)
+        if (!e.measured(k)) y.row(k) = y.row(k - 1);
+    return y;
+}
+
+}  // namespace
+
 Validation validate_model(const Plant& plant, const Experiment& e, const LoopModel& loop, const SimulationOptions& options) {
     const SimulatedOutputs sim = simulate_outputs(plant, e, loop, options);
     Validation v;
-    v.measured = e.y;
+    v.measured = measurements_of(e);
     v.simulated = sim.y;
     const Eigen::Index N = e.t.size();
     v.diverged = sim.finite < N;
@@ -35,14 +70,17 @@ Validation validate_model(const Plant& plant, const Experiment& e, const LoopMod
         OutputFit f;
         f.output = names[static_cast<std::size_t>(s)];
         f.unit = units[static_cast<std::size_t>(s)];
-        const Eigen::Index m = sim.finite;
-        if (m == 0) {
+        // Over the measured rows the model reached (held rows are not measurements).
+        const std::vector<Eigen::Index> rows = measured_rows_of(e, sim.finite);
+        if (rows.empty()) {
             f.mse = std::numeric_limits<double>::infinity();
-            f.fit_percent = f.fit_percent_seed003 = Metric::undefined("the model diverged at the start");
+            f.fit_percent = f.fit_percent_seed003 = Metric::undefined(
+                sim.finite == 0 ? "the model diverged at the start" : "the model diverged before the first measured sample");
         } else {
-            f.mse = mse(v.measured.col(c).head(m), v.simulated.col(c).head(m));
-            f.fit_percent = fit_percent(v.measured.col(c).head(m), v.simulated.col(c).head(m), FitNormalization::matlab);
-            f.fit_percent_seed003 = fit_percent(v.measured.col(c).head(m), v.simulated.col(c).head(m), FitNormalization::seed003);
+            const Eigen::VectorXd y = pick(v.measured.col(c), rows), y_hat = pick(v.simulated.col(c), rows);
+            f.mse = mse(y, y_hat);
+            f.fit_percent = fit_percent(y, y_hat, FitNormalization::matlab);
+            f.fit_percent_seed003 = fit_percent(y, y_hat, FitNormalization::seed003);
         }
         v.outputs.push_back(f);
     }
@@ -51,20 +89,24 @@ Validation validate_model(const Plant& plant, const Experiment& e, const LoopMod
 
 namespace {
 
-// The window's output errors for start x0, flattened; false when the model diverges in it.
-// The wrapped outputs compared on the measured branch, as validate_model does.
-bool window_residuals(const Plant& plant, const Experiment& w, const Eigen::MatrixXd& measured, const std::vector<bool>& wrapped,
-                      const LoopModel& loop, const SimulationOptions& options, const Eigen::VectorXd& x0, Eigen::VectorXd& r) {
+// The window's output errors for start x0 at its measured rows, flattened; false when the
+// model diverges in it. The wrapped outputs compared on the measured branch, as validate_model does.
+bool window_residuals(const Plant& plant, const Experiment& w, const Eigen::MatrixXd& measured,
+                      const std::vector<Eigen::Index>& rows, const std::vector<bool>& wrapped, const LoopModel& loop,
+                      const SimulationOptions& options, const Eigen::VectorXd& x0, Eigen::VectorXd& r) {
     Experiment e = w;
     e.x0 = x0;
     const SimulatedOutputs sim = simulate_outputs(plant, e, loop, options);
-    const Eigen::Index N = w.t.size(), m = measured.cols();
+    const Eigen::Index N = w.t.size(), m = measured.cols(), R = static_cast<Eigen::Index>(rows.size());
     if (sim.finite < N) return false;
-    r.resize(N * m);
+    r.resize(R * m);
     for (Eigen::Index c = 0; c < m; ++c) {
         double shift = 0.0;
         if (wrapped[static_cast<std::size_t>(c)]) shift = 2.0 * kPi * std::round((measured(0, c) - sim.y(0, c)) / (2.0 * kPi));
-        r.segment(c * N, N) = sim.y.col(c).array() + shift - measured.col(c).array();
+        for (Eigen::Index i = 0; i < R; ++i) {
+            const Eigen::Index k = rows[static_cast<std::size_t>(i)];
+            r(c * R + i) = sim.y(k, c) + shift - measured(k, c);
+        }
     }
     return r.allFinite();
 }
@@ -80,6 +122,10 @@ StartStateFit estimate_start_state(const Plant& plant, const Experiment& e, cons
         Eigen::Index k = 0;
         while (k < N && e.t(k) - e.t(0) <= window_s + 1e-12) ++k;
         N = std::max<Eigen::Index>(std::min<Eigen::Index>(e.t.size(), 2), k);
+        // A window whose rows are all held reaches the first measured one.
+        Eigen::Index first = 0;
+        while (first < e.t.size() && !e.measured(first)) ++first;
+        N = std::max<Eigen::Index>(N, std::min<Eigen::Index>(e.t.size(), first + 1));
     }
     Experiment w;
     w.name = e.name;
@@ -88,7 +134,9 @@ StartStateFit estimate_start_state(const Plant& plant, const Experiment& e, cons
     if (e.excitation.size()) w.excitation = e.excitation.head(N);
     w.outputs = e.outputs;
     w.y = e.y.topRows(N);
-    Eigen::MatrixXd measured = w.y;
+    if (!e.held.empty()) w.held.assign(e.held.begin(), e.held.begin() + N);
+    Eigen::MatrixXd measured = measurements_of(w);
+    const std::vector<Eigen::Index> rows = measured_rows_of(w, N);
     std::vector<bool> wrapped(e.outputs.size(), false);
     const auto facts = plant.facts();
     for (std::size_t j = 0; j < e.outputs.size(); ++j) {
@@ -98,7 +146,7 @@ StartStateFit estimate_start_state(const Plant& plant, const Experiment& e, cons
     StartStateFit fit;
     fit.x0 = e.x0;
     Eigen::VectorXd r, trial_r;
-    if (!window_residuals(plant, w, measured, wrapped, loop, options, fit.x0, r))
+    if (!window_residuals(plant, w, measured, rows, wrapped, loop, options, fit.x0, r))
         throw ValueError("x0", e.name + ": the model diverges from its start state " + format_number(fit.x0(0)) +
                                    ", ... within the first " + format_number(w.t(N - 1) - w.t(0)) + " s");
     fit.cost_start = fit.cost = r.squaredNorm();
@@ -111,7 +159,7 @@ StartStateFit estimate_start_state(const Plant& plant, const Experiment& e, cons
             const double h = 1e-6 * std::max(1.0, std::abs(x(i)));
             x(i) += h;
             Eigen::VectorXd ri;
-            if (!window_residuals(plant, w, measured, wrapped, loop, options, x, ri)) {
+            if (!window_residuals(plant, w, measured, rows, wrapped, loop, options, x, ri)) {
                 J.col(i).setZero();
                 continue;
             }
@@ -125,7 +173,7 @@ StartStateFit estimate_start_state(const Plant& plant, const Experiment& e, cons
             A.diagonal() += lambda * JtJ.diagonal() + Eigen::VectorXd::Constant(n, 1e-12 * (1.0 + JtJ.diagonal().maxCoeff()));
             const Eigen::VectorXd dx = -A.ldlt().solve(g);
             const Eigen::VectorXd x = fit.x0 + dx;
-            if (dx.allFinite() && window_residuals(plant, w, measured, wrapped, loop, options, x, trial_r) &&
+            if (dx.allFinite() && window_residuals(plant, w, measured, rows, wrapped, loop, options, x, trial_r) &&
                 trial_r.squaredNorm() < fit.cost) {
                 const double before = fit.cost;
                 fit.x0 = x;

@@ -14,6 +14,7 @@ const char* to_string(StopReason reason) {
         case StopReason::exception: return "exception";
         case StopReason::overrun_limit: return "overrun_limit";
         case StopReason::recording_full: return "recording_full";
+        case StopReason::held_limit: return "held_limit";
     }
     return "unknown";
 }
@@ -84,6 +85,8 @@ LoopResult run_loop(Rig& rig, Controller& controller, Clock& clock, Recording& r
                 fail(StopReason::rig_error, "read at t = " + std::to_string(t) + " s: " + to_string(s) + ": " + rig.last_error());
                 break;
             }
+            const bool held = rig.held();
+            if (held) ++result.held_samples;
             clock.sample_arrived(t, rig.sample_age_s());
             const Eigen::VectorXd& y = rig.measurements();
             if (k == 0) controller.reset(y);
@@ -99,9 +102,17 @@ LoopResult run_loop(Rig& rig, Controller& controller, Clock& clock, Recording& r
                 fail(StopReason::recording_full, "the recording is full at " + std::to_string(k) + " samples");
                 break;
             }
-            layout.pack(t, rig.true_state(), u_prev, controller.estimate(), y, controller.mode(), row);
+            layout.pack(t, rig.true_state(), u_prev, controller.estimate(), y, controller.mode(), held, row);
             recording.publish();
             ++result.samples;
+            if (o.max_held_samples >= 0 && result.held_samples > o.max_held_samples) {
+                fail(StopReason::held_limit,
+                     std::to_string(result.held_samples) + " of the " + std::to_string(result.samples) +
+                         " rows so far were held (not measured): more than " +
+                         (o.held_limit_hint.empty() ? "max_held_samples = " + std::to_string(o.max_held_samples)
+                                                    : o.held_limit_hint));
+                break;
+            }
             if (o.stop && o.stop->load(std::memory_order_relaxed)) {
                 result.reason = StopReason::user_stop;
                 break;

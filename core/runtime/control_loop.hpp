@@ -2,17 +2,17 @@
 // The sampled control loop, the same for every rig and every clock. For k = 0 .. N-1,
 // t_k = k dt, N = floor(duration / dt) + 1:
 //   clock.wait_until(t_k)           sleep to the absolute deadline (or not: see clock.hpp)
-//   rig.read(t_k, dt)               measure y_k
+//   rig.read(t_k, dt)               measure y_k (or not: rig.held(), a sample lost on the line)
 //   u_k = controller.update(...)    compute
 //   rig.write(t_k, dt, u_k)         apply; the rig reports what it really applied
-//   recording.append(row_k)         t, x (if known), u applied, x_hat, y, mode
+//   recording.append(row_k)         t, x (if known), u applied, x_hat, y, mode, held
 // It never allocates, locks, logs or touches a socket; a stop request is one relaxed atomic
 // load per sample. An overrun is a sample whose work ended after the next deadline.
 //
 // Safe stop: the loop holds the rig through a RigSession, whose destructor sends a zero command
 // and deactivates the rig on every way out: the run's end, a user's stop, a rig error, an
-// exception from the controller, too many overruns, a full recording. The loop itself never
-// throws; its result says why it ended.
+// exception from the controller, too many overruns, too many held rows, a full recording. The
+// loop itself never throws; its result says why it ended.
 #include <Eigen/Dense>
 #include <atomic>
 #include <cstdint>
@@ -56,7 +56,8 @@ private:
     double t_ = 0.0, period_ = 0.0;
 };
 
-enum class StopReason { completed, user_stop, rig_error, exception, overrun_limit, recording_full };
+// held_limit: more rows held (not measured, Rig::held()) than LoopOptions::max_held_samples.
+enum class StopReason { completed, user_stop, rig_error, exception, overrun_limit, recording_full, held_limit };
 const char* to_string(StopReason reason);
 
 struct LoopOptions {
@@ -67,6 +68,12 @@ struct LoopOptions {
     // Per-sample lateness of the clock's wake-up [s], capacity reserved by the caller
     // (reserve N): the loop writes lateness[k] for k < lateness->capacity() only.
     std::vector<double>* lateness = nullptr;
+    // Stop (reason held_limit) as soon as more than this many rows were held (Rig::held(): the
+    // rig had no new sample for them); -1: no limit. The row that passes the limit is recorded.
+    std::int64_t max_held_samples = -1;
+    // Said after "N of the M rows so far were held (not measured): more than " in the error:
+    // what the limit is and what to do, in the caller's words (empty: "max_held_samples = L").
+    std::string held_limit_hint;
 };
 
 struct LoopResult {
@@ -74,6 +81,7 @@ struct LoopResult {
     StopReason reason = StopReason::completed;
     std::string error;                 // what went wrong (rig, exception, overruns)
     std::int64_t overruns = 0, max_consecutive_overruns = 0;
+    std::int64_t held_samples = 0;     // rows the rig did not measure (Rig::held() after the read)
     RigStatus safe_stop = RigStatus::ok;  // how the final zero command and deactivate went
 };
 

@@ -77,6 +77,14 @@ Recording::ColumnView Recording::column(std::size_t j, std::int64_t count) const
                       Eigen::InnerStride<>(static_cast<Eigen::Index>(width())));
 }
 
+std::int64_t Recording::held_rows() const {
+    if (!layout_.has_held()) return 0;
+    const ColumnView h = held();
+    std::int64_t n = 0;
+    for (Eigen::Index k = 0; k < h.size(); ++k) n += h(k) != 0.0 ? 1 : 0;
+    return n;
+}
+
 std::unique_ptr<Recording> Recording::from_rows(SampleLayout layout, const std::vector<double>& rows) {
     const std::size_t w = layout.width();
     if (w == 0 || rows.size() % w != 0)

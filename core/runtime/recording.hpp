@@ -49,6 +49,11 @@ public:
     ColumnView estimate(Eigen::Index i) const { return column(layout_.estimate_col(i)); }
     ColumnView measurement(Eigen::Index i) const { return column(layout_.measurement_col(i)); }
     ColumnView mode() const { return column(layout_.mode_col()); }
+    // 1 for a row the rig did not measure, 0 for a measured one; only when layout().has_held()
+    // (std::logic_error otherwise: a simulated run's rows are all measured).
+    ColumnView held() const { return column(layout_.held_col()); }
+    // Rows marked held among the published ones (0 without the column).
+    std::int64_t held_rows() const;
 
     // A recording read back from stored rows (crash recovery, a run opened from the store).
     static std::unique_ptr<Recording> from_rows(SampleLayout layout, const std::vector<double>& rows);

@@ -11,8 +11,16 @@
 namespace fulcrum::core {
 
 std::string RunOutcome::status() const {
-    if (reason == StopReason::completed) return "completed";
-    if (reason == StopReason::user_stop) return "stopped";
+    switch (reason) {
+        case StopReason::completed: return "completed";
+        case StopReason::user_stop: return "stopped";
+        // A run whose rig lost too many samples did not measure what it claims: not completed.
+        case StopReason::held_limit:
+        case StopReason::rig_error:
+        case StopReason::exception:
+        case StopReason::overrun_limit:
+        case StopReason::recording_full: return "failed";
+    }
     return "failed";
 }
 
@@ -67,6 +75,8 @@ RunOutcome run_experiment(Rig& rig, Controller& controller, Recording& recording
     lo.dt_s = dt_s;
     lo.overrun_stop = options.overrun_stop;
     lo.stop = stop;
+    lo.max_held_samples = options.max_held_samples;
+    lo.held_limit_hint = options.held_limit_hint;
     lo.lateness = clock->is_real_time() ? &lateness : nullptr;
 
     LoopResult r;
@@ -83,6 +93,7 @@ RunOutcome run_experiment(Rig& rig, Controller& controller, Recording& recording
     out.timing.samples = r.samples;
     out.timing.overruns = r.overruns;
     out.timing.max_consecutive_overruns = r.max_consecutive_overruns;
+    out.timing.held_samples = r.held_samples;
     if (!lateness.empty()) {
         std::sort(lateness.begin(), lateness.end());
         const auto at = [&](double q) {

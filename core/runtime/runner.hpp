@@ -19,6 +19,10 @@ struct RunOptions {
     double spin_s = 0.0;     // real-time: spin the last part of each wait (clock.hpp)
     bool fifo = true;        // real-time: ask for SCHED_FIFO priority 50
     int overrun_stop = 0;    // stop after this many consecutive overruns; 0: never
+    // Stop (StopReason::held_limit, status "failed") when more rows than this are held (not
+    // measured); -1: no limit. The hint is the error's account of the limit (LoopOptions).
+    std::int64_t max_held_samples = -1;
+    std::string held_limit_hint;
 };
 
 struct RunTiming {
@@ -26,6 +30,7 @@ struct RunTiming {
     std::string clock;       // "simulated", "wall", "wall+spin", "rig"
     bool fifo = false;       // the loop thread got SCHED_FIFO
     std::int64_t samples = 0, overruns = 0, max_consecutive_overruns = 0;
+    std::int64_t held_samples = 0;  // rows the rig did not measure (marked held)
     double lateness_p50_us = 0, lateness_p99_us = 0, lateness_max_us = 0;
     double wall_s = 0;       // the loop's wall time
 };
@@ -35,7 +40,8 @@ struct RunOutcome {
     std::string error;
     RigStatus safe_stop = RigStatus::ok;
     RunTiming timing;
-    // "completed", "stopped" (a user's stop) or "failed" (anything else).
+    // "completed", "stopped" (a user's stop) or "failed" (anything else: a rig error, overruns,
+    // too many held rows, ...).
     std::string status() const;
 };
 

@@ -13,14 +13,17 @@ const char* to_string(ColumnRole role) {
         case ColumnRole::estimate: return "estimate";
         case ColumnRole::measurement: return "measurement";
         case ColumnRole::mode: return "mode";
+        case ColumnRole::held: return "held";
     }
     return "unknown";
 }
 
-SampleLayout::SampleLayout(std::vector<Channel> states, std::vector<Channel> inputs, std::vector<Channel> measured)
+SampleLayout::SampleLayout(std::vector<Channel> states, std::vector<Channel> inputs, std::vector<Channel> measured,
+                           bool held)
     : n_(static_cast<Eigen::Index>(states.size())),
       m_(static_cast<Eigen::Index>(inputs.size())),
-      p_(static_cast<Eigen::Index>(measured.size())) {
+      p_(static_cast<Eigen::Index>(measured.size())),
+      held_(held) {
     columns_.push_back({"t", "s", ColumnRole::time, 0, ColumnFormat::fixed_us});
     for (Eigen::Index i = 0; i < n_; ++i) {
         const Channel& c = states[static_cast<std::size_t>(i)];
@@ -39,6 +42,21 @@ SampleLayout::SampleLayout(std::vector<Channel> states, std::vector<Channel> inp
         columns_.push_back({c.name + "_meas", c.unit, ColumnRole::measurement, i, ColumnFormat::shortest});
     }
     columns_.push_back({"mode", "", ColumnRole::mode, 0, ColumnFormat::integer});
+    if (held_) columns_.push_back({"held", "", ColumnRole::held, 0, ColumnFormat::integer});
+}
+
+SampleLayout SampleLayout::with_held() const {
+    SampleLayout out = *this;
+    if (!out.held_) {
+        out.held_ = true;
+        out.columns_.push_back({"held", "", ColumnRole::held, 0, ColumnFormat::integer});
+    }
+    return out;
+}
+
+std::size_t SampleLayout::held_col() const {
+    if (!held_) throw std::logic_error("the sample layout has no held column (a simulated run's rows are all measured)");
+    return columns_.size() - 1;
 }
 
 SampleLayout SampleLayout::from_names(const std::vector<std::string>& names, const std::vector<std::string>& units) {
@@ -50,12 +68,15 @@ SampleLayout SampleLayout::from_names(const std::vector<std::string>& names, con
     return l;
 }
 
-SampleLayout SampleLayout::from_names(const std::vector<std::string>& names) {
+SampleLayout SampleLayout::from_names(const std::vector<std::string>& stored) {
+    // A trailing "held" (a hardware rig's run) after "mode"; the rest is the layout of old.
+    const bool held = stored.size() >= 4 && stored.back() == "held";
+    const std::vector<std::string> names(stored.begin(), stored.end() - (held ? 1 : 0));
     auto ends = [](const std::string& s, const std::string& suffix) {
         return s.size() > suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
     };
     if (names.size() < 3 || names.front() != "t" || names.back() != "mode")
-        throw std::invalid_argument("stored columns must start with t and end with mode");
+        throw std::invalid_argument("stored columns must start with t and end with mode (or mode, held)");
     std::vector<Channel> states, inputs, measured;
     std::size_t i = 1;
     for (; i + 1 < names.size() && !(names[i] == "u" || names[i].rfind("u_", 0) == 0); ++i) states.push_back({names[i], ""});
@@ -65,8 +86,8 @@ SampleLayout SampleLayout::from_names(const std::vector<std::string>& names) {
         if (!ends(names[i], "_meas")) throw std::invalid_argument("stored column \"" + names[i] + "\" is not a measurement");
         measured.push_back({names[i].substr(0, names[i].size() - 5), ""});
     }
-    SampleLayout out(std::move(states), std::move(inputs), std::move(measured));
-    if (!out.matches(names)) throw std::invalid_argument("stored columns do not follow the sample layout");
+    SampleLayout out(std::move(states), std::move(inputs), std::move(measured), held);
+    if (!out.matches(stored)) throw std::invalid_argument("stored columns do not follow the sample layout");
     return out;
 }
 
@@ -91,14 +112,15 @@ bool SampleLayout::matches(const std::vector<std::string>& names) const {
 }
 
 void SampleLayout::pack(double t, const Eigen::VectorXd* x, const Eigen::VectorXd& u, const Eigen::VectorXd& x_hat,
-                        const Eigen::VectorXd& y, int mode, double* row) const {
+                        const Eigen::VectorXd& y, int mode, bool held, double* row) const {
     std::size_t c = 0;
     row[c++] = t;
     for (Eigen::Index i = 0; i < n_; ++i) row[c++] = x ? (*x)(i) : std::numeric_limits<double>::quiet_NaN();
     for (Eigen::Index i = 0; i < m_; ++i) row[c++] = u(i);
     for (Eigen::Index i = 0; i < n_; ++i) row[c++] = x_hat(i);
     for (Eigen::Index i = 0; i < p_; ++i) row[c++] = y(i);
-    row[c] = static_cast<double>(mode);
+    row[c++] = static_cast<double>(mode);
+    if (held_) row[c] = held ? 1.0 : 0.0;
 }
 
 }  // namespace fulcrum::core

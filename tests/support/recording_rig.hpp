@@ -65,6 +65,7 @@ public:
     const Eigen::VectorXd& applied() const override { return inner_->applied(); }
     const Eigen::VectorXd* true_state() const override { return inner_->true_state(); }
     const std::string& last_error() const override { return error_.empty() ? inner_->last_error() : error_; }
+    bool held() const override { return inner_->held(); }
 
     // Thread-safe snapshots (the run may be on another thread).
     std::vector<Eigen::VectorXd> commands() const {

@@ -2,8 +2,8 @@
 // Synthetic QUBE experiments with known parameters, for the identification tests and bench:
 // the pendulum hanging (stable open loop), the arm driven by seed 003 section 4.2's kind of
 // input (a square plus a sine), the truth integrated by this file's own RK4 at 0.1 ms
-// (tests/support/plant_steps.hpp), sampled, quantized to the QUBE's 2048 counts a turn and
-// optionally given white Gaussian sensor noise.
+// (tests/support/plant_steps.hpp), sampled, quantized to the QUBE's 2048 counts a turn (unless
+// told not to) and optionally given white Gaussian sensor noise.
 #include <Eigen/Dense>
 #include <cmath>
 #include <cstdint>
@@ -21,6 +21,7 @@ struct SyntheticQube {
     double dt_s = 0.002;          // sample time
     double substep_s = 1e-4;      // the truth's integration step
     double noise_rad = 0.0;       // sensor noise standard deviation, on top of the quantization
+    bool quantize = true;         // false: the truth's angles as they are (a model at the same RK4 step fits exactly)
     std::uint64_t seed = 1;
 };
 
@@ -48,7 +49,7 @@ inline core::Experiment synthetic_qube(const core::Plant& truth, const Synthetic
         e.t(k) = static_cast<double>(k) * o.dt_s;
         e.u(k) = synthetic_input(e.t(k));
         for (int j = 0; j < 2; ++j) {
-            double m = std::round(x(j) / q) * q;
+            double m = o.quantize ? std::round(x(j) / q) * q : x(j);
             if (o.noise_rad > 0) m += o.noise_rad * noise(rng);
             e.y(k, j) = j == 1 ? core::wrap_pi(m) : m;
         }

@@ -225,3 +225,78 @@ TEST_CASE("bad estimation input is refused naming the field", "[identify]") {
     expect_error([&] { estimate_grey_box(*make_plant("seesaw", "default"), {e}, LoopModel{}, one("B_c", 5.0)); }, "plant",
                  "seesaw");
 }
+
+namespace {
+
+// Rows 2, 39, 76, ...: held (not measured), their outputs corrupted by +3 rad when `corrupt`.
+Experiment with_held_rows(Experiment e, bool mark, bool corrupt) {
+    e.held.assign(static_cast<std::size_t>(e.t.size()), false);
+    for (Eigen::Index k = 2; k < e.t.size(); k += 37) {
+        if (corrupt) e.y.row(k).array() += 3.0;
+        e.held[static_cast<std::size_t>(k)] = mark;
+    }
+    if (!mark) e.held.clear();
+    return e;
+}
+
+}  // namespace
+
+TEST_CASE("held rows are not fitted: corrupted and marked held, the estimate is the clean data's; unmarked, it is not",
+          "[identify][held]") {
+    // Exact data: the truth's RK4 at 0.1 ms, not quantized, and the model at the same step,
+    // so the truth fits every measured row and the estimate is the truth wherever the held
+    // rows' outputs are.
+    const Qube truth;
+    SyntheticQube s;
+    s.duration_s = 2.0;
+    s.quantize = false;
+    const Experiment clean = synthetic_qube(truth, s);
+    const Experiment masked = with_held_rows(clean, true, true);
+    const Experiment corrupt = with_held_rows(clean, false, true);
+    const Eigen::Index held = clean.t.size() - masked.measured_rows();
+    REQUIRE(held == 27);  // rows 2 .. 964 in steps of 37, of 1001
+    // The start state read from the data leaves the held row 2 (in its 20-sample window) out.
+    const Experiment clean_marked = with_held_rows(clean, true, false);
+    CHECK(start_state_from_data(truth, masked, 0) == start_state_from_data(truth, clean_marked, 0));
+    CHECK(start_state_from_data(truth, corrupt, 0) != start_state_from_data(truth, clean_marked, 0));
+    GreyBoxOptions o;
+    o.simulation.max_step_s = 1e-4;
+    const Qube model;
+    const auto fit = [&](Experiment e) {
+        e.x0 = start_state_from_data(truth, e, 0);
+        return estimate_grey_box(model, {e}, LoopModel{}, three_guesses(truth.params()), o);
+    };
+    const GreyBoxResult a = fit(clean), b = fit(masked), c = fit(corrupt);
+    INFO(a.termination << " / " << b.termination << " / " << c.termination);
+    REQUIRE(a.parameters.size() == 3);
+    REQUIRE(b.parameters.size() == 3);
+    REQUIRE(c.parameters.size() == 3);
+    double worst_clean = 0, worst_corrupt = 0;
+    for (std::size_t j = 0; j < 3; ++j) {
+        const double t = truth_of(truth.params(), a.parameters[j].name);
+        INFO(a.parameters[j].name << ": clean " << a.parameters[j].value << ", held " << b.parameters[j].value
+                                  << ", unmarked " << c.parameters[j].value << ", truth " << t);
+        CHECK(std::abs(a.parameters[j].value - t) <= 1e-8 * t);
+        CHECK(std::abs(b.parameters[j].value - a.parameters[j].value) <= 1e-8 * t);
+        worst_clean = std::max(worst_clean, std::abs(b.parameters[j].value / a.parameters[j].value - 1));
+        worst_corrupt = std::max(worst_corrupt, std::abs(c.parameters[j].value / a.parameters[j].value - 1));
+    }
+    WARN("largest relative difference from the clean estimate: held " << worst_clean << ", unmarked " << worst_corrupt);
+    CHECK(worst_corrupt > 1e-3);  // the same corrupted rows, fitted, move the estimate
+    // The held rows are not residuals: 2 outputs a measured row.
+    CHECK(a.residuals == 2 * clean.t.size());
+    CHECK(b.residuals == a.residuals - 2 * held);
+    CHECK(c.residuals == a.residuals);
+}
+
+TEST_CASE("an experiment whose rows are held but one is refused, naming its held field", "[identify][held]") {
+    const Qube truth;
+    SyntheticQube s;
+    s.duration_s = 0.1;
+    Experiment e = synthetic_qube(truth, s);
+    e.held.assign(static_cast<std::size_t>(e.t.size()), true);
+    e.held[3] = false;
+    expect_error([&] { check_experiment(e, 4, LoopModel{}); }, "synthetic.held", "1 of its 51 samples were measured");
+    e.held.resize(10);
+    expect_error([&] { check_experiment(e, 4, LoopModel{}); }, "synthetic.held", "10 held marks for 51 samples");
+}

@@ -174,3 +174,51 @@ TEST_CASE("estimate_start_state: a run cut mid-motion, noisy, its start state re
         CHECK(v_fit.outputs[static_cast<std::size_t>(j)].mse <= v_data.outputs[static_cast<std::size_t>(j)].mse);
     }
 }
+
+TEST_CASE("a validation leaves held rows out of its MSE and fits, and out of the start state it estimates",
+          "[identify][held]") {
+    const Qube truth;
+    SyntheticQube s;
+    s.duration_s = 4.0;
+    const Experiment clean = synthetic_qube(truth, s);
+    Experiment masked = clean, corrupt = clean;
+    masked.held.assign(static_cast<std::size_t>(clean.t.size()), false);
+    for (Eigen::Index k = 1; k < clean.t.size(); k += 25) {
+        masked.held[static_cast<std::size_t>(k)] = true;
+        masked.y.row(k).array() += 3.0;
+        corrupt.y.row(k).array() += 3.0;
+    }
+    const Validation vc = validate_model(truth, clean, LoopModel{});
+    const Validation vm = validate_model(truth, masked, LoopModel{});
+    const Validation vx = validate_model(truth, corrupt, LoopModel{});
+    for (std::size_t j = 0; j < 2; ++j) {
+        // Reference: the clean validation's own series over the measured rows, the MSE here.
+        const Eigen::Index c = static_cast<Eigen::Index>(j);
+        double sum = 0;
+        Eigen::Index rows = 0;
+        for (Eigen::Index k = 0; k < clean.t.size(); ++k) {
+            if (!masked.measured(k)) continue;
+            const double d = vc.measured(k, c) - vc.simulated(k, c);
+            sum += d * d;
+            ++rows;
+        }
+        REQUIRE(rows == clean.t.size() - 80);  // rows 1, 26, ..., 1976: 80 held
+        INFO(vm.outputs[j].output << ": MSE clean " << vc.outputs[j].mse << ", held " << vm.outputs[j].mse
+                                   << ", unmarked " << vx.outputs[j].mse);
+        CHECK(vm.outputs[j].mse == Approx(sum / static_cast<double>(rows)).epsilon(1e-12));
+        CHECK(vx.outputs[j].mse > 100 * vm.outputs[j].mse);
+        REQUIRE(vm.outputs[j].fit_percent.defined());
+        CHECK(*vm.outputs[j].fit_percent.value > 99.0);
+        // The measured series shows a held row as the row before it (what the rig repeated).
+        CHECK(vm.measured(26, c) == vm.measured(25, c));
+    }
+    // The start state fitted to the first 0.2 s: the held rows' outputs do not move it.
+    Experiment marked_clean = masked;
+    marked_clean.y = clean.y;
+    const StartStateFit a = estimate_start_state(truth, masked, LoopModel{}, {}, 0.2);
+    const StartStateFit b = estimate_start_state(truth, marked_clean, LoopModel{}, {}, 0.2);
+    CHECK(a.x0 == b.x0);
+    CHECK(a.cost == b.cost);
+    const StartStateFit x = estimate_start_state(truth, corrupt, LoopModel{}, {}, 0.2);
+    CHECK(x.cost > 100 * a.cost);
+}

@@ -2,6 +2,7 @@
 
 #include <catch2/catch.hpp>
 #include <chrono>
+#include <set>
 #include <stdexcept>
 #include <thread>
 
@@ -9,6 +10,7 @@
 #include "core/runtime/estimator.hpp"
 #include "core/runtime/runner.hpp"
 #include "core/runtime/simulated_rig.hpp"
+#include "support/holding_rig.hpp"
 #include "support/recording_rig.hpp"
 #include "support/seed_values.hpp"
 
@@ -204,4 +206,113 @@ TEST_CASE("the runner records the same run whether it runs in simulated or wall-
     CHECK(std::equal(a.data(), a.data() + a.rows() * a.width(), b.data()));
     CHECK(re.timing.lateness_max_us >= re.timing.lateness_p99_us);
     CHECK(re.timing.lateness_p99_us >= re.timing.lateness_p50_us);
+}
+
+namespace {
+
+// The seesaw bench on a rig that holds the reads at `holds` (tests/support/holding_rig.hpp),
+// recorded in the layout with the held column, behind a RecordingRig for the safe-stop checks.
+struct HoldingBench {
+    std::unique_ptr<Plant> plant = make_plant("seesaw");
+    std::unique_ptr<RecordingRig> rig;
+    std::unique_ptr<Controller> controller;
+    SampleLayout layout;
+    double dt = 1e-3;
+
+    explicit HoldingBench(std::set<long> holds) {
+        Eigen::VectorXd x0(4);
+        x0 << -0.374, 0.212232037043, 0, 0;
+        auto sim = std::make_unique<SimulatedRig>(*plant, SimulatedRigConfig{}, x0, dt);
+        layout = sim->layout().with_held();
+        rig = std::make_unique<RecordingRig>(std::make_unique<fulcrum::test::HoldingRig>(std::move(sim), std::move(holds)));
+        StateFeedbackConfig fb;
+        fb.K = fulcrum::test::to_matrix(fulcrum::test::seed_values()["seesaw"]["lqr"][0]["K"]);
+        fb.x_op = Eigen::VectorXd::Zero(4);
+        fb.u_op = Eigen::VectorXd::Zero(1);
+        controller = make_state_feedback(fb, make_high_pass(4, {0, 1}, {2, 3}, dt, 50.0), dt);
+    }
+};
+
+}  // namespace
+
+TEST_CASE("held rows are marked 1 in the recording, exactly those, and counted; within max_held_samples the run completes",
+          "[loop][held]") {
+    const std::set<long> holds = {100, 101, 400, 777, 1000};  // 5 of 1001, the last row among them
+    HoldingBench b(holds);
+    Recording rec(b.layout, sample_count(1.0, b.dt));
+    LoopOptions o;
+    o.duration_s = 1.0;
+    o.dt_s = b.dt;
+    o.max_held_samples = 10;
+    SimulatedClock clock;
+    const LoopResult r = run_loop(*b.rig, *b.controller, clock, rec, o);
+    CHECK(r.reason == StopReason::completed);
+    CHECK(r.samples == 1001);
+    CHECK(r.held_samples == 5);
+    CHECK(rec.held_rows() == 5);
+    REQUIRE(rec.rows() == 1001);
+    const auto held = rec.held();
+    const auto y = rec.measurement(0);
+    long marked = 0, wrong = 0;
+    for (long k = 0; k < 1001; ++k) {
+        const bool want = holds.count(k) > 0;
+        marked += held(k) == 1.0 ? 1 : 0;
+        wrong += held(k) != (want ? 1.0 : 0.0) ? 1 : 0;
+        if (want) CHECK(y(k) == y(k - 1));  // a held row repeats the measurement before it
+    }
+    CHECK(marked == 5);
+    CHECK(wrong == 0);
+}
+
+TEST_CASE("held rows past max_held_samples stop the run (held_limit) at the row that passes it; the run failed",
+          "[loop][held]") {
+    std::set<long> holds;
+    for (long k = 50; k < 250; k += 10) holds.insert(k);  // the 11th is read 150
+    {
+        HoldingBench b(holds);
+        Recording rec(b.layout, sample_count(1.0, b.dt));
+        LoopOptions o;
+        o.duration_s = 1.0;
+        o.dt_s = b.dt;
+        o.max_held_samples = 10;
+        SimulatedClock clock;
+        const LoopResult r = run_loop(*b.rig, *b.controller, clock, rec, o);
+        CHECK(r.reason == StopReason::held_limit);
+        CHECK(std::string(to_string(r.reason)) == "held_limit");
+        CHECK(r.held_samples == 11);
+        CHECK(r.samples == 151);  // rows 0 .. 150: the 11th held row is recorded
+        CHECK(rec.rows() == 151);
+        CHECK(rec.held_rows() == 11);
+        CHECK(rec.held()(150) == 1.0);
+        CHECK_THAT(r.error, Catch::Contains("11 of the 151 rows so far were held (not measured): more than "
+                                            "max_held_samples = 10"));
+        const auto cmds = b.rig->commands();
+        REQUIRE(!cmds.empty());
+        CHECK(cmds.back().isZero(0.0));  // the safe stop's zero command
+        CHECK(b.rig->deactivations() == 1);
+    }
+    // Through the runner, with the caller's words for the limit: status "failed".
+    HoldingBench b(holds);
+    Recording rec(b.layout, sample_count(1.0, b.dt));
+    RunOptions ro;
+    ro.max_held_samples = 10;
+    ro.held_limit_hint = "the limit, said by the caller";
+    const RunOutcome out = run_experiment(*b.rig, *b.controller, rec, 1.0, b.dt, ro);
+    CHECK(out.reason == StopReason::held_limit);
+    CHECK(out.status() == "failed");
+    CHECK(out.timing.held_samples == 11);
+    CHECK(out.timing.samples == 151);
+    CHECK_THAT(out.error, Catch::EndsWith("rows so far were held (not measured): more than the limit, said by the caller"));
+}
+
+TEST_CASE("without a limit (max_held_samples -1) held rows are counted and the run completes", "[loop][held]") {
+    std::set<long> holds;
+    for (long k = 1; k < 200; ++k) holds.insert(k);
+    HoldingBench b(holds);
+    Recording rec(b.layout, sample_count(0.5, b.dt));
+    RunOptions ro;
+    const RunOutcome out = run_experiment(*b.rig, *b.controller, rec, 0.5, b.dt, ro);
+    CHECK(out.status() == "completed");
+    CHECK(out.timing.held_samples == 199);
+    CHECK(rec.held_rows() == 199);
 }

@@ -2,8 +2,11 @@
 
 #include <atomic>
 #include <catch2/catch.hpp>
+#include <sstream>
 #include <thread>
 #include <vector>
+
+#include "core/runtime/csv_writer.hpp"
 
 using namespace fulcrum::core;
 
@@ -62,4 +65,26 @@ TEST_CASE("a Recording read by another thread while written loses and reorders n
     CHECK(bad == 0);
     CHECK(next == N);
     WARN("the reader polled " << polls << " times");
+}
+
+TEST_CASE("a Recording with the held column reads it by role; the CSV writes it as 0 / 1 after mode", "[recording][held]") {
+    Recording rec(small().with_held(), 3);
+    const double a[7] = {0, 1, 2, 3, 4, 0, 0}, b[7] = {0.001, 1, 2, 3, 4, 1, 1}, c[7] = {0.002, 5, 6, 7, 8.5, 0, 0};
+    CHECK(rec.append(a));
+    CHECK(rec.append(b));
+    CHECK(rec.append(c));
+    CHECK(rec.held()(0) == 0);
+    CHECK(rec.held()(1) == 1);
+    CHECK(rec.mode()(1) == 1);
+    CHECK(rec.held_rows() == 1);
+    Recording plain(small(), 1);
+    CHECK_THROWS_AS(plain.held(), std::logic_error);
+    CHECK(plain.held_rows() == 0);
+    std::ostringstream csv;
+    write_csv(rec, csv);
+    CHECK(csv.str() ==
+          "t_s,s_m,u_V,s_hat_m,s_meas_m,mode,held\n"
+          "0.000000,1,2,3,4,0,0\n"
+          "0.001000,1,2,3,4,1,1\n"
+          "0.002000,5,6,7,8.5,0,0\n");
 }
