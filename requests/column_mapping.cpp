@@ -133,6 +133,9 @@ ResolvedColumns resolve_columns(const core::Plant& plant, const std::vector<std:
     r.input = resolve(m.units, names, m.input, "V", "columns.input", name, need_input);
     if (!m.excitation.empty())
         r.excitation = resolve(m.units, names, m.excitation, "V", "columns.excitation", name, true);
+    r.held.column = "held";
+    r.held.field = "csv";
+    r.held.index = find_column(names, "held");
     for (const auto& [s, mapped] : m.outputs) {
         const std::string& sname = state_names[static_cast<std::size_t>(s)];
         const std::string& si = state_units[static_cast<std::size_t>(s)];
@@ -155,6 +158,16 @@ double to_si(const ResolvedColumn& c, double value, std::int64_t row, std::size_
                            (text.empty() ? format_cell(value) : std::string(text.substr(0, kCsvQuoteChars))) + " " +
                            c.unit + " is not finite in " + c.si,
                        "non_finite");
+}
+
+bool held_value(double value, std::string_view text, const std::string& where) {
+    if (value == 0.0 || value == 1.0) return value == 1.0;
+    const std::string shown = text.empty() ? format_cell(value) : std::string(text);
+    throw RequestError("csv",
+                       where + ", column \"held\": " + quote_cell(shown) +
+                           " is not 0 or 1; the held column marks each row 1 (held: the rig did not measure it) or "
+                           "0 (measured)",
+                       "value");
 }
 
 RequestError time_not_increasing(const std::string& name, const std::string& column, std::int64_t row, std::size_t line,
@@ -191,6 +204,13 @@ MappedRun map_columns(const core::Plant& plant, const CsvTable& table, const std
     for (std::size_t j = 0; j < cols.outputs.size(); ++j)
         r.y.col(static_cast<Eigen::Index>(j)) = scaled(cols.outputs[j]);
     r.outputs = cols.states;
+    if (cols.held.index >= 0) {
+        const auto& h = table.columns[static_cast<std::size_t>(cols.held.index)];
+        r.held.resize(static_cast<std::size_t>(N));
+        for (Eigen::Index k = 0; k < N; ++k)
+            r.held[static_cast<std::size_t>(k)] =
+                held_value(h[static_cast<std::size_t>(k)], {}, name + ": data row " + std::to_string(k + 1));
+    }
     return r;
 }
 

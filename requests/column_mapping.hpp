@@ -5,6 +5,9 @@
 //   "units": {"time_ms": "ms", "arm_deg": "deg"}
 // Units a column may be given in, by what it is read as: angles rad, deg, rev; rates rad/s,
 // deg/s, rpm; lengths m, cm, mm (and per second); time s, ms, us; voltage V, mV.
+// A column called "held" (what a hardware rig's run exports: 1 for a row the rig did not
+// measure, 0 for a measured one) is read as the rows' held marks, whatever the mapping; any
+// other value in it is an error naming the row and the column.
 // Errors are RequestErrors naming the field ("columns.outputs.arm", "units.arm_deg",
 // "columns.t") and the file ("run.csv has no column \"arm\"; its columns: t, theta, u").
 #include <Eigen/Dense>
@@ -42,6 +45,7 @@ struct ResolvedColumn {
 };
 struct ResolvedColumns {
     ResolvedColumn t, input, excitation;  // input.index -1: none (when not needed); excitation: only when mapped
+    ResolvedColumn held;                  // the "held" column; index -1: the file has none (every row measured)
     std::vector<ResolvedColumn> outputs;  // one per output, in the mapping's order
     std::vector<Eigen::Index> states;     // state index of each output
 };
@@ -55,17 +59,24 @@ ResolvedColumns resolve_columns(const core::Plant& plant, const std::vector<std:
 // rad", "non_finite"). `text` is the cell as written, `line` its line (0: not known).
 double to_si(const ResolvedColumn& c, double value, std::int64_t row, std::size_t line, std::string_view text);
 
+// A held cell: true for 1 (not measured), false for 0 (measured); anything else is
+// RequestError("csv", "<where>, column \"held\": 'x' is not 0 or 1 ...", "value"). `where`
+// names the file and the row ("run.csv: line 13 (data row 12)").
+bool held_value(double value, std::string_view text, const std::string& where);
+
 // The error for time that does not increase: "run.csv: time column "t" is not increasing at
 // data row 5 (line 6: 0.002 after 0.003)", field "columns.t".
 RequestError time_not_increasing(const std::string& name, const std::string& column, std::int64_t row, std::size_t line,
                                  std::string_view now, std::string_view before);
 
 // The table's data in SI units. Time strictly increasing (else "columns.t" with the data row
-// and the file's line); the input read when need_input or present; y one column per output.
+// and the file's line); the input read when need_input or present; y one column per output;
+// held from a "held" column (empty without one).
 struct MappedRun {
     Eigen::VectorXd t, u, excitation;
     std::vector<Eigen::Index> outputs;  // state index of each column of y
     Eigen::MatrixXd y;
+    std::vector<bool> held;             // per row: not measured; empty: every row measured
 };
 MappedRun map_columns(const core::Plant& plant, const CsvTable& table, const std::string& name,
                       const ColumnMapping& mapping, bool need_input);

@@ -20,6 +20,7 @@ const NumberRange kSlewRange{0, std::numeric_limits<double>::infinity(), true, f
 const NumberRange kLinkTimeoutRange{0.005, 10, false, false, false, " s"};
 const NumberRange kWindowRange{1, 16, false, false, true, " samples"};
 const NumberRange kBaudRange{9600, 4000000, false, false, true, " baud"};
+const NumberRange kHeldFractionRange{0, 1, false, false, false, " (a fraction of the run's samples: 0.01 is 1 %)"};
 
 // Bytes a period needs each way at 8N1: a sample frame (19 bytes) up, a command (11) down.
 constexpr double kBytesPerPeriod = 19.0;
@@ -44,7 +45,7 @@ HardwareRigPlan hardware_rig_from_json(const nlohmann::json& req, const core::Pl
     require_object(r, "rig", " like {\"driver\": \"serial\", \"port\": \"/dev/ttyACM0\"}");
     reject_unknown_keys(r,
                         {"driver", "port", "baud", "mode", "zero_counts", "envelope_deg", "slew_v_per_s",
-                         "link_timeout_s", "velocity_window"},
+                         "link_timeout_s", "velocity_window", "max_held_fraction"},
                         "rig");
     const core::PlantFacts facts = plant.facts();
     if (!r.contains("driver")) throw RequestError("rig.driver", "rig.driver is missing: \"simulated\" or \"serial\"", "missing");
@@ -105,6 +106,8 @@ HardwareRigPlan hardware_rig_from_json(const nlohmann::json& req, const core::Pl
     }
     c.link_timeout_s = number_in(r, "link_timeout_s", 0.1, "rig.link_timeout_s", kLinkTimeoutRange);
     c.velocity_window = static_cast<int>(number_in(r, "velocity_window", 1, "rig.velocity_window", kWindowRange));
+    const double max_held_fraction = number_in(r, "max_held_fraction", HardwareRigPlan::kDefaultMaxHeldFraction,
+                                               "rig.max_held_fraction", kHeldFractionRange);
     if (c.mode == drivers::SerialMode::onboard) {
         if (dt_s < 0.001 - 1e-12)
             throw RequestError("dt_s", "onboard mode computes u = -K x on the ATmega2560, which needs at least 0.001 s a sample "
@@ -143,6 +146,7 @@ HardwareRigPlan hardware_rig_from_json(const nlohmann::json& req, const core::Pl
     std::shared_ptr<const std::atomic<core::SafetyTrip>> trip = safe->shared_trip();
     plan.rig = std::move(safe);
     plan.id = "serial:" + c.port;
+    plan.max_held_fraction = max_held_fraction;
     plan.info = {{"driver", driver},
                  {"port", c.port},
                  {"baud", c.baud},
@@ -151,6 +155,7 @@ HardwareRigPlan hardware_rig_from_json(const nlohmann::json& req, const core::Pl
                  {"saturation_v", saturation_v},
                  {"slew_v_per_s", limits.slew_v_per_s ? nlohmann::json(*limits.slew_v_per_s) : nlohmann::json()},
                  {"link_timeout_s", c.link_timeout_s},
+                 {"max_held_fraction", max_held_fraction},
                  {"zero_counts", {{"arm", c.arm_zero}, {"pendulum", c.pendulum_zero}}}};
     plan.link = [stats, trip] {
         const auto g = [](const std::atomic<std::uint64_t>& a) { return a.load(std::memory_order_relaxed); };

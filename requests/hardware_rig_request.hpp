@@ -2,7 +2,7 @@
 // The hardware rig of a run request (the simulator stays the default):
 //   "rig": {"driver": "serial", "port": "/dev/ttyACM0", "baud": 1000000, "mode": "host" | "onboard",
 //           "zero_counts": {"arm": 0, "pendulum": 0}, "envelope_deg": {"arm": 90, "pendulum": 20},
-//           "slew_v_per_s": null, "link_timeout_s": 0.1, "velocity_window": 1}
+//           "slew_v_per_s": null, "link_timeout_s": 0.1, "velocity_window": 1, "max_held_fraction": 0.01}
 // A plant offers the drivers its facts name (PlantFacts::drivers); the safety envelope
 // defaults to its PlantFacts::safety_envelope_deg, the saturation to the run's
 // actuator.saturation_v. Every run on hardware goes through core::SafeRig. docs/cli.md lists
@@ -26,6 +26,10 @@ struct HardwareRigPlan {
     std::string id;                         // "serial:/dev/ttyACM0": one run at a time holds it
     nlohmann::json info;                    // {"driver", "port", "baud", "mode", "envelope_deg", ...}
     std::function<nlohmann::json()> link;   // the live link statistics (callable from any thread)
+    // rig.max_held_fraction: the share of the run's samples that may be held (not measured: a
+    // sample lost on the line) before the run stops and fails (StopReason::held_limit).
+    double max_held_fraction = kDefaultMaxHeldFraction;
+    static constexpr double kDefaultMaxHeldFraction = 0.01;
 };
 
 // K, x_op: the run's gain and operating point (onboard mode downloads them); has_catch: the

@@ -34,6 +34,7 @@ core::Experiment experiment_from(const core::Plant& plant, const DataTable& data
     e.excitation = std::move(m.excitation);
     e.outputs = std::move(m.outputs);
     e.y = std::move(m.y);
+    e.held = std::move(m.held);  // a "held" column: those rows are not fitted
     return e;
 }
 
@@ -64,6 +65,8 @@ json fit_json(const core::Validation& v, const core::Experiment& e) {
         series[f.output] = {{"measured", measured}, {"simulated", simulated}};
     }
     json out = {{"data", e.name}, {"outputs", outputs}, {"diverged", v.diverged}, {"series", series}};
+    // Rows marked held (not measured) are left out of the fit figures: how many.
+    if (!e.held.empty()) out["held_rows"] = e.t.size() - e.measured_rows();
     if (v.diverged) out["diverged_at_s"] = v.diverged_at_s;
     return out;
 }

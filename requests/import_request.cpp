@@ -303,6 +303,8 @@ auto csv_field(F&& f) {
 ResolvedColumns read_rows(CsvLines& lines, const ImportFields& f, const ImportLimits& limits, PreparedImport& out) {
     CsvReader reader = csv_field([&] { return CsvReader(lines, f.file, true); });
     const RowPlan p = plan_rows(*f.plant, out.layout, reader, f);
+    // A hardware run's export marks its rows held or measured: the import keeps the marks.
+    if (p.cols.held.index >= 0) out.layout = out.layout.with_held();
     const std::size_t w = out.layout.width();
     const std::size_t chunk_values = static_cast<std::size_t>(kImportChunkRows) * w;
     double t_before = -std::numeric_limits<double>::infinity();
@@ -334,6 +336,13 @@ ResolvedColumns read_rows(CsvLines& lines, const ImportFields& f, const ImportLi
         for (std::size_t j = 0; j < p.cols.outputs.size(); ++j)
             row[p.output_col[j]] = mapped_value(reader, p.cols.outputs[j], true);
         row[out.layout.mode_col()] = 0.0;
+        if (p.cols.held.index >= 0) {
+            const auto j = static_cast<std::size_t>(p.cols.held.index);
+            row[out.layout.held_col()] =
+                held_value(reader.value(j), reader.text(j), reader.where() + " (data row " + std::to_string(k) + ")")
+                    ? 1.0
+                    : 0.0;
+        }
     }
     out.row_count = reader.row();
     if (out.row_count < 1) throw RequestError("csv", f.file + " has a header and no data rows", "value");

@@ -6,7 +6,9 @@
 //    "units": {"time_ms": "ms", "arm_deg": "deg"}}
 // The rows are laid out as a rig's run (core/runtime/sample_layout.hpp): t, the true states
 // NaN (nobody knows them), u (NaN without an input column), the estimates NaN, the plant's
-// measured channels from the mapped outputs (NaN for one not given), mode 0. So the run lists,
+// measured channels from the mapped outputs (NaN for one not given), mode 0, and, when the file
+// has a column called "held" (a hardware run's export), the rows' held marks (0 or 1, anything
+// else an error naming the row; without it the layout has no held column). So the run lists,
 // plots, exports as CSV and feeds `identify` ({"run_id": N}) like a recorded one, and a run's
 // own export (GET /api/runs/{id}/samples.csv: t_s, ..., arm_meas_rad, ..., "nan" for the
 // unknown) imports again: a mapped cell may be "nan" (unknown, stored NaN), columns not

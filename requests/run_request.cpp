@@ -5,6 +5,7 @@
 #include <cmath>
 #include <limits>
 
+#include "core/control/checks.hpp"
 #include "core/control/errors.hpp"
 #include "core/runtime/control_loop.hpp"
 #include "core/runtime/csv_writer.hpp"
@@ -69,6 +70,20 @@ void timing_from_json(const nlohmann::json& req, PreparedRun& run) {
     run.options.overrun_stop = static_cast<int>(number_in(req, "overrun_stop", 0, "overrun_stop", kOverrunStopRange));
 }
 
+// rig.max_held_fraction of the run's samples, as the loop's limit on held rows: floor(f N)
+// (the small term keeps 0.29 * 100 at 29, not 28.999...), with the words of its error.
+void held_limit(double fraction, PreparedRun& run) {
+    const std::int64_t N = run.samples();
+    run.options.max_held_samples =
+        static_cast<std::int64_t>(std::floor(fraction * static_cast<double>(N) * (1.0 + 1e-12) + 1e-9));
+    run.options.held_limit_hint =
+        "rig.max_held_fraction = " + core::format_number(fraction * 100.0) + " % of the run's " + std::to_string(N) +
+        " samples (" + std::to_string(run.options.max_held_samples) +
+        " rows); the link loses samples: check the USB cable and port (short, no hub), that rig.baud is the "
+        "firmware's, and the link statistics (timing.link: lost_samples, crc_errors); a run that may lose more "
+        "sets rig.max_held_fraction higher";
+}
+
 // A run on a hardware rig: it starts where the rig is and runs in the rig's time, so the
 // simulator's fields are refused rather than ignored; every such run stops on overruns.
 void hardware_rig(const nlohmann::json& req, const core::Plant& plant, const Eigen::VectorXd& x_op,
@@ -103,8 +118,10 @@ void hardware_rig(const nlohmann::json& req, const core::Plant& plant, const Eig
     const auto names = plant.state_names();
     const auto units = plant.state_units();
     for (std::size_t i = 0; i < names.size(); ++i) states.push_back({names[i], units[i]});
-    run.layout = core::SampleLayout(std::move(states), hw.rig->command_channels(), hw.rig->measured_channels());
+    // A rig may lose a sample on its line (Rig::held()): its rows say which were measured.
+    run.layout = core::SampleLayout(std::move(states), hw.rig->command_channels(), hw.rig->measured_channels(), true);
     run.rig = std::move(hw.rig);
+    held_limit(hw.max_held_fraction, run);
 }
 
 PreparedRun prepare_checked(const nlohmann::json& req, const Limits& limits) {
@@ -180,6 +197,7 @@ nlohmann::json timing_json(const core::RunTiming& t) {
             {"sched_fifo", t.fifo},
             {"overruns", t.overruns},
             {"max_consecutive_overruns", t.max_consecutive_overruns},
+            {"held_samples", t.held_samples},
             {"lateness_p50_us", t.lateness_p50_us},
             {"lateness_p99_us", t.lateness_p99_us},
             {"lateness_max_us", t.lateness_max_us},
@@ -223,6 +241,7 @@ nlohmann::json summarize(const PreparedRun& run, const core::Recording& rec) {
     metrics["verdict"] = verdict_json(metrics["checks"]);
     out["metrics"] = metrics;
     out["samples"] = N;
+    out["held_samples"] = rec.held_rows();  // of them, not measured (a hardware rig's lost samples)
     out["plant"] = plant.id();
     out["states"] = names;
     out["K"] = to_json(run.K);

@@ -36,7 +36,7 @@ struct PreparedRun {
     std::unique_ptr<core::Controller> controller;
     core::SampleLayout layout;
     double duration_s = 0, dt_s = 0;
-    core::RunOptions options;          // realtime, overrun_stop
+    core::RunOptions options;          // realtime, overrun_stop, max_held_samples (a hardware rig's)
     Eigen::MatrixXd K;
     Eigen::MatrixXd K_u;               // input delay compensation (controller.K_u); empty: none
     nlohmann::json design;             // poles etc. when the gain was designed
@@ -68,11 +68,13 @@ inline constexpr int kHardwareOverrunStop = 10;
 extern const NumberRange kDurationRange, kDtRange, kOverrunStopRange, kBandRange, kWindowRange, kLimitDegRange;
 
 // The result block of a (possibly partial) run: metrics with the plant's check verdicts,
-// samples, K, final state, largest input, when balance engaged.
+// samples, held_samples (of them, rows marked held: not measured), K, final state, largest
+// input, when balance engaged.
 // Throws RequestError("", ..., "value") for a run without samples.
 nlohmann::json summarize(const PreparedRun& run, const core::Recording& recording);
 // {"realtime", "clock", "samples", "sched_fifo", "overruns", "max_consecutive_overruns",
-//  "lateness_p50_us", "lateness_p99_us", "lateness_max_us", "wall_s"}
+//  "held_samples" (rows the rig did not measure; 0 on the simulator), "lateness_p50_us",
+//  "lateness_p99_us", "lateness_max_us", "wall_s"}
 nlohmann::json timing_json(const core::RunTiming& timing);
 // timing_json, and for a run on a hardware rig its "rig" (what it is) and "link" (the line's
 // statistics at the end).

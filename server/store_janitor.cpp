@@ -142,10 +142,11 @@ void StoreJanitor::recover(std::int64_t id) {
     rows = {};
     nlohmann::json result = requests::summarize(run, *rec);
     const double t_last = rec->rows() ? rec->row(rec->rows() - 1)[core::SampleLayout::time_col()] : 0.0;
-    // What is known of an interrupted run's timing: what its samples cover. The loop's own
-    // figures (overruns, lateness) died with the process.
+    // What is known of an interrupted run's timing: what its samples cover, and how many were
+    // held (the rows say it). The loop's own figures (overruns, lateness) died with the process.
     const nlohmann::json timing = {{"realtime", run.options.realtime},
                                    {"samples", rec->rows()},
+                                   {"held_samples", rec->held_rows()},
                                    {"covered_s", t_last},
                                    {"interrupted", true},
                                    {"overruns", nullptr},

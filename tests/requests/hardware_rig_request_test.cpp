@@ -156,6 +156,43 @@ TEST_CASE("a spec's serial rig is checked field by field before anything opens a
     CHECK(run.rig->paces_itself());
 }
 
+TEST_CASE("rig.max_held_fraction: 0 to 1 of the run's samples, 1 % by default, the loop's limit on held rows; a rig's "
+          "layout has the held column, the simulator's not",
+          "[requests][held]") {
+    const json ok = on_rig(furuta_spec(1), "/dev/ttyACM0", "host");  // 1001 samples
+    json j = ok;
+    j["rig"]["max_held_fraction"] = 1.5;
+    expect_field(j, "rig.max_held_fraction", "must be >= 0 and <= 1");
+    j["rig"]["max_held_fraction"] = -0.01;
+    expect_field(j, "rig.max_held_fraction", "must be >= 0 and <= 1");
+    j["rig"]["max_held_fraction"] = "1 %";
+    expect_field(j, "rig.max_held_fraction", "rig.max_held_fraction");
+    const auto run = fulcrum::requests::prepare_run(ok);
+    CHECK(run.options.max_held_samples == 10);  // floor(0.01 * 1001)
+    CHECK(run.rig_info["max_held_fraction"] == 0.01);
+    CHECK_THAT(run.options.held_limit_hint,
+               Contains("rig.max_held_fraction = 1 % of the run's 1001 samples (10 rows); the link loses samples"));
+    REQUIRE(run.layout.has_held());
+    CHECK(run.layout.names().back() == "held");
+    CHECK(run.layout.columns()[run.layout.held_col()].role == fulcrum::core::ColumnRole::held);
+    // floor(f N) without the binary rounding of f: 0.29 * 100 is 28.999999999999996 in doubles.
+    j = on_rig(furuta_spec(0.099), "/dev/ttyACM0", "host");  // 100 samples
+    j["rig"]["max_held_fraction"] = 0.29;
+    CHECK(fulcrum::requests::prepare_run(j).options.max_held_samples == 29);
+    j["rig"]["max_held_fraction"] = 0;
+    CHECK(fulcrum::requests::prepare_run(j).options.max_held_samples == 0);
+    j["rig"]["max_held_fraction"] = 1;
+    CHECK(fulcrum::requests::prepare_run(j).options.max_held_samples == 100);
+    // The simulator's runs: no held column, no limit, their columns as they always were.
+    const auto sim = fulcrum::requests::prepare_run(furuta_spec(1));
+    CHECK_FALSE(sim.layout.has_held());
+    CHECK(sim.layout.names().back() == "mode");
+    CHECK(sim.options.max_held_samples == -1);
+    const json r = simulate(furuta_spec(0.1)).result;
+    CHECK(r["held_samples"] == 0);
+    CHECK(r["timing"]["held_samples"] == 0);
+}
+
 TEST_CASE("seed 001's K balances the pendulum on the serial rig from a 2 deg tilt in both modes, as in simulation",
           "[requests][rig]") {
     // The simulated reference: the same spec on the simulator, started at the same tilt,
@@ -176,6 +213,12 @@ TEST_CASE("seed 001's K balances the pendulum on the serial rig from a 2 deg til
         CHECK(run.outcome.status() == "completed");
         CHECK(r["samples"] == 1501);
         CHECK(r["timing"]["clock"] == "rig");
+        // The rows say which were measured; the result and the timing count the same held ones.
+        REQUIRE(run.recording->layout().has_held());
+        const std::int64_t held = run.recording->held_rows();
+        CHECK(r["held_samples"] == held);
+        CHECK(r["timing"]["held_samples"] == held);
+        CHECK(held <= 15);  // within rig.max_held_fraction's 1 %, or the run would have failed
         // Balanced: the pendulum's estimate stays inside the 0.05 rad band from the start (t_b
         // = 0 since 2 deg = 0.035 rad is inside it), and after 1 s within 1 deg of upright.
         CHECK(r["metrics"]["balance_time_s"] == 0.0);

@@ -295,3 +295,43 @@ TEST_CASE(
     CHECK(r.at("parameters").at("b_r").at("value").get<double>() == Approx(0.005));
     CHECK_FALSE(r.contains("fit"));
 }
+
+TEST_CASE("identify request: a CSV's held column marks the rows the fit leaves out; a value not 0 or 1 is refused",
+          "[identify][held]") {
+    const fulcrum::core::Qube truth;
+    fulcrum::test::SyntheticQube s;
+    s.duration_s = 0.5;
+    const fulcrum::core::Experiment e = synthetic_qube(truth, s);
+    const auto write = [&](const std::string& tag, const std::string& bad) {
+        const std::string path = temp_path(tag);
+        std::ofstream out(path);
+        out << std::setprecision(17) << "time_ms,arm_deg,pend_rad,volts,held\n";
+        for (Eigen::Index k = 0; k < e.t.size(); ++k)
+            out << e.t(k) * 1e3 << "," << e.y(k, 0) * 180.0 / kPiHere << "," << e.y(k, 1) << "," << e.u(k) << ","
+                << (k == 7 && !bad.empty() ? bad : k % 10 == 3 ? "1" : "0") << "\n";
+        return path;
+    };
+    const std::string good = write("held", "");
+    auto p = fulcrum::requests::prepare_identification(base_spec(good));
+    REQUIRE(p.data.size() == 1);
+    const auto& held = p.data[0].held;
+    REQUIRE(held.size() == static_cast<std::size_t>(e.t.size()));
+    long marked = 0;
+    for (std::size_t k = 0; k < held.size(); ++k) {
+        CHECK(held[k] == (k % 10 == 3));
+        marked += held[k] ? 1 : 0;
+    }
+    CHECK(marked == 25);  // rows 3, 13, ..., 243 of 251
+    const json report = fulcrum::requests::identify(p);
+    CHECK(report["fit"]["estimation"][0]["held_rows"] == 25);
+    std::remove(good.c_str());
+    // A file without the column: every row measured, as before.
+    const std::string plain = write_csv(e, "plain");
+    CHECK(fulcrum::requests::prepare_identification(base_spec(plain)).data[0].held.empty());
+    std::remove(plain.c_str());
+    for (const std::string bad : {"2", "0.5", "-1"}) {
+        const std::string path = write("held-bad", bad);
+        expect_field(base_spec(path), "csv", "data row 8, column \"held\": '" + bad + "' is not 0 or 1");
+        std::remove(path.c_str());
+    }
+}

@@ -4,8 +4,12 @@
 
 #include <catch2/catch.hpp>
 #include <cmath>
+#include <sstream>
 #include <stdexcept>
 
+#include "core/plants/plant_registry.hpp"
+#include "core/runtime/csv_writer.hpp"
+#include "core/runtime/recording.hpp"
 #include "requests/design.hpp"
 
 using Catch::Matchers::Contains;
@@ -117,4 +121,65 @@ TEST_CASE("import: the row cap and the memory budget are checked while reading",
                                                         }}),
                       Contains("budget passed"));
     CHECK(calls == 2);
+}
+
+TEST_CASE("import: a recording with held rows, exported as CSV and imported, has the same rows marked held",
+          "[import][held]") {
+    // The recording a hardware run makes: the plant's layout with the held column.
+    const auto plant = fulcrum::core::make_plant("qube");
+    const fulcrum::core::SampleLayout layout = fulcrum::requests::plant_layout(*plant).with_held();
+    const std::int64_t N = 300;
+    fulcrum::core::Recording rec(layout, N);
+    std::vector<bool> want(N, false);
+    for (std::int64_t k = 0; k < N; ++k) {
+        double* row = rec.next_slot();
+        REQUIRE(row);
+        Eigen::VectorXd u(1), y(2), xh = Eigen::VectorXd::Zero(4);
+        u << 0.01 * static_cast<double>(k % 17);
+        y << 0.001 * static_cast<double>(k), 3.1 - 0.0005 * static_cast<double>(k);
+        want[static_cast<std::size_t>(k)] = k % 7 == 2 || k == N - 1;
+        layout.pack(0.002 * static_cast<double>(k), nullptr, u, xh, y, 0, want[static_cast<std::size_t>(k)], row);
+        rec.publish();
+    }
+    std::ostringstream csv;
+    fulcrum::core::write_csv(rec, csv);
+    CHECK(csv.str().substr(0, csv.str().find('\n')).size() > 5);
+    CHECK_THAT(csv.str().substr(0, csv.str().find('\n')), Catch::EndsWith(",mode,held"));
+    const PreparedImport p = prepare_import(nlohmann::json{{"plant", "qube"}, {"file", "run.csv"}, {"csv", csv.str()}},
+                                            ImportLimits{1000, {}});
+    REQUIRE(p.row_count == N);
+    REQUIRE(p.layout.has_held());
+    CHECK(p.layout.names() == layout.names());
+    const std::vector<double> v = all_values(p);
+    const std::size_t w = p.layout.width();
+    long marked = 0, wrong = 0, differ = 0;
+    for (std::int64_t k = 0; k < N; ++k) {
+        const double h = v[static_cast<std::size_t>(k) * w + p.layout.held_col()];
+        marked += h == 1.0 ? 1 : 0;
+        wrong += h != (want[static_cast<std::size_t>(k)] ? 1.0 : 0.0) ? 1 : 0;
+        for (std::size_t c : {p.layout.measurement_col(0), p.layout.measurement_col(1), p.layout.input_col(0)})
+            differ += v[static_cast<std::size_t>(k) * w + c] != rec.row(k)[c] ? 1 : 0;
+    }
+    CHECK(marked == 44);  // rows 2, 9, ..., 296 and the last
+    CHECK(wrong == 0);
+    CHECK(differ == 0);
+}
+
+TEST_CASE("import: a held column with anything but 0 or 1 is a 400 naming the row and the column; without it, no held column",
+          "[import][held]") {
+    for (const std::string bad : {"2", "0.5", "nan", "-1"}) {
+        const std::string csv = "time_ms,arm_deg,pend,volts,held\n0,1,2,3,0\n1,1,2,3,1\n2,1,2,3," + bad + "\n";
+        try {
+            prepare_import(request_with(csv), ImportLimits{100, {}});
+            FAIL("accepted " << bad);
+        } catch (const RequestError& e) {
+            CHECK(e.field() == "csv");
+            CHECK(e.kind() == "value");
+            CHECK_THAT(std::string(e.what()),
+                       Contains("a.csv: line 4 (data row 3), column \"held\": '" + bad + "' is not 0 or 1"));
+        }
+    }
+    const PreparedImport p = prepare_import(request_with("time_ms,arm_deg,pend,volts\n0,1,2,3\n1,1,2,3\n"), ImportLimits{100, {}});
+    CHECK_FALSE(p.layout.has_held());
+    CHECK(p.layout.names().back() == "mode");
 }
