@@ -74,8 +74,9 @@ Validation validate_model(const Plant& plant, const Experiment& e, const LoopMod
         const std::vector<Eigen::Index> rows = measured_rows_of(e, sim.finite);
         if (rows.empty()) {
             f.mse = std::numeric_limits<double>::infinity();
-            f.fit_percent = f.fit_percent_seed003 = Metric::undefined(
-                sim.finite == 0 ? "the model diverged at the start" : "the model diverged before the first measured sample");
+            f.fit_percent = f.fit_percent_seed003 =
+                Metric::undefined(sim.finite == 0 ? "the model diverged at the start"
+                                                  : "the model diverged before the first measured sample");
         } else {
             const Eigen::VectorXd y = pick(v.measured.col(c), rows), y_hat = pick(v.simulated.col(c), rows);
             f.mse = mse(y, y_hat);

@@ -55,7 +55,8 @@ SampleLayout SampleLayout::with_held() const {
 }
 
 std::size_t SampleLayout::held_col() const {
-    if (!held_) throw std::logic_error("the sample layout has no held column (a simulated run's rows are all measured)");
+    if (!held_)
+        throw std::logic_error("the sample layout has no held column (a simulated run's rows are all measured)");
     return columns_.size() - 1;
 }
 

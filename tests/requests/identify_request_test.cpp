@@ -308,7 +308,10 @@ TEST_CASE("identify request: a CSV's held column marks the rows the fit leaves o
         out << std::setprecision(17) << "time_ms,arm_deg,pend_rad,volts,held\n";
         for (Eigen::Index k = 0; k < e.t.size(); ++k)
             out << e.t(k) * 1e3 << "," << e.y(k, 0) * 180.0 / kPiHere << "," << e.y(k, 1) << "," << e.u(k) << ","
-                << (k == 7 && !bad.empty() ? bad : k % 10 == 3 ? "1" : "0") << "\n";
+                << (k == 7 && !bad.empty() ? bad
+                    : k % 10 == 3          ? "1"
+                                           : "0")
+                << "\n";
         return path;
     };
     const std::string good = write("held", "");

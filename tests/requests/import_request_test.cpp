@@ -165,8 +165,9 @@ TEST_CASE("import: a recording with held rows, exported as CSV and imported, has
     CHECK(differ == 0);
 }
 
-TEST_CASE("import: a held column with anything but 0 or 1 is a 400 naming the row and the column; without it, no held column",
-          "[import][held]") {
+TEST_CASE(
+    "import: a held column with anything but 0 or 1 is a 400 naming the row and the column; without it, no held column",
+    "[import][held]") {
     for (const std::string bad : {"2", "0.5", "nan", "-1"}) {
         const std::string csv = "time_ms,arm_deg,pend,volts,held\n0,1,2,3,0\n1,1,2,3,1\n2,1,2,3," + bad + "\n";
         try {
@@ -179,7 +180,8 @@ TEST_CASE("import: a held column with anything but 0 or 1 is a 400 naming the ro
                        Contains("a.csv: line 4 (data row 3), column \"held\": '" + bad + "' is not 0 or 1"));
         }
     }
-    const PreparedImport p = prepare_import(request_with("time_ms,arm_deg,pend,volts\n0,1,2,3\n1,1,2,3\n"), ImportLimits{100, {}});
+    const PreparedImport p =
+        prepare_import(request_with("time_ms,arm_deg,pend,volts\n0,1,2,3\n1,1,2,3\n"), ImportLimits{100, {}});
     CHECK_FALSE(p.layout.has_held());
     CHECK(p.layout.names().back() == "mode");
 }

@@ -12,7 +12,8 @@ namespace fulcrum::test {
 
 class HoldingRig final : public core::Rig {
 public:
-    HoldingRig(std::unique_ptr<core::Rig> inner, std::set<long> holds) : inner_(std::move(inner)), holds_(std::move(holds)) {}
+    HoldingRig(std::unique_ptr<core::Rig> inner, std::set<long> holds)
+        : inner_(std::move(inner)), holds_(std::move(holds)) {}
 
     const std::vector<core::Channel>& measured_channels() const override { return inner_->measured_channels(); }
     const std::vector<core::Channel>& command_channels() const override { return inner_->command_channels(); }
@@ -25,7 +26,9 @@ public:
         if (!held_) y_ = inner_->measurements();
         return s;
     }
-    core::RigStatus write(double t, double period, const Eigen::VectorXd& u) override { return inner_->write(t, period, u); }
+    core::RigStatus write(double t, double period, const Eigen::VectorXd& u) override {
+        return inner_->write(t, period, u);
+    }
     core::RigStatus deactivate() override { return inner_->deactivate(); }
     const Eigen::VectorXd& measurements() const override { return y_; }
     const Eigen::VectorXd& applied() const override { return inner_->applied(); }

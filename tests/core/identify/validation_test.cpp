@@ -204,7 +204,7 @@ TEST_CASE("a validation leaves held rows out of its MSE and fits, and out of the
         }
         REQUIRE(rows == clean.t.size() - 80);  // rows 1, 26, ..., 1976: 80 held
         INFO(vm.outputs[j].output << ": MSE clean " << vc.outputs[j].mse << ", held " << vm.outputs[j].mse
-                                   << ", unmarked " << vx.outputs[j].mse);
+                                  << ", unmarked " << vx.outputs[j].mse);
         CHECK(vm.outputs[j].mse == Approx(sum / static_cast<double>(rows)).epsilon(1e-12));
         CHECK(vx.outputs[j].mse > 100 * vm.outputs[j].mse);
         REQUIRE(vm.outputs[j].fit_percent.defined());

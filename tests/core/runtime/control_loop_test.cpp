@@ -224,7 +224,8 @@ struct HoldingBench {
         x0 << -0.374, 0.212232037043, 0, 0;
         auto sim = std::make_unique<SimulatedRig>(*plant, SimulatedRigConfig{}, x0, dt);
         layout = sim->layout().with_held();
-        rig = std::make_unique<RecordingRig>(std::make_unique<fulcrum::test::HoldingRig>(std::move(sim), std::move(holds)));
+        rig = std::make_unique<RecordingRig>(
+            std::make_unique<fulcrum::test::HoldingRig>(std::move(sim), std::move(holds)));
         StateFeedbackConfig fb;
         fb.K = fulcrum::test::to_matrix(fulcrum::test::seed_values()["seesaw"]["lqr"][0]["K"]);
         fb.x_op = Eigen::VectorXd::Zero(4);
@@ -235,8 +236,9 @@ struct HoldingBench {
 
 }  // namespace
 
-TEST_CASE("held rows are marked 1 in the recording, exactly those, and counted; within max_held_samples the run completes",
-          "[loop][held]") {
+TEST_CASE(
+    "held rows are marked 1 in the recording, exactly those, and counted; within max_held_samples the run completes",
+    "[loop][held]") {
     const std::set<long> holds = {100, 101, 400, 777, 1000};  // 5 of 1001, the last row among them
     HoldingBench b(holds);
     Recording rec(b.layout, sample_count(1.0, b.dt));
@@ -302,7 +304,8 @@ TEST_CASE("held rows past max_held_samples stop the run (held_limit) at the row 
     CHECK(out.status() == "failed");
     CHECK(out.timing.held_samples == 11);
     CHECK(out.timing.samples == 151);
-    CHECK_THAT(out.error, Catch::EndsWith("rows so far were held (not measured): more than the limit, said by the caller"));
+    CHECK_THAT(out.error,
+               Catch::EndsWith("rows so far were held (not measured): more than the limit, said by the caller"));
 }
 
 TEST_CASE("without a limit (max_held_samples -1) held rows are counted and the run completes", "[loop][held]") {

@@ -102,7 +102,8 @@ TEST_CASE("stored names with and without the trailing held column read back as t
     CHECK(was.mode_col() == 12);
     CHECK(was.width() == 13);
     // held anywhere but after mode is not the layout.
-    CHECK_THROWS_AS(SampleLayout::from_names({"t", "a", "u", "a_hat", "a_meas", "held", "mode"}), std::invalid_argument);
+    CHECK_THROWS_AS(SampleLayout::from_names({"t", "a", "u", "a_hat", "a_meas", "held", "mode"}),
+                    std::invalid_argument);
     CHECK_THROWS_AS(SampleLayout::from_names({"t", "a", "u", "a_hat", "a_meas", "mode", "held", "held"}),
                     std::invalid_argument);
 }
