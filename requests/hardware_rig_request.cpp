@@ -78,6 +78,13 @@ HardwareRigPlan hardware_rig_from_json(const nlohmann::json& req, const core::Pl
     if (std::abs(period_us - std::round(period_us)) > 1e-6 || period_us < 500 || period_us > 65535)
         throw RequestError("dt_s", "on the serial rig dt_s is the device's tick: whole microseconds from 0.0005 to 0.065535 s",
                            "value");
+    // Above 32767 us the ATmega2560's timer counts 4 us (docs/protocol.md, CONFIGURE field 1).
+    if (period_us > 32767 && std::llround(period_us) % 4 != 0)
+        throw RequestError("dt_s",
+                           "above 0.032767 s the serial rig ticks on multiples of 4 us: dt_s = " + std::to_string(dt_s) +
+                               " s is not one (" + std::to_string(std::llround(period_us) / 4 * 4) + " or " +
+                               std::to_string(std::llround(period_us) / 4 * 4 + 4) + " us are)",
+                           "value");
     c.period_s = dt_s;
     c.saturation_v = saturation_v;
 

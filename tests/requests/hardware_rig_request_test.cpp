@@ -111,6 +111,15 @@ TEST_CASE("a spec's serial rig is checked field by field before anything opens a
     j = ok;
     j["dt_s"] = 0.0012345;
     expect_field(j, "dt_s", "whole microseconds");
+    // Above 32767 us the chip's timer counts 4 us (docs/protocol.md's CONFIGURE field 1): 40001 us
+    // is refused naming 40000 and 40004; 40000 us itself is a tick the device holds.
+    j = ok;
+    j["duration_s"] = 1;
+    j["dt_s"] = 0.040001;
+    expect_field(j, "dt_s", "multiples of 4 us");
+    expect_field(j, "dt_s", "40000 or 40004 us");
+    j["dt_s"] = 0.04;
+    CHECK_NOTHROW(fulcrum::requests::prepare_run(j));
     for (const char* key : {"x0", "sensors", "disturbances", "model", "seed"}) {
         j = ok;
         j[key] = key == std::string("x0") ? json::array({0, 0, 0, 0}) : key == std::string("sensors") ? json::object()
