@@ -251,7 +251,7 @@ test('a 2 s host-mode run on the serial rig: the rig box goes running then idle,
     assert.ok(frames > 500, `frames counted: ${frames}`);
     assert.equal(frames, run.timing.link.frames_ok, 'the box shows the stored run\'s figures');
     const linkText = await page.textContent('#rig-link');
-    for (const label of ['frames', 'CRC errors', 'lost samples', 'late commands', 'turnaround last (µs)', 'turnaround max (µs)'])
+    for (const label of ['frames', 'CRC errors', 'malformed frames', 'lost samples (held rows)', 'late commands', 'turnaround last (µs)', 'turnaround max (µs)'])
       assert.ok(linkText.includes(label), `#rig-link names "${label}": ${linkText}`);
     assert.equal(run.timing.rig.port, LINK);
     assert.equal(run.timing.rig.mode, 'host');

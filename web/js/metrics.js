@@ -102,6 +102,8 @@ function timingBlock(run) {
     box.append(item('lateness max', us(t.lateness_max_us)));
   }
   box.append(item('samples', String(t.samples ?? run.samples ?? '—')));
+  // Rows the rig did not measure (samples lost on the line, the one before repeated).
+  if (typeof t.held_samples === 'number') box.append(item('held rows (not measured)', String(t.held_samples), t.held_samples > 0 ? 'warn' : ''));
   // A run on a physical rig: which, and its link's figures at the end.
   const rig = t.rig && typeof t.rig === 'object' ? t.rig : null;
   if (rig) box.append(item('rig', [rig.port, rig.mode ? `${rig.mode} mode` : ''].filter(Boolean).join(', ') || 'yes'));
@@ -109,7 +111,7 @@ function timingBlock(run) {
   if (link) {
     const count = (k) => (typeof link[k] === 'number' ? String(link[k]) : '—');
     box.append(item('link frames', count('frames_ok')));
-    for (const [k, label] of [['crc_errors', 'CRC errors'], ['lost_samples', 'lost samples'], ['late_commands', 'late commands']])
+    for (const [k, label] of [['crc_errors', 'CRC errors'], ['malformed_frames', 'malformed frames'], ['lost_samples', 'lost samples'], ['late_commands', 'late commands']])
       box.append(item(label, count(k), link[k] > 0 ? 'warn' : ''));
     box.append(item('turnaround max', typeof link.turnaround_max_us === 'number' ? `${link.turnaround_max_us} µs` : '—'));
   }

@@ -16,13 +16,14 @@ export const RIG_STATE_TEXT = { idle: 'idle', running: 'running', fault: 'fault'
 const LINK_FIELDS = [
   ['frames_ok', 'frames'],
   ['crc_errors', 'CRC errors'],
-  ['lost_samples', 'lost samples'],
+  ['malformed_frames', 'malformed frames'],
+  ['lost_samples', 'lost samples (held rows)'],
   ['late_commands', 'late commands'],
   ['turnaround_last_us', 'turnaround last (µs)'],
   ['turnaround_max_us', 'turnaround max (µs)'],
 ];
 // Counts that are a problem when above zero.
-const BAD_WHEN_POSITIVE = new Set(['crc_errors', 'lost_samples', 'late_commands']);
+const BAD_WHEN_POSITIVE = new Set(['crc_errors', 'malformed_frames', 'lost_samples', 'late_commands']);
 
 const clock = (iso) => {
   const d = iso ? new Date(iso) : null;
@@ -64,7 +65,11 @@ export function createRigStatus({ onRig, afterReset }) {
     holder.textContent = s === 'running' && rig.run_id !== null && rig.run_id !== undefined ? `run ${rig.run_id} on ${rig.port}` : rig.port || '';
     const f = s === 'fault' && rig.fault ? rig.fault : null;
     fault.hidden = !f;
-    fault.textContent = f ? `Tripped by run ${f.run_id}${f.at ? ` at ${clock(f.at)}` : ''}: ${f.reason}` : '';
+    // A latch loaded from the store was set before this server started (its time is a date
+    // then, not just a clock time); one the store has not taken yet says so.
+    const when = f && f.at ? ` at ${f.restored ? new Date(f.at).toLocaleString() : clock(f.at)}` : '';
+    fault.textContent = f ? `Tripped by run ${f.run_id}${when}${f.restored ? ' (before this server started)' : ''}: ${f.reason}` +
+      (f.stored === false ? ' — not stored yet: a restart now would lose this latch' : '') : '';
     reset.hidden = s !== 'fault';
     const l = rig.link && typeof rig.link === 'object' ? rig.link : null;
     link.dataset.live = String(s === 'running');
