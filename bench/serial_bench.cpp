@@ -91,7 +91,8 @@ struct Host {
 
 double percentile(std::vector<double>& v, double q) {
     if (v.empty()) return 0.0;
-    const std::size_t k = std::min(v.size() - 1, static_cast<std::size_t>(std::floor(q * static_cast<double>(v.size() - 1))));
+    const std::size_t k =
+        std::min(v.size() - 1, static_cast<std::size_t>(std::floor(q * static_cast<double>(v.size() - 1))));
     std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(k), v.end());
     return v[k];
 }
@@ -164,7 +165,8 @@ void report_host(benchmark::State& state, HostFigures& h) {
     state.counters["samples"] = static_cast<double>(h.samples);
     state.counters["lat_p50_us"] = percentile(h.latency_us, 0.50);
     state.counters["lat_p99_us"] = percentile(h.latency_us, 0.99);
-    state.counters["lat_max_us"] = h.latency_us.empty() ? 0.0 : *std::max_element(h.latency_us.begin(), h.latency_us.end());
+    state.counters["lat_max_us"] =
+        h.latency_us.empty() ? 0.0 : *std::max_element(h.latency_us.begin(), h.latency_us.end());
     state.counters["in_time_share"] = h.judged ? static_cast<double>(h.on_time) / static_cast<double>(h.judged) : 0.0;
     state.counters["skipped"] = static_cast<double>(h.skipped);
     state.counters["rearmed"] = static_cast<double>(h.rearmed);
@@ -236,7 +238,8 @@ public:
         if (!::mkdtemp(dir)) return;
         dir_ = dir;
         stderr_ = dir_ + "/stderr.txt";
-        std::vector<std::string> args = {FULCRUM_SIMAVR_RIG, "--firmware", FULCRUM_FIRMWARE_ELF, "--x0", "0,3.141592653589793,0,0"};
+        std::vector<std::string> args = {FULCRUM_SIMAVR_RIG, "--firmware", FULCRUM_FIRMWARE_ELF, "--x0",
+                                         "0,3.141592653589793,0,0"};
         const int out = fulcrum::test::spawn_with_stdout_pipe(args, stderr_, pid_);
         if (out < 0) return;
         char c = 0;
@@ -285,7 +288,8 @@ void BM_simavr_round_trip_1khz(benchmark::State& state) {
     const nlohmann::json s = rig.stop();
     state.counters["sched_fifo"] = priority.fifo() ? 1 : 0;
     report_host(state, h);
-    const nlohmann::json rtt = s.is_object() ? s.value("round_trip_us", nlohmann::json::object()) : nlohmann::json::object();
+    const nlohmann::json rtt =
+        s.is_object() ? s.value("round_trip_us", nlohmann::json::object()) : nlohmann::json::object();
     state.counters["rtt_p50_us"] = rtt.value("p50", 0.0);
     state.counters["rtt_p99_us"] = rtt.value("p99", 0.0);
     state.counters["rtt_max_us"] = rtt.value("max", 0.0);

@@ -76,7 +76,7 @@ struct MappedRun {
     Eigen::VectorXd t, u, excitation;
     std::vector<Eigen::Index> outputs;  // state index of each column of y
     Eigen::MatrixXd y;
-    std::vector<bool> held;             // per row: not measured; empty: every row measured
+    std::vector<bool> held;  // per row: not measured; empty: every row measured
 };
 MappedRun map_columns(const core::Plant& plant, const CsvTable& table, const std::string& name,
                       const ColumnMapping& mapping, bool need_input);

@@ -48,7 +48,8 @@ HardwareRigPlan hardware_rig_from_json(const nlohmann::json& req, const core::Pl
                          "link_timeout_s", "velocity_window", "max_held_fraction"},
                         "rig");
     const core::PlantFacts facts = plant.facts();
-    if (!r.contains("driver")) throw RequestError("rig.driver", "rig.driver is missing: \"simulated\" or \"serial\"", "missing");
+    if (!r.contains("driver"))
+        throw RequestError("rig.driver", "rig.driver is missing: \"simulated\" or \"serial\"", "missing");
     const std::string driver = string_in(r, "driver", "", "rig.driver");
     if (std::find(facts.drivers.begin(), facts.drivers.end(), driver) == facts.drivers.end())
         throw RequestError("rig.driver",
@@ -58,7 +59,8 @@ HardwareRigPlan hardware_rig_from_json(const nlohmann::json& req, const core::Pl
                            "value");
 
     drivers::SerialRigConfig c;
-    if (!r.contains("port")) throw RequestError("rig.port", "rig.port is missing: the device, like /dev/ttyACM0", "missing");
+    if (!r.contains("port"))
+        throw RequestError("rig.port", "rig.port is missing: the device, like /dev/ttyACM0", "missing");
     c.port = string_in(r, "port", "", "rig.port");
     if (c.port.empty() || c.port.size() > 200 || c.port.rfind("/dev/", 0) != 0)
         throw RequestError("rig.port", "rig.port must be a device path under /dev/, like /dev/ttyACM0", "value");
@@ -76,15 +78,17 @@ HardwareRigPlan hardware_rig_from_json(const nlohmann::json& req, const core::Pl
     else throw RequestError("rig.mode", "rig.mode must be \"host\" or \"onboard\"", "value");
     const double period_us = dt_s * 1e6;
     if (std::abs(period_us - std::round(period_us)) > 1e-6 || period_us < 500 || period_us > 65535)
-        throw RequestError("dt_s", "on the serial rig dt_s is the device's tick: whole microseconds from 0.0005 to 0.065535 s",
+        throw RequestError("dt_s",
+                           "on the serial rig dt_s is the device's tick: whole microseconds from 0.0005 to 0.065535 s",
                            "value");
     // Above 32767 us the ATmega2560's timer counts 4 us (docs/protocol.md, CONFIGURE field 1).
     if (period_us > 32767 && std::llround(period_us) % 4 != 0)
-        throw RequestError("dt_s",
-                           "above 0.032767 s the serial rig ticks on multiples of 4 us: dt_s = " + std::to_string(dt_s) +
-                               " s is not one (" + std::to_string(std::llround(period_us) / 4 * 4) + " or " +
-                               std::to_string(std::llround(period_us) / 4 * 4 + 4) + " us are)",
-                           "value");
+        throw RequestError(
+            "dt_s",
+            "above 0.032767 s the serial rig ticks on multiples of 4 us: dt_s = " + std::to_string(dt_s) +
+                " s is not one (" + std::to_string(std::llround(period_us) / 4 * 4) + " or " +
+                std::to_string(std::llround(period_us) / 4 * 4 + 4) + " us are)",
+            "value");
     c.period_s = dt_s;
     c.saturation_v = saturation_v;
 
@@ -117,19 +121,22 @@ HardwareRigPlan hardware_rig_from_json(const nlohmann::json& req, const core::Pl
                                                "rig.max_held_fraction", kHeldFractionRange);
     if (c.mode == drivers::SerialMode::onboard) {
         if (dt_s < 0.001 - 1e-12)
-            throw RequestError("dt_s", "onboard mode computes u = -K x on the ATmega2560, which needs at least 0.001 s a sample "
-                                       "(host mode takes 0.0005 s)",
-                               "value");
+            throw RequestError(
+                "dt_s",
+                "onboard mode computes u = -K x on the ATmega2560, which needs at least 0.001 s a sample "
+                "(host mode takes 0.0005 s)",
+                "value");
         if (has_catch)
-            throw RequestError("rig.mode", "onboard mode runs u = -K x on the device: a swing-up or catch range needs "
-                                           "\"mode\": \"host\"",
+            throw RequestError("rig.mode",
+                               "onboard mode runs u = -K x on the device: a swing-up or catch range needs "
+                               "\"mode\": \"host\"",
                                "value");
         if (K.rows() != 1 || K.cols() != 4)
             throw RequestError("controller", "onboard mode needs a state-feedback gain K (1 x 4)", "value");
         // The device runs u = -K (x - x_op) alone: what the host's controller would add to it
         // cannot reach the motor, so it is refused rather than left out.
-        const nlohmann::json ctl = req.contains("controller") && req["controller"].is_object() ? req["controller"]
-                                                                                                       : nlohmann::json::object();
+        const nlohmann::json ctl =
+            req.contains("controller") && req["controller"].is_object() ? req["controller"] : nlohmann::json::object();
         for (const char* key : {"excitation", "references"})
             if (ctl.contains(key) && !ctl[key].is_null() && !(ctl[key].is_array() && ctl[key].empty()))
                 throw RequestError(std::string("controller.") + key,

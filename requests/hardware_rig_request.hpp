@@ -22,10 +22,10 @@ namespace fulcrum::requests {
 bool wants_hardware_rig(const nlohmann::json& request);
 
 struct HardwareRigPlan {
-    std::unique_ptr<core::Rig> rig;         // a core::SafeRig around the driver
-    std::string id;                         // "serial:/dev/ttyACM0": one run at a time holds it
-    nlohmann::json info;                    // {"driver", "port", "baud", "mode", "envelope_deg", ...}
-    std::function<nlohmann::json()> link;   // the live link statistics (callable from any thread)
+    std::unique_ptr<core::Rig> rig;        // a core::SafeRig around the driver
+    std::string id;                        // "serial:/dev/ttyACM0": one run at a time holds it
+    nlohmann::json info;                   // {"driver", "port", "baud", "mode", "envelope_deg", ...}
+    std::function<nlohmann::json()> link;  // the live link statistics (callable from any thread)
     // rig.max_held_fraction: the share of the run's samples that may be held (not measured: a
     // sample lost on the line) before the run stops and fails (StopReason::held_limit).
     double max_held_fraction = kDefaultMaxHeldFraction;

@@ -1,5 +1,5 @@
-#include "core/constants.hpp"
 #include "requests/run_request.hpp"
+#include "core/constants.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -21,7 +21,6 @@
 namespace fulcrum::requests {
 
 namespace {
-
 
 // Metrics settings, parsed and checked before the run so a bad field fails first, not after
 // an hour of running. The limit checks default to the plant's own (its "limits.<state>"
@@ -47,8 +46,8 @@ void metrics_from_json(const nlohmann::json& req, const core::Plant& plant, Prep
         for (const auto& item : lj.items()) {
             const std::string field = "metrics.limits_deg." + item.key();
             if (!known(item.key()))
-                throw RequestError(field, "limit on unknown signal \"" + item.key().substr(0, 40) + "\"; signals: " + names,
-                                   "value");
+                throw RequestError(
+                    field, "limit on unknown signal \"" + item.key().substr(0, 40) + "\"; signals: " + names, "value");
             const double deg = number_from_json(item.value(), field);
             check_range(deg, field, kLimitDegRange);
             run.metrics.limits_deg[item.key()] = deg;
@@ -58,10 +57,10 @@ void metrics_from_json(const nlohmann::json& req, const core::Plant& plant, Prep
     }
     run.signal = string_in(mj, "signal", plant.balanced_signal(), "metrics.signal");
     if (!known(run.signal))
-        throw RequestError("metrics.signal",
-                           "metrics.signal must name a signal of the run: " + names + "; got \"" +
-                               run.signal.substr(0, 40) + "\"",
-                           "value");
+        throw RequestError(
+            "metrics.signal",
+            "metrics.signal must name a signal of the run: " + names + "; got \"" + run.signal.substr(0, 40) + "\"",
+            "value");
     run.checks = plant.facts().checks;
 }
 
@@ -90,24 +89,28 @@ void hardware_rig(const nlohmann::json& req, const core::Plant& plant, const Eig
                   const core::SimulatedRigConfig& rc, PreparedRun& run) {
     for (const char* key : {"x0", "model", "integrator", "substeps", "rtol", "sensors", "seed", "disturbances"})
         if (req.contains(key))
-            throw RequestError(key, std::string(key) + " belongs to the simulator: a run on a hardware rig (rig.driver = " +
-                                        req["rig"].value("driver", std::string("?")).substr(0, 40) +
-                                        ") starts where the rig is and measures what it does",
+            throw RequestError(key,
+                               std::string(key) + " belongs to the simulator: a run on a hardware rig (rig.driver = " +
+                                   req["rig"].value("driver", std::string("?")).substr(0, 40) +
+                                   ") starts where the rig is and measures what it does",
                                "value");
     if (req.contains("realtime") && req["realtime"] == false)
         throw RequestError("realtime", "a hardware rig runs in its own real time: realtime cannot be false", "value");
     run.options.realtime = true;
     if (!req.contains("overrun_stop")) run.options.overrun_stop = kHardwareOverrunStop;
     else if (run.options.overrun_stop == 0)
-        throw RequestError("overrun_stop", "a run on a hardware rig always stops on consecutive overruns: overrun_stop must be "
-                                           "1 or more (default " + std::to_string(kHardwareOverrunStop) + ")",
+        throw RequestError("overrun_stop",
+                           "a run on a hardware rig always stops on consecutive overruns: overrun_stop must be "
+                           "1 or more (default " +
+                               std::to_string(kHardwareOverrunStop) + ")",
                            "value");
     if (!rc.saturation_v)
-        throw RequestError("actuator.saturation_v", "a hardware rig's input is always limited: saturation_v cannot be null",
-                           "value");
+        throw RequestError("actuator.saturation_v",
+                           "a hardware rig's input is always limited: saturation_v cannot be null", "value");
     if (rc.input_delay_samples != 0)
-        throw RequestError("actuator.delay_samples", "actuator.delay_samples belongs to the simulator: a rig's delay is its "
-                                                     "own (host mode: one sample)",
+        throw RequestError("actuator.delay_samples",
+                           "actuator.delay_samples belongs to the simulator: a rig's delay is its "
+                           "own (host mode: one sample)",
                            "value");
     HardwareRigPlan hw = hardware_rig_from_json(req, plant, run.dt_s, run.K, x_op, run.has_catch, *rc.saturation_v);
     run.hardware = true;
@@ -126,10 +129,11 @@ void hardware_rig(const nlohmann::json& req, const core::Plant& plant, const Eig
 
 PreparedRun prepare_checked(const nlohmann::json& req, const Limits& limits) {
     require_object(req, "", " (the run spec)");
-    reject_unknown_keys(req,
-                        {"plant", "params", "parameter_set", "model", "integrator", "substeps", "rtol", "duration_s",
-                         "dt_s", "x0", "controller", "actuator", "sensors", "seed", "disturbances", "metrics", "name",
-                         "description", "realtime", "overrun_stop", "rig"},
+    reject_unknown_keys(req, {"plant",      "params",   "parameter_set", "model",    "integrator",
+                              "substeps",   "rtol",     "duration_s",    "dt_s",     "x0",
+                              "controller", "actuator", "sensors",       "seed",     "disturbances",
+                              "metrics",    "name",     "description",   "realtime", "overrun_stop",
+                              "rig"},
                         "");
     check_text(req, "name", "name");
     check_text(req, "description", "description");
@@ -156,10 +160,11 @@ PreparedRun prepare_checked(const nlohmann::json& req, const Limits& limits) {
     if (wants_hardware_rig(req)) {
         hardware_rig(req, plant, x_op, rc, run);
         if (run.K_u.size() != 0 && run.rig_info.value("mode", "") == "onboard")
-            throw RequestError(c.contains("K_u") ? "controller.K_u" : "controller.input_delay_samples",
-                               "onboard mode has no input delay to compensate: the device computes u = -K x and applies it "
-                               "in the same tick (host mode adds the one sample)",
-                               "value");
+            throw RequestError(
+                c.contains("K_u") ? "controller.K_u" : "controller.input_delay_samples",
+                "onboard mode has no input delay to compensate: the device computes u = -K x and applies it "
+                "in the same tick (host mode adds the one sample)",
+                "value");
         metrics_from_json(req, plant, run);
         return run;
     }
@@ -269,7 +274,8 @@ Simulation simulate(const nlohmann::json& req) {
     PreparedRun& run = sim.run;
     sim.recording = std::make_unique<core::Recording>(run.layout, run.samples());
     try {
-        sim.outcome = core::run_experiment(*run.rig, *run.controller, *sim.recording, run.duration_s, run.dt_s, run.options);
+        sim.outcome =
+            core::run_experiment(*run.rig, *run.controller, *sim.recording, run.duration_s, run.dt_s, run.options);
     } catch (const core::RigError& e) {
         // A hardware rig that could not be opened, identified or configured: nothing ran.
         throw RequestError("rig", e.what(), "run");
@@ -277,9 +283,10 @@ Simulation simulate(const nlohmann::json& req) {
     if (sim.outcome.status() == "failed") {
         const Eigen::VectorXd* x = run.rig->true_state();
         if (x && !x->allFinite())
-            throw RequestError("", "the simulation diverged: the state is not finite from t = " +
-                                       std::to_string(static_cast<double>(sim.recording->rows()) * run.dt_s) +
-                                       " s (an unstable loop, or dt_s too large for the plant)",
+            throw RequestError("",
+                               "the simulation diverged: the state is not finite from t = " +
+                                   std::to_string(static_cast<double>(sim.recording->rows()) * run.dt_s) +
+                                   " s (an unstable loop, or dt_s too large for the plant)",
                                "diverged");
         throw RequestError("", "the run failed: " + sim.outcome.error, "run");
     }

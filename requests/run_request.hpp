@@ -36,12 +36,12 @@ struct PreparedRun {
     std::unique_ptr<core::Controller> controller;
     core::SampleLayout layout;
     double duration_s = 0, dt_s = 0;
-    core::RunOptions options;          // realtime, overrun_stop, max_held_samples (a hardware rig's)
+    core::RunOptions options;  // realtime, overrun_stop, max_held_samples (a hardware rig's)
     Eigen::MatrixXd K;
-    Eigen::MatrixXd K_u;               // input delay compensation (controller.K_u); empty: none
-    nlohmann::json design;             // poles etc. when the gain was designed
-    RunMetricsOptions metrics;         // parsed and checked by prepare_run; what summarize scores with
-    std::string signal;                // the balanced signal (metrics.signal: a state or "u")
+    Eigen::MatrixXd K_u;        // input delay compensation (controller.K_u); empty: none
+    nlohmann::json design;      // poles etc. when the gain was designed
+    RunMetricsOptions metrics;  // parsed and checked by prepare_run; what summarize scores with
+    std::string signal;         // the balanced signal (metrics.signal: a state or "u")
     bool has_catch = false;
     std::vector<core::SuccessCheck> checks;  // the plant's, evaluated on the metrics
     // A hardware rig ("rig" in the spec, requests/hardware_rig_request.hpp): which physical rig
@@ -52,7 +52,7 @@ struct PreparedRun {
     nlohmann::json rig_info;
     std::function<nlohmann::json()> link_stats;
 
-    std::int64_t samples() const;      // floor(duration_s / dt_s) + 1
+    std::int64_t samples() const;  // floor(duration_s / dt_s) + 1
 };
 // Throws RequestError (and only that) for a bad request, before anything runs: every field's
 // type, every number's range (below, and in rig_request.hpp / controller_request.hpp), the
@@ -84,7 +84,7 @@ struct Simulation {
     PreparedRun run;
     std::unique_ptr<core::Recording> recording;
     core::RunOutcome outcome;
-    nlohmann::json result;            // what `fulcrum simulate` prints
+    nlohmann::json result;  // what `fulcrum simulate` prints
 };
 
 // Prepares and runs the request to its end on the calling thread (simulated time unless it

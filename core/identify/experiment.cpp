@@ -3,8 +3,8 @@
 #include <algorithm>
 #include <cmath>
 
-#include "core/control/errors.hpp"
 #include "core/control/checks.hpp"
+#include "core/control/errors.hpp"
 #include "core/identify/model_simulation.hpp"
 #include "core/plants/plant.hpp"
 
@@ -68,7 +68,8 @@ Eigen::VectorXd start_state_from_data(const Plant& plant, const Experiment& e, E
     for (std::size_t j = 0; j < e.outputs.size(); ++j) {
         const Eigen::Index s = e.outputs[j];
         const Eigen::Index col = static_cast<Eigen::Index>(j);
-        const bool wrapped = std::find(facts.wrapped_states.begin(), facts.wrapped_states.end(), s) != facts.wrapped_states.end();
+        const bool wrapped =
+            std::find(facts.wrapped_states.begin(), facts.wrapped_states.end(), s) != facts.wrapped_states.end();
         const Local fit = local_fit(e, col, k, 20, wrapped);
         x(s) = e.measured(k) ? e.y(k, col) : fit.value;
         for (Eigen::Index v = 0; v < n; ++v)
@@ -82,37 +83,46 @@ void check_experiment(const Experiment& e, Eigen::Index n, const LoopModel& loop
     const Eigen::Index N = e.t.size();
     if (N < 2) throw ValueError(at + ".t", at + " has " + std::to_string(N) + " samples; a fit needs at least 2");
     for (Eigen::Index k = 0; k < N; ++k) {
-        if (!std::isfinite(e.t(k))) throw NonFiniteError(at + ".t", at + ": time at sample " + std::to_string(k) + " is not a finite number");
+        if (!std::isfinite(e.t(k)))
+            throw NonFiniteError(at + ".t", at + ": time at sample " + std::to_string(k) + " is not a finite number");
         if (k > 0 && !(e.t(k) > e.t(k - 1)))
-            throw ValueError(at + ".t", at + ": time is not increasing at sample " + std::to_string(k) + " (" + num(e.t(k - 1)) +
-                                            " s, then " + num(e.t(k)) + " s)");
+            throw ValueError(at + ".t", at + ": time is not increasing at sample " + std::to_string(k) + " (" +
+                                            num(e.t(k - 1)) + " s, then " + num(e.t(k)) + " s)");
     }
     if (!loop.closed && e.u.size() != N)
-        throw DimensionError(at + ".u", at + ": " + std::to_string(e.u.size()) + " input samples for " + std::to_string(N) + " times");
+        throw DimensionError(
+            at + ".u", at + ": " + std::to_string(e.u.size()) + " input samples for " + std::to_string(N) + " times");
     if (loop.closed && e.excitation.size() != 0 && e.excitation.size() != N)
-        throw DimensionError(at + ".excitation", at + ": " + std::to_string(e.excitation.size()) + " excitation samples for " +
-                                                     std::to_string(N) + " times");
+        throw DimensionError(at + ".excitation", at + ": " + std::to_string(e.excitation.size()) +
+                                                     " excitation samples for " + std::to_string(N) + " times");
     for (Eigen::Index k = 0; k < e.u.size(); ++k)
-        if (!std::isfinite(e.u(k))) throw NonFiniteError(at + ".u", at + ": the input at sample " + std::to_string(k) + " is not a finite number");
+        if (!std::isfinite(e.u(k)))
+            throw NonFiniteError(at + ".u",
+                                 at + ": the input at sample " + std::to_string(k) + " is not a finite number");
     for (Eigen::Index k = 0; k < e.excitation.size(); ++k)
         if (!std::isfinite(e.excitation(k)))
-            throw NonFiniteError(at + ".excitation", at + ": the excitation at sample " + std::to_string(k) + " is not a finite number");
+            throw NonFiniteError(at + ".excitation",
+                                 at + ": the excitation at sample " + std::to_string(k) + " is not a finite number");
     if (e.outputs.empty()) throw ValueError(at + ".outputs", at + ": no output to compare");
     for (std::size_t j = 0; j < e.outputs.size(); ++j) {
         if (e.outputs[j] < 0 || e.outputs[j] >= n)
-            throw ValueError(at + ".outputs", at + ": output " + std::to_string(j) + " is state " + std::to_string(e.outputs[j]) +
-                                                  " of a " + std::to_string(n) + "-state plant");
+            throw ValueError(at + ".outputs", at + ": output " + std::to_string(j) + " is state " +
+                                                  std::to_string(e.outputs[j]) + " of a " + std::to_string(n) +
+                                                  "-state plant");
         if (std::count(e.outputs.begin(), e.outputs.end(), e.outputs[j]) > 1)
-            throw ValueError(at + ".outputs", at + ": state " + std::to_string(e.outputs[j]) + " is given as an output twice");
+            throw ValueError(at + ".outputs",
+                             at + ": state " + std::to_string(e.outputs[j]) + " is given as an output twice");
     }
     if (e.y.rows() != N || e.y.cols() != static_cast<Eigen::Index>(e.outputs.size()))
-        throw DimensionError(at + ".y", at + ": the outputs are " + std::to_string(e.y.rows()) + " x " + std::to_string(e.y.cols()) +
-                                            ", expected " + std::to_string(N) + " x " + std::to_string(e.outputs.size()));
+        throw DimensionError(at + ".y", at + ": the outputs are " + std::to_string(e.y.rows()) + " x " +
+                                            std::to_string(e.y.cols()) + ", expected " + std::to_string(N) + " x " +
+                                            std::to_string(e.outputs.size()));
     for (Eigen::Index k = 0; k < N; ++k)
         for (Eigen::Index j = 0; j < e.y.cols(); ++j)
             if (!std::isfinite(e.y(k, j)))
-                throw NonFiniteError(at + ".y", at + ": output " + std::to_string(j) + " at sample " + std::to_string(k) +
-                                                    " (t = " + num(e.t(k)) + " s) is not a finite number");
+                throw NonFiniteError(at + ".y", at + ": output " + std::to_string(j) + " at sample " +
+                                                    std::to_string(k) + " (t = " + num(e.t(k)) +
+                                                    " s) is not a finite number");
     if (!e.held.empty() && static_cast<Eigen::Index>(e.held.size()) != N)
         throw DimensionError(at + ".held", at + ": " + std::to_string(e.held.size()) + " held marks for " +
                                                std::to_string(N) + " samples");
@@ -121,8 +131,8 @@ void check_experiment(const Experiment& e, Eigen::Index n, const LoopModel& loop
                                            " samples were measured (the others are held: lost on the rig's line); a "
                                            "fit needs at least 2");
     if (e.x0.size() != n)
-        throw DimensionError(at + ".x0", at + ": the start state has " + std::to_string(e.x0.size()) + " entries, the plant " +
-                                             std::to_string(n) + " states");
+        throw DimensionError(at + ".x0", at + ": the start state has " + std::to_string(e.x0.size()) +
+                                             " entries, the plant " + std::to_string(n) + " states");
     if (!e.x0.allFinite()) throw NonFiniteError(at + ".x0", at + ": the start state is not finite");
     if (loop.closed) {
         if (loop.K.rows() != 1 || loop.K.cols() != n)

@@ -34,8 +34,8 @@ struct Experiment {
 
 struct LoopModel {
     bool closed = false;
-    Eigen::MatrixXd K;                  // 1 x n, u = -K x (seed convention)
-    Eigen::VectorXd x_op, u_op;         // the operating point the gain acts about (zero: empty)
+    Eigen::MatrixXd K;           // 1 x n, u = -K x (seed convention)
+    Eigen::VectorXd x_op, u_op;  // the operating point the gain acts about (zero: empty)
     double u_limit_v = std::numeric_limits<double>::infinity();  // |u| limit [V]
 };
 

@@ -43,7 +43,8 @@ Eigen::MatrixXd measurements_of(const Experiment& e) {
 
 }  // namespace
 
-Validation validate_model(const Plant& plant, const Experiment& e, const LoopModel& loop, const SimulationOptions& options) {
+Validation validate_model(const Plant& plant, const Experiment& e, const LoopModel& loop,
+                          const SimulationOptions& options) {
     const SimulatedOutputs sim = simulate_outputs(plant, e, loop, options);
     Validation v;
     v.measured = measurements_of(e);
@@ -103,7 +104,8 @@ bool window_residuals(const Plant& plant, const Experiment& w, const Eigen::Matr
     r.resize(R * m);
     for (Eigen::Index c = 0; c < m; ++c) {
         double shift = 0.0;
-        if (wrapped[static_cast<std::size_t>(c)]) shift = 2.0 * kPi * std::round((measured(0, c) - sim.y(0, c)) / (2.0 * kPi));
+        if (wrapped[static_cast<std::size_t>(c)])
+            shift = 2.0 * kPi * std::round((measured(0, c) - sim.y(0, c)) / (2.0 * kPi));
         for (Eigen::Index i = 0; i < R; ++i) {
             const Eigen::Index k = rows[static_cast<std::size_t>(i)];
             r(c * R + i) = sim.y(k, c) + shift - measured(k, c);
@@ -171,7 +173,8 @@ StartStateFit estimate_start_state(const Plant& plant, const Experiment& e, cons
         bool improved = false;
         for (int tries = 0; tries < 12 && !improved; ++tries) {
             Eigen::MatrixXd A = JtJ;
-            A.diagonal() += lambda * JtJ.diagonal() + Eigen::VectorXd::Constant(n, 1e-12 * (1.0 + JtJ.diagonal().maxCoeff()));
+            A.diagonal() +=
+                lambda * JtJ.diagonal() + Eigen::VectorXd::Constant(n, 1e-12 * (1.0 + JtJ.diagonal().maxCoeff()));
             const Eigen::VectorXd dx = -A.ldlt().solve(g);
             const Eigen::VectorXd x = fit.x0 + dx;
             if (dx.allFinite() && window_residuals(plant, w, measured, rows, wrapped, loop, options, x, trial_r) &&

@@ -82,7 +82,8 @@ LoopResult run_loop(Rig& rig, Controller& controller, Clock& clock, Recording& r
             if (o.lateness && static_cast<std::size_t>(k) < o.lateness->capacity()) o.lateness->push_back(late);
             RigStatus s = rig.read(t, dt);
             if (s != RigStatus::ok) {
-                fail(StopReason::rig_error, "read at t = " + std::to_string(t) + " s: " + to_string(s) + ": " + rig.last_error());
+                fail(StopReason::rig_error,
+                     "read at t = " + std::to_string(t) + " s: " + to_string(s) + ": " + rig.last_error());
                 break;
             }
             const bool held = rig.held();
@@ -93,7 +94,8 @@ LoopResult run_loop(Rig& rig, Controller& controller, Clock& clock, Recording& r
             const Eigen::VectorXd& u = controller.update(t, y, u_prev);
             s = rig.write(t, dt, u);
             if (s != RigStatus::ok) {
-                fail(StopReason::rig_error, "write at t = " + std::to_string(t) + " s: " + to_string(s) + ": " + rig.last_error());
+                fail(StopReason::rig_error,
+                     "write at t = " + std::to_string(t) + " s: " + to_string(s) + ": " + rig.last_error());
                 break;
             }
             u_prev = rig.applied();
@@ -123,9 +125,10 @@ LoopResult run_loop(Rig& rig, Controller& controller, Clock& clock, Recording& r
                     ++consecutive;
                     if (consecutive > result.max_consecutive_overruns) result.max_consecutive_overruns = consecutive;
                     if (o.overrun_stop > 0 && consecutive >= o.overrun_stop) {
-                        fail(StopReason::overrun_limit, std::to_string(consecutive) +
-                                                            " consecutive samples overran their deadline (overrun_stop = " +
-                                                            std::to_string(o.overrun_stop) + ")");
+                        fail(StopReason::overrun_limit,
+                             std::to_string(consecutive) +
+                                 " consecutive samples overran their deadline (overrun_stop = " +
+                                 std::to_string(o.overrun_stop) + ")");
                         break;
                     }
                 } else {

@@ -79,9 +79,9 @@ struct LoopOptions {
 struct LoopResult {
     std::int64_t samples = 0;
     StopReason reason = StopReason::completed;
-    std::string error;                 // what went wrong (rig, exception, overruns)
+    std::string error;  // what went wrong (rig, exception, overruns)
     std::int64_t overruns = 0, max_consecutive_overruns = 0;
-    std::int64_t held_samples = 0;     // rows the rig did not measure (Rig::held() after the read)
+    std::int64_t held_samples = 0;        // rows the rig did not measure (Rig::held() after the read)
     RigStatus safe_stop = RigStatus::ok;  // how the final zero command and deactivate went
 };
 

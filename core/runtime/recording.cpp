@@ -70,8 +70,9 @@ void Recording::publish() {
 }
 
 Recording::ColumnView Recording::column(std::size_t j, std::int64_t count) const {
-    if (j >= width()) throw std::out_of_range("column " + std::to_string(j) + " of a " + std::to_string(width()) +
-                                              "-column recording");
+    if (j >= width())
+        throw std::out_of_range("column " + std::to_string(j) + " of a " + std::to_string(width()) +
+                                "-column recording");
     const std::int64_t n = count >= 0 ? std::min(count, rows()) : rows();
     return ColumnView(data_.get() + j, static_cast<Eigen::Index>(n),
                       Eigen::InnerStride<>(static_cast<Eigen::Index>(width())));
@@ -88,8 +89,8 @@ std::int64_t Recording::held_rows() const {
 std::unique_ptr<Recording> Recording::from_rows(SampleLayout layout, const std::vector<double>& rows) {
     const std::size_t w = layout.width();
     if (w == 0 || rows.size() % w != 0)
-        throw std::invalid_argument(std::to_string(rows.size()) + " values are not whole rows of " +
-                                    std::to_string(w) + " columns");
+        throw std::invalid_argument(std::to_string(rows.size()) + " values are not whole rows of " + std::to_string(w) +
+                                    " columns");
     auto r = std::make_unique<Recording>(std::move(layout), static_cast<std::int64_t>(rows.size() / w));
     for (std::size_t k = 0; k < rows.size(); k += w) r->append(rows.data() + k);
     return r;

@@ -31,9 +31,9 @@ const char* to_string(FaultOrigin origin);
 
 enum class RigStatus {
     ok,
-    error,        // the device failed (last_error() says how); the loop stops the run
-    timeout,      // no answer in time (a serial rig that stopped talking)
-    not_active,   // read/write before activate() or after deactivate()
+    error,       // the device failed (last_error() says how); the loop stops the run
+    timeout,     // no answer in time (a serial rig that stopped talking)
+    not_active,  // read/write before activate() or after deactivate()
 };
 const char* to_string(RigStatus status);
 

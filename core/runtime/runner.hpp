@@ -15,10 +15,10 @@
 namespace fulcrum::core {
 
 struct RunOptions {
-    bool realtime = false;   // wall clock; false: simulated time, as fast as it computes
-    double spin_s = 0.0;     // real-time: spin the last part of each wait (clock.hpp)
-    bool fifo = true;        // real-time: ask for SCHED_FIFO priority 50
-    int overrun_stop = 0;    // stop after this many consecutive overruns; 0: never
+    bool realtime = false;  // wall clock; false: simulated time, as fast as it computes
+    double spin_s = 0.0;    // real-time: spin the last part of each wait (clock.hpp)
+    bool fifo = true;       // real-time: ask for SCHED_FIFO priority 50
+    int overrun_stop = 0;   // stop after this many consecutive overruns; 0: never
     // Stop (StopReason::held_limit, status "failed") when more rows than this are held (not
     // measured); -1: no limit. The hint is the error's account of the limit (LoopOptions).
     std::int64_t max_held_samples = -1;
@@ -27,12 +27,12 @@ struct RunOptions {
 
 struct RunTiming {
     bool realtime = false;
-    std::string clock;       // "simulated", "wall", "wall+spin", "rig"
-    bool fifo = false;       // the loop thread got SCHED_FIFO
+    std::string clock;  // "simulated", "wall", "wall+spin", "rig"
+    bool fifo = false;  // the loop thread got SCHED_FIFO
     std::int64_t samples = 0, overruns = 0, max_consecutive_overruns = 0;
     std::int64_t held_samples = 0;  // rows the rig did not measure (marked held)
     double lateness_p50_us = 0, lateness_p99_us = 0, lateness_max_us = 0;
-    double wall_s = 0;       // the loop's wall time
+    double wall_s = 0;  // the loop's wall time
 };
 
 struct RunOutcome {

@@ -27,16 +27,18 @@ std::string deg(double rad) {
 }
 }  // namespace
 
-SafeRig::SafeRig(std::unique_ptr<Rig> hardware, SafetyLimits limits) : hw_(std::move(hardware)), limits_(std::move(limits)) {
+SafeRig::SafeRig(std::unique_ptr<Rig> hardware, SafetyLimits limits)
+    : hw_(std::move(hardware)), limits_(std::move(limits)) {
     if (!hw_) throw std::invalid_argument("SafeRig needs a rig");
     if (!(limits_.saturation_v > 0) || !std::isfinite(limits_.saturation_v))
         throw std::invalid_argument("saturation_v must be a finite number > 0");
-    if (limits_.slew_v_per_s && !(*limits_.slew_v_per_s > 0))
-        throw std::invalid_argument("slew_v_per_s must be > 0");
+    if (limits_.slew_v_per_s && !(*limits_.slew_v_per_s > 0)) throw std::invalid_argument("slew_v_per_s must be > 0");
     const auto& channels = hw_->measured_channels();
     for (const auto& e : limits_.envelope) {
-        const auto it = std::find_if(channels.begin(), channels.end(), [&](const Channel& c) { return c.name == e.channel; });
-        if (it == channels.end()) throw std::invalid_argument("envelope limit on \"" + e.channel + "\", which the rig does not measure");
+        const auto it =
+            std::find_if(channels.begin(), channels.end(), [&](const Channel& c) { return c.name == e.channel; });
+        if (it == channels.end())
+            throw std::invalid_argument("envelope limit on \"" + e.channel + "\", which the rig does not measure");
         if (!(e.min < e.max)) throw std::invalid_argument("envelope of \"" + e.channel + "\" is empty");
         envelope_index_.push_back(static_cast<Eigen::Index>(it - channels.begin()));
     }

@@ -26,14 +26,14 @@
 namespace fulcrum::core {
 
 struct EnvelopeLimit {
-    std::string channel;  // a measured channel's name ("arm", "pendulum")
+    std::string channel;          // a measured channel's name ("arm", "pendulum")
     double min = 0.0, max = 0.0;  // in the channel's unit [rad]
 };
 
 struct SafetyLimits {
-    double saturation_v = 12.0;            // |u| <= this [V]
-    std::optional<double> slew_v_per_s;    // |du/dt| <= this [V/s]; nullopt: no slew limit
-    std::vector<EnvelopeLimit> envelope;   // the run stops when a channel leaves its range
+    double saturation_v = 12.0;           // |u| <= this [V]
+    std::optional<double> slew_v_per_s;   // |du/dt| <= this [V/s]; nullopt: no slew limit
+    std::vector<EnvelopeLimit> envelope;  // the run stops when a channel leaves its range
 };
 
 // What stopped the run: this layer's envelope; the device's own latch (its watchdog, its

@@ -62,8 +62,8 @@ std::size_t SampleLayout::held_col() const {
 
 SampleLayout SampleLayout::from_names(const std::vector<std::string>& names, const std::vector<std::string>& units) {
     if (units.size() != names.size())
-        throw std::invalid_argument("stored units: " + std::to_string(units.size()) + " for " + std::to_string(names.size()) +
-                                    " columns");
+        throw std::invalid_argument("stored units: " + std::to_string(units.size()) + " for " +
+                                    std::to_string(names.size()) + " columns");
     SampleLayout l = from_names(names);
     for (std::size_t i = 0; i < units.size(); ++i) l.columns_[i].unit = units[i];
     return l;
@@ -80,11 +80,14 @@ SampleLayout SampleLayout::from_names(const std::vector<std::string>& stored) {
         throw std::invalid_argument("stored columns must start with t and end with mode (or mode, held)");
     std::vector<Channel> states, inputs, measured;
     std::size_t i = 1;
-    for (; i + 1 < names.size() && !(names[i] == "u" || names[i].rfind("u_", 0) == 0); ++i) states.push_back({names[i], ""});
-    for (; i + 1 < names.size() && (names[i] == "u" || names[i].rfind("u_", 0) == 0); ++i) inputs.push_back({names[i], ""});
+    for (; i + 1 < names.size() && !(names[i] == "u" || names[i].rfind("u_", 0) == 0); ++i)
+        states.push_back({names[i], ""});
+    for (; i + 1 < names.size() && (names[i] == "u" || names[i].rfind("u_", 0) == 0); ++i)
+        inputs.push_back({names[i], ""});
     i += states.size();  // the estimates repeat the states
     for (; i + 1 < names.size(); ++i) {
-        if (!ends(names[i], "_meas")) throw std::invalid_argument("stored column \"" + names[i] + "\" is not a measurement");
+        if (!ends(names[i], "_meas"))
+            throw std::invalid_argument("stored column \"" + names[i] + "\" is not a measurement");
         measured.push_back({names[i].substr(0, names[i].size() - 5), ""});
     }
     SampleLayout out(std::move(states), std::move(inputs), std::move(measured), held);

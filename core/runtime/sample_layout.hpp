@@ -31,8 +31,8 @@ const char* to_string(ColumnRole role);
 enum class ColumnFormat { fixed_us, integer, shortest };
 
 struct Column {
-    std::string name;    // "theta", "theta_hat", "theta_meas", "u", "t", "mode", "held"
-    std::string unit;    // "rad", "V", "s", "" for mode and held
+    std::string name;  // "theta", "theta_hat", "theta_meas", "u", "t", "mode", "held"
+    std::string unit;  // "rad", "V", "s", "" for mode and held
     ColumnRole role;
     Eigen::Index index;  // which state / input / channel; 0 for time, mode and held
     ColumnFormat format;

@@ -46,12 +46,12 @@ enum fs_type {
 
 /* fs_sample.flags and fs_caps-level status bits. */
 enum fs_flag {
-    FS_FLAG_RUNNING = 1u << 0,   /* configured and ticking */
-    FS_FLAG_WATCHDOG = 1u << 1,  /* no command / heartbeat for 3 periods: PWM held at 0 */
-    FS_FLAG_LIMIT = 1u << 2,     /* an angle left the envelope: PWM held at 0 */
-    FS_FLAG_PARITY = 1u << 3,    /* an encoder frame failed its parity: its last good count kept */
-    FS_FLAG_LATE_CMD = 1u << 4,  /* host mode: this period's command came after the tick */
-    FS_FLAG_ONBOARD = 1u << 5    /* the device computes u = -K x itself */
+    FS_FLAG_RUNNING = 1u << 0,  /* configured and ticking */
+    FS_FLAG_WATCHDOG = 1u << 1, /* no command / heartbeat for 3 periods: PWM held at 0 */
+    FS_FLAG_LIMIT = 1u << 2,    /* an angle left the envelope: PWM held at 0 */
+    FS_FLAG_PARITY = 1u << 3,   /* an encoder frame failed its parity: its last good count kept */
+    FS_FLAG_LATE_CMD = 1u << 4, /* host mode: this period's command came after the tick */
+    FS_FLAG_ONBOARD = 1u << 5   /* the device computes u = -K x itself */
 };
 
 enum fs_mode { FS_MODE_HOST = 0, FS_MODE_ONBOARD = 1 };
@@ -74,41 +74,41 @@ typedef struct {
 #define FS_CAPS_SIZE 8u
 
 typedef struct {
-    uint16_t period_us;       /* 1000 at 1 kHz */
-    uint8_t mode;             /* fs_mode */
-    uint8_t velocity_window;  /* onboard: finite differences over this many samples (seed 001) */
-    uint16_t pwm_limit;       /* |PWM| <= this */
-    int16_t arm_limit;        /* |arm count - arm_zero| beyond it: FS_FLAG_LIMIT (0: none) */
-    int16_t pendulum_limit;   /* |pendulum count - pendulum_zero| beyond it (0: none) */
-    uint16_t arm_zero;        /* encoder counts of the operating point */
+    uint16_t period_us;      /* 1000 at 1 kHz */
+    uint8_t mode;            /* fs_mode */
+    uint8_t velocity_window; /* onboard: finite differences over this many samples (seed 001) */
+    uint16_t pwm_limit;      /* |PWM| <= this */
+    int16_t arm_limit;       /* |arm count - arm_zero| beyond it: FS_FLAG_LIMIT (0: none) */
+    int16_t pendulum_limit;  /* |pendulum count - pendulum_zero| beyond it (0: none) */
+    uint16_t arm_zero;       /* encoder counts of the operating point */
     uint16_t pendulum_zero;
-    float K[4];               /* onboard: PWM counts per state unit, x = (arm, pendulum, arm', pendulum') in rad, rad/s */
+    float K[4]; /* onboard: PWM counts per state unit, x = (arm, pendulum, arm', pendulum') in rad, rad/s */
 } fs_configure;
 #define FS_CONFIGURE_SIZE 30u
 
 typedef struct {
-    uint8_t type;  /* of the frame acknowledged */
-    uint16_t seq;  /* its seq */
+    uint8_t type; /* of the frame acknowledged */
+    uint16_t seq; /* its seq */
 } fs_ack;
 #define FS_ACK_SIZE 3u
 
 typedef struct {
-    uint32_t t_us;      /* MCU time of the encoder reads (micros) */
-    uint16_t arm;       /* encoder counts, 0 .. 2^bits - 1 */
+    uint32_t t_us; /* MCU time of the encoder reads (micros) */
+    uint16_t arm;  /* encoder counts, 0 .. 2^bits - 1 */
     uint16_t pendulum;
-    int16_t pwm;        /* the PWM applied during this period, signed by direction */
-    uint16_t flags;     /* fs_flag */
+    int16_t pwm;    /* the PWM applied during this period, signed by direction */
+    uint16_t flags; /* fs_flag */
 } fs_sample;
 #define FS_SAMPLE_SIZE 12u
 
 typedef struct {
-    int16_t pwm;        /* signed by direction, clipped to pwm_limit by the device */
-    uint16_t for_seq;   /* the seq of the sample this answers (its delay is measurable) */
+    int16_t pwm;      /* signed by direction, clipped to pwm_limit by the device */
+    uint16_t for_seq; /* the seq of the sample this answers (its delay is measurable) */
 } fs_command;
 #define FS_COMMAND_SIZE 4u
 
 typedef struct {
-    uint8_t code;    /* fs_error_code */
+    uint8_t code; /* fs_error_code */
     uint8_t detail;
 } fs_error;
 #define FS_ERROR_SIZE 2u
@@ -124,7 +124,9 @@ static inline void fs_put_u32(uint8_t* p, uint32_t v) {
     fs_put_u16(p, (uint16_t)(v & 0xFFFFu));
     fs_put_u16(p + 2, (uint16_t)(v >> 16));
 }
-static inline uint32_t fs_get_u32(const uint8_t* p) { return (uint32_t)fs_get_u16(p) | ((uint32_t)fs_get_u16(p + 2) << 16); }
+static inline uint32_t fs_get_u32(const uint8_t* p) {
+    return (uint32_t)fs_get_u16(p) | ((uint32_t)fs_get_u16(p + 2) << 16);
+}
 static inline void fs_put_i16(uint8_t* p, int16_t v) { fs_put_u16(p, (uint16_t)v); }
 static inline int16_t fs_get_i16(const uint8_t* p) { return (int16_t)fs_get_u16(p); }
 /* IEEE 754 binary32 (avr-gcc's float is binary32 too), as its bits. */
@@ -321,7 +323,6 @@ static inline int fs_decoder_push(fs_decoder* d, uint8_t byte, fs_frame* frame) 
 
 /* ---- message payloads ------------------------------------------------------------------- */
 
-
 static inline void fs_sample_write(const fs_sample* s, uint8_t* p) {
     fs_put_u32(p, s->t_us);
     fs_put_u16(p + 4, s->arm);
@@ -423,8 +424,8 @@ static inline int fs_as5047_angle(uint16_t word, uint16_t* count) {
         parity ^= (uint16_t)(v & 1u);
         v >>= 1;
     }
-    if (parity != 0) return 0;           /* even parity over all 16 bits */
-    if (word & (1u << 14)) return 0;     /* the device flagged an error */
+    if (parity != 0) return 0;       /* even parity over all 16 bits */
+    if (word & (1u << 14)) return 0; /* the device flagged an error */
     *count = (uint16_t)(word & 0x3FFFu);
     return 1;
 }

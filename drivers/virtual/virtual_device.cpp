@@ -285,8 +285,8 @@ void VirtualDevice::publish() {
     live_.time_s = static_cast<double>(now_us_) * 1e-6;
     live_.period_us = fw_.cfg.period_us ? fw_.cfg.period_us : kDefaultPeriodUs;
     live_.frames_received = fw_.rx.frames_ok;
-    live_.rx_bad_frames = static_cast<std::uint64_t>(fw_.rx.crc_errors) + fw_.rx.cobs_errors + fw_.rx.version_errors +
-                          fw_.rx.overflows;
+    live_.rx_bad_frames =
+        static_cast<std::uint64_t>(fw_.rx.crc_errors) + fw_.rx.cobs_errors + fw_.rx.version_errors + fw_.rx.overflows;
     live_.running = fw_.running != 0;
     live_.pwm = plant_.pwm();
     live_.latched = fw_.latched;
@@ -337,7 +337,8 @@ void VirtualDevice::run() {
             if (r <= 0) continue;
             if (nfds == 2) {
                 if (fds[1].revents & POLLIN) drain_input(!live_.stalled);
-                else if (fds[1].revents & (POLLHUP | POLLERR | POLLNVAL)) watch_pty = false;  // no busy loop on a hung-up end
+                else if (fds[1].revents & (POLLHUP | POLLERR | POLLNVAL))
+                    watch_pty = false;  // no busy loop on a hung-up end
             }
             if (fds[0].revents & POLLIN) {
                 std::uint64_t expirations = 0;

@@ -81,42 +81,42 @@ struct VirtualDeviceConfig {
 };
 
 struct VirtualDeviceStats {
-    std::uint64_t ticks = 0;              // fw_tick calls (samples the firmware sent)
-    double time_s = 0.0;                  // emulated time of the last tick [s]
-    std::uint16_t period_us = 1000;       // the period ticked now
-    std::uint64_t frames_sent = 0;        // frames the firmware sent (before any fault)
-    std::uint64_t frames_received = 0;    // valid frames the firmware decoded
-    std::uint64_t bytes_sent = 0;         // bytes written to the line
-    std::uint64_t bytes_received = 0;     // bytes read from the line (fed or, stalled, lost)
-    std::uint64_t rx_bad_frames = 0;      // frames the firmware's decoder refused (CRC, COBS, overflow, version)
+    std::uint64_t ticks = 0;            // fw_tick calls (samples the firmware sent)
+    double time_s = 0.0;                // emulated time of the last tick [s]
+    std::uint16_t period_us = 1000;     // the period ticked now
+    std::uint64_t frames_sent = 0;      // frames the firmware sent (before any fault)
+    std::uint64_t frames_received = 0;  // valid frames the firmware decoded
+    std::uint64_t bytes_sent = 0;       // bytes written to the line
+    std::uint64_t bytes_received = 0;   // bytes read from the line (fed or, stalled, lost)
+    std::uint64_t rx_bad_frames = 0;    // frames the firmware's decoder refused (CRC, COBS, overflow, version)
     // Faults injected:
-    std::uint64_t bytes_dropped = 0;      // drop
-    std::uint64_t frames_corrupted = 0;   // corrupt
+    std::uint64_t bytes_dropped = 0;                      // drop
+    std::uint64_t frames_corrupted = 0;                   // corrupt
     std::uint64_t garbage_bursts = 0, garbage_bytes = 0;  // garbage
-    std::uint64_t stalled_ticks = 0;      // stall: ticks not run
-    std::uint64_t bytes_lost_stalled = 0; // stall: host bytes no one read
-    bool stalled = false;                 // in a stall now
-    std::uint64_t faults_injected = 0;    // dropped bytes + corrupted frames + garbage bursts + stalled ticks + unplugs
+    std::uint64_t stalled_ticks = 0;                      // stall: ticks not run
+    std::uint64_t bytes_lost_stalled = 0;                 // stall: host bytes no one read
+    bool stalled = false;                                 // in a stall now
+    std::uint64_t faults_injected = 0;  // dropped bytes + corrupted frames + garbage bursts + stalled ticks + unplugs
     // The firmware:
-    bool running = false;                 // configured and not stopped
-    int pwm = 0;                          // applied now
-    std::uint16_t latched = 0;            // FS_FLAG_WATCHDOG | FS_FLAG_LIMIT holding the PWM at 0
-    std::uint32_t late_commands = 0;      // commands for an older sample, or before the run's first (thrown away)
-    std::uint64_t missed_commands = 0;    // host-mode ticks without a command (FS_FLAG_LATE_CMD)
-    std::uint32_t stale_commands = 0;     // COMMANDs / HEARTBEATs it could not use (idle, or the other mode)
+    bool running = false;               // configured and not stopped
+    int pwm = 0;                        // applied now
+    std::uint16_t latched = 0;          // FS_FLAG_WATCHDOG | FS_FLAG_LIMIT holding the PWM at 0
+    std::uint32_t late_commands = 0;    // commands for an older sample, or before the run's first (thrown away)
+    std::uint64_t missed_commands = 0;  // host-mode ticks without a command (FS_FLAG_LATE_CMD)
+    std::uint32_t stale_commands = 0;   // COMMANDs / HEARTBEATs it could not use (idle, or the other mode)
     std::uint32_t parity_errors = 0;
     // The line and this machine:
-    std::uint64_t bytes_unsent = 0;       // the host's input buffer was full (no one reading)
+    std::uint64_t bytes_unsent = 0;  // the host's input buffer was full (no one reading)
     bool unplugged = false;
-    double unplug_time_s = -1.0;          // emulated time of the unplug [s]; -1: not (yet)
-    int pwm_at_unplug = 0;                // the PWM the H-bridge applied when the line went away
+    double unplug_time_s = -1.0;             // emulated time of the unplug [s]; -1: not (yet)
+    int pwm_at_unplug = 0;                   // the PWM the H-bridge applied when the line went away
     double pwm_zero_after_unplug_ms = -1.0;  // unplug -> PWM 0 for good [ms]; -1: not (yet)
-    std::uint64_t late_ticks = 0;         // ticks T/5 or more after their deadline (schedule moved on)
-    double max_lateness_us = 0.0;         // the latest tick, after its deadline [us]
-    bool sched_fifo = false;              // the device thread runs at SCHED_FIFO (root or CAP_SYS_NICE)
-    bool plant_diverged = false;          // the plant's state stopped being finite (ticking stops)
-    const char* halted = nullptr;         // why the device thread stopped by itself; nullptr: it did not
-    std::array<double, 4> state{};        // the plant now (arm, pendulum, arm_dot, pendulum_dot)
+    std::uint64_t late_ticks = 0;            // ticks T/5 or more after their deadline (schedule moved on)
+    double max_lateness_us = 0.0;            // the latest tick, after its deadline [us]
+    bool sched_fifo = false;                 // the device thread runs at SCHED_FIFO (root or CAP_SYS_NICE)
+    bool plant_diverged = false;             // the plant's state stopped being finite (ticking stops)
+    const char* halted = nullptr;            // why the device thread stopped by itself; nullptr: it did not
+    std::array<double, 4> state{};           // the plant now (arm, pendulum, arm_dot, pendulum_dot)
 };
 
 class VirtualDevice {
@@ -179,7 +179,7 @@ private:
     std::mt19937_64 rng_;
     std::uniform_real_distribution<double> unit_{0.0, 1.0};
     VirtualDeviceStats live_;
-    std::int64_t sample_sent_ns_ = 0;  // the last SAMPLE's write returned (monotonic) [ns]
+    std::int64_t sample_sent_ns_ = 0;    // the last SAMPLE's write returned (monotonic) [ns]
     std::vector<float> round_trips_us_;  // under stats_mutex_
 
     mutable std::mutex stats_mutex_;

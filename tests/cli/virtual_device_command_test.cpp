@@ -20,6 +20,7 @@
 #include "support/run_cli.hpp"
 #include "support/serial_host.hpp"
 
+using Catch::Matchers::Contains;
 using fulcrum::drivers::SerialPort;
 using fulcrum::drivers::SerialStatus;
 using fulcrum::test::Child;
@@ -27,7 +28,6 @@ using fulcrum::test::run_cli;
 using fulcrum::test::slurp;
 using fulcrum::test::TempDir;
 using nlohmann::json;
-using Catch::Matchers::Contains;
 using steady = std::chrono::steady_clock;
 
 namespace {

@@ -15,11 +15,11 @@
 #include "requests/run_request.hpp"
 #include "support/seed_values.hpp"
 
+using Catch::Matchers::Contains;
 using fulcrum::requests::RequestError;
 using fulcrum::requests::simulate;
 using fulcrum::test::seed_values;
 using nlohmann::json;
-using Catch::Matchers::Contains;
 
 namespace {
 constexpr double kDeg = 3.14159265358979323846 / 180.0;
@@ -122,10 +122,11 @@ TEST_CASE("a spec's serial rig is checked field by field before anything opens a
     CHECK_NOTHROW(fulcrum::requests::prepare_run(j));
     for (const char* key : {"x0", "sensors", "disturbances", "model", "seed"}) {
         j = ok;
-        j[key] = key == std::string("x0") ? json::array({0, 0, 0, 0}) : key == std::string("sensors") ? json::object()
-                 : key == std::string("disturbances")                    ? json::array()
-                 : key == std::string("model")                           ? json("linear")
-                                                                          : json(3);
+        j[key] = key == std::string("x0")             ? json::array({0, 0, 0, 0})
+                 : key == std::string("sensors")      ? json::object()
+                 : key == std::string("disturbances") ? json::array()
+                 : key == std::string("model")        ? json("linear")
+                                                      : json(3);
         expect_field(j, key, "belongs to the simulator");
     }
     j = ok;
@@ -216,7 +217,8 @@ TEST_CASE("seed 001's K balances the pendulum on the serial rig from a 2 deg til
     for (const std::string mode : {"host", "onboard"}) {
         INFO("mode " << mode);
         std::unique_ptr<Device> dev;
-        const std::unique_ptr<fulcrum::requests::Simulation> got = run_on_fresh_device(furuta_spec(3, kLinkDt), mode, dev);
+        const std::unique_ptr<fulcrum::requests::Simulation> got =
+            run_on_fresh_device(furuta_spec(3, kLinkDt), mode, dev);
         Device& d = *dev;
         const auto& run = *got;
         const json& r = run.result;
@@ -248,7 +250,8 @@ TEST_CASE("seed 001's K balances the pendulum on the serial rig from a 2 deg til
         // wait for a few ticks after the STOP's acknowledgement.
         const auto ticks = d.device.stats().ticks;
         const auto waited_from = std::chrono::steady_clock::now();
-        while (d.device.stats().ticks < ticks + 3 && std::chrono::steady_clock::now() - waited_from < std::chrono::seconds(2))
+        while (d.device.stats().ticks < ticks + 3 &&
+               std::chrono::steady_clock::now() - waited_from < std::chrono::seconds(2))
             std::this_thread::sleep_for(std::chrono::milliseconds(2));
         const auto stats = d.device.stats();
         CHECK(stats.running == false);  // the rig's deactivate sent STOP and it was acknowledged

@@ -40,8 +40,9 @@ std::vector<std::vector<std::uint8_t>> stream(int drop_every, int jump_at = 0, i
         const bool dropped = drop_every > 0 && i % drop_every == 0;
         const int seq = i + (jump_at > 0 && i >= jump_at ? jump : 0);
         if (!dropped)
-            c = ScriptedDevice::sample_bytes(static_cast<std::uint16_t>(seq), 1000000u + kPeriodUs * static_cast<std::uint32_t>(i),
-                                             FS_FLAG_RUNNING, FS_SAMPLE_SIZE, static_cast<std::uint16_t>(i % 16384));
+            c = ScriptedDevice::sample_bytes(static_cast<std::uint16_t>(seq),
+                                             1000000u + kPeriodUs * static_cast<std::uint32_t>(i), FS_FLAG_RUNNING,
+                                             FS_SAMPLE_SIZE, static_cast<std::uint16_t>(i % 16384));
         chunks.push_back(std::move(c));  // an empty chunk: nothing written in that period
     }
     return chunks;
@@ -118,8 +119,10 @@ int check_rows_against_stream(const Csv& csv) {
 }
 }  // namespace
 
-TEST_CASE("through the server: samples lost on the line are stored as held rows, exactly those, and the run completes under 1 %",
-          "[server][rig][serial_link]") {
+TEST_CASE(
+    "through the server: samples lost on the line are stored as held rows, exactly those, and the run completes under "
+    "1 %",
+    "[server][rig][serial_link]") {
     ScriptedDevice dev;
     REQUIRE(dev.ok());
     ServeFixture s({"--rig", dev.path()});
@@ -148,19 +151,22 @@ TEST_CASE("through the server: a run whose held rows pass rig.max_held_fraction 
     const json done = run_against(dev, s, run_on(dev.path(), 2), stream(50));
     INFO(done.dump());
     CHECK(done["status"] == "failed");
-    CHECK_THAT(done["error"].get<std::string>(), Catch::Contains("were held (not measured)") &&
-                                                     Catch::Contains("rig.max_held_fraction = 1 %"));
+    CHECK_THAT(done["error"].get<std::string>(),
+               Catch::Contains("were held (not measured)") && Catch::Contains("rig.max_held_fraction = 1 %"));
     const Csv csv = csv_of(s, done["id"]);
     CHECK(check_rows_against_stream(csv) == 21);
     CHECK(done["timing"]["held_samples"] == 21);
     // Stopped at the 21st: about 21 x 50 samples in, far from the run's 2001.
     CHECK(csv.rows.size() < 1200);
     // A run that fails on a rig latches it.
-    CHECK(get(s.port, "/api/rigs/" + fulcrum::server::RigRegistry::id_of_port(dev.path())).json_body()["state"] == "fault");
+    CHECK(get(s.port, "/api/rigs/" + fulcrum::server::RigRegistry::id_of_port(dev.path())).json_body()["state"] ==
+          "fault");
 }
 
-TEST_CASE("through the server: a sample-number jump the device's clock does not show fails the run, holds nothing, and is named",
-          "[server][rig][serial_link]") {
+TEST_CASE(
+    "through the server: a sample-number jump the device's clock does not show fails the run, holds nothing, and is "
+    "named",
+    "[server][rig][serial_link]") {
     ScriptedDevice dev;
     REQUIRE(dev.ok());
     ServeFixture s({"--rig", dev.path()});

@@ -18,10 +18,10 @@ namespace fulcrum::test {
 
 struct SyntheticQube {
     double duration_s = 10.0;
-    double dt_s = 0.002;          // sample time
-    double substep_s = 1e-4;      // the truth's integration step
-    double noise_rad = 0.0;       // sensor noise standard deviation, on top of the quantization
-    bool quantize = true;         // false: the truth's angles as they are (a model at the same RK4 step fits exactly)
+    double dt_s = 0.002;      // sample time
+    double substep_s = 1e-4;  // the truth's integration step
+    double noise_rad = 0.0;   // sensor noise standard deviation, on top of the quantization
+    bool quantize = true;     // false: the truth's angles as they are (a model at the same RK4 step fits exactly)
     std::uint64_t seed = 1;
 };
 

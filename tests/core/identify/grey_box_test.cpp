@@ -12,8 +12,8 @@
 #include "support/synthetic_qube.hpp"
 
 using namespace fulcrum::core;
-using fulcrum::test::SyntheticQube;
 using fulcrum::test::synthetic_qube;
+using fulcrum::test::SyntheticQube;
 
 namespace {
 
@@ -54,8 +54,9 @@ void expect_error(F&& f, const std::string& field, const std::string& words) {
 
 }  // namespace
 
-TEST_CASE("noise-free synthetic QUBE data (encoder quantization only): b_r, b_p, k_m within 2 % from guesses off by 2-3x",
-          "[identify]") {
+TEST_CASE(
+    "noise-free synthetic QUBE data (encoder quantization only): b_r, b_p, k_m within 2 % from guesses off by 2-3x",
+    "[identify]") {
     const Qube truth;
     const Experiment e = synthetic_qube(truth, SyntheticQube{});
     const Qube model;  // the same set: the fit starts from the guesses, not from it
@@ -141,7 +142,8 @@ TEST_CASE("with sensor noise, the truth is within two reported standard errors i
     }
 }
 
-TEST_CASE("b_r with k_m (k_t not tied) cannot be told apart: reported as a trade-off, no standard errors", "[identify]") {
+TEST_CASE("b_r with k_m (k_t not tied) cannot be told apart: reported as a trade-off, no standard errors",
+          "[identify]") {
     // tau = k_t u / R_m - (b_r + k_t k_m / R_m) arm_dot: only the sum of b_r and k_t k_m / R_m shows.
     const Qube truth;
     const Experiment e = synthetic_qube(truth, SyntheticQube{});
@@ -156,7 +158,8 @@ TEST_CASE("b_r with k_m (k_t not tied) cannot be told apart: reported as a trade
     for (const auto& p : r.parameters) CHECK_FALSE(p.std_error.has_value());
 }
 
-TEST_CASE("a parameter the data do not reach is reported, and a bound that holds the estimate is flagged", "[identify]") {
+TEST_CASE("a parameter the data do not reach is reported, and a bound that holds the estimate is flagged",
+          "[identify]") {
     const Qube truth;
     const Experiment e = synthetic_qube(truth, SyntheticQube{});
     SECTION("the dead zone is not in the smooth model") {
@@ -208,8 +211,8 @@ TEST_CASE("bad estimation input is refused naming the field", "[identify]") {
         return std::vector<ParameterGuess>{g};
     };
     expect_error([&] { estimate_grey_box(Qube(), {e}, LoopModel{}, one("b_x", 1.0)); }, "estimate.b_x", "known: L_r");
-    expect_error([&] { estimate_grey_box(Qube(), {e}, LoopModel{}, one("b_r", 0.5, 1e-5, 0.1)); }, "estimate.b_r.initial",
-                 "outside its bounds [1e-05, 0.1]");
+    expect_error([&] { estimate_grey_box(Qube(), {e}, LoopModel{}, one("b_r", 0.5, 1e-5, 0.1)); },
+                 "estimate.b_r.initial", "outside its bounds [1e-05, 0.1]");
     expect_error([&] { estimate_grey_box(Qube(), {e}, LoopModel{}, one("b_r", 0.01, 0.1, 0.01)); }, "estimate.b_r",
                  "min must be below max");
     expect_error([&] { estimate_grey_box(Qube(), {e}, LoopModel{}, one("R_m", -1.0)); }, "estimate.R_m.initial", "R_m");
@@ -222,8 +225,8 @@ TEST_CASE("bad estimation input is refused naming the field", "[identify]") {
     nan.y(5, 1) = NAN;
     expect_error([&] { estimate_grey_box(Qube(), {nan}, LoopModel{}, one("b_r", 0.01)); }, "synthetic.y",
                  "output 1 at sample 5");
-    expect_error([&] { estimate_grey_box(*make_plant("seesaw", "default"), {e}, LoopModel{}, one("B_c", 5.0)); }, "plant",
-                 "seesaw");
+    expect_error([&] { estimate_grey_box(*make_plant("seesaw", "default"), {e}, LoopModel{}, one("B_c", 5.0)); },
+                 "plant", "seesaw");
 }
 
 namespace {

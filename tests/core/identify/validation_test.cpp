@@ -12,8 +12,8 @@
 #include "support/synthetic_qube.hpp"
 
 using namespace fulcrum::core;
-using fulcrum::test::SyntheticQube;
 using fulcrum::test::synthetic_qube;
+using fulcrum::test::SyntheticQube;
 
 TEST_CASE("the model simulation is RK4 with the input held, on double and on sensitivities alike", "[identify]") {
     const Qube qube;
@@ -130,8 +130,10 @@ TEST_CASE("an experiment with a bad field is refused naming it", "[identify]") {
     }
 }
 
-TEST_CASE("estimate_start_state: a run cut mid-motion, noisy, its start state recovered and the validation at the noise floor",
-          "[identify]") {
+TEST_CASE(
+    "estimate_start_state: a run cut mid-motion, noisy, its start state recovered and the validation at the noise "
+    "floor",
+    "[identify]") {
     const Qube truth;
     SyntheticQube s;
     s.duration_s = 6.0;

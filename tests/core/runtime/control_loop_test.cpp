@@ -23,10 +23,10 @@ namespace {
 class Wrapped final : public Controller {
 public:
     explicit Wrapped(std::unique_ptr<Controller> inner) : inner_(std::move(inner)) {}
-    long throw_at = -1;                        // update index that throws
-    long stop_at = -1;                         // update index that sets *stop
+    long throw_at = -1;  // update index that throws
+    long stop_at = -1;   // update index that sets *stop
     std::atomic<bool>* stop = nullptr;
-    std::chrono::microseconds work{0};         // extra time each update takes
+    std::chrono::microseconds work{0};  // extra time each update takes
     void reset(const Eigen::VectorXd& y0) override { inner_->reset(y0); }
     const Eigen::VectorXd& update(double t, const Eigen::VectorXd& y, const Eigen::VectorXd& u_prev) override {
         const long k = updates_++;
@@ -60,8 +60,8 @@ struct Bench {
         fb.K = fulcrum::test::to_matrix(fulcrum::test::seed_values()["seesaw"]["lqr"][0]["K"]);
         fb.x_op = Eigen::VectorXd::Zero(4);
         fb.u_op = Eigen::VectorXd::Zero(1);
-        controller = std::make_unique<Wrapped>(
-            make_state_feedback(fb, make_high_pass(4, {0, 1}, {2, 3}, dt, 50.0), dt));
+        controller =
+            std::make_unique<Wrapped>(make_state_feedback(fb, make_high_pass(4, {0, 1}, {2, 3}, dt, 50.0), dt));
     }
     LoopResult run(double T, Clock& clock, int overrun_stop = 0, std::int64_t capacity = -1,
                    const std::atomic<bool>* stop = nullptr) {

@@ -7,7 +7,8 @@ using namespace fulcrum::core;
 
 TEST_CASE("the sample layout is t, states, inputs, estimates, measurements, mode", "[layout]") {
     const SampleLayout l({{"x_c", "m"}, {"theta", "rad"}}, {{"u", "V"}}, {{"theta", "rad"}});
-    CHECK(l.names() == std::vector<std::string>{"t", "x_c", "theta", "u", "x_c_hat", "theta_hat", "theta_meas", "mode"});
+    CHECK(l.names() ==
+          std::vector<std::string>{"t", "x_c", "theta", "u", "x_c_hat", "theta_hat", "theta_meas", "mode"});
     CHECK(l.width() == 8);
     CHECK(l.state_col(1) == 2);
     CHECK(l.input_col(0) == 3);

@@ -54,14 +54,16 @@ bool watchdog_trip(const json& run, int attempt) {
     if (run["status"] != "failed" || attempt == kAttempts ||
         (error.find("watchdog") == std::string::npos && error.find("overran their deadline") == std::string::npos))
         return false;
-    WARN("attempt " << attempt << ": " << error << " (a loaded machine): again on a fresh chip; the run's link: "
-                    << run["timing"]["link"].dump());
+    WARN("attempt " << attempt << ": " << error
+                    << " (a loaded machine): again on a fresh chip; the run's link: " << run["timing"]["link"].dump());
     return true;
 }
 }  // namespace
 
-TEST_CASE("through the server, the firmware on the emulated ATmega2560 balances seed 001's pendulum from 2 deg in both modes at 2 ms, as in simulation",
-          "[firmware][server]") {
+TEST_CASE(
+    "through the server, the firmware on the emulated ATmega2560 balances seed 001's pendulum from 2 deg in both modes "
+    "at 2 ms, as in simulation",
+    "[firmware][server]") {
     for (const std::string mode : {"host", "onboard"}) {
         INFO("mode " << mode);
         const double dt = mode == "host" ? kHostDt : kDt;
@@ -100,10 +102,11 @@ TEST_CASE("through the server, the firmware on the emulated ATmega2560 balances 
             // the start's tilt by more than the quantization and the delay add.
             CHECK(m["balance_time_s"] == 0.0);
             const double peak = m["max_abs_after_balance"], sim_peak = ms["max_abs_after_balance"];
-            WARN(mode << ": pendulum peak " << peak / kDeg << " deg (simulation " << sim_peak / kDeg
-                      << "), arm rms4 " << m["spread"]["arm"]["rms4"] << " rad (simulation " << ms["spread"]["arm"]["rms4"]
+            WARN(mode << ": pendulum peak " << peak / kDeg << " deg (simulation " << sim_peak / kDeg << "), arm rms4 "
+                      << m["spread"]["arm"]["rms4"] << " rad (simulation " << ms["spread"]["arm"]["rms4"]
                       << "), pendulum rms4 " << m["spread"]["pendulum"]["rms4"] << " (simulation "
-                      << ms["spread"]["pendulum"]["rms4"] << "), late commands " << done["timing"]["link"]["late_commands"]);
+                      << ms["spread"]["pendulum"]["rms4"] << "), late commands "
+                      << done["timing"]["link"]["late_commands"]);
             // Measured on the 2-core VM (simulation at 2 ms: peak 2.00 deg, pendulum rms4 0.017
             // rad, arm rms4 0.089 rad): host mode peak 2.00 deg, pendulum rms4 0.017, arm rms4
             // 0.091; onboard peak 2.00 deg, arm rms4 0.090,
@@ -122,8 +125,10 @@ TEST_CASE("through the server, the firmware on the emulated ATmega2560 balances 
     }
 }
 
-TEST_CASE("through the server, unplugging the emulated chip fails the run with its samples, latches the rig, and its PWM pin is 0 within 3 periods",
-          "[firmware][server]") {
+TEST_CASE(
+    "through the server, unplugging the emulated chip fails the run with its samples, latches the rig, and its PWM pin "
+    "is 0 within 3 periods",
+    "[firmware][server]") {
     for (int attempt = 1; attempt <= kAttempts; ++attempt) {
         RigProcess chip({"--x0", tilt_arg(2.0), "--unplug-at", "2.5"});
         REQUIRE(!chip.pty().empty());

@@ -408,8 +408,10 @@ TEST_CASE(
     CHECK(safe.deactivate() == RigStatus::ok);
 }
 
-TEST_CASE("serial rig: the host refuses the CONFIGURE fields the firmware refuses, before sending (docs/protocol.md fields 1 and 9-12)",
-          "[drivers][serial_rig]") {
+TEST_CASE(
+    "serial rig: the host refuses the CONFIGURE fields the firmware refuses, before sending (docs/protocol.md fields 1 "
+    "and 9-12)",
+    "[drivers][serial_rig]") {
     const fulcrum::core::Furuta plant;
     SerialRigConfig c = config_for("/dev/null");
     // Field 1: above 32767 us the chip's timer counts 4 us: 40001 us is off that grid, 40000 on it.

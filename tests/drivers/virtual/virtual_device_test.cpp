@@ -7,12 +7,12 @@
 // Timing assertions are loose on purpose (a loaded 2-core CI machine): rates within 10 %,
 // stall gaps within a few hundred ms; exact checks are on MCU time (t_us) and seqs, which the
 // device's schedule does not change when the machine is late.
-#include "core/constants.hpp"
 #include "drivers/virtual/virtual_device.hpp"
+#include "core/constants.hpp"
 
-#include <catch2/catch.hpp>
 #include <algorithm>
 #include <atomic>
+#include <catch2/catch.hpp>
 #include <chrono>
 #include <cmath>
 #include <map>
@@ -128,8 +128,9 @@ TEST_CASE("virtual device: fault specs parse, and a bad one is refused naming it
     CHECK(error.find("unplug:T") != std::string::npos);  // lists the faults there are
 }
 
-TEST_CASE("virtual device: HELLO gets CAPS, CONFIGURE an ACK, samples come 1000 us apart at 1 kHz with the plant's counts",
-          "[drivers][virtual]") {
+TEST_CASE(
+    "virtual device: HELLO gets CAPS, CONFIGURE an ACK, samples come 1000 us apart at 1 kHz with the plant's counts",
+    "[drivers][virtual]") {
     VirtualDeviceConfig cfg = hanging(0.5);
     cfg.zeros = {100, 200};
     VirtualDevice device(cfg);
@@ -280,7 +281,8 @@ TEST_CASE("virtual device: a silent host trips the watchdog within 3 periods, PW
     CHECK((st.latched & FS_FLAG_WATCHDOG));
 }
 
-TEST_CASE("virtual device corrupt:0.05: the host counts CRC errors and every other frame decodes", "[drivers][virtual]") {
+TEST_CASE("virtual device corrupt:0.05: the host counts CRC errors and every other frame decodes",
+          "[drivers][virtual]") {
     VirtualDeviceConfig cfg = hanging();
     cfg.faults = {fault("corrupt:0.05")};
     cfg.seed = 7;
@@ -338,7 +340,8 @@ TEST_CASE("virtual device drop:0.01 and garbage:0.1 are survived by the decoder 
         CHECK(caps);
         const auto st = device.stats();
         CHECK(st.bytes_dropped > 0);
-        const double share = static_cast<double>(st.bytes_dropped) / static_cast<double>(st.bytes_dropped + st.bytes_sent);
+        const double share =
+            static_cast<double>(st.bytes_dropped) / static_cast<double>(st.bytes_dropped + st.bytes_sent);
         CHECK(share > 0.005);
         CHECK(share < 0.015);
         CHECK(st.faults_injected == st.bytes_dropped);
@@ -366,7 +369,8 @@ TEST_CASE("virtual device drop:0.01 and garbage:0.1 are survived by the decoder 
     }
 }
 
-TEST_CASE("virtual device stall:0.5:0.4: no samples and no answers for 0.4 s, then on as before", "[drivers][virtual]") {
+TEST_CASE("virtual device stall:0.5:0.4: no samples and no answers for 0.4 s, then on as before",
+          "[drivers][virtual]") {
     VirtualDeviceConfig cfg = hanging();
     cfg.faults = {fault("stall:0.5:0.4")};
     VirtualDevice device(cfg);
@@ -413,8 +417,8 @@ TEST_CASE("virtual device stall:0.5:0.4: no samples and no answers for 0.4 s, th
     INFO("wall gap " << gap_s << " s between t_us " << before.t_us << " and " << after.t_us);
     CHECK(gap_s > 0.3);
     CHECK(gap_s < 0.7);
-    CHECK(before.t_us == 499000);  // the last tick before t = 0.5 s
-    CHECK(after.t_us == 900000);   // the first at the end of the stall
+    CHECK(before.t_us == 499000);                                    // the last tick before t = 0.5 s
+    CHECK(after.t_us == 900000);                                     // the first at the end of the stall
     CHECK(after_seq == static_cast<std::uint16_t>(before_seq + 1));  // the firmware's own count goes on
     REQUIRE(hello_sent);
     CHECK(caps == 0);  // the HELLO sent to the hung MCU was never answered
@@ -460,7 +464,8 @@ TEST_CASE("virtual device unplug:0.3: the host's read says disconnected, the fir
         CHECK(st.unplugged);
         CHECK(st.unplug_time_s == Approx(0.3).margin(1e-9));
         if (st.pwm_at_unplug != 100) {
-            WARN("attempt " << attempt + 1 << ": PWM " << st.pwm_at_unplug << " at the unplug (the host was late), again");
+            WARN("attempt " << attempt + 1 << ": PWM " << st.pwm_at_unplug
+                            << " at the unplug (the host was late), again");
             continue;
         }
         INFO("pwm_zero_after_unplug_ms " << st.pwm_zero_after_unplug_ms);
@@ -553,8 +558,8 @@ TEST_CASE("virtual device onboard mode: seed 001's final K balances the pendulum
         if (t >= 6.0) break;
     }
     INFO("tilt at the first onboard sample " << first_tilt * 180 / kPi << " deg; max |pendulum| after 1 s "
-                                             << max_after_1s << " rad, max |arm| " << max_arm << " rad; watchdog re-armed "
-                                             << rearmed << " times");
+                                             << max_after_1s << " rad, max |arm| " << max_arm
+                                             << " rad; watchdog re-armed " << rearmed << " times");
     REQUIRE(have_first);
     CHECK(first_tilt > 1.5 * kPi / 180);  // it did start from the tilt (and had not fallen yet)
     CHECK(first_tilt < 5.0 * kPi / 180);
