@@ -293,6 +293,7 @@ core::RigStatus SerialRig::activate() {
     std::uint8_t p[FS_CONFIGURE_SIZE];
     fs_configure_write(&cfg, p);
     ring_size_ = 0;
+    configure_sent_ = true;
     const core::RigStatus s = request(FS_CONFIGURE, p, sizeof p, FS_ACK, "CONFIGURE");
     if (s != core::RigStatus::ok) return s;
     active_ = true;
@@ -512,9 +513,22 @@ core::RigStatus SerialRig::write(double /*t*/, double /*period*/, const Eigen::V
 
 core::RigStatus SerialRig::deactivate() {
     if (!active_) {
+        // A CONFIGURE went out but was never acknowledged: the device may have taken it (its
+        // ACK lost) and be running. One STOP, best effort, so it idles now rather than when its
+        // watchdog latches; what activate() said stays the error.
+        if (configure_sent_ && port_.fd() >= 0) {
+            const std::string cause = error_;
+            const int tries = c_.retries;
+            c_.retries = 1;
+            request(FS_STOP, nullptr, 0, FS_ACK, "STOP");
+            c_.retries = tries;
+            error_ = cause;
+        }
+        configure_sent_ = false;
         port_.close();
         return core::RigStatus::ok;
     }
+    configure_sent_ = false;
     active_ = false;
     // STOP until its ACK: the device says it holds PWM 0 and is idle.
     const std::string before = error_;

@@ -180,6 +180,7 @@ private:
     std::uint16_t tx_seq_ = 0, command_seq_ = 0;
 
     bool active_ = false, started_ = false, held_ = false;
+    bool configure_sent_ = false;                   // since the last deactivate(): a STOP is owed even when no ACK came
     bool unanswered_ = false;                       // a sample received, no command / heartbeat for it yet
     core::RigStatus failed_ = core::RigStatus::ok;  // the status of the read that ended the run
     std::uint16_t seq0_ = 0, last_seq_ = 0, last_real_seq_ = 0, newest_seq_ = 0;

@@ -331,6 +331,8 @@ TEST_CASE("serial rig: a device silent after HELLO, or never acknowledging CONFI
                   " after 2 tries of 100 ms (is it the Fulcrum firmware, at 1000000 baud?)");
         CHECK(b.dev.count(FS_CONFIGURE) == 2);
         CHECK(b.dev.count(FS_COMMAND) == 0);
+        // The device may have taken a CONFIGURE whose ACK was lost: one STOP, so it idles now.
+        CHECK(b.dev.count(FS_STOP) == 1);
     }
 }
 
