@@ -167,7 +167,7 @@ TEST_CASE("a spec's serial rig is checked field by field before anything opens a
 }
 
 TEST_CASE(
-    "rig.max_held_fraction: 0 to 1 of the run's samples, 1 % by default, the loop's limit on held rows; a rig's "
+    "rig.max_held_fraction: 0 to 1 of the run's samples, 1 % by default, the loop's limit on held rows, and a rig's "
     "layout has the held column, the simulator's not",
     "[requests][held]") {
     const json ok = on_rig(furuta_spec(1), "/dev/ttyACM0", "host");  // 1001 samples

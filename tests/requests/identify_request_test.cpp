@@ -296,7 +296,7 @@ TEST_CASE(
     CHECK_FALSE(r.contains("fit"));
 }
 
-TEST_CASE("identify request: a CSV's held column marks the rows the fit leaves out; a value not 0 or 1 is refused",
+TEST_CASE("identify request: a CSV's held column marks the rows the fit leaves out, and a value not 0 or 1 is refused",
           "[identify][held]") {
     const fulcrum::core::Qube truth;
     fulcrum::test::SyntheticQube s;

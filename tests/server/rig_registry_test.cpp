@@ -210,12 +210,15 @@ TEST_CASE("a stalled device trips the run (overruns, or a lost link), and garbag
         std::string why;
         REQUIRE(fulcrum::drivers::parse_fault("corrupt:0.01", faults[0], why));
         REQUIRE(fulcrum::drivers::parse_fault("garbage:0.01", faults[1], why));
-        const json done = run_with_faults(faults, 3);
+        // 1 % of the frames corrupted and 1 % of them garbled lose about 2 % of the samples:
+        // more than rig.max_held_fraction's default 1 %, so this run allows 10 %.
+        const json done = run_with_faults(faults, 3, {{"rig", {{"max_held_fraction", 0.1}}}});
         INFO(done.value("error", ""));
         CHECK(done["status"] == "completed");
         const json& link = done["timing"]["link"];
         CHECK(link["crc_errors"].get<int>() + link["framing_errors"].get<int>() > 0);
         CHECK(link["lost_samples"].get<int>() > 0);
+        CHECK(done["timing"]["held_samples"] == link["lost_samples"]);  // each lost sample a held row
         CHECK(done["metrics"]["max_abs_after_balance"].get<double>() < 0.05);
         CHECK(link["safety_trip"] == "none");
     }

@@ -244,7 +244,7 @@ Experiment with_held_rows(Experiment e, bool mark, bool corrupt) {
 
 }  // namespace
 
-TEST_CASE("held rows are not fitted: corrupted and marked held, the estimate is the clean data's; unmarked, it is not",
+TEST_CASE("held rows are not fitted: corrupted and marked held, the estimate is the clean data's, and unmarked it is not",
           "[identify][held]") {
     // Exact data: the truth's RK4 at 0.1 ms, not quantized, and the model at the same step,
     // so the truth fits every measured row and the estimate is the truth wherever the held

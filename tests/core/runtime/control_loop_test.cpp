@@ -237,7 +237,7 @@ struct HoldingBench {
 }  // namespace
 
 TEST_CASE(
-    "held rows are marked 1 in the recording, exactly those, and counted; within max_held_samples the run completes",
+    "held rows are marked 1 in the recording, exactly those, and counted, and within max_held_samples the run completes",
     "[loop][held]") {
     const std::set<long> holds = {100, 101, 400, 777, 1000};  // 5 of 1001, the last row among them
     HoldingBench b(holds);
@@ -266,7 +266,7 @@ TEST_CASE(
     CHECK(wrong == 0);
 }
 
-TEST_CASE("held rows past max_held_samples stop the run (held_limit) at the row that passes it; the run failed",
+TEST_CASE("held rows past max_held_samples stop the run (held_limit) at the row that passes it, and the run failed",
           "[loop][held]") {
     std::set<long> holds;
     for (long k = 50; k < 250; k += 10) holds.insert(k);  // the 11th is read 150

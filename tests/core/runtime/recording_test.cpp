@@ -67,7 +67,7 @@ TEST_CASE("a Recording read by another thread while written loses and reorders n
     WARN("the reader polled " << polls << " times");
 }
 
-TEST_CASE("a Recording with the held column reads it by role; the CSV writes it as 0 / 1 after mode",
+TEST_CASE("a Recording with the held column reads it by role, and the CSV writes it as 0 / 1 after mode",
           "[recording][held]") {
     Recording rec(small().with_held(), 3);
     const double a[7] = {0, 1, 2, 3, 4, 0, 0}, b[7] = {0.001, 1, 2, 3, 4, 1, 1}, c[7] = {0.002, 5, 6, 7, 8.5, 0, 0};
