@@ -54,6 +54,31 @@ const char* type_name(std::uint8_t type) {
     }
 }
 
+// What an ERROR from the device says, in words (docs/protocol.md, "What the device answers").
+std::string device_error_text(const fs_error& e) {
+    static const char* const kFields[] = {"period_us",      "mode",     "velocity_window", "pwm_limit", "arm_limit",
+                                          "pendulum_limit", "arm_zero", "pendulum_zero",   "K[0]",      "K[1]",
+                                          "K[2]",           "K[3]"};
+    switch (e.code) {
+        case FS_ERR_BAD_CONFIG:
+            return "the device refused the configuration: field " + std::to_string(e.detail) +
+                   (e.detail >= 1 && e.detail <= 12 ? std::string(" (") + kFields[e.detail - 1] + ")" : std::string()) +
+                   " of docs/protocol.md's CONFIGURE; the console checks the same fields, so host and firmware "
+                   "disagree: flash drivers/arduino/";
+        case FS_ERR_BAD_FRAME:
+            return std::string("the device could not read a ") + type_name(e.detail) +
+                   " frame of ours (ERROR BAD_FRAME): host and firmware speak different protocol versions; flash "
+                   "drivers/arduino/";
+        case FS_ERR_NOT_CONFIGURED:
+            return std::string("the device ignored our ") + type_name(e.detail) +
+                   " (ERROR NOT_CONFIGURED): it is not running this run's mode (reset, or reconfigured by someone "
+                   "else?)";
+        default:
+            return "the device sent error code " + std::to_string(e.code) + " (detail " + std::to_string(e.detail) +
+                   "), which this console does not know: flash drivers/arduino/";
+    }
+}
+
 std::int16_t limit_counts(double rad) {
     if (rad <= 0) return 0;
     return static_cast<std::int16_t>(std::min<long long>(8191, std::llround(rad / kRadPerCount)));
@@ -223,14 +248,7 @@ core::RigStatus SerialRig::request(std::uint8_t type, const std::uint8_t* payloa
                                 std::to_string(fs_payload_size(malformed_type_)) +
                                 " expected): it does not speak this protocol version (docs/protocol.md); flash "
                                 "drivers/arduino/");
-            if (got_error_) {
-                if (device_error_.code == FS_ERR_BAD_CONFIG)
-                    return fail(core::RigStatus::error, std::string("the device refused the configuration (field ") +
-                                                            std::to_string(device_error_.detail) +
-                                                            " of docs/protocol.md's CONFIGURE)");
-                return fail(core::RigStatus::error, std::string("the device answered ") + what + " with error code " +
-                                                        std::to_string(device_error_.code));
-            }
+            if (got_error_) return fail(core::RigStatus::error, device_error_text(device_error_));
         }
     }
     return fail(core::RigStatus::timeout, std::string("no answer to ") + what + " from " + c_.port + " after " +
@@ -302,6 +320,7 @@ core::RigStatus SerialRig::activate() {
     reads_ = 0;
     held_ = unanswered_ = false;
     failed_ = core::RigStatus::ok;
+    got_error_ = false;       // an ERROR from here on is the run's
     bad_base_ = bad_count();  // what came before the run's ACK is not the run's
     bad_marks_.fill(bad_base_);
     stats_->stop_confirmed.store(false, std::memory_order_relaxed);
@@ -424,6 +443,12 @@ core::RigStatus SerialRig::read(double t, double period) {
     const auto deadline =
         Clock::now() + std::chrono::microseconds(us(started_ ? c_.link_timeout_s : std::max(c_.link_timeout_s, 0.5)));
     for (;;) {
+        // An ERROR during the run: the device could not take what we sent (a COMMAND of another
+        // protocol version, a heartbeat while it is not running); it reported it, so its origin.
+        if (got_error_) {
+            got_error_ = false;
+            return finish_read(device_fault(device_error_text(device_error_)));
+        }
         while (ring_size_ > 0) {
             Received& r = ring_[ring_head_];
             if (!started_) {

@@ -13,6 +13,7 @@
 #include <random>
 #include <set>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "core/plants/furuta.hpp"
@@ -434,4 +435,54 @@ TEST_CASE(
     // Host mode sends K = 0 whatever the spec's gain: nothing to refuse there.
     c.mode = fulcrum::drivers::SerialMode::host;
     CHECK_NOTHROW(SerialRig(plant, c));
+}
+
+TEST_CASE("serial rig: an ERROR from the device during a run stops it, in words, and the device is its origin",
+          "[drivers][serial_rig]") {
+    struct Case {
+        fs_error error;
+        const char* words;
+    };
+    const std::vector<Case> cases = {
+        {{FS_ERR_BAD_FRAME, FS_COMMAND}, "the device could not read a COMMAND frame of ours (ERROR BAD_FRAME)"},
+        {{FS_ERR_NOT_CONFIGURED, FS_COMMAND}, "the device ignored our COMMAND (ERROR NOT_CONFIGURED)"},
+        {{9, 4}, "error code 9 (detail 4), which this console does not know"},
+    };
+    for (const auto& c : cases) {
+        INFO(c.words);
+        Bench b;
+        b.start();
+        b.steady(5);
+        std::uint8_t p[FS_ERROR_SIZE];
+        fs_error_write(&c.error, p);
+        REQUIRE(b.dev.frame(FS_ERROR, 1, p, sizeof p));
+        REQUIRE(b.dev.sample(static_cast<std::uint16_t>(kSeq0 + 5), kT0 + 5 * kPus));
+        CHECK(b.read(5) == RigStatus::error);
+        CHECK_THAT(b.rig->last_error(), Contains(c.words));
+        CHECK(b.rig->fault_origin() == FaultOrigin::device);
+        CHECK_FALSE(b.rig->held());
+    }
+}
+
+TEST_CASE("serial rig: a CONFIGURE the device refuses names the field by number and name", "[drivers][serial_rig]") {
+    // The scripted device does not check fields: the test answers the CONFIGURE with the ERROR
+    // a firmware that disagrees with the host would send (field 3, the velocity window).
+    DeviceScript script;
+    script.answer_configure = false;
+    Bench b(script);
+    REQUIRE(b.rig->configure() == RigStatus::ok);
+    std::thread refuse([&] {
+        const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(2);
+        while (b.dev.count(FS_CONFIGURE) == 0 && std::chrono::steady_clock::now() < until)
+            std::this_thread::sleep_for(std::chrono::milliseconds(1));
+        std::uint8_t p[FS_ERROR_SIZE];
+        const fs_error e{FS_ERR_BAD_CONFIG, 3};
+        fs_error_write(&e, p);
+        b.dev.frame(FS_ERROR, 1, p, sizeof p);
+    });
+    CHECK(b.rig->activate() == RigStatus::error);
+    refuse.join();
+    CHECK_THAT(
+        b.rig->last_error(),
+        Contains("the device refused the configuration: field 3 (velocity_window) of docs/protocol.md's CONFIGURE"));
 }
