@@ -232,22 +232,27 @@ struct HoldingBench {
         fb.u_op = Eigen::VectorXd::Zero(1);
         controller = make_state_feedback(fb, make_high_pass(4, {0, 1}, {2, 3}, dt, 50.0), dt);
     }
+    // A 1 s run on the simulated clock into `rec`, at most max_held held rows.
+    LoopResult run(Recording& rec, std::int64_t max_held) {
+        LoopOptions o;
+        o.duration_s = 1.0;
+        o.dt_s = dt;
+        o.max_held_samples = max_held;
+        SimulatedClock clock;
+        return run_loop(*rig, *controller, clock, rec, o);
+    }
 };
 
 }  // namespace
 
 TEST_CASE(
-    "held rows are marked 1 in the recording, exactly those, and counted, and within max_held_samples the run completes",
+    "held rows are marked 1 in the recording, exactly those, and counted, and within max_held_samples the run "
+    "completes",
     "[loop][held]") {
     const std::set<long> holds = {100, 101, 400, 777, 1000};  // 5 of 1001, the last row among them
     HoldingBench b(holds);
     Recording rec(b.layout, sample_count(1.0, b.dt));
-    LoopOptions o;
-    o.duration_s = 1.0;
-    o.dt_s = b.dt;
-    o.max_held_samples = 10;
-    SimulatedClock clock;
-    const LoopResult r = run_loop(*b.rig, *b.controller, clock, rec, o);
+    const LoopResult r = b.run(rec, 10);
     CHECK(r.reason == StopReason::completed);
     CHECK(r.samples == 1001);
     CHECK(r.held_samples == 5);
@@ -273,12 +278,7 @@ TEST_CASE("held rows past max_held_samples stop the run (held_limit) at the row 
     {
         HoldingBench b(holds);
         Recording rec(b.layout, sample_count(1.0, b.dt));
-        LoopOptions o;
-        o.duration_s = 1.0;
-        o.dt_s = b.dt;
-        o.max_held_samples = 10;
-        SimulatedClock clock;
-        const LoopResult r = run_loop(*b.rig, *b.controller, clock, rec, o);
+        const LoopResult r = b.run(rec, 10);
         CHECK(r.reason == StopReason::held_limit);
         CHECK(std::string(to_string(r.reason)) == "held_limit");
         CHECK(r.held_samples == 11);
