@@ -27,7 +27,9 @@ json run_on(const std::string& port, double duration_s) {
             {"duration_s", duration_s},
             {"dt_s", 0.001},
             {"controller", {{"K", json::array({json::array({0, 0, 0, 0})})}}},
-            {"rig", {{"driver", "serial"}, {"port", port}}}};
+            // The test's device is a thread of this process: on a loaded machine it can stall past
+            // the default 100 ms (its samples then come late in a burst, as a USB bridge's do).
+            {"rig", {{"driver", "serial"}, {"port", port}, {"link_timeout_s", 2}}}};
 }
 
 // 6 s of samples from seq 1: every `drop_every`-th one left out (its period still passes on the
