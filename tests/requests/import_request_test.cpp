@@ -166,7 +166,8 @@ TEST_CASE("import: a recording with held rows, exported as CSV and imported, has
 }
 
 TEST_CASE(
-    "import: a held column with anything but 0 or 1 is a 400 naming the row and the column, and without it there is no held column",
+    "import: a held column with anything but 0 or 1 is a 400 naming the row and the column, and without it there is no "
+    "held column",
     "[import][held]") {
     for (const std::string bad : {"2", "0.5", "nan", "-1"}) {
         const std::string csv = "time_ms,arm_deg,pend,volts,held\n0,1,2,3,0\n1,1,2,3,1\n2,1,2,3," + bad + "\n";

@@ -47,8 +47,8 @@ VirtualDeviceConfig tilted(double deg, std::vector<fulcrum::drivers::Fault> faul
 json rig_state(ServeFixture& s, const std::string& id) { return get(s.port, "/api/rigs/" + id).json_body(); }
 
 // A trip of the firmware's 3-period watchdog (or of the console's overrun stop) is the rig's
-// right answer to a host that this VM held off (a pty's bytes cross a kernel worker, docs/protocol.md): said, and the case
-// run again on a fresh device and server, at most kAttempts times; any other outcome counts.
+// right answer to a host that this VM held off (a pty's bytes cross a kernel worker, docs/protocol.md): said, and the
+// case run again on a fresh device and server, at most kAttempts times; any other outcome counts.
 constexpr int kAttempts = 8;
 bool watchdog_trip(const json& run, int attempt) {
     const std::string error = run.value("error", "");
@@ -77,7 +77,8 @@ TEST_CASE("a declared rig runs one run at a time, with its link statistics live 
         // A second run on the same rig: 409 naming the run that holds it.
         const Reply second = s.post("/api/runs", rig_run(device.path(), 3));
         CHECK(second.status == 409);
-        CHECK_THAT(second.json_body()["error"].get<std::string>(), Catch::Contains("in use by run " + std::to_string(run)));
+        CHECK_THAT(second.json_body()["error"].get<std::string>(),
+                   Catch::Contains("in use by run " + std::to_string(run)));
         CHECK(second.json_body()["field"] == "rig.port");
         // While it runs the rig says so, and its frames count up.
         std::this_thread::sleep_for(std::chrono::milliseconds(800));
@@ -190,8 +191,10 @@ fulcrum::drivers::Fault stall_fault(double at_s, double duration_s) {
     return stall;
 }
 
-TEST_CASE("a stalled device trips the run (overruns, or a lost link), and garbage and corrupted frames are survived and counted",
-          "[server][rig]") {
+TEST_CASE(
+    "a stalled device trips the run (overruns, or a lost link), and garbage and corrupted frames are survived and "
+    "counted",
+    "[server][rig]") {
     SECTION("a long stall: the link is lost") {
         const json done = run_with_faults({stall_fault(1.0, 1.0)}, 5);
         CHECK(done["status"] == "failed");
@@ -224,7 +227,8 @@ TEST_CASE("a stalled device trips the run (overruns, or a lost link), and garbag
     }
 }
 
-TEST_CASE("a pendulum falling out of the envelope is stopped by the safety layer, and the stored run says so", "[server][rig]") {
+TEST_CASE("a pendulum falling out of the envelope is stopped by the safety layer, and the stored run says so",
+          "[server][rig]") {
     // No feedback (K = 0) from a 2 deg tilt: the pendulum falls; the 10 deg envelope, inside
     // the firmware's own limit (5 deg further out), stops the run.
     const json done = run_with_faults({}, 5,

@@ -244,8 +244,9 @@ Experiment with_held_rows(Experiment e, bool mark, bool corrupt) {
 
 }  // namespace
 
-TEST_CASE("held rows are not fitted: corrupted and marked held, the estimate is the clean data's, and unmarked it is not",
-          "[identify][held]") {
+TEST_CASE(
+    "held rows are not fitted: corrupted and marked held, the estimate is the clean data's, and unmarked it is not",
+    "[identify][held]") {
     // Exact data: the truth's RK4 at 0.1 ms, not quantized, and the model at the same step,
     // so the truth fits every measured row and the estimate is the truth wherever the held
     // rows' outputs are.
