@@ -8,7 +8,25 @@
 #include <filesystem>
 #include <string>
 
+#include "db/run_store.hpp"
+
 namespace fulcrum::db::test {
+
+// A rig latched in fault, as the server stores it after a failed run.
+inline RigLatchRow tripped_latch() {
+    RigLatchRow r;
+    r.rig_id = "serial-ttyACM0";
+    r.driver = "serial";
+    r.address = "/dev/ttyACM0";
+    r.state = "fault";
+    // A reason as the host words it: quotes, a unit, a non-ASCII character, kept byte for byte.
+    r.fault = "the link is lost: no sample for 100 ms (\"timeout\"), 12 \xc2\xb0 past the envelope";
+    r.fault_at = "2025-01-31T12:34:56Z";
+    r.run_id = 7;
+    r.faults = 2;
+    r.runs = 5;
+    return r;
+}
 
 // A fresh folder under /tmp, removed with everything in it.
 struct TempDir {

@@ -161,16 +161,7 @@ TEST_CASE("run store: a rig's latch is stored on a full disk, past the reserve, 
         return;
     }
     const std::string path = disk.path + "/fulcrum.db";
-    fulcrum::db::RigLatchRow latch;
-    latch.rig_id = "serial-ttyACM0";
-    latch.driver = "serial";
-    latch.address = "/dev/ttyACM0";
-    latch.state = "fault";
-    latch.fault = "the link is lost: no sample for 100 ms";
-    latch.fault_at = "2025-01-31T12:34:56Z";
-    latch.run_id = 3;
-    latch.faults = 1;
-    latch.runs = 3;
+    const fulcrum::db::RigLatchRow latch = fulcrum::db::test::tripped_latch();
     {
         RunStore store(path);
         store.set_space(4u << 20, 2u << 20);  // the reserve holds the ballast: appends stop before it
@@ -191,5 +182,5 @@ TEST_CASE("run store: a rig's latch is stored on a full disk, past the reserve, 
     REQUIRE(rows.size() == 1);
     CHECK(rows[0].state == "fault");
     CHECK(rows[0].fault == latch.fault);
-    CHECK(rows[0].run_id == 3);
+    CHECK(rows[0].run_id == latch.run_id);
 }

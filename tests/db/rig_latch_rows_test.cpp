@@ -15,21 +15,7 @@ using fulcrum::db::RigLatchRow;
 using fulcrum::db::RunStore;
 using fulcrum::db::test::Raw;
 using fulcrum::db::test::TempDir;
-
-RigLatchRow tripped() {
-    RigLatchRow r;
-    r.rig_id = "serial-ttyACM0";
-    r.driver = "serial";
-    r.address = "/dev/ttyACM0";
-    r.state = "fault";
-    // A reason as the host words it: quotes, a unit, a non-ASCII character, kept byte for byte.
-    r.fault = "the link is lost: no sample for 100 ms (\"timeout\"), 12 \xc2\xb0 past the envelope";
-    r.fault_at = "2025-01-31T12:34:56Z";
-    r.run_id = 7;
-    r.faults = 2;
-    r.runs = 5;
-    return r;
-}
+using fulcrum::db::test::tripped_latch;
 
 RigLatchRow idle_rig() {
     RigLatchRow r;
@@ -62,7 +48,7 @@ TEST_CASE("rig latches: saved, read back by a new store on the file, reset with 
     {
         RunStore store(path);
         CHECK(store.rig_latches().empty());
-        store.save_rig_latch(tripped());
+        store.save_rig_latch(tripped_latch());
         store.save_rig_latch(idle_rig());
     }
     std::string idle_updated;
@@ -71,7 +57,7 @@ TEST_CASE("rig latches: saved, read back by a new store on the file, reset with 
         const auto rows = store.rig_latches();
         REQUIRE(rows.size() == 2);
         check_same(rows[0], idle_rig());  // by rig_id: "serial-pts-3" < "serial-ttyACM0"
-        check_same(rows[1], tripped());
+        check_same(rows[1], tripped_latch());
         idle_updated = rows[0].updated_at;
     }
     {
@@ -85,14 +71,14 @@ TEST_CASE("rig latches: saved, read back by a new store on the file, reset with 
     {
         // A reset: the same rig idle, its counts kept; the other rig's row is not written.
         RunStore store(path);
-        RigLatchRow reset = tripped();
+        RigLatchRow reset = tripped_latch();
         reset.state = "idle";
         store.save_rig_latch(reset);  // fault, fault_at and run_id of an idle row are not stored
     }
     RunStore store(path);
     const auto rows = store.rig_latches();
     REQUIRE(rows.size() == 2);
-    RigLatchRow want = tripped();
+    RigLatchRow want = tripped_latch();
     want.state = "idle";
     want.fault.clear();
     want.fault_at.clear();
@@ -101,7 +87,7 @@ TEST_CASE("rig latches: saved, read back by a new store on the file, reset with 
     check_same(rows[0], idle_rig());
     CHECK(rows[0].updated_at == idle_updated);
     // Latched again later: the row takes the new fault and count.
-    RigLatchRow again = tripped();
+    RigLatchRow again = tripped_latch();
     again.run_id = 9;
     again.faults = 3;
     again.fault = "the device's watchdog stopped the motor";
@@ -135,7 +121,7 @@ TEST_CASE("rig latches: a malformed row is refused naming the field, and nothing
     };
     for (const auto& c : cases) {
         INFO(c.what);
-        RigLatchRow r = tripped();
+        RigLatchRow r = tripped_latch();
         c.change(r);
         try {
             store.save_rig_latch(r);
@@ -152,10 +138,10 @@ TEST_CASE("rig latches: a save while another connection holds the file is a tran
     TempDir dir;
     const std::string path = dir.file();
     RunStore store(path);
-    store.save_rig_latch(tripped());
+    store.save_rig_latch(tripped_latch());
     Raw other(path);
     other.exec("BEGIN EXCLUSIVE");
-    RigLatchRow reset = tripped();
+    RigLatchRow reset = tripped_latch();
     reset.state = "idle";
     try {
         store.save_rig_latch(reset);
@@ -191,6 +177,6 @@ TEST_CASE("rig latches: a file of schema 4 gains the table by its migration and 
     CHECK(store.schema_version() == 5);
     CHECK(store.rig_latches().empty());
     CHECK(store.get(id)->status == "completed");
-    store.save_rig_latch(tripped());
+    store.save_rig_latch(tripped_latch());
     CHECK(store.rig_latches().size() == 1);
 }
